@@ -1,0 +1,13 @@
+# Baseline: planar quadrotor in the x configuration (motors at 45, 135, 225, 315 deg).
+defaults:
+  - baseline_schema
+  - _self_
+
+name: planar_quad
+r_m: 0.14
+arm_length_m: null
+motors:
+  - {phi_deg: 45, theta_deg: 0, alpha_deg: 0, gamma_deg: 180}
+  - {phi_deg: 135, theta_deg: 0, alpha_deg: 0, gamma_deg: 180}
+  - {phi_deg: 225, theta_deg: 0, alpha_deg: 0, gamma_deg: 180}
+  - {phi_deg: 315, theta_deg: 0, alpha_deg: 0, gamma_deg: 180}

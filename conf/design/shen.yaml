@@ -1,0 +1,16 @@
+# Baseline: fully actuated, after Shen et al. 2022 (paper's table of baseline motor poses).
+# r_m is the motors' distance from the body origin; arm_length_m (mean arm length) overrides it.
+defaults:
+  - baseline_schema
+  - _self_
+
+name: shen
+r_m: 0.14
+arm_length_m: null
+motors:
+  - {phi_deg: 30, theta_deg: 0, alpha_deg: 45, gamma_deg: 240}
+  - {phi_deg: 90, theta_deg: 0, alpha_deg: 45, gamma_deg: 180}
+  - {phi_deg: 150, theta_deg: 0, alpha_deg: 45, gamma_deg: 120}
+  - {phi_deg: 210, theta_deg: 0, alpha_deg: 45, gamma_deg: 60}
+  - {phi_deg: 270, theta_deg: 0, alpha_deg: 45, gamma_deg: 0}
+  - {phi_deg: 330, theta_deg: 0, alpha_deg: 45, gamma_deg: 300}

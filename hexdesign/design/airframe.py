@@ -1,0 +1,86 @@
+"""The airframe value object that flows from geometry through the simulator to evaluation."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import List, Optional
+
+import numpy as np
+
+from hexdesign.design.poses import MotorLayout
+
+GRAVITY = 9.81
+
+
+@dataclass
+class MassOverride:
+    """CAD values that replace the estimated mass properties (sim-to-real, DESIGN.md §12)."""
+
+    mass_kg: Optional[float] = None
+    com_m: Optional[List[float]] = None
+    inertia_kgm2: Optional[List[List[float]]] = None
+
+
+@dataclass
+class AirframeConstants:
+    """Physical constants shared by all designs (DESIGN.md §5). SI units."""
+
+    cage_size_m: List[float] = field(default_factory=lambda: [0.09, 0.06, 0.09])
+    cage_mass_kg: float = 0.324
+    motor_mass_kg: float = 0.013
+    arm_density_kg_per_m: float = 0.023
+    propeller_diameter_m: float = 0.075
+    propeller_margin_m: float = 0.001  # added to the propeller radius in the repair cylinders
+    airflow_length_factor: float = 4.0  # airflow cylinder length = factor * propeller radius
+    k_f: float = 2.308e-5  # thrust N / (rev/s)^2
+    c_q: float = 0.01  # spin drag torque = c_q * thrust (m)
+    speed_min_rps: float = 83.0
+    speed_max_rps: float = 400.0
+    mass_override: MassOverride = field(default_factory=MassOverride)
+
+    @property
+    def propeller_radius_m(self) -> float:
+        return 0.5 * self.propeller_diameter_m
+
+    @property
+    def thrust_min_n(self) -> float:
+        return self.k_f * self.speed_min_rps**2
+
+    @property
+    def thrust_max_n(self) -> float:
+        return self.k_f * self.speed_max_rps**2
+
+
+@dataclass(frozen=True)
+class Airframe:
+    """A manufacturable airframe with its rigid-body physics. Positions are about the body origin
+    (the cage centre); `com` is where the centre of mass lies in that frame."""
+
+    name: str
+    layout: MotorLayout
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray  # 3x3 about the centre of mass, body axes
+    k_f: float
+    c_q: float
+    speed_min_rps: float
+    speed_max_rps: float
+
+    @property
+    def thrust_min(self) -> float:
+        return self.k_f * self.speed_min_rps**2
+
+    @property
+    def thrust_max(self) -> float:
+        return self.k_f * self.speed_max_rps**2
+
+    @property
+    def n_motors(self) -> int:
+        return self.layout.n_motors
+
+    def allocation(self) -> np.ndarray:
+        """(6, n) map from per-motor thrusts to body force (rows 0-2) and torque about the CoM (3-5)."""
+        p = self.layout.positions - self.com
+        u = self.layout.axes
+        torque = np.cross(p, u) - self.c_q * self.layout.spins[:, None] * u
+        return np.vstack([u.T, torque.T])

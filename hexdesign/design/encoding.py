@@ -1,0 +1,88 @@
+"""The mirrored design encoding: xi in [0,1]^(5m) -> 2m motor poses symmetric to the xz-plane.
+
+One implementation serves the 15-D hexarotor (m = 3) and the 10-D quadrotor (m = 2): the number
+of mirrored pairs is the length of `pairs`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import List, Optional
+
+import numpy as np
+
+from hexdesign.design.poses import MotorAngles, MotorLayout, mirrored_layout
+from hexdesign.errors import ConfigError
+
+PARAMS = ("r_m", "theta_deg", "phi_deg", "alpha_deg", "gamma_deg")
+
+
+@dataclass
+class MotorBounds:
+    """Linear range of each encoded parameter of one motor (degrees in config, as DESIGN.md §3)."""
+
+    r_m: List[float] = field(default_factory=lambda: [0.119, 0.25])
+    theta_deg: List[float] = field(default_factory=lambda: [-72.0, 72.0])
+    phi_deg: List[float] = field(default_factory=lambda: [0.0, 60.0])
+    alpha_deg: List[float] = field(default_factory=lambda: [-60.0, 60.0])
+    gamma_deg: List[float] = field(default_factory=lambda: [0.0, 360.0])
+
+    def lows_highs(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds in SI (m, rad), ordered as PARAMS."""
+        lo, hi = [], []
+        for p in PARAMS:
+            a, b = getattr(self, p)
+            scale = 1.0 if p == "r_m" else np.pi / 180.0
+            lo.append(a * scale)
+            hi.append(b * scale)
+        return np.array(lo), np.array(hi)
+
+
+@dataclass
+class MirroredEncoding:
+    """A design space: motors 1..m are encoded, motor 2m+1-k mirrors motor k."""
+
+    name: str = "hex15"
+    pairs: List[MotorBounds] = field(default_factory=list)
+    xi: Optional[List[float]] = None
+
+    @property
+    def dim(self) -> int:
+        return len(PARAMS) * len(self.pairs)
+
+    @property
+    def n_motors(self) -> int:
+        return 2 * len(self.pairs)
+
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        lo, hi = zip(*(b.lows_highs() for b in self.pairs))
+        return np.concatenate(lo), np.concatenate(hi)
+
+    def validate_xi(self, xi) -> np.ndarray:
+        if xi is None:
+            raise ConfigError("design.xi", f"the encoding '{self.name}' needs a design vector of {self.dim} values in [0,1]")
+        x = np.asarray(xi, dtype=float)
+        if x.shape != (self.dim,):
+            raise ConfigError("design.xi", f"expected {self.dim} values for '{self.name}', got {x.size}")
+        bad = np.flatnonzero(~np.isfinite(x) | (x < 0.0) | (x > 1.0))
+        if bad.size:
+            raise ConfigError("design.xi", f"xi[{bad[0]}] = {x[bad[0]]} is outside [0, 1]")
+        return x
+
+    def decode_angles(self, xi) -> list[MotorAngles]:
+        x = self.validate_xi(xi)
+        lo, hi = self._bounds()
+        v = (lo + x * (hi - lo)).reshape(len(self.pairs), len(PARAMS))
+        return [MotorAngles(*row) for row in v]
+
+    def encode_angles(self, motors: list[MotorAngles]) -> np.ndarray:
+        """Inverse of decode_angles for poses inside the bounds (gamma is taken modulo 360 deg)."""
+        lo, hi = self._bounds()
+        v = np.array([[m.r, m.theta, m.phi, m.alpha, m.gamma] for m in motors])
+        g_lo, g_hi = lo[4::5], hi[4::5]
+        v[:, 4] = g_lo + np.mod(v[:, 4] - g_lo, 2 * np.pi)
+        v[:, 4] = np.where(v[:, 4] > g_hi + 1e-12, v[:, 4] - 2 * np.pi, v[:, 4])
+        return (v.ravel() - lo) / (hi - lo)
+
+    def layout(self, xi=None) -> MotorLayout:
+        return mirrored_layout(self.decode_angles(self.xi if xi is None else xi))

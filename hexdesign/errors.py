@@ -1,0 +1,9 @@
+"""Errors a user can act on: each names the offending config field and value."""
+
+
+class ConfigError(ValueError):
+    """Bad user input. The message starts with the dotted config field it concerns."""
+
+    def __init__(self, field: str, message: str):
+        self.field = field
+        super().__init__(f"{field}: {message}")

@@ -1,0 +1,68 @@
+import numpy as np
+import pytest
+
+from hexdesign.design.poses import MotorAngles, thrust_axis
+from hexdesign.errors import ConfigError
+
+BASELINES = ["planar", "franchi", "shen", "rajappa", "planar_quad"]
+
+
+def assert_mirror_symmetric(layout):
+    m = layout.mirror()
+    np.testing.assert_allclose(m.positions, layout.positions, atol=1e-12)
+    np.testing.assert_allclose(m.axes, layout.axes, atol=1e-12)
+    np.testing.assert_array_equal(m.spins, layout.spins)
+
+
+@pytest.mark.parametrize("name", BASELINES)
+def test_baselines_map_onto_themselves_under_the_xz_mirror(design_of, name):
+    assert_mirror_symmetric(design_of(name).layout())
+
+
+def test_mirror_check_can_fail(design_of):
+    d = design_of("franchi")
+    d.motors[0].gamma_deg += 10
+    with pytest.raises(AssertionError):
+        assert_mirror_symmetric(d.layout())
+
+
+@pytest.mark.parametrize("name,dim,n", [("hex15", 15, 6), ("quad10", 10, 4)])
+def test_encoded_designs_are_mirror_symmetric_and_invertible(design_of, rng, name, dim, n):
+    enc = design_of(name)
+    assert enc.dim == dim and enc.n_motors == n
+    for _ in range(20):
+        xi = rng.random(dim)
+        lay = enc.layout(xi)
+        assert lay.n_motors == n
+        assert_mirror_symmetric(lay)
+        np.testing.assert_allclose(np.linalg.norm(lay.axes, axis=1), 1.0)
+        np.testing.assert_allclose(enc.encode_angles(enc.decode_angles(xi)), xi, atol=1e-12)
+
+
+def test_decoding_the_encoding_of_a_pose_gives_the_pose_back(design_of):
+    enc = design_of("hex15")
+    d = np.pi / 180
+    poses = [MotorAngles(0.2, 10 * d, 20 * d, -30 * d, 350 * d), MotorAngles(0.15, -5 * d, 95 * d, 45 * d, 10 * d),
+             MotorAngles(0.13, 60 * d, 170 * d, 0.0, 180 * d)]
+    back = enc.decode_angles(enc.encode_angles(poses))
+    for a, b in zip(poses, back):
+        np.testing.assert_allclose([a.r, a.theta, a.phi, a.alpha, a.gamma], [b.r, b.theta, b.phi, b.alpha, b.gamma], atol=1e-12)
+
+
+def test_spins_alternate_and_axis_convention():
+    np.testing.assert_allclose(thrust_axis(0.0, 1.234), [0, 0, 1], atol=1e-15)
+    np.testing.assert_allclose(thrust_axis(np.pi / 2, 0.0), [0, -1, 0], atol=1e-15)
+    np.testing.assert_allclose(thrust_axis(np.pi / 2, np.pi / 2), [1, 0, 0], atol=1e-15)
+
+
+def test_hex_spins_alternate(design_of, rng):
+    np.testing.assert_array_equal(design_of("hex15").layout(rng.random(15)).spins, [1, -1, 1, -1, 1, -1])
+
+
+@pytest.mark.parametrize(
+    "xi,match",
+    [(None, "design.xi"), ([0.5] * 14, "expected 15 values"), ([0.5] * 14 + [1.5], r"xi\[14\] = 1.5"), ([0.5] * 14 + [float("nan")], "outside")],
+)
+def test_bad_xi_is_rejected_naming_the_field(design_of, xi, match):
+    with pytest.raises(ConfigError, match=match):
+        design_of("hex15").layout(xi) if xi is not None else design_of("hex15").layout()
