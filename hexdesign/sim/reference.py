@@ -1,0 +1,194 @@
+"""The same control step written with array operations: float64 NumPy for the tests, torch tensors
+for the "plain torch eager" side of the benchmark. Written once, independent of the warp kernel.
+
+State and outputs are dicts of arrays with the Simulator's field names; random draws come from
+`rand(n, k)` (uniform [0,1)), so a caller can feed any generator.
+"""
+
+from __future__ import annotations
+
+import math
+
+from array_api_compat import array_namespace
+
+from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
+
+
+def _quat_mul(xp, a, b):
+    ax, ay, az, aw = (a[..., i] for i in range(4))
+    bx, by, bz, bw = (b[..., i] for i in range(4))
+    return xp.stack([
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    ], axis=-1)
+
+
+def quat_to_matrix(xp, q):
+    x, y, z, w = (q[..., i] for i in range(4))
+    rows = [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ]
+    return xp.stack([xp.stack(r, axis=-1) for r in rows], axis=-2)
+
+
+def _norm(xp, v):
+    return xp.sqrt(xp.sum(v * v, axis=-1))
+
+
+def _matvec(xp, m, v):
+    return xp.sum(m * v[..., None, :], axis=-1)
+
+
+def _cross(xp, a, b):
+    return xp.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
+def _uniform(rand, lo, hi, *shape):
+    return lo + (hi - lo) * rand(*shape)
+
+
+def observe(xp, gate, pos, quat, vel, omega):
+    r = quat_to_matrix(xp, quat)
+    return xp.concat([gate - pos, r[:, :, 0], r[:, :, 1], vel, omega], axis=-1)
+
+
+def initial_state(xp, rand, n, task: TaskConfig, like):
+    lo = xp.asarray([task.init_x_m[0], task.init_y_m[0], task.init_z_m[0]], dtype=like.dtype, device=like.device if hasattr(like, "device") else None)
+    hi = xp.asarray([task.init_x_m[1], task.init_y_m[1], task.init_z_m[1]], dtype=like.dtype, device=lo.device if hasattr(lo, "device") else None)
+    pos = lo + (hi - lo) * rand(n, 3)
+    yaw = _uniform(rand, -math.radians(task.init_yaw_deg), math.radians(task.init_yaw_deg), n)
+    z = xp.zeros_like(yaw)
+    quat = xp.stack([z, z, xp.sin(0.5 * yaw), xp.cos(0.5 * yaw)], axis=-1)
+    vel = _uniform(rand, -task.init_speed_mps, task.init_speed_mps, n, 3)
+    w = math.radians(task.init_rate_deg_s)
+    omega = _uniform(rand, -w, w, n, 3)
+    return pos, quat, vel, omega
+
+
+def step(state: dict, params: dict, actions, task: TaskConfig, motor: MotorConfig, sim: SimConfig, c: float, rand):
+    """One control step for all environments; returns (new_state, outputs)."""
+    xp = array_namespace(actions)
+    did = state["design_id"]
+    g = {k: v[did] for k, v in params.items()}  # per-environment airframe parameters
+    dt = sim.dt_s
+    n_env = actions.shape[0]
+    lo, hi = g["n_min"][:, None], g["n_max"][:, None]
+    cmd = lo + 0.5 * (xp.clip(actions, -1.0, 1.0) + 1.0) * (hi - lo)
+    n = state["speed"]
+    nd = state["speed_rate"]
+    if motor.kind == "first_order":
+        tau = xp.where(cmd > n, motor.tau_up_s, motor.tau_down_s)
+        n = cmd + (n - cmd) * xp.exp(-dt / tau)
+    else:
+        ndd = motor.wn_rad_s**2 * (cmd - n) - 2.0 * motor.zeta * motor.wn_rad_s * nd
+        nd = xp.clip(nd + dt * ndd, -motor.rate_limit_rps_per_s, motor.rate_limit_rps_per_s)
+        n = n + dt * nd
+        nd = xp.where((n < lo) | (n > hi), 0.0, nd)
+    n = xp.minimum(xp.maximum(n, lo), hi)
+    thrust = g["k_f"][:, None] * n * n
+    f = thrust[..., None] * g["motor_axis"]
+    force = xp.sum(f, axis=1)
+    torque = xp.sum(_cross(xp, g["motor_pos"], f) - (g["motor_spin"] * g["c_q"][:, None] * thrust)[..., None] * g["motor_axis"], axis=1)
+
+    q, v, w, p0 = state["quat"], state["vel"], state["omega"], state["pos"]
+    J = g["inertia"]
+    w_dot = _matvec(xp, g["inertia_inv"], torque - _cross(xp, w, _matvec(xp, J, w)))
+    w = w + dt * w_dot
+    rate = _norm(xp, w)
+    w = w * xp.where(rate > sim.max_body_rate_rad_s, sim.max_body_rate_rad_s / xp.maximum(rate, 1e-30), 1.0)[:, None]
+    acc = _matvec(xp, quat_to_matrix(xp, q), force) / g["mass"][:, None]
+    acc = acc + xp.asarray([0.0, 0.0, -9.81], dtype=acc.dtype)
+    v = v + dt * acc
+    p = p0 + dt * v
+    angle = _norm(xp, w) * dt
+    axis = w / xp.maximum(_norm(xp, w), 1e-30)[:, None]
+    dq = xp.concat([axis * xp.sin(0.5 * angle)[:, None], xp.cos(0.5 * angle)[:, None]], axis=-1)
+    q_new = _quat_mul(xp, q, dq)
+    q_new = q_new / _norm(xp, q_new)[:, None]
+    q = xp.where((angle < 1e-9)[:, None], q, q_new)
+
+    # gates
+    s, s_prev, best0 = state["gate"], state["gate_prev"], state["d_best"]
+    half = 0.5 * task.gate_size_m
+    through = (p0[:, 0] < s[:, 0]) & (p[:, 0] >= s[:, 0])
+    t = (s[:, 0] - p0[:, 0]) / xp.where(through, p[:, 0] - p0[:, 0], 1.0)
+    hit = p0 + t[:, None] * (p - p0)
+    inside = (xp.abs(hit[:, 1] - s[:, 1]) <= half) & (xp.abs(hit[:, 2] - s[:, 2]) <= half)
+    ev_cross = xp.astype(through & inside, p.dtype)
+    ev_miss = xp.astype(through & ~inside, p.dtype)
+    u = rand(n_env, 6)
+    dy = task.lateral_m[0] + (task.lateral_m[1] - task.lateral_m[0]) * u[:, 0]
+    dz = task.vertical_m[0] + (task.vertical_m[1] - task.vertical_m[0]) * u[:, 1]
+    jy = task.jump_lateral_m[0] + (task.jump_lateral_m[1] - task.jump_lateral_m[0]) * u[:, 3]
+    jy = xp.where(u[:, 4] < 0.5, -jy, jy)
+    jz = task.jump_vertical_m[0] + (task.jump_vertical_m[1] - task.jump_vertical_m[0]) * u[:, 5]
+    jump = u[:, 2] < task.jump_probability
+    offset = xp.stack([xp.full_like(dy, task.gate_spacing_m), dy + xp.where(jump, jy, 0.0), dz + xp.where(jump, jz, 0.0)], axis=-1)
+    s_prev = xp.where(through[:, None], s, s_prev)
+    s = xp.where(through[:, None], s + offset, s)
+    d_prev = _norm(xp, p0 - s)
+    best0 = xp.where(through, d_prev, best0)
+    n_cross = state["crossed"] + xp.astype(ev_cross, state["crossed"].dtype)
+    n_miss = state["missed"] + xp.astype(ev_miss, state["missed"].dtype)
+
+    dist = _norm(xp, p - s)
+    best = xp.minimum(best0, dist)
+    r_pos = (d_prev - dist) * (1.0 - c)
+    span = s[:, 0] - s_prev[:, 0]
+    ok = xp.abs(span) > 1e-9
+    fr = xp.where(ok, xp.clip((p[:, 0] - s_prev[:, 0]) / xp.where(ok, span, 1.0), 0.0, 1.0), 0.0)
+    centre = s_prev + fr[:, None] * (s - s_prev)
+    dyz = xp.maximum(xp.abs(p[:, 1:] - centre[:, 1:]) - half, 0.0)
+    excess = xp.max(dyz, axis=1)
+    lo_box, hi_box = xp.minimum(s_prev, s), xp.maximum(s_prev, s)
+    in_x = (p[:, 0] >= lo_box[:, 0]) & (p[:, 0] <= hi_box[:, 0])
+    in_yz = xp.all((p[:, 1:] >= lo_box[:, 1:] - half) & (p[:, 1:] <= hi_box[:, 1:] + half), axis=1)
+    ahead = s[:, 0] - p[:, 0]
+    ratio = xp.where(ahead > 1e-9, xp.clip(2.0 * excess / xp.where(ahead > 1e-9, ahead, 1.0), 0.0, 1.0), 1.0)
+    p_path = xp.where(~(in_x & in_yz), 1.0, xp.where(excess > 0.0, ratio, 0.0))
+
+    R = quat_to_matrix(xp, q)
+    cos_z = xp.clip(R[:, 2, 2], -1.0, 1.0)
+    alpha_z = xp.acos(cos_z)
+    alpha_y = xp.acos(xp.clip(R[:, 1, 1], -1.0, 1.0))
+    finite = xp.all(xp.isfinite(xp.concat([p, v, w, q], axis=-1)), axis=1)
+    crash_dist = (dist > best + 0.5 + 2.0 * c) | ~finite
+    crash_tilt = cos_z < math.cos(math.radians(task.crash_tilt_deg))
+    n_crash = xp.astype(crash_dist, p.dtype) + xp.astype(crash_tilt, p.dtype)
+    crash_w = max(c, task.c_crash_min)
+    inst = ev_cross - 10.0 * ev_miss
+    r = (r_pos - 2.0 * xp.maximum(xp.abs(r_pos) * p_path, 0.0) * (1.0 - c) - 2.0 * xp.maximum(dist - best - 0.5, 0.0)
+         - 2.0 * xp.maximum(_norm(xp, w) - 10.0, 0.0) - 2.0 * xp.maximum(alpha_z - 0.5 * math.pi, 0.0) - 0.01 * alpha_y
+         - 100.0 * n_crash * crash_w + 10.0 * inst)
+    r = xp.where(finite, r, -100.0 * crash_w)
+
+    steps = state["steps"] + 1
+    term = n_crash > 0
+    trunc = ~term & (steps >= int(round(task.episode_s / sim.dt_s)))
+    done = term | trunc
+    obs_final = observe(xp, s, p, q, v, w)
+
+    # auto-reset of finished environments
+    rp, rq, rv, rw = initial_state(xp, rand, n_env, task, p)
+    sel = done[:, None]
+    p, q, v, w = xp.where(sel, rp, p), xp.where(sel, rq, q), xp.where(sel, rv, v), xp.where(sel, rw, w)
+    s_prev = xp.where(sel, p, s_prev)
+    s = xp.where(sel, xp.zeros_like(s), s)
+    best = xp.where(done, _norm(xp, p - s), best)
+    zero_i = xp.zeros_like(steps)
+    new = {
+        "design_id": did, "pos": p, "quat": q, "vel": v, "omega": w,
+        "speed": xp.where(sel, lo, n), "speed_rate": xp.where(sel, 0.0, nd),
+        "gate": s, "gate_prev": s_prev, "d_best": best, "steps": xp.where(done, zero_i, steps),
+        "crossed": xp.where(done, zero_i, n_cross), "missed": xp.where(done, zero_i, n_miss),
+    }
+    out = {
+        "obs": observe(xp, s, p, q, v, w), "final_obs": obs_final, "reward": r, "terminated": term, "truncated": trunc,
+        "gate_event": inst, "ep_crossed": xp.astype(n_cross, p.dtype), "ep_missed": xp.astype(n_miss, p.dtype),
+    }
+    return new, out

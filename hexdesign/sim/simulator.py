@@ -1,0 +1,219 @@
+"""Batched multirotor simulation: N environments over D airframes, one warp launch per step.
+
+All buffers are torch tensors shared zero-copy with warp, so a policy reads `obs` and writes
+`actions` in place; `step()` neither allocates nor synchronizes with the host, and on CUDA it
+replays a captured graph.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import warp as wp
+
+from hexdesign.design.airframe import Airframe
+from hexdesign.sim import kernels
+from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
+
+OBS_DIM = 15
+
+_WP_INIT = False
+
+
+def init_warp() -> None:
+    global _WP_INIT
+    if not _WP_INIT:
+        wp.config.quiet = True
+        wp.init()
+        _WP_INIT = True
+
+
+@dataclass
+class AirframeBatch:
+    """Per-design parameters stacked over D designs (float64 NumPy; the simulator casts)."""
+
+    motor_pos: np.ndarray  # (D, M, 3) relative to the centre of mass
+    motor_axis: np.ndarray  # (D, M, 3)
+    motor_spin: np.ndarray  # (D, M)
+    mass: np.ndarray  # (D,)
+    inertia: np.ndarray  # (D, 3, 3)
+    k_f: np.ndarray
+    c_q: np.ndarray
+    n_min: np.ndarray
+    n_max: np.ndarray
+
+    @staticmethod
+    def stack(airframes: list[Airframe]) -> "AirframeBatch":
+        m = {a.n_motors for a in airframes}
+        if len(m) != 1:
+            raise ValueError(f"one simulation needs one motor count, got {sorted(m)}")
+        f = lambda g: np.array([g(a) for a in airframes], dtype=float)
+        return AirframeBatch(
+            motor_pos=f(lambda a: a.layout.positions - a.com),
+            motor_axis=f(lambda a: a.layout.axes),
+            motor_spin=f(lambda a: a.layout.spins),
+            mass=f(lambda a: a.mass),
+            inertia=f(lambda a: a.inertia),
+            k_f=f(lambda a: a.k_f),
+            c_q=f(lambda a: a.c_q),
+            n_min=f(lambda a: a.speed_min_rps),
+            n_max=f(lambda a: a.speed_max_rps),
+        )
+
+
+class Simulator:
+    def __init__(
+        self,
+        airframes: list[Airframe],
+        design_id,
+        task: TaskConfig,
+        motor: MotorConfig,
+        sim: SimConfig,
+        seed: int = 0,
+    ):
+        init_warp()
+        task.validate()
+        motor.validate()
+        self.task, self.motor, self.cfg = task, motor, sim
+        self.device = torch.device(sim.device)
+        self.wp_device = wp.device_from_torch(self.device)
+        self.design_id = torch.as_tensor(np.asarray(design_id), dtype=torch.int32, device=self.device)
+        self.num_envs = int(self.design_id.numel())
+        self.batch = AirframeBatch.stack(airframes)
+        self.num_designs = len(airframes)
+        self.num_motors = self.batch.motor_spin.shape[1]
+        if self.num_envs == 0 or int(self.design_id.min()) < 0 or int(self.design_id.max()) >= self.num_designs:
+            raise ValueError("design_id must index the given airframes")
+        self.episode_steps = int(round(task.episode_s / sim.dt_s))
+        self._alloc()
+        self._graph = None
+        self.reset(seed)
+
+    # ------------------------------------------------------------------ buffers
+    def _t(self, *shape, dtype=torch.float32):
+        return torch.zeros(*shape, dtype=dtype, device=self.device)
+
+    def _alloc(self) -> None:
+        n, m, b = self.num_envs, self.num_motors, self.batch
+        dev = self.device
+        f32 = lambda x: torch.as_tensor(np.ascontiguousarray(x), dtype=torch.float32, device=dev)
+        self.params = {
+            "motor_pos": f32(b.motor_pos), "motor_axis": f32(b.motor_axis), "motor_spin": f32(b.motor_spin),
+            "mass": f32(b.mass), "inertia": f32(b.inertia), "inertia_inv": f32(np.linalg.inv(b.inertia)),
+            "k_f": f32(b.k_f), "c_q": f32(b.c_q), "n_min": f32(b.n_min), "n_max": f32(b.n_max),
+        }
+        # state (structure of arrays)
+        self.pos, self.vel, self.omega = self._t(n, 3), self._t(n, 3), self._t(n, 3)
+        self.quat = self._t(n, 4)  # x, y, z, w
+        self.speed, self.speed_rate = self._t(n, m), self._t(n, m)
+        self.gate, self.gate_prev = self._t(n, 3), self._t(n, 3)
+        self.d_best = self._t(n)
+        self.steps = self._t(n, dtype=torch.int32)
+        self.crossed = self._t(n, dtype=torch.int32)
+        self.missed = self._t(n, dtype=torch.int32)
+        self.rng_state = self._t(n, dtype=torch.int32)  # viewed as uint32 by warp
+        # exchange buffers
+        self.actions = self._t(n, m)
+        self.obs, self.final_obs = self._t(n, OBS_DIM), self._t(n, OBS_DIM)
+        self.reward = self._t(n)
+        self.terminated = self._t(n, dtype=torch.uint8)
+        self.truncated = self._t(n, dtype=torch.uint8)
+        self.gate_event = self._t(n)
+        self.ep_crossed, self.ep_missed = self._t(n), self._t(n)
+        self.curriculum = self._t(1)
+        self._wp = {k: self._view(v, k) for k, v in self._buffers().items()}
+
+    def _buffers(self) -> dict:
+        names = ["pos", "quat", "vel", "omega", "speed", "speed_rate", "gate", "gate_prev", "d_best", "steps", "crossed",
+                 "missed", "rng_state", "actions", "obs", "final_obs", "reward", "terminated", "truncated", "gate_event",
+                 "ep_crossed", "ep_missed", "curriculum", "design_id"]
+        return {**{k: getattr(self, k) for k in names}, **self.params}
+
+    _VEC = {"pos": wp.vec3, "vel": wp.vec3, "omega": wp.vec3, "gate": wp.vec3, "gate_prev": wp.vec3, "quat": wp.quat,
+            "motor_pos": wp.vec3, "motor_axis": wp.vec3, "inertia": wp.mat33, "inertia_inv": wp.mat33}
+
+    def _view(self, t: torch.Tensor, name: str):
+        if name == "rng_state":
+            return wp.array(ptr=t.data_ptr(), dtype=wp.uint32, shape=t.shape, device=self.wp_device)
+        return wp.from_torch(t, dtype=self._VEC.get(name))
+
+    # ------------------------------------------------------------------ launches
+    def _init_args(self):
+        t = self.task
+        return (
+            wp.vec3(t.init_x_m[0], t.init_y_m[0], t.init_z_m[0]),
+            wp.vec3(t.init_x_m[1], t.init_y_m[1], t.init_z_m[1]),
+            math.radians(t.init_yaw_deg), t.init_speed_mps, math.radians(t.init_rate_deg_s),
+        )
+
+    def reset(self, seed: int = 0) -> torch.Tensor:
+        w = self._wp
+        wp.launch(
+            kernels.reset_kernel, dim=self.num_envs, device=self.wp_device,
+            inputs=[int(seed), w["design_id"], w["n_min"], *self._init_args(), w["pos"], w["quat"], w["vel"], w["omega"],
+                    w["speed"], w["speed_rate"], w["gate"], w["gate_prev"], w["d_best"], w["steps"], w["crossed"],
+                    w["missed"], w["rng_state"], w["obs"]],
+        )
+        return self.obs
+
+    def _task_gate_args(self) -> list:
+        t = self.task
+        return [t.gate_spacing_m, t.lateral_m[0], t.lateral_m[1], t.vertical_m[0], t.vertical_m[1], t.jump_probability,
+                t.jump_lateral_m[0], t.jump_lateral_m[1], t.jump_vertical_m[0], t.jump_vertical_m[1]]
+
+    def sample_gate_offsets(self, n: int, seed: int = 0) -> torch.Tensor:
+        """n draws of next-gate offsets from this task's distribution (the kernel's own sampler)."""
+        out = torch.zeros(n, 3, device=self.device)
+        wp.launch(kernels.gate_offsets_kernel, dim=n, inputs=[int(seed), *self._task_gate_args(), wp.from_torch(out, dtype=wp.vec3)],
+                  device=self.wp_device)
+        return out
+
+    def _step_inputs(self) -> list:
+        w, t, mo = self._wp, self.task, self.motor
+        return [
+            w["design_id"], w["motor_pos"], w["motor_axis"], w["motor_spin"], w["mass"], w["inertia"], w["inertia_inv"],
+            w["k_f"], w["c_q"], w["n_min"], w["n_max"],
+            kernels.MOTOR_FIRST_ORDER if mo.kind == "first_order" else kernels.MOTOR_SECOND_ORDER,
+            mo.tau_up_s, mo.tau_down_s, mo.wn_rad_s, mo.zeta, mo.rate_limit_rps_per_s,
+            self.cfg.dt_s, self.cfg.max_body_rate_rad_s, self.episode_steps, 0.5 * t.gate_size_m, *self._task_gate_args(),
+            *self._init_args(), math.cos(math.radians(t.crash_tilt_deg)), t.c_crash_min, w["curriculum"],
+            w["actions"], w["pos"], w["quat"], w["vel"], w["omega"], w["speed"], w["speed_rate"], w["gate"],
+            w["gate_prev"], w["d_best"], w["steps"], w["crossed"], w["missed"], w["rng_state"],
+            w["obs"], w["final_obs"], w["reward"], w["terminated"], w["truncated"], w["gate_event"],
+            w["ep_crossed"], w["ep_missed"],
+        ]
+
+    def _launch_step(self) -> None:
+        wp.launch(kernels.step_kernel, dim=self.num_envs, inputs=self._step_inputs(), device=self.wp_device)
+
+    def step(self, actions: torch.Tensor | None = None) -> None:
+        """Advance every environment one control step. Pass actions, or write them into `self.actions`."""
+        if actions is not None:
+            self.actions.copy_(actions)
+        if self.wp_device.is_cuda and self.cfg.cuda_graph:
+            if self._graph is None:
+                self._launch_step()  # compile and warm up outside the capture
+                with wp.ScopedCapture(device=self.wp_device, force_module_load=False) as cap:
+                    self._launch_step()
+                self._graph = cap.graph
+                return
+            wp.capture_launch(self._graph)
+        else:
+            self._launch_step()
+
+    def set_curriculum(self, c: float) -> None:
+        self.curriculum.fill_(float(c))
+
+    @property
+    def done(self) -> torch.Tensor:
+        return (self.terminated | self.truncated).bool()
+
+    def hover_actions(self, thrusts_per_design: np.ndarray) -> torch.Tensor:
+        """Actions that command the rotor speeds giving the given per-design thrusts (D, M)."""
+        b = self.batch
+        n = np.sqrt(np.asarray(thrusts_per_design) / b.k_f[:, None])
+        a = 2.0 * (n - b.n_min[:, None]) / (b.n_max - b.n_min)[:, None] - 1.0
+        return torch.as_tensor(a, dtype=torch.float32, device=self.device)[self.design_id.long()]
