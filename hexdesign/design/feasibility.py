@@ -21,9 +21,16 @@ def hover_thrusts(af: Airframe) -> np.ndarray | None:
     """Per-motor thrusts that hover the airframe with zero torque, or None when none exist."""
     a = af.allocation()
     b = np.array([0.0, 0.0, af.mass * GRAVITY, 0.0, 0.0, 0.0])
-    # The least total thrust among hover solutions: a well-defined, efficient choice.
-    res = linprog(np.ones(af.n_motors), A_eq=a, b_eq=b, bounds=[(af.thrust_min, af.thrust_max)] * af.n_motors, method="highs")
-    return res.x if res.status == 0 else None
+    # Prefer the least-squares thrusts (evenly shared, as a controller would hover); the LP decides
+    # feasibility and supplies a solution when the least-squares one leaves the speed limits.
+    t = np.linalg.pinv(a) @ b
+    if np.allclose(a @ t, b, atol=1e-9) and np.all(t >= af.thrust_min) and np.all(t <= af.thrust_max):
+        return t
+    n = af.n_motors  # minimise the largest thrust: variables (T, t_max)
+    a_ub = np.hstack([np.eye(n), -np.ones((n, 1))])
+    res = linprog(np.r_[np.zeros(n), 1.0], A_ub=a_ub, b_ub=np.zeros(n), A_eq=np.hstack([a, np.zeros((6, 1))]), b_eq=b,
+                  bounds=[(af.thrust_min, af.thrust_max)] * n + [(None, None)], method="highs")
+    return res.x[:n] if res.status == 0 else None
 
 
 def is_hover_feasible(af: Airframe) -> bool:

@@ -183,10 +183,12 @@ def step_kernel(
         force = force + f
         torque = torque + wp.cross(motor_pos[d, k], f) - (motor_spin[d, k] * c_q[d] * thrust) * u
 
-    # --- rigid body: semi-implicit Euler, exact rotation for the new body rate
+    # --- rigid body: midpoint rule for the body rates (the gyroscopic term makes explicit Euler
+    # gain energy), semi-implicit Euler for translation, exact rotation for the new body rate
     J = inertia[d]
-    w_dot = inertia_inv[d] * (torque - wp.cross(w, J * w))
-    w = w + dt * w_dot
+    Ji = inertia_inv[d]
+    w_half = w + (0.5 * dt) * (Ji * (torque - wp.cross(w, J * w)))
+    w = w + dt * (Ji * (torque - wp.cross(w_half, J * w_half)))
     rate = wp.length(w)
     if rate > max_rate:
         w = w * (max_rate / rate)

@@ -97,8 +97,9 @@ def step(state: dict, params: dict, actions, task: TaskConfig, motor: MotorConfi
 
     q, v, w, p0 = state["quat"], state["vel"], state["omega"], state["pos"]
     J = g["inertia"]
-    w_dot = _matvec(xp, g["inertia_inv"], torque - _cross(xp, w, _matvec(xp, J, w)))
-    w = w + dt * w_dot
+    Ji = g["inertia_inv"]
+    w_half = w + 0.5 * dt * _matvec(xp, Ji, torque - _cross(xp, w, _matvec(xp, J, w)))
+    w = w + dt * _matvec(xp, Ji, torque - _cross(xp, w_half, _matvec(xp, J, w_half)))
     rate = _norm(xp, w)
     w = w * xp.where(rate > sim.max_body_rate_rad_s, sim.max_body_rate_rad_s / xp.maximum(rate, 1e-30), 1.0)[:, None]
     acc = _matvec(xp, quat_to_matrix(xp, q), force) / g["mass"][:, None]
