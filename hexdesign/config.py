@@ -9,7 +9,7 @@ own module via `register`) and dropping a YAML file into the group.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, List
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
@@ -17,6 +17,7 @@ from omegaconf import MISSING
 from hexdesign.design.airframe import AirframeConstants
 from hexdesign.design.baselines import BaselineDesign
 from hexdesign.design.encoding import MirroredEncoding
+from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
 
 
 @dataclass
@@ -29,6 +30,24 @@ class InspectConfig:
     envelope_directions: int = 72  # directions per plane in envelope.png
 
 
+@dataclass
+class BenchConfig:
+    """`hexdesign-bench`: throughput tables with a reference measured in the same run."""
+
+    target: str = "sim"  # sim | repair
+    device: str = "cpu"
+    sizes: List[int] = field(default_factory=lambda: [4096, 65536, 1048576])
+    steps: int = 200
+    eager_max_n: int = 1048576
+    designs: List[str] = field(default_factory=lambda: ["planar", "franchi", "shen", "rajappa"])
+    repair_designs: int = 50
+    seed: int = 0
+    task: TaskConfig = field(default_factory=TaskConfig)
+    motor: MotorConfig = field(default_factory=MotorConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+    airframe: AirframeConstants = field(default_factory=AirframeConstants)
+
+
 def register(group: str | None, name: str, node) -> None:
     ConfigStore.instance().store(group=group, name=name, node=node)
 
@@ -37,7 +56,11 @@ def register_schemas() -> None:
     register("design", "encoding_schema", MirroredEncoding)
     register("design", "baseline_schema", BaselineDesign)
     register("airframe", "airframe_schema", AirframeConstants)
+    register("task", "task_schema", TaskConfig)
+    register("motor", "motor_schema", MotorConfig)
+    register("sim", "sim_schema", SimConfig)
     register(None, "inspect_schema", InspectConfig)
+    register(None, "bench_schema", BenchConfig)
 
 
 register_schemas()

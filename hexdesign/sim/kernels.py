@@ -145,7 +145,7 @@ def step_kernel(
     i = wp.tid()
     d = design_id[i]
     c = curriculum[0]
-    n_mot = motor_pos.shape[1]
+    n_mot = motor_pos.shape[1]  # per-environment arrays with a motor or observation index are stored (K, N): coalesced
 
     p0 = pos[i]
     q = quat[i]
@@ -159,24 +159,24 @@ def step_kernel(
     lo = n_min[d]
     hi = n_max[d]
     for k in range(n_mot):
-        a = wp.clamp(actions[i, k], -1.0, 1.0)
+        a = wp.clamp(actions[k, i], -1.0, 1.0)
         cmd = lo + 0.5 * (a + 1.0) * (hi - lo)
-        n = speed[i, k]
+        n = speed[k, i]
         if motor_kind == MOTOR_FIRST_ORDER:
             tau = tau_down
             if cmd > n:
                 tau = tau_up
             n = cmd + (n - cmd) * wp.exp(-dt / tau)
         else:
-            nd = speed_rate[i, k]
+            nd = speed_rate[k, i]
             ndd = wn * wn * (cmd - n) - 2.0 * zeta * wn * nd
             nd = wp.clamp(nd + dt * ndd, -rate_limit, rate_limit)
             n = n + dt * nd
             if n < lo or n > hi:
                 nd = 0.0
-            speed_rate[i, k] = nd
+            speed_rate[k, i] = nd
         n = wp.clamp(n, lo, hi)
-        speed[i, k] = n
+        speed[k, i] = n
         thrust = k_f[d] * n * n
         u = motor_axis[d, k]
         f = thrust * u
@@ -295,7 +295,7 @@ def step_kernel(
 
     if term or trunc:
         for j in range(15):
-            final_obs[i, j] = o[j]
+            final_obs[j, i] = o[j]
         ep_crossed[i] = float(n_cross)
         ep_missed[i] = float(n_miss)
         # --- auto-reset: the paper's initial-state ranges; the first gate is at the world origin
@@ -308,12 +308,12 @@ def step_kernel(
         n_cross = 0
         n_miss = 0
         for k in range(n_mot):
-            speed[i, k] = n_min[d]
-            speed_rate[i, k] = 0.0
+            speed[k, i] = n_min[d]
+            speed_rate[k, i] = 0.0
         o = observe(s, p, q, v, w)
 
     for j in range(15):
-        obs[i, j] = o[j]
+        obs[j, i] = o[j]
     pos[i] = p
     quat[i] = q
     vel[i] = v
@@ -366,12 +366,12 @@ def reset_kernel(
     steps[i] = 0
     crossed[i] = 0
     missed[i] = 0
-    for k in range(speed.shape[1]):
-        speed[i, k] = n_min[design_id[i]]
-        speed_rate[i, k] = 0.0
+    for k in range(speed.shape[0]):
+        speed[k, i] = n_min[design_id[i]]
+        speed_rate[k, i] = 0.0
     o = observe(s, p, q, v, w)
     for j in range(15):
-        obs[i, j] = o[j]
+        obs[j, i] = o[j]
 
 
 @wp.kernel

@@ -108,7 +108,9 @@ class Simulator:
         # state (structure of arrays)
         self.pos, self.vel, self.omega = self._t(n, 3), self._t(n, 3), self._t(n, 3)
         self.quat = self._t(n, 4)  # x, y, z, w
-        self.speed, self.speed_rate = self._t(n, m), self._t(n, m)
+        # (K, N) storage for per-motor and per-observation fields (coalesced in the kernel), exposed as (N, K) views
+        self._speed, self._speed_rate = self._t(m, n), self._t(m, n)
+        self.speed, self.speed_rate = self._speed.T, self._speed_rate.T
         self.gate, self.gate_prev = self._t(n, 3), self._t(n, 3)
         self.d_best = self._t(n)
         self.steps = self._t(n, dtype=torch.int32)
@@ -116,8 +118,9 @@ class Simulator:
         self.missed = self._t(n, dtype=torch.int32)
         self.rng_state = self._t(n, dtype=torch.int32)  # viewed as uint32 by warp
         # exchange buffers
-        self.actions = self._t(n, m)
-        self.obs, self.final_obs = self._t(n, OBS_DIM), self._t(n, OBS_DIM)
+        self._actions = self._t(m, n)
+        self._obs, self._final_obs = self._t(OBS_DIM, n), self._t(OBS_DIM, n)
+        self.actions, self.obs, self.final_obs = self._actions.T, self._obs.T, self._final_obs.T
         self.reward = self._t(n)
         self.terminated = self._t(n, dtype=torch.uint8)
         self.truncated = self._t(n, dtype=torch.uint8)
@@ -130,7 +133,8 @@ class Simulator:
         names = ["pos", "quat", "vel", "omega", "speed", "speed_rate", "gate", "gate_prev", "d_best", "steps", "crossed",
                  "missed", "rng_state", "actions", "obs", "final_obs", "reward", "terminated", "truncated", "gate_event",
                  "ep_crossed", "ep_missed", "curriculum", "design_id"]
-        return {**{k: getattr(self, k) for k in names}, **self.params}
+        transposed = {"speed", "speed_rate", "actions", "obs", "final_obs"}
+        return {**{k: getattr(self, "_" + k if k in transposed else k) for k in names}, **self.params}
 
     _VEC = {"pos": wp.vec3, "vel": wp.vec3, "omega": wp.vec3, "gate": wp.vec3, "gate_prev": wp.vec3, "quat": wp.quat,
             "motor_pos": wp.vec3, "motor_axis": wp.vec3, "inertia": wp.mat33, "inertia_inv": wp.mat33}

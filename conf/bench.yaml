@@ -1,0 +1,17 @@
+# hexdesign-bench: throughput benchmarks. target=sim (warp step vs the same step in torch eager) or target=repair.
+defaults:
+  - bench_schema
+  - task: task_b
+  - motor: first_order
+  - sim: default
+  - airframe: default
+  - _self_
+
+target: sim
+device: cpu
+sizes: [4096, 65536, 1048576]
+steps: 200                 # timed steps per size (after warm-up)
+eager_max_n: 1048576       # skip the torch-eager side above this size
+designs: [planar, franchi, shen, rajappa]  # environments are split evenly over these airframes
+repair_designs: 50         # target=repair: random hex15 designs
+seed: 0

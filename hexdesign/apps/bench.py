@@ -1,0 +1,69 @@
+"""hexdesign-bench: print a throughput table and write summary.json (target=sim or target=repair)."""
+
+from __future__ import annotations
+
+import platform
+
+import hydra
+import torch
+from hydra import compose
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+import hexdesign.config  # noqa: F401
+from hexdesign.apps.common import run_dir, user_errors_exit, write_json
+from hexdesign.design.build import build_airframe
+from hexdesign.errors import ConfigError
+
+
+def _device_name(device: str) -> str:
+    if device.startswith("cuda"):
+        return torch.cuda.get_device_name(torch.device(device))
+    return f"{platform.processor() or platform.machine()} ({torch.get_num_threads()} threads)"
+
+
+def load_design(name: str, overrides=()):
+    return OmegaConf.to_object(compose(config_name="inspect", overrides=[f"design={name}", *overrides])).design
+
+
+def run_sim(cfg) -> dict:
+    from hexdesign.bench.sim import bench_sim
+
+    airframes = [build_airframe(load_design(n), cfg.airframe).airframe for n in cfg.designs]
+    print(f"{'n':>9} {'warp steps/s':>14} {'torch eager':>14} {'ratio':>7} {'GB/s':>8}")
+
+    def show(r):
+        eager = f"{r['torch_eager_steps_per_s']:.3e}" if r["torch_eager_steps_per_s"] else "-"
+        ratio = f"{r['speedup_vs_eager']:.1f}" if r["speedup_vs_eager"] else "-"
+        print(f"{r['n']:>9} {r['steps_per_s']:>14.3e} {eager:>14} {ratio:>7} {r['effective_GB_per_s']:>8.1f}", flush=True)
+
+    rows = bench_sim(airframes, cfg.sizes, cfg.steps, cfg.device, cfg.task, cfg.motor, cfg.sim, cfg.eager_max_n, cfg.seed, show)
+    return {"target": "sim", "device_name": _device_name(cfg.device), "designs": list(cfg.designs), "results": rows}
+
+
+def run_repair(cfg) -> dict:
+    from hexdesign.bench.repair import bench_repair
+
+    torch.set_num_threads(1)
+    enc = load_design("hex15")
+    with tqdm(total=cfg.repair_designs, desc="repair", unit="design") as bar:
+        res = bench_repair(enc, cfg.airframe, cfg.repair_designs, cfg.seed, progress=bar.update)
+    print(f"repair of {res['n_designs']} random hex15 designs: median {res['median_s']:.3f} s, p95 {res['p95_s']:.3f} s, "
+          f"repaired {100 * res['fraction_repaired']:.0f} %, median = {res['median_over_mass_properties']:.0f}x one mass-properties call")
+    return {"target": "repair", "device_name": _device_name("cpu"), **res}
+
+
+@hydra.main(version_base="1.3", config_path="../../conf", config_name="bench")
+@user_errors_exit
+def main(dcfg: DictConfig) -> None:
+    cfg = OmegaConf.to_object(dcfg)
+    runners = {"sim": run_sim, "repair": run_repair}
+    if cfg.target not in runners:
+        raise ConfigError("target", f"must be one of {sorted(runners)}, got '{cfg.target}'")
+    summary = runners[cfg.target](cfg)
+    path = write_json(run_dir() / "summary.json", summary)
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()

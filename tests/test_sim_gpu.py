@@ -1,0 +1,27 @@
+"""The same kernels on CUDA (with CUDA-graph replay) agree with the CPU run. Skipped without a GPU."""
+
+import numpy as np
+import pytest
+import torch
+
+from hexdesign.sim.config import SimConfig
+from tests.simutil import make_sim, random_airframe
+
+pytestmark = pytest.mark.gpu
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_cuda_graph_step_matches_cpu_step():
+    rng = np.random.default_rng(0)
+    afs = [random_airframe(rng, name=f"r{i}") for i in range(3)]
+    sims = {d: make_sim(afs, 512, sim=SimConfig(device=d, cuda_graph=True), seed=4) for d in ("cpu", "cuda")}
+    gen = torch.Generator().manual_seed(1)
+    for t in range(40):
+        act = 0.1 + 0.5 * torch.randn(sims["cpu"].num_envs, 6, generator=gen)
+        for d, s in sims.items():
+            s.actions.copy_(act.to(d))
+            s.step()
+        for k in ["pos", "vel", "omega", "obs", "reward"]:
+            a, b = getattr(sims["cpu"], k), getattr(sims["cuda"], k).cpu()
+            np.testing.assert_allclose(b.numpy(), a.numpy(), rtol=1e-3, atol=1e-3, err_msg=f"{k} at step {t}")
+    assert sims["cuda"]._graph is not None
