@@ -79,6 +79,8 @@ class Simulator:
         motor.validate()
         self.task, self.motor, self.cfg = task, motor, sim
         self.device = torch.device(sim.device)
+        if self.device.type == "cuda" and self.device.index is None:
+            self.device = torch.device("cuda", torch.cuda.current_device())
         self.wp_device = wp.device_from_torch(self.device)
         self.design_id = torch.as_tensor(np.asarray(design_id), dtype=torch.int32, device=self.device)
         self.num_envs = int(self.design_id.numel())
