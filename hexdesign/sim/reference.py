@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 from array_api_compat import array_namespace
+from array_api_compat import device as device_of
 
 from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
 
@@ -58,8 +59,8 @@ def observe(xp, gate, pos, quat, vel, omega):
 
 
 def initial_state(xp, rand, n, task: TaskConfig, like):
-    lo = xp.asarray([task.init_x_m[0], task.init_y_m[0], task.init_z_m[0]], dtype=like.dtype, device=like.device if hasattr(like, "device") else None)
-    hi = xp.asarray([task.init_x_m[1], task.init_y_m[1], task.init_z_m[1]], dtype=like.dtype, device=lo.device if hasattr(lo, "device") else None)
+    lo = xp.asarray([task.init_x_m[0], task.init_y_m[0], task.init_z_m[0]], dtype=like.dtype, device=device_of(like))
+    hi = xp.asarray([task.init_x_m[1], task.init_y_m[1], task.init_z_m[1]], dtype=like.dtype, device=device_of(like))
     pos = lo + (hi - lo) * rand(n, 3)
     yaw = _uniform(rand, -math.radians(task.init_yaw_deg), math.radians(task.init_yaw_deg), n)
     z = xp.zeros_like(yaw)
@@ -103,7 +104,7 @@ def step(state: dict, params: dict, actions, task: TaskConfig, motor: MotorConfi
     rate = _norm(xp, w)
     w = w * xp.where(rate > sim.max_body_rate_rad_s, sim.max_body_rate_rad_s / xp.maximum(rate, 1e-30), 1.0)[:, None]
     acc = _matvec(xp, quat_to_matrix(xp, q), force) / g["mass"][:, None]
-    acc = acc + xp.asarray([0.0, 0.0, -9.81], dtype=acc.dtype)
+    acc = acc + xp.asarray([0.0, 0.0, -9.81], dtype=acc.dtype, device=device_of(acc))
     v = v + dt * acc
     p = p0 + dt * v
     angle = _norm(xp, w) * dt
