@@ -9,7 +9,12 @@ Each environment reads its airframe through `design_id`, so one launch holds man
 
 from __future__ import annotations
 
+import os
+
 import warp as wp
+
+# No gradients are taken through the simulator; fast math is an opt-in for benchmarking.
+wp.set_module_options({"enable_backward": False, "fast_math": os.environ.get("HEXDESIGN_WARP_FAST_MATH") == "1"})
 
 MOTOR_FIRST_ORDER = 0
 MOTOR_SECOND_ORDER = 1
@@ -88,8 +93,8 @@ def step_kernel(
     n_max: wp.array(dtype=float),
     # motor model (shared)
     motor_kind: int,
-    tau_up: float,
-    tau_down: float,
+    decay_up: float,  # exp(-dt / tau_up): the exact first-order step, computed once on the host
+    decay_down: float,
     wn: float,
     zeta: float,
     rate_limit: float,
@@ -163,10 +168,10 @@ def step_kernel(
         cmd = lo + 0.5 * (a + 1.0) * (hi - lo)
         n = speed[k, i]
         if motor_kind == MOTOR_FIRST_ORDER:
-            tau = tau_down
+            decay = decay_down
             if cmd > n:
-                tau = tau_up
-            n = cmd + (n - cmd) * wp.exp(-dt / tau)
+                decay = decay_up
+            n = cmd + (n - cmd) * decay
         else:
             nd = speed_rate[k, i]
             ndd = wn * wn * (cmd - n) - 2.0 * zeta * wn * nd

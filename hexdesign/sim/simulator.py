@@ -183,7 +183,7 @@ class Simulator:
             w["design_id"], w["motor_pos"], w["motor_axis"], w["motor_spin"], w["mass"], w["inertia"], w["inertia_inv"],
             w["k_f"], w["c_q"], w["n_min"], w["n_max"],
             kernels.MOTOR_FIRST_ORDER if mo.kind == "first_order" else kernels.MOTOR_SECOND_ORDER,
-            mo.tau_up_s, mo.tau_down_s, mo.wn_rad_s, mo.zeta, mo.rate_limit_rps_per_s,
+            math.exp(-self.cfg.dt_s / mo.tau_up_s), math.exp(-self.cfg.dt_s / mo.tau_down_s), mo.wn_rad_s, mo.zeta, mo.rate_limit_rps_per_s,
             self.cfg.dt_s, self.cfg.max_body_rate_rad_s, self.episode_steps, 0.5 * t.gate_size_m, *self._task_gate_args(),
             *self._init_args(), math.cos(math.radians(t.crash_tilt_deg)), t.c_crash_min, w["curriculum"],
             w["actions"], w["pos"], w["quat"], w["vel"], w["omega"], w["speed"], w["speed_rate"], w["gate"],
