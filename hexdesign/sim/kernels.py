@@ -9,12 +9,10 @@ Each environment reads its airframe through `design_id`, so one launch holds man
 
 from __future__ import annotations
 
-import os
-
 import warp as wp
 
-# No gradients are taken through the simulator; fast math is an opt-in for benchmarking.
-wp.set_module_options({"enable_backward": False, "fast_math": os.environ.get("HEXDESIGN_WARP_FAST_MATH") == "1"})
+# No gradients are taken through the simulator.
+wp.set_module_options({"enable_backward": False})
 
 MOTOR_FIRST_ORDER = 0
 MOTOR_SECOND_ORDER = 1
@@ -77,258 +75,273 @@ def observe(s: wp.vec3, p: wp.vec3, q: wp.quat, v: wp.vec3, w: wp.vec3):
     return wp.vector(rel[0], rel[1], rel[2], R[0, 0], R[1, 0], R[2, 0], R[0, 1], R[1, 1], R[2, 1], v[0], v[1], v[2], w[0], w[1], w[2], length=15, dtype=float)
 
 
-@wp.kernel
-def step_kernel(
-    # per-design airframe parameters (D designs, M motors)
-    design_id: wp.array(dtype=wp.int32),
-    motor_pos: wp.array2d(dtype=wp.vec3),  # relative to the centre of mass, body frame
-    motor_axis: wp.array2d(dtype=wp.vec3),
-    motor_spin: wp.array2d(dtype=float),
-    mass: wp.array(dtype=float),
-    inertia: wp.array(dtype=wp.mat33),
-    inertia_inv: wp.array(dtype=wp.mat33),
-    k_f: wp.array(dtype=float),
-    c_q: wp.array(dtype=float),
-    n_min: wp.array(dtype=float),
-    n_max: wp.array(dtype=float),
-    # motor model (shared)
-    motor_kind: int,
-    decay_up: float,  # exp(-dt / tau_up): the exact first-order step, computed once on the host
-    decay_down: float,
-    wn: float,
-    zeta: float,
-    rate_limit: float,
-    # simulation and task constants
-    dt: float,
-    max_rate: float,
-    episode_steps: int,
-    gate_half: float,
-    spacing: float,
-    lat_lo: float,
-    lat_hi: float,
-    ver_lo: float,
-    ver_hi: float,
-    jump_p: float,
-    jlat_lo: float,
-    jlat_hi: float,
-    jver_lo: float,
-    jver_hi: float,
-    init_lo: wp.vec3,
-    init_hi: wp.vec3,
-    init_yaw: float,
-    init_vel: float,
-    init_rate: float,
-    crash_tilt_cos: float,
-    c_crash_min: float,
-    curriculum: wp.array(dtype=float),  # [c], a device scalar so CUDA graphs stay valid as c changes
-    # inputs
-    actions: wp.array2d(dtype=float),
-    # state (read and written)
-    pos: wp.array(dtype=wp.vec3),
-    quat: wp.array(dtype=wp.quat),
-    vel: wp.array(dtype=wp.vec3),
-    omega: wp.array(dtype=wp.vec3),
-    speed: wp.array2d(dtype=float),
-    speed_rate: wp.array2d(dtype=float),
-    gate: wp.array(dtype=wp.vec3),
-    gate_prev: wp.array(dtype=wp.vec3),
-    d_best: wp.array(dtype=float),
-    steps: wp.array(dtype=wp.int32),
-    crossed: wp.array(dtype=wp.int32),
-    missed: wp.array(dtype=wp.int32),
-    rng_state: wp.array(dtype=wp.uint32),
-    # outputs
-    obs: wp.array2d(dtype=float),
-    final_obs: wp.array2d(dtype=float),
-    reward: wp.array(dtype=float),
-    terminated: wp.array(dtype=wp.uint8),
-    truncated: wp.array(dtype=wp.uint8),
-    gate_event: wp.array(dtype=float),  # instantaneous task performance: crossed - 10 missed this step
-    ep_crossed: wp.array(dtype=float),  # set when an episode ends: its counters
-    ep_missed: wp.array(dtype=float),
-):
-    i = wp.tid()
-    d = design_id[i]
-    c = curriculum[0]
-    n_mot = motor_pos.shape[1]  # per-environment arrays with a motor or observation index are stored (K, N): coalesced
+def _make_step_kernel(n_motors: int, fast_math: bool):
+    @wp.kernel(module="unique", module_options={"enable_backward": False, "fast_math": fast_math})
+    def step_kernel(
+        # per-design airframe parameters (D designs, M motors)
+        design_id: wp.array(dtype=wp.int32),
+        motor_pos: wp.array2d(dtype=wp.vec3),  # relative to the centre of mass, body frame
+        motor_axis: wp.array2d(dtype=wp.vec3),
+        motor_spin: wp.array2d(dtype=float),
+        mass: wp.array(dtype=float),
+        inertia: wp.array(dtype=wp.mat33),
+        inertia_inv: wp.array(dtype=wp.mat33),
+        k_f: wp.array(dtype=float),
+        c_q: wp.array(dtype=float),
+        n_min: wp.array(dtype=float),
+        n_max: wp.array(dtype=float),
+        # motor model (shared)
+        motor_kind: int,
+        decay_up: float,  # exp(-dt / tau_up): the exact first-order step, computed once on the host
+        decay_down: float,
+        wn: float,
+        zeta: float,
+        rate_limit: float,
+        # simulation and task constants
+        dt: float,
+        max_rate: float,
+        episode_steps: int,
+        gate_half: float,
+        spacing: float,
+        lat_lo: float,
+        lat_hi: float,
+        ver_lo: float,
+        ver_hi: float,
+        jump_p: float,
+        jlat_lo: float,
+        jlat_hi: float,
+        jver_lo: float,
+        jver_hi: float,
+        init_lo: wp.vec3,
+        init_hi: wp.vec3,
+        init_yaw: float,
+        init_vel: float,
+        init_rate: float,
+        crash_tilt_cos: float,
+        c_crash_min: float,
+        curriculum: wp.array(dtype=float),  # [c], a device scalar so CUDA graphs stay valid as c changes
+        # inputs
+        actions: wp.array2d(dtype=float),
+        # state (read and written)
+        pos: wp.array(dtype=wp.vec3),
+        quat: wp.array(dtype=wp.quat),
+        vel: wp.array(dtype=wp.vec3),
+        omega: wp.array(dtype=wp.vec3),
+        speed: wp.array2d(dtype=float),
+        speed_rate: wp.array2d(dtype=float),
+        gate: wp.array(dtype=wp.vec3),
+        gate_prev: wp.array(dtype=wp.vec3),
+        d_best: wp.array(dtype=float),
+        steps: wp.array(dtype=wp.int32),
+        crossed: wp.array(dtype=wp.int32),
+        missed: wp.array(dtype=wp.int32),
+        rng_state: wp.array(dtype=wp.uint32),
+        # outputs
+        obs: wp.array2d(dtype=float),
+        final_obs: wp.array2d(dtype=float),
+        reward: wp.array(dtype=float),
+        terminated: wp.array(dtype=wp.uint8),
+        truncated: wp.array(dtype=wp.uint8),
+        gate_event: wp.array(dtype=float),  # instantaneous task performance: crossed - 10 missed this step
+        ep_crossed: wp.array(dtype=float),  # set when an episode ends: its counters
+        ep_missed: wp.array(dtype=float),
+    ):
+        i = wp.tid()
+        d = design_id[i]
+        c = curriculum[0]
+            # per-environment arrays with a motor or observation index are stored (K, N): coalesced loads
 
-    p0 = pos[i]
-    q = quat[i]
-    v = vel[i]
-    w = omega[i]
-    s = gate[i]
+        p0 = pos[i]
+        q = quat[i]
+        v = vel[i]
+        w = omega[i]
+        s = gate[i]
 
-    # --- motors and wrench (body frame, about the centre of mass)
-    force = wp.vec3(0.0)
-    torque = wp.vec3(0.0)
-    lo = n_min[d]
-    hi = n_max[d]
-    for k in range(n_mot):
-        a = wp.clamp(actions[k, i], -1.0, 1.0)
-        cmd = lo + 0.5 * (a + 1.0) * (hi - lo)
-        n = speed[k, i]
-        if motor_kind == MOTOR_FIRST_ORDER:
-            decay = decay_down
-            if cmd > n:
-                decay = decay_up
-            n = cmd + (n - cmd) * decay
-        else:
-            nd = speed_rate[k, i]
-            ndd = wn * wn * (cmd - n) - 2.0 * zeta * wn * nd
-            nd = wp.clamp(nd + dt * ndd, -rate_limit, rate_limit)
-            n = n + dt * nd
-            if n < lo or n > hi:
-                nd = 0.0
-            speed_rate[k, i] = nd
-        n = wp.clamp(n, lo, hi)
-        speed[k, i] = n
-        thrust = k_f[d] * n * n
-        u = motor_axis[d, k]
-        f = thrust * u
-        force = force + f
-        torque = torque + wp.cross(motor_pos[d, k], f) - (motor_spin[d, k] * c_q[d] * thrust) * u
+        # --- motors and wrench (body frame, about the centre of mass)
+        force = wp.vec3(0.0)
+        torque = wp.vec3(0.0)
+        lo = n_min[d]
+        hi = n_max[d]
+        for k in range(wp.static(n_motors)):  # unrolled: the motor count is a compile-time constant
+            a = wp.clamp(actions[k, i], -1.0, 1.0)
+            cmd = lo + 0.5 * (a + 1.0) * (hi - lo)
+            n = speed[k, i]
+            if motor_kind == MOTOR_FIRST_ORDER:
+                decay = decay_down
+                if cmd > n:
+                    decay = decay_up
+                n = cmd + (n - cmd) * decay
+            else:
+                nd = speed_rate[k, i]
+                ndd = wn * wn * (cmd - n) - 2.0 * zeta * wn * nd
+                nd = wp.clamp(nd + dt * ndd, -rate_limit, rate_limit)
+                n = n + dt * nd
+                if n < lo or n > hi:
+                    nd = 0.0
+                speed_rate[k, i] = nd
+            n = wp.clamp(n, lo, hi)
+            speed[k, i] = n
+            thrust = k_f[d] * n * n
+            u = motor_axis[d, k]
+            f = thrust * u
+            force = force + f
+            torque = torque + wp.cross(motor_pos[d, k], f) - (motor_spin[d, k] * c_q[d] * thrust) * u
 
-    # --- rigid body: midpoint rule for the body rates (the gyroscopic term makes explicit Euler
-    # gain energy), semi-implicit Euler for translation, exact rotation for the new body rate
-    J = inertia[d]
-    Ji = inertia_inv[d]
-    w_half = w + (0.5 * dt) * (Ji * (torque - wp.cross(w, J * w)))
-    w = w + dt * (Ji * (torque - wp.cross(w_half, J * w_half)))
-    rate = wp.length(w)
-    if rate > max_rate:
-        w = w * (max_rate / rate)
-    acc = wp.quat_rotate(q, force) / mass[d] + wp.vec3(0.0, 0.0, -9.81)
-    v = v + dt * acc
-    p = p0 + dt * v
-    q = quat_rotate_exp(q, w, dt)
+        # --- rigid body: midpoint rule for the body rates (the gyroscopic term makes explicit Euler
+        # gain energy), semi-implicit Euler for translation, exact rotation for the new body rate
+        J = inertia[d]
+        Ji = inertia_inv[d]
+        w_half = w + (0.5 * dt) * (Ji * (torque - wp.cross(w, J * w)))
+        w = w + dt * (Ji * (torque - wp.cross(w_half, J * w_half)))
+        rate = wp.length(w)
+        if rate > max_rate:
+            w = w * (max_rate / rate)
+        acc = wp.quat_rotate(q, force) / mass[d] + wp.vec3(0.0, 0.0, -9.81)
+        v = v + dt * acc
+        p = p0 + dt * v
+        q = quat_rotate_exp(q, w, dt)
 
-    # --- gates: plane x = s.x crossed this step, inside or outside the square
-    ev_cross = 0.0
-    ev_miss = 0.0
-    s_prev = gate_prev[i]
-    d_prev = wp.length(p0 - s)
-    if p0[0] < s[0] and p[0] >= s[0]:
-        t = (s[0] - p0[0]) / (p[0] - p0[0])
-        hit = p0 + t * (p - p0)
-        if wp.abs(hit[1] - s[1]) <= gate_half and wp.abs(hit[2] - s[2]) <= gate_half:
-            ev_cross = 1.0
-        else:
-            ev_miss = 1.0
-        s_prev = s
-        offset, rng = sample_gate_offset(rng_state[i], spacing, lat_lo, lat_hi, ver_lo, ver_hi, jump_p, jlat_lo, jlat_hi, jver_lo, jver_hi)
-        s = s + offset
-        rng_state[i] = rng
+        # --- gates: plane x = s.x crossed this step, inside or outside the square
+        ev_cross = 0.0
+        ev_miss = 0.0
+        s_prev = gate_prev[i]
         d_prev = wp.length(p0 - s)
-        d_best[i] = d_prev
-    n_cross = crossed[i] + int(ev_cross)
-    n_miss = missed[i] + int(ev_miss)
+        if p0[0] < s[0] and p[0] >= s[0]:
+            t = (s[0] - p0[0]) / (p[0] - p0[0])
+            hit = p0 + t * (p - p0)
+            if wp.abs(hit[1] - s[1]) <= gate_half and wp.abs(hit[2] - s[2]) <= gate_half:
+                ev_cross = 1.0
+            else:
+                ev_miss = 1.0
+            s_prev = s
+            offset, rng = sample_gate_offset(rng_state[i], spacing, lat_lo, lat_hi, ver_lo, ver_hi, jump_p, jlat_lo, jlat_hi, jver_lo, jver_hi)
+            s = s + offset
+            rng_state[i] = rng
+            d_prev = wp.length(p0 - s)
+            d_best[i] = d_prev
+        n_cross = crossed[i] + int(ev_cross)
+        n_miss = missed[i] + int(ev_miss)
 
-    # --- reward terms (paper §III-E, DESIGN.md §8)
-    dist = wp.length(p - s)
-    best = wp.min(d_best[i], dist)
-    r_pos = (d_prev - dist) * (1.0 - c)
+        # --- reward terms (paper §III-E, DESIGN.md §8)
+        dist = wp.length(p - s)
+        best = wp.min(d_best[i], dist)
+        r_pos = (d_prev - dist) * (1.0 - c)
 
-    # corridor swept by the gate square from s_prev to s, and the box holding both squares
-    x_lo = wp.min(s_prev[0], s[0])
-    x_hi = wp.max(s_prev[0], s[0])
-    span = s[0] - s_prev[0]
-    fr = 0.0
-    if wp.abs(span) > 1.0e-9:
-        fr = wp.clamp((p[0] - s_prev[0]) / span, 0.0, 1.0)
-    cy = s_prev[1] + fr * (s[1] - s_prev[1])
-    cz = s_prev[2] + fr * (s[2] - s_prev[2])
-    dy = wp.max(wp.abs(p[1] - cy) - gate_half, 0.0)
-    dz = wp.max(wp.abs(p[2] - cz) - gate_half, 0.0)
-    in_x = p[0] >= x_lo and p[0] <= x_hi
-    out_box = (
-        not in_x
-        or p[1] < wp.min(s_prev[1], s[1]) - gate_half
-        or p[1] > wp.max(s_prev[1], s[1]) + gate_half
-        or p[2] < wp.min(s_prev[2], s[2]) - gate_half
-        or p[2] > wp.max(s_prev[2], s[2]) + gate_half
-    )
-    p_path = 0.0
-    if out_box:
-        p_path = 1.0
-    elif dy > 0.0 or dz > 0.0:
-        ahead = s[0] - p[0]
-        p_path = 1.0
-        if ahead > 1.0e-9:
-            p_path = wp.clamp(2.0 * wp.max(dy, dz) / ahead, 0.0, 1.0)
+        # corridor swept by the gate square from s_prev to s, and the box holding both squares
+        x_lo = wp.min(s_prev[0], s[0])
+        x_hi = wp.max(s_prev[0], s[0])
+        span = s[0] - s_prev[0]
+        fr = 0.0
+        if wp.abs(span) > 1.0e-9:
+            fr = wp.clamp((p[0] - s_prev[0]) / span, 0.0, 1.0)
+        cy = s_prev[1] + fr * (s[1] - s_prev[1])
+        cz = s_prev[2] + fr * (s[2] - s_prev[2])
+        dy = wp.max(wp.abs(p[1] - cy) - gate_half, 0.0)
+        dz = wp.max(wp.abs(p[2] - cz) - gate_half, 0.0)
+        in_x = p[0] >= x_lo and p[0] <= x_hi
+        out_box = (
+            not in_x
+            or p[1] < wp.min(s_prev[1], s[1]) - gate_half
+            or p[1] > wp.max(s_prev[1], s[1]) + gate_half
+            or p[2] < wp.min(s_prev[2], s[2]) - gate_half
+            or p[2] > wp.max(s_prev[2], s[2]) + gate_half
+        )
+        p_path = 0.0
+        if out_box:
+            p_path = 1.0
+        elif dy > 0.0 or dz > 0.0:
+            ahead = s[0] - p[0]
+            p_path = 1.0
+            if ahead > 1.0e-9:
+                p_path = wp.clamp(2.0 * wp.max(dy, dz) / ahead, 0.0, 1.0)
 
-    R = wp.quat_to_matrix(q)
-    cos_z = wp.clamp(R[2, 2], -1.0, 1.0)
-    cos_y = wp.clamp(R[1, 1], -1.0, 1.0)
-    alpha_z = wp.acos(cos_z)
-    alpha_y = wp.acos(cos_y)
+        R = wp.quat_to_matrix(q)
+        cos_z = wp.clamp(R[2, 2], -1.0, 1.0)
+        cos_y = wp.clamp(R[1, 1], -1.0, 1.0)
+        alpha_z = wp.acos(cos_z)
+        alpha_y = wp.acos(cos_y)
 
-    crash_dist = dist > best + 0.5 + 2.0 * c
-    crash_tilt = cos_z < crash_tilt_cos
-    finite = wp.isfinite(p) and wp.isfinite(v) and wp.isfinite(w) and wp.isfinite(q)
-    n_crash = 0.0
-    if crash_dist or not finite:
-        n_crash = n_crash + 1.0
-    if crash_tilt:
-        n_crash = n_crash + 1.0
+        crash_dist = dist > best + 0.5 + 2.0 * c
+        crash_tilt = cos_z < crash_tilt_cos
+        finite = wp.isfinite(p) and wp.isfinite(v) and wp.isfinite(w) and wp.isfinite(q)
+        n_crash = 0.0
+        if crash_dist or not finite:
+            n_crash = n_crash + 1.0
+        if crash_tilt:
+            n_crash = n_crash + 1.0
 
-    r = r_pos
-    r = r - 2.0 * wp.max(wp.abs(r_pos) * p_path, 0.0) * (1.0 - c)
-    r = r - 2.0 * wp.max(dist - best - 0.5, 0.0)
-    r = r - 2.0 * wp.max(wp.length(w) - 10.0, 0.0)
-    r = r - 2.0 * wp.max(alpha_z - 0.5 * wp.pi, 0.0) - 0.01 * alpha_y
-    r = r - 100.0 * n_crash * wp.max(c, c_crash_min)
-    inst = ev_cross - 10.0 * ev_miss
-    r = r + 10.0 * inst
-    if not finite:
-        r = -100.0 * wp.max(c, c_crash_min)
+        r = r_pos
+        r = r - 2.0 * wp.max(wp.abs(r_pos) * p_path, 0.0) * (1.0 - c)
+        r = r - 2.0 * wp.max(dist - best - 0.5, 0.0)
+        r = r - 2.0 * wp.max(wp.length(w) - 10.0, 0.0)
+        r = r - 2.0 * wp.max(alpha_z - 0.5 * wp.pi, 0.0) - 0.01 * alpha_y
+        r = r - 100.0 * n_crash * wp.max(c, c_crash_min)
+        inst = ev_cross - 10.0 * ev_miss
+        r = r + 10.0 * inst
+        if not finite:
+            r = -100.0 * wp.max(c, c_crash_min)
 
-    step_no = steps[i] + 1
-    term = n_crash > 0.0
-    trunc = (not term) and step_no >= episode_steps
+        step_no = steps[i] + 1
+        term = n_crash > 0.0
+        trunc = (not term) and step_no >= episode_steps
 
-    reward[i] = r
-    gate_event[i] = inst
-    terminated[i] = wp.uint8(0)
-    truncated[i] = wp.uint8(0)
-    if term:
-        terminated[i] = wp.uint8(1)
-    if trunc:
-        truncated[i] = wp.uint8(1)
+        reward[i] = r
+        gate_event[i] = inst
+        terminated[i] = wp.uint8(0)
+        truncated[i] = wp.uint8(0)
+        if term:
+            terminated[i] = wp.uint8(1)
+        if trunc:
+            truncated[i] = wp.uint8(1)
 
-    # observation of the post-step state (kept in final_obs for bootstrapping when the episode ends)
-    o = observe(s, p, q, v, w)
-
-    if term or trunc:
-        for j in range(15):
-            final_obs[j, i] = o[j]
-        ep_crossed[i] = float(n_cross)
-        ep_missed[i] = float(n_miss)
-        # --- auto-reset: the paper's initial-state ranges; the first gate is at the world origin
-        p, q, v, w, rng = initial_state(rng_state[i], init_lo, init_hi, init_yaw, init_vel, init_rate)
-        rng_state[i] = rng
-        s = wp.vec3(0.0, 0.0, 0.0)
-        s_prev = p
-        best = wp.length(p - s)
-        step_no = 0
-        n_cross = 0
-        n_miss = 0
-        for k in range(n_mot):
-            speed[k, i] = n_min[d]
-            speed_rate[k, i] = 0.0
+        # observation of the post-step state (kept in final_obs for bootstrapping when the episode ends)
         o = observe(s, p, q, v, w)
 
-    for j in range(15):
-        obs[j, i] = o[j]
-    pos[i] = p
-    quat[i] = q
-    vel[i] = v
-    omega[i] = w
-    gate[i] = s
-    gate_prev[i] = s_prev
-    d_best[i] = best
-    steps[i] = step_no
-    crossed[i] = n_cross
-    missed[i] = n_miss
+        if term or trunc:
+            for j in range(15):
+                final_obs[j, i] = o[j]
+            ep_crossed[i] = float(n_cross)
+            ep_missed[i] = float(n_miss)
+            # --- auto-reset: the paper's initial-state ranges; the first gate is at the world origin
+            p, q, v, w, rng = initial_state(rng_state[i], init_lo, init_hi, init_yaw, init_vel, init_rate)
+            rng_state[i] = rng
+            s = wp.vec3(0.0, 0.0, 0.0)
+            s_prev = p
+            best = wp.length(p - s)
+            step_no = 0
+            n_cross = 0
+            n_miss = 0
+            for k in range(wp.static(n_motors)):  # unrolled: the motor count is a compile-time constant
+                speed[k, i] = n_min[d]
+                speed_rate[k, i] = 0.0
+            o = observe(s, p, q, v, w)
+
+        for j in range(15):
+            obs[j, i] = o[j]
+        pos[i] = p
+        quat[i] = q
+        vel[i] = v
+        omega[i] = w
+        gate[i] = s
+        gate_prev[i] = s_prev
+        d_best[i] = best
+        steps[i] = step_no
+        crossed[i] = n_cross
+        missed[i] = n_miss
+
+    return step_kernel
+
+
+_STEP_KERNELS: dict = {}
+
+
+def step_kernel_for(n_motors: int, fast_math: bool = False):
+    """The fused step kernel specialised (and unrolled) for a motor count; compiled once per variant.
+    fast_math selects CUDA's approximate math (no effect on CPU builds)."""
+    key = (n_motors, fast_math)
+    if key not in _STEP_KERNELS:
+        _STEP_KERNELS[key] = _make_step_kernel(n_motors, fast_math)
+    return _STEP_KERNELS[key]
 
 
 @wp.kernel

@@ -90,6 +90,7 @@ class Simulator:
         if self.num_envs == 0 or int(self.design_id.min()) < 0 or int(self.design_id.max()) >= self.num_designs:
             raise ValueError("design_id must index the given airframes")
         self.episode_steps = int(round(task.episode_s / sim.dt_s))
+        self._step_kernel = kernels.step_kernel_for(self.num_motors, sim.fast_math)
         self._alloc()
         self._graph = None
         self.reset(seed)
@@ -193,7 +194,7 @@ class Simulator:
         ]
 
     def _launch_step(self) -> None:
-        wp.launch(kernels.step_kernel, dim=self.num_envs, inputs=self._step_inputs(), device=self.wp_device)
+        wp.launch(self._step_kernel, dim=self.num_envs, inputs=self._step_inputs(), device=self.wp_device, block_dim=self.cfg.block_dim)
 
     def step(self, actions: torch.Tensor | None = None) -> None:
         """Advance every environment one control step. Pass actions, or write them into `self.actions`."""
