@@ -17,6 +17,8 @@ from omegaconf import MISSING
 from hexdesign.design.airframe import AirframeConstants
 from hexdesign.design.baselines import BaselineDesign
 from hexdesign.design.encoding import MirroredEncoding
+from hexdesign.evaluation.config import EvaluationConfig
+from hexdesign.rl.config import PPOConfig
 from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
 
 
@@ -48,6 +50,21 @@ class BenchConfig:
     airframe: AirframeConstants = field(default_factory=AirframeConstants)
 
 
+@dataclass
+class EvaluateConfig:
+    """`hexdesign-evaluate`: closed-loop task performance of one airframe."""
+
+    design: Any = MISSING
+    airframe: AirframeConstants = field(default_factory=AirframeConstants)
+    task: TaskConfig = field(default_factory=TaskConfig)
+    motor: MotorConfig = field(default_factory=MotorConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
+    repair_seed: int = 0
+    baseline_episodes: int = 1024  # episodes of the untrained policy, measured in the same run
+
+
 def register(group: str | None, name: str, node) -> None:
     ConfigStore.instance().store(group=group, name=name, node=node)
 
@@ -59,7 +76,10 @@ def register_schemas() -> None:
     register("task", "task_schema", TaskConfig)
     register("motor", "motor_schema", MotorConfig)
     register("sim", "sim_schema", SimConfig)
+    register("ppo", "ppo_schema", PPOConfig)
+    register("evaluation", "evaluation_schema", EvaluationConfig)
     register(None, "inspect_schema", InspectConfig)
+    register(None, "evaluate_schema", EvaluateConfig)
     register(None, "bench_schema", BenchConfig)
 
 

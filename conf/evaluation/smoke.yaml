@@ -1,0 +1,17 @@
+# @package _global_
+# CPU smoke (2 cores, a few minutes): shows that the pipeline learns, not the paper's numbers.
+# It also selects the easier task=smoke variant (1 m gates), the scaled-down ppo=smoke and the CPU.
+defaults:
+  - override /task: smoke
+  - override /ppo: smoke
+
+sim:
+  device: cpu
+evaluation:
+  name: smoke
+  seeds: 2
+  epochs: [150, 150]
+  keep: [1, 1]
+  ranking_episodes: 256
+  final_episodes: 1024
+  log_every: 5

@@ -1,0 +1,26 @@
+# PPO (DESIGN.md §9): the authors' rl_games settings. Any field: ppo.lr=1e-4, ppo.envs_per_seed=4096, ...
+defaults:
+  - ppo_schema
+  - _self_
+
+envs_per_seed: 8192
+horizon: 16
+minibatch_size: 16384
+update_epochs: 4
+hidden: [64, 64, 64]
+lr: 3.0e-4
+kl_target: 0.008
+gamma: 0.995
+gae_lambda: 0.95
+clip: 0.2
+value_clip: 0.2
+value_coef: 2.0
+entropy_coef: 0.0
+bounds_coef: 1.0e-4
+max_grad_norm: 1.0
+obs_clip: 5.0
+normalize_value: true
+curriculum_start: 100
+curriculum_length: 400
+smooth_temporal_coef: 0.0
+smooth_spatial_coef: 0.0

@@ -1,0 +1,51 @@
+"""PPO settings (conf/ppo/). Defaults follow the authors' rl_games setup (DESIGN.md §9)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import List
+
+from hexdesign.errors import ConfigError
+
+
+@dataclass
+class PPOConfig:
+    envs_per_seed: int = 8192
+    horizon: int = 16  # rollout steps per epoch
+    minibatch_size: int = 16384  # transitions per minibatch, per seed
+    update_epochs: int = 4  # passes over each rollout
+    hidden: List[int] = field(default_factory=lambda: [64, 64, 64])  # tanh MLPs for policy and value
+    lr: float = 3e-4
+    kl_target: float = 0.008  # KL-adaptive learning rate (rl_games): /1.5 above 2x, *1.5 below 0.5x
+    lr_min: float = 1e-6
+    lr_max: float = 1e-2
+    gamma: float = 0.995
+    gae_lambda: float = 0.95
+    clip: float = 0.2
+    value_clip: float = 0.2
+    value_coef: float = 2.0
+    entropy_coef: float = 0.0
+    bounds_coef: float = 1e-4  # penalty on action means beyond +-1.1
+    max_grad_norm: float = 1.0
+    obs_clip: float = 5.0  # after normalization
+    init_log_std: float = 0.0
+    normalize_value: bool = True
+    # curriculum c = clip((epoch - start) / length, 0, 1) (paper §III-E, DESIGN.md §8)
+    curriculum_start: int = 100
+    curriculum_length: int = 400
+    # CAPS action smoothing (Mysore et al. 2021); 0 disables a term
+    smooth_temporal_coef: float = 0.0
+    smooth_spatial_coef: float = 0.0
+    smooth_spatial_sigma: float = 0.05  # std of the observation perturbation (normalized units)
+
+    def validate(self, prefix: str = "ppo") -> None:
+        batch = self.envs_per_seed * self.horizon
+        if self.envs_per_seed <= 0 or self.horizon <= 0:
+            raise ConfigError(f"{prefix}.envs_per_seed", "envs_per_seed and horizon must be positive")
+        if self.minibatch_size <= 0 or batch % self.minibatch_size:
+            raise ConfigError(f"{prefix}.minibatch_size", f"must divide envs_per_seed * horizon = {batch}, got {self.minibatch_size}")
+        if not self.hidden:
+            raise ConfigError(f"{prefix}.hidden", "needs at least one hidden layer")
+
+    def curriculum(self, epoch: int) -> float:
+        return min(max((epoch - self.curriculum_start) / max(self.curriculum_length, 1), 0.0), 1.0)

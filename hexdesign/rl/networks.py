@@ -1,0 +1,105 @@
+"""Networks for S seeds at once: stacked weights and batched matmuls, so one kernel serves every seed.
+
+Seed s only ever touches slice s of each parameter, so its gradients, Adam moments and updates are
+exactly those it would have alone.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+
+class StackedMLP(nn.Module):
+    """S independent tanh MLPs: input (S, B, in) -> (S, B, out)."""
+
+    def __init__(self, seeds: int, sizes: list[int], generator: torch.Generator | None = None):
+        super().__init__()
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        for fan_in, fan_out in zip(sizes[:-1], sizes[1:]):
+            bound = 1.0 / math.sqrt(fan_in)  # torch.nn.Linear's default initialisation, per seed
+            self.weights.append(nn.Parameter(torch.empty(seeds, fan_in, fan_out).uniform_(-bound, bound, generator=generator)))
+            self.biases.append(nn.Parameter(torch.empty(seeds, 1, fan_out).uniform_(-bound, bound, generator=generator)))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            x = torch.baddbmm(b, x, w)
+            if i < last:
+                x = torch.tanh(x)
+        return x
+
+
+class RunningNorm(nn.Module):
+    """Per-seed running mean and variance (parallel Welford update), as rl_games' RunningMeanStd."""
+
+    def __init__(self, seeds: int, dim: int, eps: float = 1e-5):
+        super().__init__()
+        self.register_buffer("mean", torch.zeros(seeds, 1, dim))
+        self.register_buffer("var", torch.ones(seeds, 1, dim))
+        self.register_buffer("count", torch.full((seeds, 1, 1), 1e-4))
+        self.eps = eps
+
+    @torch.no_grad()
+    def update(self, x: torch.Tensor) -> None:
+        """x: (S, B, dim)."""
+        b = x.shape[1]
+        mean, var = x.mean(1, keepdim=True), x.var(1, unbiased=False, keepdim=True)
+        delta = mean - self.mean
+        total = self.count + b
+        self.mean += delta * b / total
+        m2 = self.var * self.count + var * b + delta.square() * self.count * b / total
+        self.var.copy_(m2 / total)
+        self.count.copy_(total)
+
+    def normalize(self, x: torch.Tensor) -> torch.Tensor:
+        return (x - self.mean) / torch.sqrt(self.var + self.eps)
+
+    def denormalize(self, x: torch.Tensor) -> torch.Tensor:
+        return x * torch.sqrt(self.var + self.eps) + self.mean
+
+
+class ActorCritic(nn.Module):
+    """Gaussian policy (state-independent log-std, as rl_games' fixed sigma) and value network, per seed."""
+
+    def __init__(self, seeds: int, obs_dim: int, act_dim: int, hidden: list[int], init_log_std: float = 0.0, seed: int = 0):
+        super().__init__()
+        g = torch.Generator().manual_seed(seed)
+        self.actor = StackedMLP(seeds, [obs_dim, *hidden, act_dim], g)
+        self.critic = StackedMLP(seeds, [obs_dim, *hidden, 1], g)
+        self.log_std = nn.Parameter(torch.full((seeds, 1, act_dim), float(init_log_std)))
+        self.obs_norm = RunningNorm(seeds, obs_dim)
+        self.value_norm = RunningNorm(seeds, 1)
+
+    @property
+    def seeds(self) -> int:
+        return self.log_std.shape[0]
+
+    def normalized_obs(self, obs: torch.Tensor, clip: float) -> torch.Tensor:
+        return self.obs_norm.normalize(obs).clamp(-clip, clip)
+
+    def select(self, idx: torch.Tensor) -> "ActorCritic":
+        """A new ActorCritic holding only the seeds idx (parameters and statistics copied)."""
+        new = ActorCritic.__new__(ActorCritic)
+        nn.Module.__init__(new)
+        for name, mod in self.named_children():
+            setattr(new, name, _select_module(mod, idx))
+        new.log_std = nn.Parameter(self.log_std.detach()[idx].clone())
+        return new
+
+
+def _select_module(mod: nn.Module, idx: torch.Tensor) -> nn.Module:
+    import copy
+
+    new = copy.deepcopy(mod)
+    with torch.no_grad():
+        for p_new, p_old in zip(new.parameters(), mod.parameters()):
+            p_new.data = p_old.data[idx].clone()
+        for name, b in mod.named_buffers():
+            parent, _, leaf = name.rpartition(".")
+            target = new.get_submodule(parent) if parent else new
+            setattr(target, leaf, b[idx].clone())
+    return new
