@@ -1,0 +1,103 @@
+"""Task performance on scripted episodes, sequential halving, and a short learning signal on CPU."""
+
+import numpy as np
+import pytest
+import torch
+
+from hexdesign.design.build import build_airframe
+from hexdesign.design.feasibility import hover_thrusts
+from hexdesign.evaluation.config import EvaluationConfig
+from hexdesign.evaluation.halving import AirframeEvaluator, halving_survivors
+from hexdesign.evaluation.performance import EpisodeStats, run_episodes
+from hexdesign.rl.ppo import BatchedPPO
+from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
+from hexdesign.sim.simulator import Simulator
+from tests.rlutil import tiny_cfg
+from tests.test_sim_physics import still
+
+
+@pytest.fixture
+def planar(design_of, constants):
+    return build_airframe(design_of("planar"), constants).airframe
+
+
+def test_task_performance_is_crossed_minus_ten_times_missed_on_scripted_episodes(planar):
+    task = TaskConfig(jump_probability=0.0, episode_s=1.0)
+    sim = Simulator([planar], np.zeros(4, dtype=np.int64), task, MotorConfig(), SimConfig())
+    speeds = [1.0, 2.0, 1.0, 3.0]
+    ys = [0.0, 0.0, 0.6, 0.1]  # env 2 flies beside every gate: it misses them all
+    for i, (v, y) in enumerate(zip(speeds, ys)):
+        sim.pos[i] = torch.tensor([-0.31, y, 0.0])
+        sim.vel[i] = torch.tensor([v, 0.0, 0.0])
+    sim.omega.zero_()
+    sim.quat[:] = torch.tensor([0.0, 0.0, 0.0, 1.0])
+    sim.gate_prev[:] = sim.pos
+    sim.d_best[:] = torch.linalg.norm(sim.pos, dim=1)
+    t = hover_thrusts(planar)
+    sim.speed[:] = torch.tensor(np.sqrt(t / planar.k_f), dtype=torch.float32)
+    act = sim.hover_actions(t[None])
+    stats = run_episodes(sim, 2, lambda o: act.reshape(2, 2, 6), curriculum=0.0)
+    # planes at x = 0, 0.25, 0.5, ... passed within 1 s from x = -0.31 at speed v (hover keeps the height)
+    passed = [int(np.floor((-0.31 + v * 1.0) / 0.25)) + 1 for v in speeds]
+    crossed = np.array([passed[0], passed[1], 0, passed[3]], float)
+    missed = np.array([0, 0, passed[2], 0], float)
+    perf = crossed - 10 * missed
+    np.testing.assert_allclose(stats.task_performance.numpy(), [perf[:2].mean(), perf[2:].mean()])
+    np.testing.assert_allclose(stats.gates_crossed.numpy(), [crossed[:2].mean(), crossed[2:].mean()])
+    np.testing.assert_allclose(stats.gates_missed.numpy(), [0.0, missed[2:].mean()])
+
+
+def test_halving_survivors_are_the_best_scores_in_order():
+    assert halving_survivors([1.0, 5.0, 3.0, 5.0, -2.0], 3) == [1, 3, 2]
+    assert halving_survivors([0.0, 0.0], 1) == [0]
+
+
+def test_sequential_halving_keeps_the_runs_ranked_best(planar, monkeypatch):
+    cfg = tiny_cfg(envs_per_seed=8, horizon=2, minibatch_size=16, update_epochs=1)
+    proto = EvaluationConfig(seeds=4, epochs=[1, 1, 1], keep=[3, 2, 1], ranking_episodes=2, final_episodes=3)
+    ev = AirframeEvaluator(TaskConfig(), MotorConfig(), SimConfig(), cfg, proto)
+    # a fixed score per seed (seed 2 best, then 0, 3, 1), whatever the order of the runs in the batch
+    score = {0: 5.0, 1: -1.0, 2: 9.0, 3: 2.0}
+    calls = []
+
+    def fake_measure(af, model, runs, episodes, seed):
+        calls.append((runs, episodes))
+        ranking = episodes == proto.ranking_episodes
+        vals = torch.tensor([score[s] for s in current["seeds"]]) if ranking else torch.tensor([42.0])
+        return EpisodeStats(vals, vals, vals * 0, vals * 0, episodes)
+
+    current = {"seeds": []}
+    orig_train = BatchedPPO.train_epoch
+
+    def spy(self):
+        current["seeds"] = list(self.seeds)
+        return orig_train(self)
+
+    monkeypatch.setattr(BatchedPPO, "train_epoch", spy)
+    monkeypatch.setattr(ev, "measure", fake_measure)
+    res = ev.evaluate(planar)
+    by_seed = {r["seed"]: r for r in res.seeds}
+    assert by_seed[2]["kept"] and sum(r["kept"] for r in res.seeds) == 1
+    assert len(by_seed[1]["task_performance"]) == 1  # dropped after stage 1
+    assert len(by_seed[3]["task_performance"]) == 2  # dropped after stage 2
+    assert len(by_seed[0]["task_performance"]) == 3 and len(by_seed[2]["task_performance"]) == 3
+    assert by_seed[2]["epochs"] == 3 and by_seed[1]["epochs"] == 1
+    assert res.task_performance == 42.0 and calls[-1] == (1, 3)
+
+
+def test_infeasible_airframe_scores_zero_without_training(design_of, constants, monkeypatch):
+    d = design_of("planar")
+    for m in d.motors:
+        m.alpha_deg, m.gamma_deg = 90.0, m.phi_deg + 90.0
+    af = build_airframe(d, constants).airframe
+    monkeypatch.setattr(BatchedPPO, "__init__", lambda *a, **k: (_ for _ in ()).throw(AssertionError("trained")))
+    res = AirframeEvaluator(TaskConfig(), MotorConfig(), SimConfig(), tiny_cfg(), EvaluationConfig()).evaluate(af)
+    assert res.task_performance == 0.0 and not res.hover_feasible and res.env_steps == 0
+
+
+def test_short_training_shows_a_learning_signal_on_cpu(planar):
+    cfg = tiny_cfg(envs_per_seed=512, horizon=16, minibatch_size=2048, update_epochs=4, hidden=[64, 64, 64], curriculum_start=1000)
+    sim = Simulator([planar], np.zeros(512, dtype=np.int64), TaskConfig(gate_size_m=1.0), MotorConfig(), SimConfig(), seed=0)
+    tr = BatchedPPO(sim, [0], cfg)
+    rewards = [float(tr.train_epoch()["reward"][0]) for _ in range(40)]
+    assert np.mean(rewards[-5:]) > np.mean(rewards[:5]) + 1.0, rewards

@@ -1,0 +1,137 @@
+"""PPO pieces against direct computations and torchrl; batched runs against single runs."""
+
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+from tensordict.nn import NormalParamExtractor, TensorDictModule
+from torch import nn
+from torchrl.modules import IndependentNormal, ProbabilisticActor, ValueOperator
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value.functional import generalized_advantage_estimate
+
+from hexdesign.design.build import build_airframe
+from tests.rlutil import slice_rollout, synthetic_rollout, tiny_cfg, tiny_trainer
+
+
+@pytest.fixture
+def planar(design_of, constants):
+    return build_airframe(design_of("planar"), constants).airframe
+
+
+def test_gae_with_truncation_matches_a_direct_recursion():
+    rng = np.random.default_rng(0)
+    T, g, lam = 12, 0.99, 0.9
+    v, v_next, r = rng.normal(size=T), rng.normal(size=T), rng.normal(size=T)
+    term = np.zeros(T, bool)
+    done = np.zeros(T, bool)
+    term[4] = done[4] = True  # crash: no bootstrap
+    done[8] = True  # time-out: bootstrap with the value of the terminal state (v_next[8])
+    adv = np.zeros(T)
+    last = 0.0
+    for t in reversed(range(T)):
+        delta = r[t] + g * v_next[t] * (1 - term[t]) - v[t]
+        last = delta + g * lam * (1 - done[t]) * last
+        adv[t] = last
+    f = lambda x: torch.tensor(x, dtype=torch.float64)[:, None]
+    b = lambda x: torch.tensor(x)[:, None]
+    a, ret = generalized_advantage_estimate(g, lam, f(v), f(v_next), f(r), b(done), b(term), time_dim=-2)
+    np.testing.assert_allclose(a[:, 0].numpy(), adv, rtol=1e-6)
+    np.testing.assert_allclose(ret[:, 0].numpy(), adv + v, rtol=1e-6)
+
+
+def test_ppo_loss_matches_numpy_and_torchrl_clip_ppo_loss(planar):
+    cfg = tiny_cfg(bounds_coef=0.0)
+    tr = tiny_trainer(planar, [3], cfg)
+    gen = torch.Generator().manual_seed(0)
+    ro = synthetic_rollout(1, 16, 4, 6, gen)
+    mb = {k: getattr(ro, k).reshape(1, 64, -1).squeeze(-1) if getattr(ro, k).dim() == 3 else getattr(ro, k).reshape(1, 64, -1)
+          for k in ["obs", "actions", "log_prob", "mu", "value", "advantage", "returns"]}
+    mb["log_std"] = ro.log_std.reshape(1, 1, 6)
+    loss, stats = tr.loss(mb)
+
+    # direct NumPy computation
+    m = tr.model
+    with torch.no_grad():
+        mu = m.actor(mb["obs"])[0].double().numpy()
+        v = m.critic(mb["obs"])[0, :, 0].double().numpy()
+    ls = m.log_std.detach()[0, 0].double().numpy()
+    a = mb["actions"][0].double().numpy()
+    logp = (-0.5 * ((a - mu) / np.exp(ls)) ** 2 - ls - 0.5 * np.log(2 * np.pi)).sum(-1)
+    ratio = np.exp(logp - mb["log_prob"][0].double().numpy())
+    adv = mb["advantage"][0].double().numpy()
+    pol = -np.mean(np.minimum(ratio * adv, np.clip(ratio, 0.8, 1.2) * adv))
+    v_old, ret = mb["value"][0].double().numpy(), mb["returns"][0].double().numpy()
+    v_clip = v_old + np.clip(v - v_old, -0.2, 0.2)
+    val = np.mean(np.maximum((v - ret) ** 2, (v_clip - ret) ** 2))
+    np.testing.assert_allclose(float(stats["policy_loss"][0]), pol, rtol=1e-5)
+    np.testing.assert_allclose(float(stats["value_loss"][0]), val, rtol=1e-5)
+    np.testing.assert_allclose(float(loss[0]), pol + 0.5 * cfg.value_coef * val, rtol=1e-5)
+
+    # torchrl's ClipPPOLoss on the same single-run networks
+    class Actor(nn.Module):
+        def forward(self, obs):
+            loc = m.actor(obs[None])[0]
+            return loc, m.log_std[0].exp().expand_as(loc)
+
+    class Critic(nn.Module):
+        def forward(self, obs):
+            return m.critic(obs[None])[0]
+
+    actor = ProbabilisticActor(TensorDictModule(Actor(), ["observation"], ["loc", "scale"]), in_keys=["loc", "scale"],
+                               distribution_class=IndependentNormal, return_log_prob=True)
+    critic = ValueOperator(Critic(), in_keys=["observation"])
+    ref = ClipPPOLoss(actor, critic, clip_epsilon=0.2, entropy_bonus=False, critic_coeff=0.5 * cfg.value_coef,
+                      loss_critic_type="l2", clip_value=0.2, normalize_advantage=False)
+    ref.set_keys(sample_log_prob="sample_log_prob")
+    td = TensorDict({"observation": mb["obs"][0], "action": mb["actions"][0], "sample_log_prob": mb["log_prob"][0],
+                     "advantage": mb["advantage"][0, :, None], "value_target": mb["returns"][0, :, None],
+                     "state_value": mb["value"][0, :, None]}, batch_size=[64])
+    out = ref(td)
+    np.testing.assert_allclose(float(out["loss_objective"]), pol, rtol=1e-5)
+    np.testing.assert_allclose(float(out["loss_critic"]), 0.5 * cfg.value_coef * val, rtol=1e-5)
+
+
+@pytest.mark.parametrize("caps", [False, True])
+def test_a_run_updated_inside_the_batch_equals_the_same_run_alone(planar, caps):
+    kw = dict(smooth_temporal_coef=0.3, smooth_spatial_coef=0.0) if caps else {}
+    cfg = tiny_cfg(**kw)
+    seeds = [11, 12, 13]
+    batch = tiny_trainer(planar, seeds, cfg)
+    gen = torch.Generator().manual_seed(5)
+    ro = synthetic_rollout(3, cfg.envs_per_seed, cfg.horizon, 6, gen)
+    n = cfg.envs_per_seed * cfg.horizon
+    perms = torch.stack([torch.stack([torch.randperm(n, generator=gen) for _ in seeds]) for _ in range(cfg.update_epochs)])
+    for _ in range(3):  # several updates: Adam moments and adapted learning rates carry over
+        batch.update(ro, perms)
+    for r, s in enumerate(seeds):
+        alone = tiny_trainer(planar, [s], cfg)
+        for _ in range(3):
+            alone.update(slice_rollout(ro, r), perms[:, r:r + 1])
+        for pb, pa in zip(batch.model.parameters(), alone.model.parameters()):
+            np.testing.assert_allclose(pb.detach()[r].numpy(), pa.detach()[0].numpy(), rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(batch.lr[r].item(), alone.lr[0].item(), rtol=1e-6)
+        np.testing.assert_allclose(batch.model.obs_norm.mean[r].numpy(), alone.model.obs_norm.mean[0].numpy(), rtol=1e-6)
+    # and the runs really differ from each other (the comparison is not vacuous)
+    p = next(batch.model.parameters()).detach()
+    assert not torch.allclose(p[0], p[1])
+
+
+def test_initial_weights_depend_on_the_seed_not_the_position(planar):
+    cfg = tiny_cfg()
+    a, b = tiny_trainer(planar, [7, 8], cfg), tiny_trainer(planar, [8], cfg)
+    for pa, pb in zip(a.model.parameters(), b.model.parameters()):
+        torch.testing.assert_close(pa[1], pb[0])
+
+
+def test_selecting_runs_keeps_their_weights_optimizer_state_and_lr(planar):
+    cfg = tiny_cfg()
+    tr = tiny_trainer(planar, [1, 2, 3], cfg)
+    ro = synthetic_rollout(3, cfg.envs_per_seed, cfg.horizon, 6, torch.Generator().manual_seed(0))
+    tr.update(ro)
+    sub = tr.select([2, 0], tiny_trainer(planar, [0, 0], cfg).sim)
+    assert sub.seeds == [3, 1]
+    for p_old, p_new in zip(tr.model.parameters(), sub.model.parameters()):
+        torch.testing.assert_close(p_new[0], p_old[2])
+        torch.testing.assert_close(tr.optim.state[p_old]["exp_avg"][0], sub.optim.state[p_new]["exp_avg"][1])
+    torch.testing.assert_close(sub.lr, tr.lr[[2, 0]])
