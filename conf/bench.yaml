@@ -5,6 +5,7 @@ defaults:
   - motor: first_order
   - sim: default
   - airframe: default
+  - ppo: default
   - _self_
 
 target: sim
@@ -14,4 +15,6 @@ steps: 200                 # timed steps per size (after warm-up)
 eager_max_n: 1048576       # skip the torch-eager side above this size
 designs: [planar, franchi, shen, rajappa]  # environments are split evenly over these airframes
 repair_designs: 50         # target=repair: random hex15 designs
+train_runs: [1, 8, 32]     # target=train: runs (seeds) trained together, ppo.envs_per_seed each
+train_epochs: 10
 seed: 0

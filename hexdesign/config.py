@@ -36,18 +36,21 @@ class InspectConfig:
 class BenchConfig:
     """`hexdesign-bench`: throughput tables with a reference measured in the same run."""
 
-    target: str = "sim"  # sim | repair
+    target: str = "sim"  # sim | repair | train
     device: str = "cpu"
     sizes: List[int] = field(default_factory=lambda: [4096, 65536, 1048576])
     steps: int = 200
     eager_max_n: int = 1048576
     designs: List[str] = field(default_factory=lambda: ["planar", "franchi", "shen", "rajappa"])
     repair_designs: int = 50
+    train_runs: List[int] = field(default_factory=lambda: [1, 8, 32])  # target=train: runs trained together
+    train_epochs: int = 10  # target=train: timed epochs per row
     seed: int = 0
     task: TaskConfig = field(default_factory=TaskConfig)
     motor: MotorConfig = field(default_factory=MotorConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     airframe: AirframeConstants = field(default_factory=AirframeConstants)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
 
 
 @dataclass

@@ -53,11 +53,25 @@ def run_repair(cfg) -> dict:
     return {"target": "repair", "device_name": _device_name("cpu"), **res}
 
 
+def run_train(cfg) -> dict:
+    from hexdesign.bench.train import bench_train
+
+    af = build_airframe(load_design(cfg.designs[0]), cfg.airframe).airframe
+    cfg.sim.device = cfg.device
+    print(f"{'runs':>5} {'env-steps/s':>12} {'rollout s/epoch':>16} {'update s/epoch':>15}")
+
+    def show(r):
+        print(f"{r['runs']:>5} {r['env_steps_per_s']:>12.3e} {r['rollout_s_per_epoch']:>16.4f} {r['update_s_per_epoch']:>15.4f}", flush=True)
+
+    rows = bench_train(af, cfg.train_runs, cfg.train_epochs, cfg.task, cfg.motor, cfg.sim, cfg.ppo, show)
+    return {"target": "train", "device_name": _device_name(cfg.device), "design": cfg.designs[0], "results": rows}
+
+
 @hydra.main(version_base="1.3", config_path="../../conf", config_name="bench")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
     cfg = OmegaConf.to_object(dcfg)
-    runners = {"sim": run_sim, "repair": run_repair}
+    runners = {"sim": run_sim, "repair": run_repair, "train": run_train}
     if cfg.target not in runners:
         raise ConfigError("target", f"must be one of {sorted(runners)}, got '{cfg.target}'")
     summary = runners[cfg.target](cfg)
