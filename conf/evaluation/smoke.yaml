@@ -1,6 +1,6 @@
 # @package _global_
 # CPU smoke (2 cores, a few minutes): shows that the pipeline learns, not the paper's numbers.
-# It also selects the easier task=smoke variant (1 m gates), the scaled-down ppo=smoke and the CPU.
+# It also selects the easier task=smoke variant (1.5 m gates in a line), the scaled-down ppo=smoke and the CPU.
 defaults:
   - override /task: smoke
   - override /ppo: smoke
@@ -10,7 +10,7 @@ sim:
 evaluation:
   name: smoke
   seeds: 2
-  epochs: [150, 150]
+  epochs: [300, 300]
   keep: [1, 1]
   ranking_episodes: 256
   final_episodes: 1024

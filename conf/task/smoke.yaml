@@ -1,9 +1,11 @@
-# An easier variant of task B for CPU smoke runs (named and documented, not the paper's task):
-# 1 m gates and a start closer to the first gate, so that a few hundred CPU epochs learn to fly through.
+# An easier task for CPU smoke runs (named and documented, not the paper's): task B's spacing and
+# rules with 1.5 m gates in a straight line (no jumps) and a start closer to the first gate.
+# On 2 CPU cores PPO leaves the hover trap within ~300 epochs here (task performance ~10 at 300, ~22 at 800).
 defaults:
   - task_b
   - _self_
 
-name: task_b_smoke
-gate_size_m: 1.0
+name: smoke
+gate_size_m: 1.5
+jump_probability: 0.0
 init_x_m: [-0.6, -0.4]

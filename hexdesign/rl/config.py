@@ -37,6 +37,7 @@ class PPOConfig:
     smooth_temporal_coef: float = 0.0
     smooth_spatial_coef: float = 0.0
     smooth_spatial_sigma: float = 0.05  # std of the observation perturbation (normalized units)
+    cuda_graph: bool = True  # on CUDA, replay each minibatch update (loss, backward, clip, Adam) as a CUDA graph
 
     def validate(self, prefix: str = "ppo") -> None:
         batch = self.envs_per_seed * self.horizon

@@ -68,8 +68,11 @@ class BatchedPPO:
                     for p, q in zip(model.parameters(), single.parameters()):
                         p[r] = q[0]
         self.model = model.to(self.device)
-        self.optim = torch.optim.Adam(self.model.parameters(), lr=1.0, eps=1e-8)
+        self.use_graph = cfg.cuda_graph and self.device.type == "cuda"
+        self.optim = torch.optim.Adam(self.model.parameters(), lr=1.0, eps=1e-8, capturable=self.use_graph)
         self.lr = torch.full((self.S,), cfg.lr, device=self.device)
+        self._graph = None  # the captured minibatch step, its static inputs and outputs
+        self._eager_steps = 0
         self.epoch = first_epoch
         self.generators = [torch.Generator(device=self.device).manual_seed(1000 + s) for s in self.seeds]
 
@@ -168,8 +171,43 @@ class BatchedPPO:
 
     def _adapt_lr(self, kl: torch.Tensor) -> None:
         c = self.cfg
-        self.lr = torch.where(kl > 2 * c.kl_target, (self.lr / 1.5).clamp(min=c.lr_min), self.lr)
-        self.lr = torch.where(kl < 0.5 * c.kl_target, (self.lr * 1.5).clamp(max=c.lr_max), self.lr)
+        lr = torch.where(kl > 2 * c.kl_target, (self.lr / 1.5).clamp(min=c.lr_min), self.lr)
+        self.lr.copy_(torch.where(kl < 0.5 * c.kl_target, (lr * 1.5).clamp(max=c.lr_max), lr))  # in place: graph-safe
+
+    def _step(self, mb: dict) -> dict:
+        """One minibatch step: loss, backward, per-run clipping, Adam, learning-rate adaptation."""
+        loss, st = self.loss(mb)
+        loss.sum().backward()
+        self._clip_and_step()
+        self._adapt_lr(st["kl"])
+        return st
+
+    def _minibatch_step(self, mb: dict) -> dict:
+        """Eager for the first steps (warm-up, on a side stream when graphs are used), then a CUDA graph."""
+        if not self.use_graph:
+            self.optim.zero_grad(set_to_none=True)
+            return self._step(mb)
+        if self._graph is not None:
+            g, static_mb, static_st = self._graph
+            for k, v in mb.items():
+                static_mb[k].copy_(v)
+            g.replay()
+            return {k: v.clone() for k, v in static_st.items()}
+        side = torch.cuda.Stream(self.device)
+        side.wait_stream(torch.cuda.current_stream(self.device))
+        with torch.cuda.stream(side):
+            self.optim.zero_grad(set_to_none=True)
+            st = self._step(mb)
+        torch.cuda.current_stream(self.device).wait_stream(side)
+        self._eager_steps += 1
+        if self._eager_steps == 3:  # capture after three warm-up steps; the next step replays it
+            static_mb = {k: v.clone() for k, v in mb.items()}
+            self.optim.zero_grad(set_to_none=True)
+            g = torch.cuda.CUDAGraph()
+            with torch.cuda.graph(g):
+                static_st = self._step(static_mb)
+            self._graph = (g, static_mb, static_st)
+        return st
 
     def update(self, ro: Rollout, perms: torch.Tensor | None = None) -> dict:
         """update_epochs passes of minibatch SGD. perms (update_epochs, S, E*T) fixes the sample order."""
@@ -192,13 +230,8 @@ class BatchedPPO:
             for start in range(0, n, cfg.minibatch_size):
                 idx = perm[:, start:start + cfg.minibatch_size]
                 mb = {key: v[rows, idx] for key, v in flat.items()}
-                mb["log_std"] = log_std_old
-                loss, st = self.loss(mb)
-                self.optim.zero_grad(set_to_none=True)
-                loss.sum().backward()
-                self._clip_and_step()
-                self._adapt_lr(st["kl"])
-                stats.append(st)
+                mb["log_std"] = log_std_old.expand(S, 1, self.M)
+                stats.append(self._minibatch_step(mb))
         self.model.obs_norm.update(ro.raw_obs.reshape(S, -1, OBS_DIM))
         return {k: torch.stack([s[k] for s in stats]).mean(0) for k in stats[0]}
 

@@ -1,0 +1,34 @@
+"""The CUDA-graph minibatch update gives the same training as the eager one. Skipped without a GPU."""
+
+import numpy as np
+import pytest
+import torch
+
+from hexdesign.design.build import build_airframe
+from hexdesign.rl.ppo import BatchedPPO
+from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
+from hexdesign.sim.simulator import Simulator
+from tests.rlutil import synthetic_rollout, tiny_cfg
+
+pytestmark = [pytest.mark.gpu, pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")]
+
+
+def test_graphed_update_equals_eager_update(design_of, constants):
+    af = build_airframe(design_of("planar"), constants).airframe
+    trainers = []
+    for graph in (False, True):
+        cfg = tiny_cfg(envs_per_seed=64, horizon=8, minibatch_size=128, update_epochs=4, cuda_graph=graph)
+        sim = Simulator([af], np.zeros(3 * 64, dtype=np.int64), TaskConfig(), MotorConfig(), SimConfig(device="cuda"))
+        trainers.append(BatchedPPO(sim, [1, 2, 3], cfg))
+    gen = torch.Generator().manual_seed(0)
+    n = 64 * 8
+    for _ in range(3):
+        ro = synthetic_rollout(3, 64, 8, 6, gen)
+        ro = type(ro)(**{k: None if v is None else v.cuda() for k, v in ro.__dict__.items()})
+        perms = torch.stack([torch.stack([torch.randperm(n, generator=gen) for _ in range(3)]) for _ in range(4)]).cuda()
+        for tr in trainers:
+            tr.update(ro, perms)
+    assert trainers[1]._graph is not None
+    for pe, pg in zip(trainers[0].model.parameters(), trainers[1].model.parameters()):
+        np.testing.assert_allclose(pg.detach().cpu().numpy(), pe.detach().cpu().numpy(), rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(trainers[1].lr.cpu().numpy(), trainers[0].lr.cpu().numpy(), rtol=1e-5)
