@@ -1,0 +1,49 @@
+import json
+import subprocess
+import sys
+
+import pytest
+import torch
+
+TINY = ["evaluation=smoke", "evaluation.seeds=2", "evaluation.epochs=[2,2]", "evaluation.keep=[1,1]",
+        "evaluation.ranking_episodes=8", "evaluation.final_episodes=16", "evaluation.log_every=1", "baseline_episodes=8",
+        "ppo.envs_per_seed=32", "ppo.minibatch_size=128", "ppo.hidden=[16,16]"]
+
+
+def run_evaluate(tmp_path, *overrides, timeout=600):
+    return subprocess.run([sys.executable, "-m", "hexdesign.apps.evaluate", f"hydra.run.dir={tmp_path}", *overrides],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_evaluate_writes_summary_policy_and_curves(tmp_path):
+    r = run_evaluate(tmp_path, "design=franchi", *TINY)
+    assert r.returncode == 0, r.stderr[-2000:]
+    s = json.loads((tmp_path / "summary.json").read_text())
+    for key in ["task_performance", "gates_crossed_mean", "gates_missed_mean", "crash_rate", "hover_feasible", "seeds",
+                "env_steps", "wall_time_s", "device", "untrained"]:
+        assert key in s, key
+    assert s["env_steps"] == (2 * 2 + 1 * 2) * 32 * 16
+    assert [x["seed"] for x in s["seeds"]] == [0, 1] and sum(x["kept"] for x in s["seeds"]) == 1
+    kept = next(x for x in s["seeds"] if x["kept"])
+    assert kept["epochs"] == 4 and len(kept["task_performance"]) == 2
+    policy = torch.load(tmp_path / "policy.pt", weights_only=True)
+    assert policy["seed"] == kept["seed"] and policy["actor.weights.0"].shape == (15, 16)
+    assert "obs_norm.mean" in policy and (tmp_path / "training_curves.png").stat().st_size > 5000
+    assert "it/s" in r.stderr or "epoch/s" in r.stderr  # the progress bar
+
+
+def test_evaluate_rejects_a_bad_protocol_without_writing(tmp_path):
+    r = run_evaluate(tmp_path / "o", *TINY, "evaluation.keep=[3,1]")
+    assert r.returncode == 2 and "evaluation.keep" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "o" / "summary.json").exists()
+
+
+@pytest.mark.slow
+def test_smoke_evaluation_learns_clearly_better_than_untrained(tmp_path):
+    """The acceptance run: evaluation=smoke on 2 CPU cores in under 10 minutes."""
+    r = run_evaluate(tmp_path, "evaluation=smoke", timeout=900)
+    assert r.returncode == 0, r.stderr[-2000:]
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["wall_time_s"] < 600
+    assert s["gates_crossed_mean"] > s["untrained"]["gates_crossed_mean"] + 2.0
+    assert s["task_performance"] > s["untrained"]["task_performance"] + 2.0
