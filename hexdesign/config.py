@@ -18,6 +18,8 @@ from hexdesign.design.airframe import AirframeConstants
 from hexdesign.design.baselines import BaselineDesign
 from hexdesign.design.encoding import MirroredEncoding
 from hexdesign.evaluation.config import EvaluationConfig
+from hexdesign.optimize.config import OptimizerConfig, StageConfig
+from hexdesign.tracking.mlflow_tracker import TrackingConfig
 from hexdesign.rl.config import PPOConfig
 from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
 
@@ -68,6 +70,37 @@ class EvaluateConfig:
     baseline_episodes: int = 1024  # episodes of the untrained policy, measured in the same run
 
 
+@dataclass
+class ObjectiveConfig:
+    """What the study maximises: `airframe` (train and measure) or `analytic` (tests of the optimizer)."""
+
+    kind: str = "airframe"
+    optimum: float = 0.7  # analytic: location of the maximum (every coordinate)
+    infeasible_below: float = 0.05  # analytic: xi[0] below this is 'infeasible'
+    nan_above: float = 2.0  # analytic: xi[0] above this returns NaN (a broken evaluation)
+    raise_above: float = 2.0  # analytic: xi[0] above this raises
+    delay_s: float = 0.0  # analytic: seconds per evaluation (fault tests)
+
+
+@dataclass
+class OptimizeConfig:
+    """`hexdesign-optimize`: a BO -> CMA-ES study over a design encoding."""
+
+    design: Any = MISSING
+    airframe: AirframeConstants = field(default_factory=AirframeConstants)
+    task: TaskConfig = field(default_factory=TaskConfig)
+    motor: MotorConfig = field(default_factory=MotorConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
+    optimizer: OptimizerConfig = field(default_factory=OptimizerConfig)
+    objective: ObjectiveConfig = field(default_factory=ObjectiveConfig)
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    reference_design: str | None = "planar"  # evaluated once with the same protocol, drawn on the plot
+    repair_seed: int = 0
+    heartbeat_s: int = 60  # optuna heartbeat; a worker silent for 2x this is taken as dead
+
+
 def register(group: str | None, name: str, node) -> None:
     ConfigStore.instance().store(group=group, name=name, node=node)
 
@@ -81,6 +114,11 @@ def register_schemas() -> None:
     register("sim", "sim_schema", SimConfig)
     register("ppo", "ppo_schema", PPOConfig)
     register("evaluation", "evaluation_schema", EvaluationConfig)
+    register("optimizer", "optimizer_schema", OptimizerConfig)
+    register("optimizer/stage", "stage_schema", StageConfig)
+    register("objective", "objective_schema", ObjectiveConfig)
+    register("tracking", "tracking_schema", TrackingConfig)
+    register(None, "optimize_schema", OptimizeConfig)
     register(None, "inspect_schema", InspectConfig)
     register(None, "evaluate_schema", EvaluateConfig)
     register(None, "bench_schema", BenchConfig)

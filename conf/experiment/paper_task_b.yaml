@@ -1,0 +1,12 @@
+# @package _global_
+# The paper's study for task B on a GPU: BO (<= 750, Sobol start) then CMA-ES (<= 250), paper evaluation.
+defaults:
+  - override /task: task_b
+  - override /evaluation: paper
+  - override /optimizer: bo_cmaes
+
+sim:
+  device: cuda
+optimizer:
+  study_name: paper_task_b
+  storage: sqlite:///outputs/paper_task_b.db

@@ -1,0 +1,5 @@
+defaults:
+  - objective_schema
+  - _self_
+
+kind: airframe

@@ -1,0 +1,10 @@
+# CMA-ES alone, started from the centre of the design space (or the study's best point on resume).
+defaults:
+  - optimizer_schema
+  - _self_
+
+batch_size: 1
+study_name: hexdesign
+storage: sqlite:///outputs/optuna.db
+stages:
+  - {name: cmaes, kind: cmaes, budget: 1000, patience: 0, sigma0: 0.25, popsize: 0, seed: 0}

@@ -1,0 +1,10 @@
+# One stage: tpe search over the whole budget.
+defaults:
+  - optimizer_schema
+  - _self_
+
+batch_size: 1
+study_name: hexdesign
+storage: sqlite:///outputs/optuna.db
+stages:
+  - {name: tpe, kind: tpe, budget: 1000, patience: 0, n_startup: 32, seed: 0}

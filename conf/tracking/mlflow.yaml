@@ -1,0 +1,9 @@
+# MLflow: a local SQLite store under outputs/ (open it with: mlflow ui --backend-store-uri sqlite:///outputs/mlflow.db)
+defaults:
+  - tracking_schema
+  - _self_
+
+enabled: true
+tracking_uri: sqlite:///outputs/mlflow.db
+artifact_root: outputs/mlartifacts
+experiment: hexdesign

@@ -1,0 +1,5 @@
+defaults:
+  - tracking_schema
+  - _self_
+
+enabled: false

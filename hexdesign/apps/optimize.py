@@ -1,0 +1,132 @@
+"""hexdesign-optimize: a persistent BO -> CMA-ES study; writes summary.json, history.csv, best_so_far.png."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import hydra
+import pandas as pd
+from hydra import compose
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+import hexdesign.config  # noqa: F401
+from hexdesign.apps.common import run_dir, user_errors_exit, write_json
+from hexdesign.errors import ConfigError
+from hexdesign.optimize.objective import AnalyticObjective, Outcome
+from hexdesign.optimize.study import StudyRunner
+from hexdesign.viz.study import plot_best_so_far
+
+
+class SlowAnalytic(AnalyticObjective):
+    def __init__(self, delay_s: float, **kw):
+        super().__init__(**kw)
+        self.delay_s = delay_s
+
+    def evaluate(self, xs):
+        time.sleep(self.delay_s * len(xs))
+        return super().evaluate(xs)
+
+
+def make_objective(cfg, out: Path):
+    o = cfg.objective
+    dim = cfg.design.dim
+    if o.kind == "analytic":
+        return SlowAnalytic(o.delay_s, dim=dim, optimum=o.optimum, infeasible_below=o.infeasible_below,
+                            nan_above=o.nan_above, raise_above=o.raise_above)
+    if o.kind == "airframe":
+        from hexdesign.evaluation.halving import AirframeEvaluator
+        from hexdesign.optimize.airframe_objective import AirframeObjective
+
+        ev = AirframeEvaluator(cfg.task, cfg.motor, cfg.sim, cfg.ppo, cfg.evaluation)
+        return AirframeObjective(cfg.design, cfg.airframe, ev, out / "evaluations", cfg.repair_seed)
+    raise ConfigError("objective.kind", f"must be 'airframe' or 'analytic', got '{o.kind}'")
+
+
+def reference_value(cfg, runner: StudyRunner) -> float | None:
+    """Task performance of the reference design, evaluated once per study and cached in it."""
+    if cfg.reference_design is None or cfg.objective.kind != "airframe":
+        return None
+    key = f"reference:{cfg.reference_design}"
+    if key not in runner.study.user_attrs:
+        from hexdesign.design.build import build_airframe
+        from hexdesign.evaluation.halving import AirframeEvaluator
+
+        design = OmegaConf.to_object(compose(config_name="inspect", overrides=[f"design={cfg.reference_design}"])).design
+        af = build_airframe(design, cfg.airframe).airframe
+        res = AirframeEvaluator(cfg.task, cfg.motor, cfg.sim, cfg.ppo, cfg.evaluation).evaluate(af)
+        runner.study.set_user_attr(key, res.task_performance)
+    return runner.study.user_attrs[key]
+
+
+def history_frame(runner: StudyRunner) -> pd.DataFrame:
+    rows = [{"evaluation": i + 1, "trial": t.number, "stage": t.user_attrs.get("stage"), "sampler": t.user_attrs.get("sampler"),
+             "task_performance": t.value, "feasible": t.user_attrs.get("feasible", True)}
+            for i, t in enumerate(sorted(runner.trials(), key=lambda t: t.datetime_complete))]
+    df = pd.DataFrame(rows, columns=["evaluation", "trial", "stage", "sampler", "task_performance", "feasible"])
+    df["best_so_far"] = df["task_performance"].cummax()
+    return df
+
+
+@hydra.main(version_base="1.3", config_path="../../conf", config_name="optimize")
+@user_errors_exit
+def main(dcfg: DictConfig) -> None:
+    cfg = OmegaConf.to_object(dcfg)
+    if not hasattr(cfg.design, "dim"):
+        raise ConfigError("design", f"the optimizer needs an encoding (hex15, quad10), got the fixed design '{cfg.design.name}'")
+    cfg.optimizer.validate()
+    cfg.evaluation.validate()
+    out = run_dir()
+    for url in (cfg.optimizer.storage, cfg.tracking.tracking_uri if cfg.tracking.enabled else ""):
+        if url.startswith("sqlite:///"):
+            Path(url.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
+    objective = make_objective(cfg, out)
+    total = sum(s.budget for s in cfg.optimizer.stages)
+    bar = tqdm(total=total, desc=f"study {cfg.optimizer.study_name}", unit="eval", dynamic_ncols=True)
+    runner = StudyRunner(objective, cfg.optimizer, cfg.design.dim, heartbeat_s=cfg.heartbeat_s,
+                         on_result=lambda ev: (bar.update(1), bar.set_postfix(stage=ev.stage, best=f"{runner.best_value() or 0:.2f}")))
+    bar.update(len(runner.trials()))
+    tracker = None
+    if cfg.tracking.enabled:
+        from hexdesign.tracking.mlflow_tracker import MlflowTracker
+
+        tracker = MlflowTracker(cfg.tracking, cfg.optimizer.study_name, runner.study.user_attrs, runner.study.set_user_attr)
+        tracker.log_params({"design": cfg.design.name, "task": cfg.task.name, "evaluation": cfg.evaluation.name,
+                            "stages": OmegaConf.to_yaml(dcfg.optimizer.stages)})
+        runner.tracker = tracker
+    status = "FAILED"
+    try:
+        reference = reference_value(cfg, runner)
+        runner.run()
+        status = "FINISHED"
+    except KeyboardInterrupt:
+        status = "KILLED"
+        raise
+    finally:
+        bar.close()
+        hist = history_frame(runner)
+        hist.to_csv(out / "history.csv", index=False)
+        if len(hist):
+            plot_best_so_far(hist, out / "best_so_far.png", reference if status == "FINISHED" else None, cfg.reference_design or "")
+        if tracker:
+            tracker.finish(status, [out / "history.csv", out / "best_so_far.png"])
+    best = runner.best()
+    summary = {
+        "study": cfg.optimizer.study_name, "storage": cfg.optimizer.storage,
+        "mlflow_parent_run_id": tracker.parent if tracker else None,
+        "best_xi": runner.xi_of(best).tolist() if best else None,
+        "best_task_performance": best.value if best else None, "best_trial": best.number if best else None,
+        "n_evaluations": {s.name: len(runner.counted(s.name)) for s in cfg.optimizer.stages},
+        "n_infeasible": int((~hist["feasible"].astype(bool)).sum()) if len(hist) else 0,
+        "n_failed": sum(len([t for t in runner.counted(s.name) if t.value is None]) for s in cfg.optimizer.stages),
+        "reference": {"design": cfg.reference_design, "task_performance": reference},
+    }
+    write_json(out / "summary.json", summary)
+    print(f"best task performance {summary['best_task_performance']} at trial {summary['best_trial']}; "
+          f"evaluations {summary['n_evaluations']}, infeasible {summary['n_infeasible']}")
+    print(f"wrote {out / 'summary.json'}, {out / 'history.csv'}, {out / 'best_so_far.png'}")
+
+
+if __name__ == "__main__":
+    main()

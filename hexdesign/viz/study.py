@@ -1,0 +1,27 @@
+"""Best-so-far curve of a study against evaluations, stages shaded, with a reference line (planar)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import pandas as pd
+
+import hexdesign.viz  # noqa: F401
+
+
+def plot_best_so_far(history: pd.DataFrame, path: Path, reference: float | None = None, reference_label: str = "planar") -> Path:
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, (stage, part) in enumerate(history.groupby("stage", sort=False)):
+        ax.axvspan(part["evaluation"].min() - 0.5, part["evaluation"].max() + 0.5, color=colours[i % len(colours)], alpha=0.12, label=stage)
+    ax.scatter(history["evaluation"], history["task_performance"], s=10, color="0.5", label="evaluations")
+    ax.step(history["evaluation"], history["best_so_far"], where="post", lw=2, color="k", label="best so far")
+    if reference is not None:
+        ax.axhline(reference, ls="--", color="tab:red", label=f"{reference_label} ({reference:.1f})")
+    ax.set(xlabel="evaluations", ylabel="task performance")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
