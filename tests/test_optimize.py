@@ -1,0 +1,129 @@
+"""The optimizer on the analytic objective: stages, hand-over, infeasible designs, failures, resume, workers."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import optuna
+import pytest
+
+from hexdesign.optimize.config import OptimizerConfig, StageConfig
+from hexdesign.optimize.objective import AnalyticObjective
+from hexdesign.optimize.study import StudyRunner
+
+
+def stages(*specs):
+    return [StageConfig(**s) for s in specs]
+
+
+def runner(tmp_path, st, objective=None, dim=6, name="s", batch=1):
+    cfg = OptimizerConfig(stages=st, storage=f"sqlite:///{tmp_path}/o.db", study_name=name, batch_size=batch)
+    return StudyRunner(objective or AnalyticObjective(dim=dim), cfg, dim, heartbeat_s=1)
+
+
+def test_bo_then_cmaes_improve_on_the_sobol_points_and_cmaes_starts_at_the_best(tmp_path):
+    r = runner(tmp_path, stages({"name": "sobol", "kind": "sobol", "budget": 8}, {"name": "bo", "kind": "gp", "budget": 10},
+                                {"name": "cmaes", "kind": "cmaes", "budget": 18, "popsize": 6, "sigma0": 0.15}))
+    r.run()
+    best = lambda stage: max(t.value for t in r.trials(stage))
+    assert len(r.trials("sobol")) == 8 and len(r.trials("bo")) == 10 and len(r.trials("cmaes")) == 18
+    assert best("bo") > best("sobol")
+    assert max(best("cmaes"), best("bo")) >= best("bo") and r.best().user_attrs["stage"] in ("bo", "cmaes")
+    bo_best = max(r.trials("bo") + r.trials("sobol"), key=lambda t: t.value)
+    np.testing.assert_allclose(r.study.user_attrs["cmaes_x0:cmaes"], r.xi_of(bo_best))
+    # CMA-ES samples its first generation around that point
+    first_gen = [r.xi_of(t) for t in r.trials("cmaes") if t.user_attrs["generation"] == 0]
+    assert np.linalg.norm(np.mean(first_gen, 0) - r.xi_of(bo_best)) < 0.25
+    assert {t.user_attrs["sampler"] for t in r.trials("sobol")} == {"QMCSampler"}
+    assert {t.user_attrs["sampler"] for t in r.trials("bo")} == {"GPSampler"}
+
+
+def test_infeasible_designs_are_never_trained(tmp_path):
+    obj = AnalyticObjective(dim=4, infeasible_below=0.5)
+    r = runner(tmp_path, stages({"name": "rand", "kind": "random", "budget": 30}), obj, dim=4)
+    r.run()
+    infeasible = [t for t in r.trials() if not t.user_attrs["feasible"]]
+    assert infeasible and all(t.value == 0.0 for t in infeasible)
+    assert obj.trained == 30 - len(infeasible)
+
+
+def test_broken_evaluations_are_recorded_failed_and_the_study_goes_on(tmp_path):
+    obj = AnalyticObjective(dim=3, nan_above=0.8, raise_above=0.9)
+    r = runner(tmp_path, stages({"name": "rand", "kind": "random", "budget": 40}), obj, dim=3)
+    r.run()
+    failed = r.trials("rand", (optuna.trial.TrialState.FAIL,))
+    assert failed and all("error" in t.user_attrs for t in failed)
+    assert any("NaN" in t.user_attrs["error"] or "nan" in t.user_attrs["error"] for t in failed)
+    assert any("RuntimeError" in t.user_attrs["error"] for t in failed)
+    assert len(r.counted("rand")) == 40 and len(r.trials("rand")) == 40 - len(failed)
+
+
+def test_patience_stops_a_stage_early(tmp_path):
+    obj = AnalyticObjective(dim=2)
+    r = runner(tmp_path, stages({"name": "rand", "kind": "random", "budget": 500, "patience": 5}), obj, dim=2)
+    r.run()
+    assert len(r.trials("rand")) < 500
+
+
+def _optimize_cmd(tmp_path, *extra):
+    return [sys.executable, "-m", "hexdesign.apps.optimize", "experiment=analytic", "tracking=mlflow",
+            f"tracking.tracking_uri=sqlite:///{tmp_path}/mlflow.db", f"tracking.artifact_root={tmp_path}/art",
+            f"optimizer.storage=sqlite:///{tmp_path}/study.db", "heartbeat_s=1", *extra]
+
+
+def test_kill_9_then_resume_loses_and_repeats_nothing(tmp_path):
+    cmd = _optimize_cmd(tmp_path, "objective.delay_s=0.3", f"hydra.run.dir={tmp_path}/run1")
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    study = lambda: optuna.load_study(study_name="analytic", storage=f"sqlite:///{tmp_path}/study.db")
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        time.sleep(0.5)
+        try:
+            if len(study().get_trials(states=(optuna.trial.TrialState.COMPLETE,))) >= 10:
+                break
+        except Exception:
+            pass
+    os.killpg(p.pid, signal.SIGKILL)
+    p.wait()
+    done_before = {t.number: (t.params, t.value) for t in study().get_trials(states=(optuna.trial.TrialState.COMPLETE,))}
+    assert 10 <= len(done_before) < 44
+    time.sleep(2.5)  # let the killed worker's heartbeat go stale
+    r = subprocess.run(_optimize_cmd(tmp_path, f"hydra.run.dir={tmp_path}/run2"), capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    trials = study().get_trials()
+    complete = [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE]
+    for n, (params, value) in done_before.items():  # nothing finished is lost or changed
+        t = next(t for t in complete if t.number == n)
+        assert t.params == params and t.value == value
+    per_stage = {s: len([t for t in complete if t.user_attrs["stage"] == s]) for s in ("sobol", "bo", "cmaes")}
+    assert per_stage == {"sobol": 8, "bo": 12, "cmaes": 24}  # no evaluation repeated beyond the budgets
+    keys = [(t.user_attrs["generation"], t.user_attrs["index"]) for t in complete if t.user_attrs["stage"] == "cmaes"]
+    assert len(keys) == len(set(keys))
+    s = json.loads((tmp_path / "run2" / "summary.json").read_text())
+    assert s["n_evaluations"] == per_stage and s["best_task_performance"] > 9.0
+    # MLflow: the killed evaluation is KILLED, none is left RUNNING
+    from mlflow.tracking import MlflowClient
+
+    c = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
+    runs = c.search_runs([c.get_experiment_by_name("hexdesign").experiment_id])
+    statuses = [x.info.status for x in runs]
+    assert "RUNNING" not in statuses
+    children = [x for x in runs if x.data.tags.get("mlflow.parentRunId") == s["mlflow_parent_run_id"]]
+    assert len([x for x in children if x.info.status == "FINISHED"]) == 44
+
+
+def test_three_workers_on_one_storage_lose_and_duplicate_nothing(tmp_path):
+    cmd = lambda i: [*_optimize_cmd(tmp_path, "objective.delay_s=0.05", f"hydra.run.dir={tmp_path}/w{i}"), "tracking=none",
+                     "optimizer.stages=[{name: rand, kind: random, budget: 45, patience: 0, seed: 0}]"]
+    procs = [subprocess.Popen(cmd(i), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) for i in range(3)]
+    errs = [p.communicate(timeout=300)[1] for p in procs]
+    assert all(p.returncode == 0 for p in procs), errs
+    trials = optuna.load_study(study_name="analytic", storage=f"sqlite:///{tmp_path}/study.db").get_trials()
+    complete = [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE]
+    assert 45 <= len(complete) <= 47  # racing workers may overshoot the budget by at most one batch each
+    assert len({t.number for t in complete}) == len(complete)
+    assert not [t for t in trials if t.state in (optuna.trial.TrialState.RUNNING, optuna.trial.TrialState.WAITING)]
