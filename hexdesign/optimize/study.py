@@ -2,7 +2,7 @@
 
 Every suggestion is an optuna trial (params x00..x{d-1} in [0, 1]) tagged with its stage and, for
 CMA-ES, its generation and index. A killed worker's trials go stale through optuna's heartbeat and
-come back as WAITING copies (RetryFailedTrialCallback), so nothing finished is repeated and nothing
+come back as WAITING copies (RetryHeartbeatStaleTrialCallback), so nothing finished is repeated and nothing
 interrupted is lost; CMA-ES is rebuilt by replaying its stored generations. Several workers may
 share one storage: WAITING trials are handed out atomically by the storage.
 """
@@ -17,7 +17,7 @@ import cma
 import numpy as np
 import optuna
 from optuna.distributions import FloatDistribution
-from optuna.storages import RDBStorage, RetryFailedTrialCallback
+from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
 from optuna.trial import TrialState
 
 from hexdesign.optimize.config import OptimizerConfig, StageConfig
@@ -32,7 +32,7 @@ def param_names(dim: int) -> list[str]:
 
 def open_study(cfg: OptimizerConfig, heartbeat_s: int = 60) -> optuna.Study:
     storage = RDBStorage(cfg.storage, heartbeat_interval=heartbeat_s, grace_period=2 * heartbeat_s,
-                         heartbeat_stale_trial_callback=RetryFailedTrialCallback(max_retry=3))
+                         heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=3))
     return optuna.create_study(study_name=cfg.study_name, storage=storage, direction="maximize", load_if_exists=True)
 
 
