@@ -19,7 +19,7 @@ from hexdesign.design.baselines import BaselineDesign
 from hexdesign.design.encoding import MirroredEncoding
 from hexdesign.evaluation.config import EvaluationConfig
 from hexdesign.optimize.config import OptimizerConfig, StageConfig
-from hexdesign.tracking.mlflow_tracker import TrackingConfig
+from hexdesign.tracking.config import TrackingConfig
 from hexdesign.rl.config import PPOConfig
 from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
 

@@ -9,19 +9,11 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass
 from pathlib import Path
 
-import mlflow
 from mlflow.tracking import MlflowClient
 
-
-@dataclass
-class TrackingConfig:
-    enabled: bool = True
-    tracking_uri: str = "sqlite:///outputs/mlflow.db"
-    artifact_root: str = "outputs/mlartifacts"  # used when the experiment is first created
-    experiment: str = "hexdesign"
+from hexdesign.tracking.config import TrackingConfig
 
 
 class MlflowTracker:
