@@ -135,3 +135,21 @@ def test_selecting_runs_keeps_their_weights_optimizer_state_and_lr(planar):
         torch.testing.assert_close(p_new[0], p_old[2])
         torch.testing.assert_close(tr.optim.state[p_old]["exp_avg"][0], sub.optim.state[p_new]["exp_avg"][1])
     torch.testing.assert_close(sub.lr, tr.lr[[2, 0]])
+
+
+@pytest.mark.parametrize("chunk", [0, 4, 5])
+def test_chunked_weight_gradient_equals_autograd_of_baddbmm(chunk):
+    from hexdesign.rl.networks import StackedMLP
+
+    g = torch.Generator().manual_seed(0)
+    mlp = StackedMLP(3, [5, 7, 2], g, grad_chunk=chunk).double()
+    x = torch.randn(3, 20, 5, generator=g, dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(lambda x, *p: mlp(x), (x, *mlp.parameters()))
+    ref = x
+    for i, (w, b) in enumerate(zip(mlp.weights, mlp.biases)):
+        ref = torch.baddbmm(b, ref, w)
+        ref = torch.tanh(ref) if i == 0 else ref
+    gr = torch.autograd.grad(ref.square().sum(), list(mlp.parameters()))
+    gm = torch.autograd.grad(mlp(x).square().sum(), list(mlp.parameters()))
+    for a, b in zip(gr, gm):
+        torch.testing.assert_close(a, b)
