@@ -52,7 +52,7 @@ class AirframeObjective:
             artifacts["policy"] = out / "policy.pt"
         metrics = {"gates_crossed_mean": res.gates_crossed_mean, "gates_missed_mean": res.gates_missed_mean,
                    "crash_rate": res.crash_rate, "wall_time_s": res.wall_time_s, "mass_kg": af.mass, "env_steps": res.env_steps,
-                   **{f"accel_{k}": v for k, v in env.items()}}
+                   **{f"accel_{'pos' if k[0] == '+' else 'neg'}_{k[1]}": v for k, v in env.items()}}
         for s in res.seeds:
             for i, v in enumerate(s["task_performance"]):
                 metrics[f"seed{s['seed']}_stage{i}"] = v

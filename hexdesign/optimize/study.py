@@ -10,6 +10,7 @@ share one storage: WAITING trials are handed out atomically by the storage.
 from __future__ import annotations
 
 import threading
+import warnings
 import time
 from dataclasses import dataclass
 
@@ -24,6 +25,9 @@ from hexdesign.optimize.config import OptimizerConfig, StageConfig
 from hexdesign.optimize.objective import Outcome
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
+# ask/tell with heartbeats, QMC and stale-trial handling are supported uses; their notices are noise here
+warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+warnings.filterwarnings("ignore", message="Heartbeat of storage is supposed to be used with Study.optimize")
 
 
 def param_names(dim: int) -> list[str]:
