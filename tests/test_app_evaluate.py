@@ -47,3 +47,13 @@ def test_smoke_evaluation_learns_clearly_better_than_untrained(tmp_path):
     assert s["wall_time_s"] < 600
     assert s["gates_crossed_mean"] > s["untrained"]["gates_crossed_mean"] + 2.0
     assert s["task_performance"] > s["untrained"]["task_performance"] + 2.0
+
+
+def test_a_baseline_sweep_runs_through_the_submitit_local_launcher(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "hexdesign.apps.evaluate", "-m", "--config-dir", "sweeps", "+sweep=baselines_local",
+                        "design=planar,franchi", f"hydra.sweep.dir={tmp_path}", *TINY],
+                       capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    summaries = sorted(tmp_path.glob("*/summary.json"))
+    assert [json.loads(p.read_text())["design"] for p in summaries] == ["planar", "franchi"]
+    assert list(tmp_path.glob(".submitit/*/*_log.out"))  # the jobs really went through submitit
