@@ -10,6 +10,7 @@ update_epochs: 4
 hidden: [64, 64, 64]
 lr: 3.0e-4
 kl_target: 0.008
+kl_schedule: minibatch   # rl_games 'legacy'; 'epoch' adapts once per pass over the rollout
 gamma: 0.995
 gae_lambda: 0.95
 clip: 0.2

@@ -17,6 +17,7 @@ class PPOConfig:
     hidden: List[int] = field(default_factory=lambda: [64, 64, 64])  # tanh MLPs for policy and value
     lr: float = 3e-4
     kl_target: float = 0.008  # KL-adaptive learning rate (rl_games): /1.5 above 2x, *1.5 below 0.5x
+    kl_schedule: str = "minibatch"  # adapt after every minibatch (rl_games 'legacy') or once per pass ('epoch')
     lr_min: float = 1e-6
     lr_max: float = 1e-2
     gamma: float = 0.995
@@ -45,6 +46,8 @@ class PPOConfig:
             raise ConfigError(f"{prefix}.envs_per_seed", "envs_per_seed and horizon must be positive")
         if self.minibatch_size <= 0 or batch % self.minibatch_size:
             raise ConfigError(f"{prefix}.minibatch_size", f"must divide envs_per_seed * horizon = {batch}, got {self.minibatch_size}")
+        if self.kl_schedule not in ("minibatch", "epoch"):
+            raise ConfigError(f"{prefix}.kl_schedule", f"must be 'minibatch' or 'epoch', got '{self.kl_schedule}'")
         if not self.hidden:
             raise ConfigError(f"{prefix}.hidden", "needs at least one hidden layer")
 

@@ -179,7 +179,8 @@ class BatchedPPO:
         loss, st = self.loss(mb)
         loss.sum().backward()
         self._clip_and_step()
-        self._adapt_lr(st["kl"])
+        if self.cfg.kl_schedule == "minibatch":
+            self._adapt_lr(st["kl"])
         return st
 
     def _minibatch_step(self, mb: dict) -> dict:
@@ -226,12 +227,15 @@ class BatchedPPO:
         rows = torch.arange(S, device=self.device)[:, None]
         stats = []
         for k in range(cfg.update_epochs):
+            first = len(stats)
             perm = perms[k] if perms is not None else torch.stack([torch.randperm(n, generator=g, device=self.device) for g in self.generators])
             for start in range(0, n, cfg.minibatch_size):
                 idx = perm[:, start:start + cfg.minibatch_size]
                 mb = {key: v[rows, idx] for key, v in flat.items()}
                 mb["log_std"] = log_std_old.expand(S, 1, self.M)
                 stats.append(self._minibatch_step(mb))
+            if cfg.kl_schedule == "epoch":
+                self._adapt_lr(torch.stack([st["kl"] for st in stats[first:]]).mean(0))
         self.model.obs_norm.update(ro.raw_obs.reshape(S, -1, OBS_DIM))
         return {k: torch.stack([s[k] for s in stats]).mean(0) for k in stats[0]}
 
