@@ -9,7 +9,7 @@ own module via `register`) and dropping a YAML file into the group.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, List
+from typing import Any, List, Optional
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
@@ -56,8 +56,8 @@ class BenchConfig:
 
 
 @dataclass
-class EvaluateConfig:
-    """`hexdesign-evaluate`: closed-loop task performance of one airframe."""
+class TrainingSetup:
+    """What trains and measures one airframe: shared by hexdesign-evaluate and hexdesign-optimize."""
 
     design: Any = MISSING
     airframe: AirframeConstants = field(default_factory=AirframeConstants)
@@ -67,6 +67,12 @@ class EvaluateConfig:
     ppo: PPOConfig = field(default_factory=PPOConfig)
     evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
     repair_seed: int = 0
+
+
+@dataclass
+class EvaluateConfig(TrainingSetup):
+    """`hexdesign-evaluate`: closed-loop task performance of one airframe."""
+
     baseline_episodes: int = 1024  # episodes of the untrained policy, measured in the same run
 
 
@@ -83,21 +89,13 @@ class ObjectiveConfig:
 
 
 @dataclass
-class OptimizeConfig:
+class OptimizeConfig(TrainingSetup):
     """`hexdesign-optimize`: a BO -> CMA-ES study over a design encoding."""
 
-    design: Any = MISSING
-    airframe: AirframeConstants = field(default_factory=AirframeConstants)
-    task: TaskConfig = field(default_factory=TaskConfig)
-    motor: MotorConfig = field(default_factory=MotorConfig)
-    sim: SimConfig = field(default_factory=SimConfig)
-    ppo: PPOConfig = field(default_factory=PPOConfig)
-    evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
     optimizer: OptimizerConfig = field(default_factory=OptimizerConfig)
     objective: ObjectiveConfig = field(default_factory=ObjectiveConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
-    reference_design: str | None = "planar"  # evaluated once with the same protocol, drawn on the plot
-    repair_seed: int = 0
+    reference_design: Optional[str] = "planar"  # evaluated once with the same protocol, drawn on the plot
     heartbeat_s: int = 60  # optuna heartbeat; a worker silent for 2x this is taken as dead
 
 
