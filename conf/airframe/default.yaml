@@ -15,6 +15,7 @@ c_q: 0.01                           # spin drag torque = c_q * thrust (m)
 speed_min_rps: 83.0
 speed_max_rps: 400.0
 mass_override:                      # CAD values replace the estimates when set
+  file: null                        # YAML/JSON with mass_kg, com_m, inertia_kgm2 (fields here win)
   mass_kg: null
   com_m: null
   inertia_kgm2: null

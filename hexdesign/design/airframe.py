@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import List, Optional
+from typing import Any, List, Optional
 
 import numpy as np
 
 from hexdesign.design.poses import MotorLayout
+from hexdesign.errors import ConfigError
 
 GRAVITY = 9.81
 
@@ -16,9 +17,26 @@ GRAVITY = 9.81
 class MassOverride:
     """CAD values that replace the estimated mass properties (sim-to-real, DESIGN.md §12)."""
 
+    file: Optional[str] = None  # YAML or JSON with any of mass_kg, com_m, inertia_kgm2 (fields below win)
     mass_kg: Optional[float] = None
     com_m: Optional[List[float]] = None
-    inertia_kgm2: Optional[List[List[float]]] = None
+    inertia_kgm2: Optional[Any] = None  # 3x3 nested list (any numbers; checked when the airframe is built)
+
+    def resolved(self) -> "MassOverride":
+        """The override with the file's values filled in where no field is set."""
+        if self.file is None:
+            return self
+        import yaml
+
+        try:
+            with open(self.file) as f:
+                data = yaml.safe_load(f) or {}  # JSON is YAML
+        except OSError as e:
+            raise ConfigError("airframe.mass_override.file", f"cannot read {self.file}: {e.strerror}") from None
+        unknown = set(data) - {"mass_kg", "com_m", "inertia_kgm2"}
+        if unknown:
+            raise ConfigError("airframe.mass_override.file", f"{self.file} has unknown keys {sorted(unknown)}")
+        return MassOverride(None, *(getattr(self, k) if getattr(self, k) is not None else data.get(k) for k in ("mass_kg", "com_m", "inertia_kgm2")))
 
 
 @dataclass

@@ -25,6 +25,14 @@ class BuiltAirframe:
     arm_lengths: np.ndarray
 
 
+def _numeric(x) -> bool:
+    try:
+        np.asarray(x, float)
+        return True
+    except (TypeError, ValueError):
+        return False
+
+
 def radius_for_mean_arm_length(design: BaselineDesign, target_m: float, cage_size_m) -> float:
     """The r at which the baseline's mean arm length (cage surface to motor) equals target_m."""
     if target_m <= 0:
@@ -43,15 +51,19 @@ def build_airframe(design: DesignSpec, constants: AirframeConstants, repair_seed
     fixed = repair(design_layout(design, constants), constants, seed=repair_seed)
     props = mass_properties(fixed.layout, constants)
     mass, com, inertia = props.mass, props.com, props.inertia
-    ov = constants.mass_override
+    ov = constants.mass_override.resolved()
     if ov.mass_kg is not None:
+        if ov.mass_kg <= 0:
+            raise ConfigError("airframe.mass_override.mass_kg", f"must be positive, got {ov.mass_kg}")
         mass = float(ov.mass_kg)
     if ov.com_m is not None:
         com = np.asarray(ov.com_m, float)
+        if com.shape != (3,):
+            raise ConfigError("airframe.mass_override.com_m", f"must be 3 values, got {ov.com_m}")
     if ov.inertia_kgm2 is not None:
-        inertia = np.asarray(ov.inertia_kgm2, float)
+        inertia = np.asarray(ov.inertia_kgm2, float) if _numeric(ov.inertia_kgm2) else np.zeros(0)
         if inertia.shape != (3, 3) or not np.allclose(inertia, inertia.T) or np.any(np.linalg.eigvalsh(inertia) <= 0):
-            raise ConfigError("airframe.mass_override.inertia_kgm2", f"must be a symmetric positive-definite 3x3 matrix, got {inertia.tolist()}")
+            raise ConfigError("airframe.mass_override.inertia_kgm2", f"must be a symmetric positive-definite 3x3 matrix, got {ov.inertia_kgm2}")
     af = Airframe(
         name=design.name,
         layout=fixed.layout,

@@ -13,6 +13,7 @@ from array_api_compat import array_namespace
 from array_api_compat import device as device_of
 
 from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
+from hexdesign.sim.motor_model import motor_step
 
 
 def _quat_mul(xp, a, b):
@@ -80,17 +81,7 @@ def step(state: dict, params: dict, actions, task: TaskConfig, motor: MotorConfi
     n_env = actions.shape[0]
     lo, hi = g["n_min"][:, None], g["n_max"][:, None]
     cmd = lo + 0.5 * (xp.clip(actions, -1.0, 1.0) + 1.0) * (hi - lo)
-    n = state["speed"]
-    nd = state["speed_rate"]
-    if motor.kind == "first_order":
-        tau = xp.where(cmd > n, motor.tau_up_s, motor.tau_down_s)
-        n = cmd + (n - cmd) * xp.exp(-dt / tau)
-    else:
-        ndd = motor.wn_rad_s**2 * (cmd - n) - 2.0 * motor.zeta * motor.wn_rad_s * nd
-        nd = xp.clip(nd + dt * ndd, -motor.rate_limit_rps_per_s, motor.rate_limit_rps_per_s)
-        n = n + dt * nd
-        nd = xp.where((n < lo) | (n > hi), 0.0, nd)
-    n = xp.minimum(xp.maximum(n, lo), hi)
+    n, nd = motor_step(state["speed"], state["speed_rate"], cmd, lo, hi, motor, dt)
     thrust = g["k_f"][:, None] * n * n
     f = thrust[..., None] * g["motor_axis"]
     force = xp.sum(f, axis=1)

@@ -1,0 +1,124 @@
+"""Fit the second-order rotor model (with rate limiter) to logged commanded vs measured speeds.
+
+The log is a table with columns time_s, motor, command_rps, measured_rps and optionally run; every
+(run, motor) series is simulated from its first measured speed with the same model the simulator's
+reference uses (hexdesign.sim.motor_model), and scipy's least_squares fits the parameters.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import least_squares
+
+from hexdesign.errors import ConfigError
+from hexdesign.sim.config import MotorConfig
+from hexdesign.sim.motor_model import motor_step
+
+COLUMNS = ["time_s", "motor", "command_rps", "measured_rps"]
+
+
+@dataclass
+class MotorLog:
+    """Series padded to one length: (G, T) arrays, with a mask of the real samples."""
+
+    dt: np.ndarray  # (G, T-1) step lengths
+    command: np.ndarray  # (G, T)
+    measured: np.ndarray  # (G, T)
+    mask: np.ndarray  # (G, T) bool
+    labels: list  # (run, motor) per series
+
+
+def load_log(path: str, field: str = "data") -> MotorLog:
+    try:
+        df = pd.read_csv(path)
+    except FileNotFoundError:
+        raise ConfigError(field, f"no such file: {path}") from None
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as e:
+        raise ConfigError(field, f"{path} is not a readable CSV file ({e})") from None
+    missing = [c for c in COLUMNS if c not in df.columns]
+    if missing:
+        raise ConfigError(field, f"{path} lacks the columns {missing} (needs {COLUMNS}, optional 'run')")
+    if "run" not in df.columns:
+        df["run"] = 0
+    for c in COLUMNS:
+        bad = pd.to_numeric(df[c], errors="coerce").isna()
+        if bad.any():
+            raise ConfigError(field, f"{path}: column '{c}' has a missing or non-numeric value at data row {int(np.flatnonzero(bad)[0]) + 1}")
+        df[c] = pd.to_numeric(df[c])
+    series = []
+    for (run, motor), g in df.groupby(["run", "motor"], sort=True):
+        t = g["time_s"].to_numpy(float)
+        if np.any(np.diff(t) <= 0):
+            i = int(np.flatnonzero(np.diff(t) <= 0)[0])
+            raise ConfigError(field, f"{path}: time_s does not increase for run {run}, motor {motor} (row {g.index[i + 1] + 1})")
+        if len(t) < 3:
+            raise ConfigError(field, f"{path}: run {run}, motor {motor} has fewer than 3 samples")
+        series.append(((run, motor), t, g["command_rps"].to_numpy(float), g["measured_rps"].to_numpy(float)))
+    T = max(len(s[1]) for s in series)
+    G = len(series)
+    dt, cmd, meas, mask = np.zeros((G, T - 1)), np.zeros((G, T)), np.zeros((G, T)), np.zeros((G, T), bool)
+    for i, (_, t, c, m) in enumerate(series):
+        k = len(t)
+        dt[i, : k - 1], cmd[i, :k], meas[i, :k], mask[i, :k] = np.diff(t), c, m, True
+    return MotorLog(dt, cmd, meas, mask, [s[0] for s in series])
+
+
+def simulate(log: MotorLog, motor: MotorConfig, lo: float, hi: float) -> np.ndarray:
+    """Speeds of every series under the model, from each series' first measured speed."""
+    n = log.measured[:, 0].copy()
+    nd = np.zeros_like(n)
+    out = [n]
+    for k in range(log.dt.shape[1]):
+        # dt is a per-series column here; the step only needs it elementwise
+        n, nd = _step_vec(n, nd, log.command[:, k], lo, hi, motor, log.dt[:, k])
+        out.append(n)
+    return np.stack(out, axis=1)
+
+
+def _step_vec(n, nd, cmd, lo, hi, motor, dt):
+    """motor_step with one dt per series (padded steps have dt = 0 and leave the state alone)."""
+    n_new, nd_new = n.copy(), nd.copy()
+    for d in np.unique(dt[dt > 0]):  # logs have a handful of distinct step lengths
+        sel = dt == d
+        n_new[sel], nd_new[sel] = motor_step(n[sel], nd[sel], cmd[sel], lo, hi, motor, float(d))
+    return n_new, nd_new
+
+
+@dataclass
+class FitResult:
+    wn_rad_s: float
+    zeta: float
+    rate_limit_rps_per_s: float
+    rmse_rps: float
+    tau_s: float
+    rmse_first_order_rps: float
+
+    def motor_config(self) -> MotorConfig:
+        return MotorConfig(kind="second_order", wn_rad_s=self.wn_rad_s, zeta=self.zeta, rate_limit_rps_per_s=self.rate_limit_rps_per_s)
+
+
+def _rmse(log, pred):
+    return float(np.sqrt(np.mean((pred - log.measured)[log.mask] ** 2)))
+
+
+def fit_motor(log: MotorLog, lo: float, hi: float) -> FitResult:
+    def second(p):
+        m = MotorConfig(kind="second_order", wn_rad_s=p[0], zeta=p[1], rate_limit_rps_per_s=p[2])
+        return (simulate(log, m, lo, hi) - log.measured)[log.mask]
+
+    slope = np.abs(np.diff(log.measured, axis=1) / np.where(log.dt > 0, log.dt, np.inf))
+    rate0 = max(float(np.percentile(slope[log.mask[:, 1:]], 99.5)) * 1.1, 10.0)
+    starts = [(wn, z, rate0) for wn in (15.0, 40.0, 100.0) for z in (0.5, 1.0)]
+    best = min((least_squares(second, x0, bounds=([0.5, 0.02, 1.0], [2000.0, 10.0, 1e7]), x_scale="jac", diff_step=1e-3)
+                for x0 in starts), key=lambda r: r.cost)
+
+    def first(p):
+        m = MotorConfig(kind="first_order", tau_up_s=p[0], tau_down_s=p[0])
+        return (simulate(log, m, lo, hi) - log.measured)[log.mask]
+
+    fo = min((least_squares(first, [t0], bounds=([1e-4], [5.0])) for t0 in (0.02, 0.1)), key=lambda r: r.cost)
+    wn, zeta, rate = map(float, best.x)
+    return FitResult(wn, zeta, rate, float(np.sqrt(np.mean(best.fun**2))), float(fo.x[0]), float(np.sqrt(np.mean(fo.fun**2))))
