@@ -38,7 +38,7 @@ class InspectConfig:
 class BenchConfig:
     """`hexdesign-bench`: throughput tables with a reference measured in the same run."""
 
-    target: str = "sim"  # sim | repair | train
+    target: str = "sim"  # sim | repair | train | policy
     device: str = "cpu"
     sizes: List[int] = field(default_factory=lambda: [4096, 65536, 1048576])
     steps: int = 200

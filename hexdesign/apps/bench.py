@@ -67,11 +67,20 @@ def run_train(cfg) -> dict:
     return {"target": "train", "device_name": _device_name(cfg.device), "design": cfg.designs[0], "results": rows}
 
 
+def run_policy(cfg) -> dict:
+    from hexdesign.bench.policy import bench_policy
+
+    res = bench_policy(tuple(cfg.ppo.hidden))
+    print(f"policy {res['hidden']} per call on one core: C {res.get('c_us_per_call', float('nan')):.2f} us, "
+          f"torch {res['torch_us_per_call']:.1f} us, ONNX Runtime {res['onnxruntime_us_per_call']:.1f} us")
+    return {"target": "policy", "device_name": _device_name("cpu"), **res}
+
+
 @hydra.main(version_base="1.3", config_path="../../conf", config_name="bench")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
     cfg = OmegaConf.to_object(dcfg)
-    runners = {"sim": run_sim, "repair": run_repair, "train": run_train}
+    runners = {"sim": run_sim, "repair": run_repair, "train": run_train, "policy": run_policy}
     if cfg.target not in runners:
         raise ConfigError("target", f"must be one of {sorted(runners)}, got '{cfg.target}'")
     summary = runners[cfg.target](cfg)

@@ -103,10 +103,10 @@ class AirframeEvaluator:
             task_performance=float(final.task_performance[0]), gates_crossed_mean=float(final.gates_crossed[0]),
             gates_missed_mean=float(final.gates_missed[0]), crash_rate=float(final.crash_rate[0]), hover_feasible=True,
             seeds=list(records.values()), env_steps=env_steps, wall_time_s=time.perf_counter() - t_start, timings_s=timings,
-            curves={str(k): v for k, v in curves.items()}, policy=policy_state(best_model, best_seed),
+            curves={str(k): v for k, v in curves.items()}, policy=policy_state(best_model, best_seed, self.ppo.obs_clip),
         )
 
 
-def policy_state(model, seed: int) -> dict:
+def policy_state(model, seed: int, obs_clip: float = 5.0) -> dict:
     """Weights and normalizer statistics of a one-run model as plain tensors (torch.load(weights_only=True))."""
-    return {"seed": seed, **{k: v.detach().cpu()[0] for k, v in model.state_dict().items()}}
+    return {"seed": seed, "obs_clip": obs_clip, **{k: v.detach().cpu()[0] for k, v in model.state_dict().items()}}

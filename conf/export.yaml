@@ -1,0 +1,8 @@
+# hexdesign-export run=<policy.pt | MLflow run id>: ONNX and C99 versions of a trained policy.
+defaults:
+  - export_schema
+  - airframe: default
+  - _self_
+
+tracking_uri: sqlite:///outputs/mlflow.db
+check_samples: 1000
