@@ -38,7 +38,7 @@ class InspectConfig:
 class BenchConfig:
     """`hexdesign-bench`: throughput tables with a reference measured in the same run."""
 
-    target: str = "sim"  # sim | repair | train | policy
+    target: str = "sim"  # sim | repair | train | policy | samplers
     device: str = "cpu"
     sizes: List[int] = field(default_factory=lambda: [4096, 65536, 1048576])
     steps: int = 200
@@ -97,6 +97,7 @@ class OptimizeConfig(TrainingSetup):
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     reference_design: Optional[str] = "planar"  # evaluated once with the same protocol, drawn on the plot
     heartbeat_s: int = 60  # optuna heartbeat; a worker silent for 2x this is taken as dead
+    role: str = "study"  # study: run the optimizer; evaluate: one design (design.xi), as a sweeper's launcher job
 
 
 def register(group: str | None, name: str, node) -> None:

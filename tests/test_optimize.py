@@ -127,3 +127,19 @@ def test_three_workers_on_one_storage_lose_and_duplicate_nothing(tmp_path):
     assert 45 <= len(complete) <= 47  # racing workers may overshoot the budget by at most one batch each
     assert len({t.number for t in complete}) == len(complete)
     assert not [t for t in trials if t.state in (optuna.trial.TrialState.RUNNING, optuna.trial.TrialState.WAITING)]
+
+
+def test_a_study_sends_its_evaluations_through_the_submitit_local_launcher(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "hexdesign.apps.optimize", "-m", "--config-dir", "sweeps", "+sweep=optimize_local",
+                        "experiment=analytic", f"optimizer.storage=sqlite:///{tmp_path}/s.db", f"hydra.sweep.dir={tmp_path}/sw",
+                        "optimizer.stages=[{name: sobol, kind: sobol, budget: 3},{name: cmaes, kind: cmaes, budget: 3, popsize: 3}]"],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    s = json.loads((tmp_path / "sw" / "summary.json").read_text())
+    assert s["n_evaluations"] == {"sobol": 3, "cmaes": 3}
+    outcomes = sorted(tmp_path.glob("sw/*/outcome.json"))
+    assert len(outcomes) == 6  # one launcher job per evaluation
+    assert list(tmp_path.glob("sw/.submitit/*/*_result.pkl"))
+    values = sorted(json.loads(p.read_text())["value"] for p in outcomes)
+    complete = optuna.load_study(study_name="analytic", storage=f"sqlite:///{tmp_path}/s.db").get_trials()
+    assert sorted(t.value for t in complete) == pytest.approx(values)

@@ -76,11 +76,21 @@ def run_policy(cfg) -> dict:
     return {"target": "policy", "device_name": _device_name("cpu"), **res}
 
 
+def run_samplers(cfg) -> dict:
+    from hexdesign.bench.samplers import bench_samplers
+
+    rows = bench_samplers()
+    print(f"{'trials':>7} {'sampler':>8} {'s/suggestion':>13}")
+    for r in rows:
+        print(f"{r['trials']:>7} {r['sampler']:>8} {r['s_per_suggestion']:>13.4f}")
+    return {"target": "samplers", "device_name": _device_name("cpu"), "dim": 15, "results": rows}
+
+
 @hydra.main(version_base="1.3", config_path="../../conf", config_name="bench")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
     cfg = OmegaConf.to_object(dcfg)
-    runners = {"sim": run_sim, "repair": run_repair, "train": run_train, "policy": run_policy}
+    runners = {"sim": run_sim, "repair": run_repair, "train": run_train, "policy": run_policy, "samplers": run_samplers}
     if cfg.target not in runners:
         raise ConfigError("target", f"must be one of {sorted(runners)}, got '{cfg.target}'")
     summary = runners[cfg.target](cfg)

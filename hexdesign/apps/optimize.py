@@ -69,19 +69,14 @@ def history_frame(runner: StudyRunner) -> pd.DataFrame:
     return df
 
 
-@hydra.main(version_base="1.3", config_path="../../conf", config_name="optimize")
-@user_errors_exit
-def main(dcfg: DictConfig) -> None:
-    cfg = OmegaConf.to_object(dcfg)
-    if not hasattr(cfg.design, "dim"):
-        raise ConfigError("design", f"the optimizer needs an encoding (hex15, quad10), got the fixed design '{cfg.design.name}'")
+def run_study_driver(cfg, objective, dcfg: DictConfig, out: Path) -> dict:
+    """Run (or resume) the study with `objective`, tracked in MLflow; write summary, history and plot."""
     cfg.optimizer.validate()
     cfg.evaluation.validate()
-    out = run_dir()
+    out.mkdir(parents=True, exist_ok=True)
     for url in (cfg.optimizer.storage, cfg.tracking.tracking_uri if cfg.tracking.enabled else ""):
         if url.startswith("sqlite:///"):
             Path(url.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
-    objective = make_objective(cfg, out)
     total = sum(s.budget for s in cfg.optimizer.stages)
     bar = tqdm(total=total, desc=f"study {cfg.optimizer.study_name}", unit="eval", dynamic_ncols=True)
     runner = StudyRunner(objective, cfg.optimizer, cfg.design.dim, heartbeat_s=cfg.heartbeat_s,
@@ -95,7 +90,7 @@ def main(dcfg: DictConfig) -> None:
         tracker.log_params({"design": cfg.design.name, "task": cfg.task.name, "evaluation": cfg.evaluation.name,
                             "stages": OmegaConf.to_yaml(dcfg.optimizer.stages)})
         runner.tracker = tracker
-    status = "FAILED"
+    status, reference = "FAILED", None
     try:
         reference = reference_value(cfg, runner)
         runner.run()
@@ -108,7 +103,7 @@ def main(dcfg: DictConfig) -> None:
         hist = history_frame(runner)
         hist.to_csv(out / "history.csv", index=False)
         if len(hist):
-            plot_best_so_far(hist, out / "best_so_far.png", reference if status == "FINISHED" else None, cfg.reference_design or "")
+            plot_best_so_far(hist, out / "best_so_far.png", reference, cfg.reference_design or "")
         if tracker:
             tracker.finish(status, [out / "history.csv", out / "best_so_far.png"])
     best = runner.best()
@@ -126,6 +121,30 @@ def main(dcfg: DictConfig) -> None:
     print(f"best task performance {summary['best_task_performance']} at trial {summary['best_trial']}; "
           f"evaluations {summary['n_evaluations']}, infeasible {summary['n_infeasible']}")
     print(f"wrote {out / 'summary.json'}, {out / 'history.csv'}, {out / 'best_so_far.png'}")
+    return summary
+
+
+def evaluate_one(cfg, out: Path) -> dict:
+    """role=evaluate: one design (design.xi) as a launcher job; returns its outcome for the sweeper."""
+    o = make_objective(cfg, out).evaluate([cfg.design.validate_xi(cfg.design.xi)])[0]
+    result = {"value": o.value, "feasible": o.feasible, "metrics": o.metrics, "params": o.params,
+              "artifacts": {k: str(v) for k, v in o.artifacts.items()}, "error": o.error}
+    write_json(out / "outcome.json", result)
+    return result
+
+
+@hydra.main(version_base="1.3", config_path="../../conf", config_name="optimize")
+@user_errors_exit
+def main(dcfg: DictConfig):
+    cfg = OmegaConf.to_object(dcfg)
+    if not hasattr(cfg.design, "dim"):
+        raise ConfigError("design", f"the optimizer needs an encoding (hex15, quad10), got the fixed design '{cfg.design.name}'")
+    if cfg.role == "evaluate":
+        return evaluate_one(cfg, run_dir())
+    if cfg.role != "study":
+        raise ConfigError("role", f"must be 'study' or 'evaluate', got '{cfg.role}'")
+    out = run_dir()
+    return run_study_driver(cfg, make_objective(cfg, out), dcfg, out)
 
 
 if __name__ == "__main__":

@@ -2,7 +2,6 @@
 searched after hexdesign's own conf/, so a lab keeps its tasks, designs and presets in its own
 repository (`HEXDESIGN_CONFIG_PATH=~/lab/conf hexdesign-evaluate task=my_task`)."""
 
-from __future__ import annotations
 
 import os
 

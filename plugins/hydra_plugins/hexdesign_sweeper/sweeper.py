@@ -1,0 +1,84 @@
+"""Hydra sweeper for design studies: `hexdesign-optimize -m hydra/sweeper=hexdesign hydra/launcher=<any>`.
+
+The sweeper process runs the study (stages, storage, MLflow) exactly as a single-process run does;
+each batch of q suggestions becomes q jobs of the configured Hydra launcher (joblib, submitit local,
+submitit on Slurm), each job evaluating one design (`role=evaluate design.xi=[...]`) and returning
+its outcome.
+"""
+
+
+import json
+import logging
+from pathlib import Path
+from dataclasses import dataclass
+from typing import Any, List, Optional
+
+from hydra.core.config_store import ConfigStore
+from hydra.core.plugins import Plugins
+from hydra.core.utils import JobStatus
+from hydra.plugins.sweeper import Sweeper
+from hydra.types import HydraContext, TaskFunction
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class HexdesignSweeperConf:
+    _target_: str = "hydra_plugins.hexdesign_sweeper.sweeper.HexdesignSweeper"
+    max_batch: Optional[int] = None  # jobs per launch (default: optimizer.batch_size)
+
+
+ConfigStore.instance().store(group="hydra/sweeper", name="hexdesign", node=HexdesignSweeperConf, provider="hexdesign")
+
+
+class LauncherObjective:
+    """Evaluates a batch of design vectors as jobs of a Hydra launcher."""
+
+    def __init__(self, sweeper, base_overrides: List[str], dim: int):
+        self.sweeper, self.base, self.dim = sweeper, base_overrides, dim
+        self.job_idx = 0
+
+    def evaluate(self, xs):
+        from hexdesign.optimize.objective import Outcome
+
+        batch = [[*self.base, "role=evaluate", "design.xi=[" + ",".join(f"{float(v):.12g}" for v in x) + "]"] for x in xs]
+        self.sweeper.validate_batch_is_legal(batch)
+        returns = self.sweeper.launcher.launch(batch, initial_job_idx=self.job_idx)
+        self.job_idx += len(batch)
+        outcomes = []
+        for r in returns:
+            if r.status != JobStatus.COMPLETED:
+                outcomes.append(Outcome(None, error=f"job failed: {r._return_value!r}"[:2000]))
+                continue
+            d = r.return_value
+            outcomes.append(Outcome(d["value"], d["feasible"], d.get("metrics", {}), d.get("params", {}), d.get("artifacts", {}), d.get("error")))
+        return outcomes
+
+
+class HexdesignSweeper(Sweeper):
+    def __init__(self, max_batch: Optional[int] = None):
+        self.max_batch = max_batch
+        self.config: Optional[DictConfig] = None
+        self.launcher = None
+        self.hydra_context: Optional[HydraContext] = None
+
+    def setup(self, *, hydra_context: HydraContext, task_function: TaskFunction, config: DictConfig) -> None:
+        self.config, self.hydra_context = config, hydra_context
+        self.launcher = Plugins.instance().instantiate_launcher(hydra_context=hydra_context, task_function=task_function, config=config)
+
+    def sweep(self, arguments: List[str]) -> Any:
+        from hexdesign.apps.optimize import run_study_driver
+
+        assert self.config is not None
+        job_cfg = self.config.copy()
+        with open_dict(job_cfg):
+            del job_cfg["hydra"]  # the hydra node holds per-job interpolations; the study needs the rest
+        cfg = OmegaConf.to_object(job_cfg)
+        if self.max_batch:
+            cfg.optimizer.batch_size = self.max_batch
+        objective = LauncherObjective(self, list(arguments), cfg.design.dim)
+        out = Path(self.config.hydra.sweep.dir)
+        summary = run_study_driver(cfg, objective, job_cfg, out)
+        log.info("study %s: %s", cfg.optimizer.study_name, json.dumps({k: summary[k] for k in ("best_task_performance", "n_evaluations")}))
+        return summary
