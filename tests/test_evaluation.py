@@ -60,7 +60,8 @@ def test_sequential_halving_keeps_the_runs_ranked_best(planar, monkeypatch):
     score = {0: 5.0, 1: -1.0, 2: 9.0, 3: 2.0}
     calls = []
 
-    def fake_measure(af, model, runs, episodes, seed):
+    def fake_measure(run_airframes, model, episodes, seed):
+        runs = len(run_airframes)
         calls.append((runs, episodes))
         ranking = episodes == proto.ranking_episodes
         vals = torch.tensor([score[s] for s in current["seeds"]]) if ranking else torch.tensor([42.0])
@@ -74,7 +75,7 @@ def test_sequential_halving_keeps_the_runs_ranked_best(planar, monkeypatch):
         return orig_train(self)
 
     monkeypatch.setattr(BatchedPPO, "train_epoch", spy)
-    monkeypatch.setattr(ev, "measure", fake_measure)
+    monkeypatch.setattr(ev, "measure_runs", fake_measure)
     res = ev.evaluate(planar)
     by_seed = {r["seed"]: r for r in res.seeds}
     assert by_seed[2]["kept"] and sum(r["kept"] for r in res.seeds) == 1
@@ -101,3 +102,50 @@ def test_short_training_shows_a_learning_signal_on_cpu(planar):
     tr = BatchedPPO(sim, [0], cfg)
     rewards = [float(tr.train_epoch()["reward"][0]) for _ in range(40)]
     assert np.mean(rewards[-5:]) > np.mean(rewards[:5]) + 1.0, rewards
+
+
+def test_several_airframes_train_together_and_each_keeps_its_own_best(design_of, constants, monkeypatch):
+    planar = build_airframe(design_of("planar"), constants).airframe
+    franchi = build_airframe(design_of("franchi"), constants).airframe
+    d = design_of("planar")
+    for m in d.motors:
+        m.alpha_deg, m.gamma_deg = 90.0, m.phi_deg + 90.0
+    sideways = build_airframe(d, constants).airframe
+    cfg = tiny_cfg(envs_per_seed=8, horizon=2, minibatch_size=16, update_epochs=1)
+    proto = EvaluationConfig(seeds=3, epochs=[1, 1], keep=[2, 1], ranking_episodes=2, final_episodes=3)
+    ev = AirframeEvaluator(TaskConfig(), MotorConfig(), SimConfig(), cfg, proto)
+    score = {("planar", 0): 1.0, ("planar", 1): 3.0, ("planar", 2): 2.0, ("franchi", 0): 9.0, ("franchi", 1): 0.0, ("franchi", 2): 5.0}
+    sims = []
+    orig_sim = ev._sim
+
+    def spy_sim(run_airframes, envs, seed):
+        sims.append([a.name for a in run_airframes])
+        return orig_sim(run_airframes, envs, seed)
+
+    def fake_measure(run_airframes, model, episodes, seed):
+        if episodes == proto.ranking_episodes:
+            names = sims[-1]
+            seeds = current["seeds"]
+            vals = torch.tensor([score[(n, s)] for n, s in zip(names, seeds)])
+        else:
+            vals = torch.arange(len(run_airframes), dtype=torch.float32) + 100
+        return EpisodeStats(vals, vals, vals * 0, vals * 0, episodes)
+
+    current = {}
+    orig_train = BatchedPPO.train_epoch
+
+    def spy_train(self):
+        current["seeds"] = list(self.seeds)
+        return orig_train(self)
+
+    monkeypatch.setattr(BatchedPPO, "train_epoch", spy_train)
+    monkeypatch.setattr(ev, "_sim", spy_sim)
+    monkeypatch.setattr(ev, "measure_runs", fake_measure)
+    res = ev.evaluate_many([planar, sideways, franchi])
+    assert sims[0] == ["planar"] * 3 + ["franchi"] * 3  # one simulation for both feasible airframes
+    assert sims[1] == ["planar"] * 2 + ["franchi"] * 2  # each kept its best two
+    assert not res[1].hover_feasible and res[1].task_performance == 0.0
+    kept = lambda r: next(x["seed"] for x in r.seeds if x["kept"])
+    assert kept(res[0]) == 1 and kept(res[2]) == 0
+    assert res[0].task_performance == 100.0 and res[2].task_performance == 101.0
+    assert res[0].policy["seed"] == 1 and res[2].policy["seed"] == 0

@@ -143,3 +143,24 @@ def test_a_study_sends_its_evaluations_through_the_submitit_local_launcher(tmp_p
     values = sorted(json.loads(p.read_text())["value"] for p in outcomes)
     complete = optuna.load_study(study_name="analytic", storage=f"sqlite:///{tmp_path}/s.db").get_trials()
     assert sorted(t.value for t in complete) == pytest.approx(values)
+
+
+def test_airframe_objective_trains_a_batch_in_one_simulation(tmp_path, design_of, constants):
+    from hexdesign.evaluation.config import EvaluationConfig
+    from hexdesign.evaluation.halving import AirframeEvaluator
+    from hexdesign.optimize.airframe_objective import AirframeObjective
+    from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
+    from tests.rlutil import tiny_cfg
+
+    ev = AirframeEvaluator(TaskConfig(), MotorConfig(), SimConfig(), tiny_cfg(envs_per_seed=8, horizon=2, minibatch_size=16, update_epochs=1),
+                           EvaluationConfig(seeds=2, epochs=[1], keep=[1], ranking_episodes=4, final_episodes=4))
+    calls = []
+    orig = ev.evaluate_many
+    ev.evaluate_many = lambda afs, progress=None: calls.append(len(afs)) or orig(afs, progress)
+    obj = AirframeObjective(design_of("hex15"), constants, ev, tmp_path, render=False)
+    rng = np.random.default_rng(0)
+    outs = obj.evaluate([rng.random(15) for _ in range(3)])
+    assert len(calls) == 1  # the feasible designs of the batch were trained together
+    assert all(o.value is not None for o in outs)
+    assert calls == [3]  # infeasible ones among them score 0 inside evaluate_many, untrained
+    assert all(("policy" in o.artifacts) == o.feasible for o in outs)

@@ -51,60 +51,92 @@ class AirframeEvaluator:
         ppo.validate()
         self.task, self.motor, self.sim_cfg, self.ppo, self.protocol = task, motor, sim, ppo, protocol
 
-    def _sim(self, af: Airframe, runs: int, envs: int, seed: int) -> Simulator:
-        return Simulator([af], np.zeros(runs * envs, dtype=np.int64), self.task, self.motor, self.sim_cfg, seed=seed)
+    def _sim(self, run_airframes: list, envs: int, seed: int) -> Simulator:
+        """A simulation with `envs` environments per run, each run on its own airframe."""
+        designs = list({id(a): a for a in run_airframes}.values())
+        index = {id(a): i for i, a in enumerate(designs)}
+        design_id = np.repeat([index[id(a)] for a in run_airframes], envs)
+        return Simulator(designs, design_id, self.task, self.motor, self.sim_cfg, seed=seed)
+
+    def measure_runs(self, run_airframes: list, model, episodes: int, seed: int) -> EpisodeStats:
+        """Task performance of every run (model None: untrained zero actions) on its airframe."""
+        sim = self._sim(run_airframes, episodes, seed)
+        m = run_airframes[0].n_motors
+        act = (lambda o: torch.zeros(*o.shape[:2], m, device=o.device)) if model is None else deterministic_policy(model, self.ppo.obs_clip)
+        return run_episodes(sim, len(run_airframes), act)
 
     def measure(self, af: Airframe, model, runs: int, episodes: int, seed: int) -> EpisodeStats:
-        sim = self._sim(af, runs, episodes, seed)
-        act = (lambda o: torch.zeros(*o.shape[:2], af.n_motors, device=o.device)) if model is None else deterministic_policy(model, self.ppo.obs_clip)
-        return run_episodes(sim, runs, act)
+        return self.measure_runs([af] * runs, model, episodes, seed)
 
     def evaluate(self, af: Airframe, progress=None) -> EvaluationResult:
+        return self.evaluate_many([af], progress)[0]
+
+    def evaluate_many(self, airframes: list[Airframe], progress=None) -> list[EvaluationResult]:
+        """Sequential halving for several airframes at once: all their runs train in one simulation,
+        and each airframe keeps its own best runs at every stage."""
         t_start = time.perf_counter()
-        if not is_hover_feasible(af):
-            return EvaluationResult(task_performance=0.0, hover_feasible=False, wall_time_s=time.perf_counter() - t_start)
+        results: list[EvaluationResult | None] = [None] * len(airframes)
+        feasible = []
+        for j, af in enumerate(airframes):
+            if is_hover_feasible(af):
+                feasible.append(j)
+            else:
+                results[j] = EvaluationResult(task_performance=0.0, hover_feasible=False)
+        if not feasible:
+            return results
         p, cfg = self.protocol, self.ppo
         seeds = [p.first_seed + i for i in range(p.seeds)]
-        records = {s: {"seed": s, "epochs": 0, "task_performance": [], "kept": False} for s in seeds}
-        curves = {s: [] for s in seeds}
-        trainer = BatchedPPO(self._sim(af, len(seeds), cfg.envs_per_seed, p.first_seed), seeds, cfg)
-        env_steps, timings = 0, {"training": 0.0, "ranking": 0.0, "final": 0.0}
+        run_design = [j for j in feasible for _ in seeds]  # design-major runs
+        run_seed = [s for _ in feasible for s in seeds]
+        records = {(j, s): {"seed": s, "epochs": 0, "task_performance": [], "kept": False} for j, s in zip(run_design, run_seed)}
+        curves = {(j, s): [] for j, s in records}
+        env_steps = {j: 0 for j in feasible}
+        trainer = BatchedPPO(self._sim([airframes[j] for j in run_design], cfg.envs_per_seed, p.first_seed), run_seed, cfg)
+        timings = {"training": 0.0, "ranking": 0.0, "final": 0.0}
         for stage, (epochs, keep) in enumerate(zip(p.epochs, p.keep)):
             t0 = time.perf_counter()
             for _ in range(epochs):
                 stats = trainer.train_epoch()
-                env_steps += trainer.S * trainer.E * cfg.horizon
+                for j in run_design:
+                    env_steps[j] += trainer.E * cfg.horizon
                 if trainer.epoch % p.log_every == 0:
-                    for r, s in enumerate(trainer.seeds):
-                        curves[s].append((trainer.epoch, float(stats["reward"][r]), float(trainer.lr[r])))
+                    for r, key in enumerate(zip(run_design, run_seed)):
+                        curves[key].append((trainer.epoch, float(stats["reward"][r]), float(trainer.lr[r])))
                 if progress:
                     progress(trainer, stats)
-            for s in trainer.seeds:
-                records[s]["epochs"] = trainer.epoch
+            for key in zip(run_design, run_seed):
+                records[key]["epochs"] = trainer.epoch
             timings["training"] += time.perf_counter() - t0
             t0 = time.perf_counter()
-            st = self.measure(af, trainer.model, trainer.S, p.ranking_episodes, seed=10_000 + stage)
-            scores = st.task_performance.tolist()
-            survivors = halving_survivors(scores, keep)
-            for r, s in enumerate(trainer.seeds):
-                records[s]["task_performance"].append(scores[r])
+            scores = self.measure_runs([airframes[j] for j in run_design], trainer.model, p.ranking_episodes, seed=10_000 + stage).task_performance.tolist()
+            for r, key in enumerate(zip(run_design, run_seed)):
+                records[key]["task_performance"].append(scores[r])
+            survivors = []
+            for j in feasible:  # each airframe keeps its own best runs
+                mine = [r for r, d in enumerate(run_design) if d == j]
+                survivors += [mine[i] for i in halving_survivors([scores[r] for r in mine], keep)]
             timings["ranking"] += time.perf_counter() - t0
             if stage < len(p.epochs) - 1:
-                trainer = trainer.select(survivors, self._sim(af, keep, cfg.envs_per_seed, p.first_seed + 100 * (stage + 1)))
-                survivors = list(range(keep))
-        trainer_best = survivors[0]
-        best_seed = trainer.seeds[trainer_best]
-        records[best_seed]["kept"] = True
+                run_design, run_seed = [run_design[r] for r in survivors], [run_seed[r] for r in survivors]
+                trainer = trainer.select(survivors, self._sim([airframes[j] for j in run_design], cfg.envs_per_seed, p.first_seed + 100 * (stage + 1)))
+        best_runs = survivors  # one per airframe after the last stage (keep[-1] == 1), in design order
         t0 = time.perf_counter()
-        best_model = trainer.model.select(torch.as_tensor([trainer_best], device=trainer.device))
-        final = self.measure(af, best_model, 1, p.final_episodes, seed=99_999)
+        best_model = trainer.model.select(torch.as_tensor(best_runs, device=trainer.device))
+        final = self.measure_runs([airframes[run_design[r]] for r in best_runs], best_model, p.final_episodes, seed=99_999)
         timings["final"] = time.perf_counter() - t0
-        return EvaluationResult(
-            task_performance=float(final.task_performance[0]), gates_crossed_mean=float(final.gates_crossed[0]),
-            gates_missed_mean=float(final.gates_missed[0]), crash_rate=float(final.crash_rate[0]), hover_feasible=True,
-            seeds=list(records.values()), env_steps=env_steps, wall_time_s=time.perf_counter() - t_start, timings_s=timings,
-            curves={str(k): v for k, v in curves.items()}, policy=policy_state(best_model, best_seed, self.ppo.obs_clip),
-        )
+        wall = time.perf_counter() - t_start
+        for i, r in enumerate(best_runs):
+            j, s = run_design[r], run_seed[r]
+            records[(j, s)]["kept"] = True
+            one = best_model.select(torch.as_tensor([i], device=trainer.device))
+            results[j] = EvaluationResult(
+                task_performance=float(final.task_performance[i]), gates_crossed_mean=float(final.gates_crossed[i]),
+                gates_missed_mean=float(final.gates_missed[i]), crash_rate=float(final.crash_rate[i]), hover_feasible=True,
+                seeds=[v for (d, _), v in records.items() if d == j], env_steps=env_steps[j], wall_time_s=wall,
+                timings_s=dict(timings), curves={str(k[1]): v for k, v in curves.items() if k[0] == j},
+                policy=policy_state(one, s, self.ppo.obs_clip),
+            )
+        return results
 
 
 def policy_state(model, seed: int, obs_clip: float = 5.0) -> dict:

@@ -1,4 +1,5 @@
-"""The real objective: decode, repair, build, train with sequential halving, measure (one design at a time)."""
+"""The real objective: decode, repair and build each design of a batch, then train them all together
+(one simulation, each design with its own seeds and sequential halving) and measure them."""
 
 from __future__ import annotations
 
@@ -30,12 +31,13 @@ class AirframeObjective:
     def dim(self) -> int:
         return self.encoding.dim
 
-    def _one(self, xi) -> Outcome:
+    def _build(self, xi):
+        return build_airframe(MirroredEncoding(self.encoding.name, self.encoding.pairs, list(map(float, xi))), self.constants, self.repair_seed)
+
+    def _record(self, xi, built, res) -> Outcome:
         from hexdesign.viz.airframe import plot_envelopes, render_airframe
 
-        built = build_airframe(MirroredEncoding(self.encoding.name, self.encoding.pairs, list(map(float, xi))), self.constants, self.repair_seed)
         af = built.airframe
-        res = self.evaluator.evaluate(af)
         out = self.artifacts_dir / f"eval-{abs(hash(tuple(np.round(xi, 9)))) % 10**10:010d}"
         out.mkdir(parents=True, exist_ok=True)
         env = axis_envelope(af)
@@ -61,4 +63,14 @@ class AirframeObjective:
         return Outcome(res.task_performance, res.hover_feasible, metrics, params, artifacts)
 
     def evaluate(self, xs: list) -> list[Outcome]:
-        return [guarded(self._one, x) for x in xs]
+        built = [guarded(lambda x: Outcome(0.0, params={"built": self._build(x)}), x) for x in xs]
+        ok = [i for i, b in enumerate(built) if b.value is not None]
+        try:
+            results = self.evaluator.evaluate_many([built[i].params["built"].airframe for i in ok])
+        except Exception:  # noqa: BLE001 - the batch failed together: evaluate one by one to isolate the culprit
+            results = [None] * len(ok)
+        outcomes = list(built)
+        for i, res in zip(ok, results):
+            b = built[i].params["built"]
+            outcomes[i] = guarded(lambda x: self._record(x, b, res if res is not None else self.evaluator.evaluate(b.airframe)), xs[i])
+        return outcomes
