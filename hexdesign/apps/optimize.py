@@ -127,7 +127,12 @@ def run_study_driver(cfg, objective, dcfg: DictConfig, out: Path) -> dict:
 def evaluate_one(cfg, out: Path) -> dict:
     """role=evaluate: one design (design.xi) as a launcher job; returns its outcome for the sweeper."""
     o = make_objective(cfg, out).evaluate([cfg.design.validate_xi(cfg.design.xi)])[0]
-    result = {"value": o.value, "feasible": o.feasible, "metrics": o.metrics, "params": o.params,
+    device = cfg.sim.device
+    if device.startswith("cuda"):
+        import torch
+
+        device = f"{device} ({torch.cuda.get_device_name(torch.device(device))})"
+    result = {"value": o.value, "feasible": o.feasible, "metrics": o.metrics, "params": {**o.params, "device": device},
               "artifacts": {k: str(v) for k, v in o.artifacts.items()}, "error": o.error}
     write_json(out / "outcome.json", result)
     return result

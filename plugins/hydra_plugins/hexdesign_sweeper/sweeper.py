@@ -9,6 +9,7 @@ its outcome.
 
 import json
 import logging
+import sys
 from pathlib import Path
 from dataclasses import dataclass
 from typing import Any, List, Optional
@@ -27,6 +28,8 @@ log = logging.getLogger(__name__)
 class HexdesignSweeperConf:
     _target_: str = "hydra_plugins.hexdesign_sweeper.sweeper.HexdesignSweeper"
     max_batch: Optional[int] = None  # jobs per launch (default: optimizer.batch_size)
+    devices: Optional[List[str]] = None  # pin job i of a batch to a device (sim.device), e.g. [cuda:0, cuda:1]
+    jobs_per_device: int = 1  # several jobs per device when one evaluation cannot fill it
 
 
 ConfigStore.instance().store(group="hydra/sweeper", name="hexdesign", node=HexdesignSweeperConf, provider="hexdesign")
@@ -35,14 +38,20 @@ ConfigStore.instance().store(group="hydra/sweeper", name="hexdesign", node=Hexde
 class LauncherObjective:
     """Evaluates a batch of design vectors as jobs of a Hydra launcher."""
 
-    def __init__(self, sweeper, base_overrides: List[str], dim: int):
+    def __init__(self, sweeper, base_overrides: List[str], dim: int, devices: Optional[List[str]] = None, jobs_per_device: int = 1):
         self.sweeper, self.base, self.dim = sweeper, base_overrides, dim
+        self.devices, self.jobs_per_device = devices, jobs_per_device
         self.job_idx = 0
 
     def evaluate(self, xs):
         from hexdesign.optimize.objective import Outcome
 
+        from hexdesign.optimize.devices import assign_devices
+
         batch = [[*self.base, "role=evaluate", "design.xi=[" + ",".join(f"{float(v):.12g}" for v in x) + "]"] for x in xs]
+        if self.devices:
+            for job, device in zip(batch, assign_devices(len(batch), list(self.devices), self.jobs_per_device)):
+                job.append(f"sim.device={device}")
         self.sweeper.validate_batch_is_legal(batch)
         returns = self.sweeper.launcher.launch(batch, initial_job_idx=self.job_idx)
         self.job_idx += len(batch)
@@ -57,8 +66,8 @@ class LauncherObjective:
 
 
 class HexdesignSweeper(Sweeper):
-    def __init__(self, max_batch: Optional[int] = None):
-        self.max_batch = max_batch
+    def __init__(self, max_batch: Optional[int] = None, devices: Optional[List[str]] = None, jobs_per_device: int = 1):
+        self.max_batch, self.devices, self.jobs_per_device = max_batch, devices, jobs_per_device
         self.config: Optional[DictConfig] = None
         self.launcher = None
         self.hydra_context: Optional[HydraContext] = None
@@ -68,6 +77,15 @@ class HexdesignSweeper(Sweeper):
         self.launcher = Plugins.instance().instantiate_launcher(hydra_context=hydra_context, task_function=task_function, config=config)
 
     def sweep(self, arguments: List[str]) -> Any:
+        from hexdesign.errors import ConfigError
+
+        try:
+            return self._sweep(arguments)
+        except ConfigError as e:  # one line naming the field, as the apps do
+            print(f"error: {e}", file=sys.stderr)
+            sys.exit(2)
+
+    def _sweep(self, arguments: List[str]) -> Any:
         from hexdesign.apps.optimize import run_study_driver
 
         assert self.config is not None
@@ -77,7 +95,11 @@ class HexdesignSweeper(Sweeper):
         cfg = OmegaConf.to_object(job_cfg)
         if self.max_batch:
             cfg.optimizer.batch_size = self.max_batch
-        objective = LauncherObjective(self, list(arguments), cfg.design.dim)
+        if self.devices:
+            from hexdesign.optimize.devices import assign_devices
+
+            assign_devices(cfg.optimizer.batch_size, list(self.devices), self.jobs_per_device)  # refuse a bad layout before any job
+        objective = LauncherObjective(self, list(arguments), cfg.design.dim, self.devices, self.jobs_per_device)
         out = Path(self.config.hydra.sweep.dir)
         summary = run_study_driver(cfg, objective, job_cfg, out)
         log.info("study %s: %s", cfg.optimizer.study_name, json.dumps({k: summary[k] for k in ("best_task_performance", "n_evaluations")}))
