@@ -71,9 +71,10 @@ class AirframeEvaluator:
     def evaluate(self, af: Airframe, progress=None) -> EvaluationResult:
         return self.evaluate_many([af], progress)[0]
 
-    def evaluate_many(self, airframes: list[Airframe], progress=None) -> list[EvaluationResult]:
+    def evaluate_many(self, airframes: list[Airframe], progress=None, seed_offsets: list[int] | None = None) -> list[EvaluationResult]:
         """Sequential halving for several airframes at once: all their runs train in one simulation,
-        and each airframe keeps its own best runs at every stage."""
+        and each airframe keeps its own best runs at every stage. seed_offsets[j] shifts airframe j's
+        seeds (repeated trainings of one design are entries with different offsets)."""
         t_start = time.perf_counter()
         results: list[EvaluationResult | None] = [None] * len(airframes)
         feasible = []
@@ -85,9 +86,9 @@ class AirframeEvaluator:
         if not feasible:
             return results
         p, cfg = self.protocol, self.ppo
-        seeds = [p.first_seed + i for i in range(p.seeds)]
-        run_design = [j for j in feasible for _ in seeds]  # design-major runs
-        run_seed = [s for _ in feasible for s in seeds]
+        offsets = seed_offsets or [0] * len(airframes)
+        run_design = [j for j in feasible for _ in range(p.seeds)]  # design-major runs
+        run_seed = [p.first_seed + offsets[j] + i for j in feasible for i in range(p.seeds)]
         records = {(j, s): {"seed": s, "epochs": 0, "task_performance": [], "kept": False} for j, s in zip(run_design, run_seed)}
         curves = {(j, s): [] for j, s in records}
         env_steps = {j: 0 for j in feasible}

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 
 from hexdesign.rl.networks import ActorCritic
@@ -50,3 +51,21 @@ def run_episodes(sim: Simulator, runs: int, act, curriculum: float = 1.0) -> Epi
 
 def deterministic_policy(model: ActorCritic, obs_clip: float):
     return lambda obs: model.actor(model.normalized_obs(obs, obs_clip))
+
+
+@torch.no_grad()
+def record_trajectory(sim: Simulator, act, env: int = 0, curriculum: float = 1.0) -> dict:
+    """Positions and gates of one environment's first episode (for trajectory plots)."""
+    sim.set_curriculum(curriculum)
+    runs = 1
+    pos, gates = [sim.pos[env].cpu().numpy().copy()], [sim.gate[env].cpu().numpy().copy()]
+    events = []
+    for _ in range(sim.episode_steps):
+        sim.step(act(sim.obs.reshape(runs, -1, OBS_DIM)).reshape(sim.num_envs, -1))
+        if bool(sim.done[env]):
+            events.append(float(sim.gate_event[env]))
+            break
+        pos.append(sim.pos[env].cpu().numpy().copy())
+        gates.append(sim.gate[env].cpu().numpy().copy())
+        events.append(float(sim.gate_event[env]))
+    return {"pos": np.array(pos), "gates": np.array(gates), "events": np.array(events)}

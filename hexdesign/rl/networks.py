@@ -111,6 +111,17 @@ class ActorCritic(nn.Module):
     def normalized_obs(self, obs: torch.Tensor, clip: float) -> torch.Tensor:
         return self.obs_norm.normalize(obs).clamp(-clip, clip)
 
+    @staticmethod
+    def from_states(states: list[dict]) -> "ActorCritic":
+        """Stack saved one-run policies (hexdesign.evaluation.halving.policy_state) into one model."""
+        n = len([k for k in states[0] if k.startswith("actor.weights.")])
+        hidden = [states[0][f"actor.weights.{i}"].shape[1] for i in range(n - 1)]
+        obs_dim, act_dim = states[0]["actor.weights.0"].shape[0], states[0][f"actor.weights.{n - 1}"].shape[1]
+        model = ActorCritic(len(states), obs_dim, act_dim, hidden)
+        keys = model.state_dict().keys()
+        model.load_state_dict({k: torch.stack([st[k] for st in states]) for k in keys})
+        return model
+
     def select(self, idx: torch.Tensor) -> "ActorCritic":
         """A new ActorCritic holding only the seeds idx (parameters and statistics copied)."""
         new = ActorCritic.__new__(ActorCritic)

@@ -1,0 +1,125 @@
+"""Comparisons of airframes (paper §IV): repeated trainings per design and task, cross-task
+evaluation of the trained policies, and their sensitivity to scaled task parameters."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import List
+
+import numpy as np
+import pandas as pd
+import torch
+
+from hexdesign.design.airframe import Airframe
+from hexdesign.evaluation.halving import AirframeEvaluator
+from hexdesign.rl.networks import ActorCritic
+from hexdesign.sim.config import TaskConfig
+
+
+@dataclass
+class SensitivityConfig:
+    """Re-evaluate the policies trained on `task` with each field scaled by every factor."""
+
+    enabled: bool = True
+    task: str = "task_b"
+    fields: List[str] = field(default_factory=lambda: ["jump_probability", "jump_lateral_m", "jump_vertical_m"])
+    scales: List[float] = field(default_factory=lambda: [1.0, 1.05, 1.10, 1.15, 1.20, 1.25])
+
+
+def scaled_task(task: TaskConfig, name: str, scale: float) -> TaskConfig:
+    v = getattr(task, name)
+    return replace(task, **{name: [x * scale for x in v] if isinstance(v, (list, tuple)) else v * scale})
+
+
+@dataclass
+class Trained:
+    design: str
+    variant: str
+    train_task: str
+    repeat: int
+    airframe: Airframe
+    policy: dict | None
+    result: object
+
+
+def train_all(designs: dict, tasks: dict, variants: dict, make_evaluator, repeats: int, progress=None) -> list[Trained]:
+    """Every design x variant x training task, `repeats` times; repeats and designs train together."""
+    out = []
+    names = list(designs)
+    for vname in variants:
+        for tname, task in tasks.items():
+            ev = make_evaluator(task, variants[vname])
+            afs = [designs[n] for n in names for _ in range(repeats)]
+            offsets = [1000 * r for _ in names for r in range(repeats)]
+            results = ev.evaluate_many(afs, progress, seed_offsets=offsets)
+            for k, res in enumerate(results):
+                n, r = names[k // repeats], k % repeats
+                out.append(Trained(n, vname, tname, r, designs[n], res.policy, res))
+    return out
+
+
+def _rows(trained: list[Trained], stats, eval_task: str, fld: str | None, scale: float) -> list[dict]:
+    if stats is None:
+        return []
+    return [{"design": t.design, "variant": t.variant, "train_task": t.train_task, "eval_task": eval_task, "field": fld or "",
+             "scale": scale, "repeat": t.repeat, "task_performance": float(stats.task_performance[i]),
+             "gates_crossed": float(stats.gates_crossed[i]), "gates_missed": float(stats.gates_missed[i]),
+             "crash_rate": float(stats.crash_rate[i])} for i, t in enumerate(trained)]
+
+
+def evaluate_policies(trained: list[Trained], task: TaskConfig, make_evaluator, episodes: int, seed: int):
+    """Task performance of trained (airframe, policy) pairs on another task (infeasible ones: 0)."""
+    ok = [t for t in trained if t.policy is not None]
+    if not ok:
+        return [], None
+    ev: AirframeEvaluator = make_evaluator(task, None)
+    stats = ev.measure_runs([t.airframe for t in ok], ActorCritic.from_states([t.policy for t in ok]).to(ev.sim_cfg.device), episodes, seed)
+    return ok, stats
+
+
+def compare_table(trained: list[Trained], tasks: dict, make_evaluator, episodes: int, cross_task: bool,
+                  sensitivity: SensitivityConfig) -> pd.DataFrame:
+    rows = []
+    for t in trained:  # the training task: the measurement sequential halving already made
+        r = t.result
+        rows.append({"design": t.design, "variant": t.variant, "train_task": t.train_task, "eval_task": t.train_task, "field": "",
+                     "scale": 1.0, "repeat": t.repeat, "task_performance": r.task_performance, "gates_crossed": r.gates_crossed_mean,
+                     "gates_missed": r.gates_missed_mean, "crash_rate": r.crash_rate})
+    groups = {}
+    for t in trained:
+        groups.setdefault((t.variant, t.train_task), []).append(t)
+    for (variant, train_task), group in groups.items():
+        if cross_task:
+            for eval_name, task in tasks.items():
+                if eval_name != train_task:
+                    ok, st = evaluate_policies(group, task, make_evaluator, episodes, seed=7)
+                    rows += _rows(ok, st, eval_name, None, 1.0)
+        if sensitivity.enabled and train_task == sensitivity.task:
+            for fld in sensitivity.fields:
+                for scale in sensitivity.scales:
+                    if scale == 1.0:
+                        continue
+                    ok, st = evaluate_policies(group, scaled_task(tasks[train_task], fld, scale), make_evaluator, episodes, seed=11)
+                    rows += _rows(ok, st, train_task, fld, scale)
+    return pd.DataFrame(rows)
+
+
+def summary_table(df: pd.DataFrame) -> pd.DataFrame:
+    """Mean, std, median per design within each (variant, training task, evaluation task, field, scale),
+    and the gap to the best design's mean in percent (as the paper's bar figure)."""
+    keys = ["variant", "train_task", "eval_task", "field", "scale"]
+    g = df.groupby(keys + ["design"], sort=False)["task_performance"]
+    out = g.agg(mean="mean", std="std", median="median", n="count").reset_index()
+    best = out.groupby(keys)["mean"].transform("max")
+    out["gap_to_best_pct"] = np.where(best != 0, 100.0 * (best - out["mean"]) / best.abs(), 0.0)
+    return out
+
+
+def smoothing_table(summary: pd.DataFrame, plain: str = "default", smooth: str = "smooth") -> pd.DataFrame:
+    """The paper's table: task performance without and with action smoothing, and the relative drop."""
+    s = summary[(summary["field"] == "") & (summary["train_task"] == summary["eval_task"])]
+    p = s.pivot_table(index=["train_task", "design"], columns="variant", values="mean").reset_index()
+    if plain not in p or smooth not in p:
+        return pd.DataFrame()
+    p["drop_pct"] = (100.0 * (p[plain] - p[smooth]) / p[plain].abs()).where(p[plain] != 0)
+    return p

@@ -1,0 +1,105 @@
+"""Comparisons and reports: arm-length matching, table statistics, figures, the smoke preset and its page."""
+
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from hexdesign.design.build import design_layout
+from hexdesign.design.mass import arm_lengths
+from hexdesign.studies.compare import scaled_task, smoothing_table, summary_table
+from hexdesign.sim.config import TaskConfig
+
+
+@pytest.mark.parametrize("name", ["planar", "franchi", "shen", "rajappa", "planar_quad"])
+def test_arm_length_matching_gives_the_target_mean_arm_length(design_of, constants, name):
+    d = design_of(name)
+    d.arm_length_m = 0.1234
+    assert np.mean(arm_lengths(design_layout(d, constants), constants.cage_size_m)) == pytest.approx(0.1234, abs=1e-9)
+
+
+def test_summary_statistics_against_a_direct_computation():
+    rng = np.random.default_rng(0)
+    rows = [{"design": d, "variant": "default", "train_task": "task_b", "eval_task": "task_b", "field": "", "scale": 1.0,
+             "repeat": r, "task_performance": v} for d, mu in [("a", 20.0), ("b", 25.0)] for r, v in enumerate(rng.normal(mu, 2, 5))]
+    df = pd.DataFrame(rows)
+    s = summary_table(df).set_index("design")
+    for d in ("a", "b"):
+        v = df[df.design == d].task_performance.to_numpy()
+        assert s.loc[d, "mean"] == pytest.approx(v.mean()) and s.loc[d, "std"] == pytest.approx(v.std(ddof=1))
+        assert s.loc[d, "median"] == pytest.approx(np.median(v)) and s.loc[d, "n"] == 5
+    best = max(s["mean"])
+    assert s.loc["a", "gap_to_best_pct"] == pytest.approx(100 * (best - s.loc["a", "mean"]) / best)
+    assert s["gap_to_best_pct"].min() == 0.0
+
+
+def test_smoothing_table_gives_the_relative_drop():
+    s = pd.DataFrame([{"variant": v, "train_task": "t", "eval_task": "t", "field": "", "scale": 1.0, "design": "x", "mean": m}
+                      for v, m in [("default", 30.9), ("smooth", 27.8)]])
+    t = smoothing_table(s)
+    assert t["drop_pct"].iloc[0] == pytest.approx(100 * (30.9 - 27.8) / 30.9)
+
+
+def test_scaled_tasks_scale_scalars_and_both_ends_of_ranges():
+    t = scaled_task(TaskConfig(), "jump_lateral_m", 1.25)
+    assert t.jump_lateral_m == pytest.approx([0.625, 0.875]) and scaled_task(TaskConfig(), "jump_probability", 1.25).jump_probability == pytest.approx(0.0625)
+
+
+def test_each_figure_draws_from_a_tiny_fixture(tmp_path, design_of, constants):
+    from hexdesign.design.build import build_airframe
+    from hexdesign.viz.airframe import plot_envelopes, render_airframe
+    from hexdesign.viz.compare import plot_bars, plot_sensitivity, plot_trajectories
+    from hexdesign.viz.study import plot_best_so_far
+
+    rows = [{"variant": "default", "train_task": "task_b", "eval_task": e, "field": f, "scale": sc, "design": d, "mean": m, "std": 1.0,
+             "median": m, "n": 2, "gap_to_best_pct": 0.0}
+            for e in ("task_b", "task_a") for d, m in (("opt", 5.0), ("planar", 3.0)) for f, sc in (("", 1.0), ("jump_probability", 1.25))]
+    summary = pd.DataFrame(rows)
+    hist = pd.DataFrame({"evaluation": [1, 2, 3], "stage": ["bo", "bo", "cmaes"], "task_performance": [1.0, 3.0, 2.0]})
+    hist["best_so_far"] = hist["task_performance"].cummax()
+    af = build_airframe(design_of("franchi"), constants).airframe
+    tr = {"opt": {"pos": np.c_[np.linspace(-1, 1, 20), np.zeros(20), np.zeros(20)], "gates": np.zeros((20, 3))}}
+    made = [*plot_bars(summary, tmp_path / "bars"), *plot_sensitivity(summary, tmp_path / "sens"),
+            *plot_trajectories(tr, 0.5, tmp_path / "traj"), plot_best_so_far(hist, tmp_path / "best.png", 2.0),
+            render_airframe(af, constants.cage_size_m, constants.propeller_radius_m, tmp_path / "r.png"),
+            plot_envelopes({"franchi": af}, tmp_path / "env.png", 12)]
+    assert {p.suffix for p in made} == {".png", ".svg"}
+    assert all(p.stat().st_size > 3000 for p in made)
+
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+CHECK = "<script>window.addEventListener('load',()=>{const ok=[...document.images].length>0&&[...document.images].every(i=>i.complete&&i.naturalWidth>0);document.title=ok?'ALL_IMAGES_LOADED':'BROKEN_IMAGE';});</script>"
+
+
+def test_compare_smoke_runs_and_its_report_opens_with_every_figure(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "hexdesign.apps.compare", "compare=smoke", f"hydra.run.dir={tmp_path}/cmp",
+                        f"compare.tracking.tracking_uri=sqlite:///{tmp_path}/ml.db", f"compare.tracking.artifact_root={tmp_path}/art"],
+                       capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    s = json.loads((tmp_path / "cmp" / "summary.json").read_text())
+    assert s["designs"] == ["optimized", "planar", "franchi"] and s["mlflow_run_id"]
+    table = pd.read_csv(tmp_path / "cmp" / "summary.csv").fillna("")
+    assert {"task_a", "task_b", "smoke"} >= set(table["eval_task"]) and (table["field"] != "").any()
+    assert (table.groupby(["variant", "train_task", "eval_task", "field", "scale"]).size() == 3).all()
+    figs = {p.name for p in (tmp_path / "cmp" / "figures").iterdir()}
+    assert {"bars.png", "bars.svg", "sensitivity.png", "trajectories.png", "envelopes.png", "render_optimized.png"} <= figs
+    # the report from the MLflow run id, as a user shares it
+    r = subprocess.run([sys.executable, "-m", "hexdesign.apps.report", f"compare_run={s['mlflow_run_id']}", f"tracking_uri=sqlite:///{tmp_path}/ml.db",
+                        f"hydra.run.dir={tmp_path}/rep"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    page = (tmp_path / "rep" / "report.html").read_text()
+    assert page.count("<img") >= len([f for f in figs if f.endswith(".png")]) and "Motor poses" in page
+    assert (tmp_path / "rep" / "report.md").exists()
+    if CHROMIUM is None:
+        pytest.skip("headless Chromium not installed (apt-get install chromium); the page was checked without a browser")
+    probe = tmp_path / "rep" / "probe.html"
+    probe.write_text(page.replace("</body>", CHECK + "</body>"))
+    dom = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                          "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                          f"--user-data-dir={tmp_path}/chrome", "--virtual-time-budget=10000", "--dump-dom", probe.as_uri()],
+                         capture_output=True, text=True, timeout=120).stdout
+    assert "<title>ALL_IMAGES_LOADED</title>" in dom
