@@ -52,7 +52,21 @@ def test_halving_survivors_are_the_best_scores_in_order():
     assert halving_survivors([0.0, 0.0], 1) == [0]
 
 
-def test_sequential_halving_keeps_the_runs_ranked_best(planar, monkeypatch):
+@pytest.fixture
+def training_seeds(monkeypatch):
+    """{'seeds': the runs' seeds of the batch trained last}, kept current by a spy on train_epoch."""
+    current = {"seeds": []}
+    orig = BatchedPPO.train_epoch
+
+    def spy(self):
+        current["seeds"] = list(self.seeds)
+        return orig(self)
+
+    monkeypatch.setattr(BatchedPPO, "train_epoch", spy)
+    return current
+
+
+def test_sequential_halving_keeps_the_runs_ranked_best(planar, monkeypatch, training_seeds):
     cfg = tiny_cfg(envs_per_seed=8, horizon=2, minibatch_size=16, update_epochs=1)
     proto = EvaluationConfig(seeds=4, epochs=[1, 1, 1], keep=[3, 2, 1], ranking_episodes=2, final_episodes=3)
     ev = AirframeEvaluator(TaskConfig(), MotorConfig(), SimConfig(), cfg, proto)
@@ -67,14 +81,7 @@ def test_sequential_halving_keeps_the_runs_ranked_best(planar, monkeypatch):
         vals = torch.tensor([score[s] for s in current["seeds"]]) if ranking else torch.tensor([42.0])
         return EpisodeStats(vals, vals, vals * 0, vals * 0, episodes)
 
-    current = {"seeds": []}
-    orig_train = BatchedPPO.train_epoch
-
-    def spy(self):
-        current["seeds"] = list(self.seeds)
-        return orig_train(self)
-
-    monkeypatch.setattr(BatchedPPO, "train_epoch", spy)
+    current = training_seeds
     monkeypatch.setattr(ev, "measure_runs", fake_measure)
     res = ev.evaluate(planar)
     by_seed = {r["seed"]: r for r in res.seeds}
@@ -104,7 +111,7 @@ def test_short_training_shows_a_learning_signal_on_cpu(planar):
     assert np.mean(rewards[-5:]) > np.mean(rewards[:5]) + 1.0, rewards
 
 
-def test_several_airframes_train_together_and_each_keeps_its_own_best(design_of, constants, monkeypatch):
+def test_several_airframes_train_together_and_each_keeps_its_own_best(design_of, constants, monkeypatch, training_seeds):
     planar = build_airframe(design_of("planar"), constants).airframe
     franchi = build_airframe(design_of("franchi"), constants).airframe
     d = design_of("planar")
@@ -131,14 +138,7 @@ def test_several_airframes_train_together_and_each_keeps_its_own_best(design_of,
             vals = torch.arange(len(run_airframes), dtype=torch.float32) + 100
         return EpisodeStats(vals, vals, vals * 0, vals * 0, episodes)
 
-    current = {}
-    orig_train = BatchedPPO.train_epoch
-
-    def spy_train(self):
-        current["seeds"] = list(self.seeds)
-        return orig_train(self)
-
-    monkeypatch.setattr(BatchedPPO, "train_epoch", spy_train)
+    current = training_seeds
     monkeypatch.setattr(ev, "_sim", spy_sim)
     monkeypatch.setattr(ev, "measure_runs", fake_measure)
     res = ev.evaluate_many([planar, sideways, franchi])

@@ -103,3 +103,21 @@ def test_compare_smoke_runs_and_its_report_opens_with_every_figure(tmp_path):
                           f"--user-data-dir={tmp_path}/chrome", "--virtual-time-budget=10000", "--dump-dom", probe.as_uri()],
                          capture_output=True, text=True, timeout=120).stdout
     assert "<title>ALL_IMAGES_LOADED</title>" in dom
+
+
+def test_the_quadrotor_comparison_matches_the_planar_quadrotor_to_the_optimized_arms():
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from hexdesign.apps.compare import build_designs
+    from tests.conftest import CONF
+
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        cfg = OmegaConf.to_object(compose("compare", overrides=["compare=smoke", "compare.optimized.encoding=quad10",
+                                                                "compare.optimized.xi=[0.3,0.5,0.5,0.5,0.5,0.3,0.5,0.5,0.5,0.5]",
+                                                                "compare.baselines=[planar_quad]"]).compare)
+        built, target = build_designs(cfg)
+    assert list(built) == ["optimized", "planar_quad"]
+    assert built["optimized"].airframe.n_motors == 4 and built["planar_quad"].airframe.n_motors == 4
+    quad = built["planar_quad"].airframe
+    assert np.mean(arm_lengths(quad.layout, cfg.airframe.cage_size_m)) == pytest.approx(target, rel=1e-6)

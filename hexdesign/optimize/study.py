@@ -15,6 +15,7 @@ import time
 from dataclasses import dataclass
 
 import cma
+import sqlalchemy
 import numpy as np
 import optuna
 from optuna.distributions import FloatDistribution
@@ -35,9 +36,16 @@ def param_names(dim: int) -> list[str]:
 
 
 def open_study(cfg: OptimizerConfig, heartbeat_s: int = 60) -> optuna.Study:
-    storage = RDBStorage(cfg.storage, heartbeat_interval=heartbeat_s, grace_period=2 * heartbeat_s,
-                         heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=3))
-    return optuna.create_study(study_name=cfg.study_name, storage=storage, direction="maximize", load_if_exists=True)
+    # SQLite: wait for a concurrent writer's lock instead of failing (several workers on one file)
+    engine = {"connect_args": {"timeout": 120}} if cfg.storage.startswith("sqlite") else None
+    for attempt in range(5):
+        try:
+            storage = RDBStorage(cfg.storage, engine_kwargs=engine, heartbeat_interval=heartbeat_s, grace_period=2 * heartbeat_s,
+                                 heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=3))
+            return optuna.create_study(study_name=cfg.study_name, storage=storage, direction="maximize", load_if_exists=True)
+        except (optuna.exceptions.DuplicatedStudyError, sqlalchemy.exc.IntegrityError, sqlalchemy.exc.OperationalError):
+            time.sleep(0.5 * (attempt + 1))  # another worker created the study or its tables at the same moment
+    raise RuntimeError(f"could not open study '{cfg.study_name}' at {cfg.storage}")
 
 
 def optuna_sampler(stage: StageConfig, n_done: int) -> optuna.samplers.BaseSampler:
