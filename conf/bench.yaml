@@ -6,6 +6,7 @@ defaults:
   - sim: default
   - airframe: default
   - ppo: default
+  - evaluation: quick
   - _self_
 
 target: sim
@@ -17,4 +18,5 @@ designs: [planar, franchi, shen, rajappa]  # environments are split evenly over 
 repair_designs: 50         # target=repair: random hex15 designs
 train_runs: [1, 8, 32]     # target=train: runs (seeds) trained together, ppo.envs_per_seed each
 train_epochs: 10
+batch_q: 8                 # target=batch: q designs together vs one after another (evaluation=quick)
 seed: 0

@@ -38,7 +38,7 @@ class InspectConfig:
 class BenchConfig:
     """`hexdesign-bench`: throughput tables with a reference measured in the same run."""
 
-    target: str = "sim"  # sim | repair | train | policy | samplers
+    target: str = "sim"  # sim | repair | train | policy | samplers | batch
     device: str = "cpu"
     sizes: List[int] = field(default_factory=lambda: [4096, 65536, 1048576])
     steps: int = 200
@@ -47,12 +47,14 @@ class BenchConfig:
     repair_designs: int = 50
     train_runs: List[int] = field(default_factory=lambda: [1, 8, 32])  # target=train: runs trained together
     train_epochs: int = 10  # target=train: timed epochs per row
+    batch_q: int = 8  # target=batch: designs evaluated together vs one after another
     seed: int = 0
     task: TaskConfig = field(default_factory=TaskConfig)
     motor: MotorConfig = field(default_factory=MotorConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     airframe: AirframeConstants = field(default_factory=AirframeConstants)
     ppo: PPOConfig = field(default_factory=PPOConfig)
+    evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
 
 
 @dataclass

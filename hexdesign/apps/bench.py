@@ -86,11 +86,24 @@ def run_samplers(cfg) -> dict:
     return {"target": "samplers", "device_name": _device_name("cpu"), "dim": 15, "results": rows}
 
 
+def run_batch(cfg) -> dict:
+    from hexdesign.bench.batch import bench_batch
+    from hexdesign.evaluation.halving import AirframeEvaluator
+
+    cfg.sim.device = cfg.device
+    names = (list(cfg.designs) * cfg.batch_q)[: cfg.batch_q]
+    afs = [build_airframe(load_design(n), cfg.airframe).airframe for n in names]
+    res = bench_batch(afs, AirframeEvaluator(cfg.task, cfg.motor, cfg.sim, cfg.ppo, cfg.evaluation))
+    print(f"q = {res['q']} designs: together {res['together_s']:.1f} s, one after another {res['sequential_s']:.1f} s "
+          f"({res['speedup']:.2f}x; {res['evaluations_per_hour_together']:.0f} vs {res['evaluations_per_hour_sequential']:.0f} evaluations/h)")
+    return {"target": "batch", "device_name": _device_name(cfg.device), "designs": names, **res}
+
+
 @hydra.main(version_base="1.3", config_path="../../conf", config_name="bench")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
     cfg = OmegaConf.to_object(dcfg)
-    runners = {"sim": run_sim, "repair": run_repair, "train": run_train, "policy": run_policy, "samplers": run_samplers}
+    runners = {"sim": run_sim, "repair": run_repair, "train": run_train, "policy": run_policy, "samplers": run_samplers, "batch": run_batch}
     if cfg.target not in runners:
         raise ConfigError("target", f"must be one of {sorted(runners)}, got '{cfg.target}'")
     summary = runners[cfg.target](cfg)

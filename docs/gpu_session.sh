@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# The GPU work the open issues still need, one stage per device call (each well under 10 minutes).
+# On the device machine, after ../shared/device/README.md's three boot calls:
+#   . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh <stage>      (results under $OUT)
+# Stages: tests | sim | train | paper | batch | study | compare | learn
+set -o pipefail
+OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
+run() { "$@" 2>&1 | tr '\r' '\n' | grep -v "^Warp\|Module\|^     \"" | awk 'NR % 50 == 0 || !/epoch\/s|eval\/s/'; }
+case "$1" in
+  tests)   run python3 -m pytest -q -m gpu tests -p no:cacheprovider | tee "$OUT/gpu_tests.txt" ;;
+  sim)     run python3 -m hexdesign.apps.bench target=sim device=cuda 'sizes=[4096,65536,1048576]' steps=300 hydra.run.dir=/tmp/b_sim
+           cp /tmp/b_sim/summary.json "$OUT/bench_sim.json" ;;                                        # issue 3
+  train)   run python3 -m hexdesign.apps.bench target=train device=cuda 'train_runs=[1,8,32]' hydra.run.dir=/tmp/b_train
+           cp /tmp/b_train/summary.json "$OUT/bench_train.json" ;;                                    # issue 4
+  paper)   run python3 -m hexdesign.apps.evaluate design=planar task=task_b evaluation=paper sim.device=cuda hydra.run.dir=/tmp/e_paper
+           cp /tmp/e_paper/summary.json "$OUT/paper_planar_task_b.json" ;;                            # issue 4 (>10 min: split seeds if needed)
+  batch)   run python3 -m hexdesign.apps.bench target=batch device=cuda batch_q=8 hydra.run.dir=/tmp/b_batch
+           cp /tmp/b_batch/summary.json "$OUT/bench_batch.json" ;;                                    # issue 5
+  study)   run python3 -m hexdesign.apps.optimize experiment=paper_task_b evaluation=quick tracking=none optimizer.batch_size=8 \
+               'optimizer.stages=[{name: bo, kind: gp, budget: 24, n_startup: 8},{name: cmaes, kind: cmaes, budget: 8, popsize: 8}]' \
+               hydra.run.dir=/tmp/o_study                                                              # issue 5 (resumes when re-run)
+           cp /tmp/o_study/summary.json /tmp/o_study/history.csv /tmp/o_study/best_so_far.png "$OUT/" ;;
+  compare) run python3 -m hexdesign.apps.compare compare=paper 'compare.tasks=[task_b]' compare.repeats=2 compare.optimized.study=null \
+               'compare.optimized.xi=[0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5]' compare.evaluation.name=quick \
+               'compare.evaluation.seeds=4' 'compare.evaluation.epochs=[300,300]' 'compare.evaluation.keep=[2,1]' compare.tracking.enabled=false \
+               compare.sensitivity.enabled=false compare.cross_task=false hydra.run.dir=/tmp/c_quick      # issue 6
+           cp /tmp/c_quick/summary.md /tmp/c_quick/summary.csv "$OUT/" ;;
+  learn)   for s in minibatch epoch; do                                                                # issue 4: the hover trap
+             run python3 -m hexdesign.apps.evaluate design=planar task=task_b evaluation=quick evaluation.seeds=2 'evaluation.epochs=[1000]' \
+                 'evaluation.keep=[1]' ppo.kl_schedule=$s sim.device=cuda hydra.run.dir=/tmp/l_$s
+             cp /tmp/l_$s/summary.json "$OUT/learn_$s.json"; cp /tmp/l_$s/training_curves.png "$OUT/learn_$s.png"; done ;;
+  *) echo "usage: $0 tests|sim|train|paper|batch|study|compare|learn"; exit 2 ;;
+esac
