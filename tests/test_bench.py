@@ -1,0 +1,37 @@
+"""Each benchmark target runs end to end at toy sizes and writes its table (the figures live in BENCHMARKS.md)."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+TINY_PPO = ["ppo.envs_per_seed=32", "ppo.minibatch_size=128", "ppo.hidden=[8,8]"]
+
+
+@pytest.mark.parametrize("args,key", [
+    (["target=sim", "sizes=[64,128]", "steps=3"], "results"),
+    (["target=repair", "repair_designs=2"], "median_s"),
+    (["target=train", "train_runs=[1,2]", "train_epochs=1", *TINY_PPO], "results"),
+    (["target=policy"], "c_us_per_call"),
+    (["target=batch", "batch_q=2", "evaluation.seeds=1", "evaluation.epochs=[1]", "evaluation.keep=[1]",
+      "evaluation.ranking_episodes=4", "evaluation.final_episodes=4", *TINY_PPO], "speedup"),
+])
+def test_bench_target_writes_its_summary(tmp_path, args, key):
+    r = subprocess.run([sys.executable, "-m", "hexdesign.apps.bench", *args, f"hydra.run.dir={tmp_path}"],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert key in s and s["device_name"]
+
+
+def test_sampler_timings_cover_every_stage_kind():
+    from hexdesign.bench.samplers import bench_samplers
+
+    rows = bench_samplers(sizes=(10,), dim=3, repeats=1)
+    assert {r["sampler"] for r in rows} == {"random", "sobol", "tpe", "gp", "cmaes"} and all(r["s_per_suggestion"] > 0 for r in rows)
+
+
+def test_an_unknown_target_is_named():
+    r = subprocess.run([sys.executable, "-m", "hexdesign.apps.bench", "target=nope"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "target" in r.stderr
