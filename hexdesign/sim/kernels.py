@@ -18,6 +18,52 @@ MOTOR_FIRST_ORDER = 0
 MOTOR_SECOND_ORDER = 1
 
 
+@wp.struct
+class EnvState:
+    """Per-environment state, one array per field (structure of arrays)."""
+
+    pos: wp.array(dtype=wp.vec3)
+    quat: wp.array(dtype=wp.quat)
+    vel: wp.array(dtype=wp.vec3)
+    omega: wp.array(dtype=wp.vec3)
+    speed: wp.array2d(dtype=float)  # (M, N)
+    speed_rate: wp.array2d(dtype=float)  # (M, N)
+    gate: wp.array(dtype=wp.vec3)
+    gate_prev: wp.array(dtype=wp.vec3)
+    d_best: wp.array(dtype=float)
+    steps: wp.array(dtype=wp.int32)
+    crossed: wp.array(dtype=wp.int32)
+    missed: wp.array(dtype=wp.int32)
+    rng_state: wp.array(dtype=wp.uint32)
+
+
+@wp.struct
+class InitRanges:
+    """The paper's initial-state ranges."""
+
+    lo: wp.vec3
+    hi: wp.vec3
+    yaw: float
+    vel: float
+    rate: float
+
+
+@wp.struct
+class GateSampler:
+    """The task's next-gate distribution (tasks A and B are parameter choices)."""
+
+    spacing: float
+    lat_lo: float
+    lat_hi: float
+    ver_lo: float
+    ver_hi: float
+    jump_p: float
+    jlat_lo: float
+    jlat_hi: float
+    jver_lo: float
+    jver_hi: float
+
+
 @wp.func
 def quat_rotate_exp(q: wp.quat, w: wp.vec3, dt: float):
     """q <- q * exp(w dt / 2): exact integration of a constant body rate over dt."""
@@ -29,41 +75,29 @@ def quat_rotate_exp(q: wp.quat, w: wp.vec3, dt: float):
 
 
 @wp.func
-def sample_gate_offset(
-    rng: wp.uint32,
-    spacing: float,
-    lat_lo: float,
-    lat_hi: float,
-    ver_lo: float,
-    ver_hi: float,
-    jump_p: float,
-    jlat_lo: float,
-    jlat_hi: float,
-    jver_lo: float,
-    jver_hi: float,
-):
+def sample_gate_offset(rng: wp.uint32, g: GateSampler):
     """Next gate relative to the previous one (tasks A and B are parameter choices); returns the advanced rng."""
-    dy = wp.randf(rng, lat_lo, lat_hi)
-    dz = wp.randf(rng, ver_lo, ver_hi)
+    dy = wp.randf(rng, g.lat_lo, g.lat_hi)
+    dz = wp.randf(rng, g.ver_lo, g.ver_hi)
     u = wp.randf(rng)
-    jy = wp.randf(rng, jlat_lo, jlat_hi)
+    jy = wp.randf(rng, g.jlat_lo, g.jlat_hi)
     sgn = wp.randf(rng)
-    jz = wp.randf(rng, jver_lo, jver_hi)
-    if u < jump_p:
+    jz = wp.randf(rng, g.jver_lo, g.jver_hi)
+    if u < g.jump_p:
         if sgn < 0.5:
             jy = -jy
         dy = dy + jy
         dz = dz + jz
-    return wp.vec3(spacing, dy, dz), rng
+    return wp.vec3(g.spacing, dy, dz), rng
 
 
 @wp.func
-def initial_state(rng: wp.uint32, lo: wp.vec3, hi: wp.vec3, yaw: float, vel: float, rate: float):
+def initial_state(rng: wp.uint32, r: InitRanges):
     """The paper's initial-state ranges: level attitude, random yaw, small velocity and rates."""
-    p = wp.vec3(wp.randf(rng, lo[0], hi[0]), wp.randf(rng, lo[1], hi[1]), wp.randf(rng, lo[2], hi[2]))
-    q = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), wp.randf(rng, -yaw, yaw))
-    v = wp.vec3(wp.randf(rng, -vel, vel), wp.randf(rng, -vel, vel), wp.randf(rng, -vel, vel))
-    w = wp.vec3(wp.randf(rng, -rate, rate), wp.randf(rng, -rate, rate), wp.randf(rng, -rate, rate))
+    p = wp.vec3(wp.randf(rng, r.lo[0], r.hi[0]), wp.randf(rng, r.lo[1], r.hi[1]), wp.randf(rng, r.lo[2], r.hi[2]))
+    q = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), wp.randf(rng, -r.yaw, r.yaw))
+    v = wp.vec3(wp.randf(rng, -r.vel, r.vel), wp.randf(rng, -r.vel, r.vel), wp.randf(rng, -r.vel, r.vel))
+    w = wp.vec3(wp.randf(rng, -r.rate, r.rate), wp.randf(rng, -r.rate, r.rate), wp.randf(rng, -r.rate, r.rate))
     return p, q, v, w, rng
 
 
@@ -102,40 +136,15 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
         max_rate: float,
         episode_steps: int,
         gate_half: float,
-        spacing: float,
-        lat_lo: float,
-        lat_hi: float,
-        ver_lo: float,
-        ver_hi: float,
-        jump_p: float,
-        jlat_lo: float,
-        jlat_hi: float,
-        jver_lo: float,
-        jver_hi: float,
-        init_lo: wp.vec3,
-        init_hi: wp.vec3,
-        init_yaw: float,
-        init_vel: float,
-        init_rate: float,
+        gates: GateSampler,
+        init: InitRanges,
         crash_tilt_cos: float,
         c_crash_min: float,
         curriculum: wp.array(dtype=float),  # [c], a device scalar so CUDA graphs stay valid as c changes
         # inputs
         actions: wp.array2d(dtype=float),
         # state (read and written)
-        pos: wp.array(dtype=wp.vec3),
-        quat: wp.array(dtype=wp.quat),
-        vel: wp.array(dtype=wp.vec3),
-        omega: wp.array(dtype=wp.vec3),
-        speed: wp.array2d(dtype=float),
-        speed_rate: wp.array2d(dtype=float),
-        gate: wp.array(dtype=wp.vec3),
-        gate_prev: wp.array(dtype=wp.vec3),
-        d_best: wp.array(dtype=float),
-        steps: wp.array(dtype=wp.int32),
-        crossed: wp.array(dtype=wp.int32),
-        missed: wp.array(dtype=wp.int32),
-        rng_state: wp.array(dtype=wp.uint32),
+        st: EnvState,
         # outputs
         obs: wp.array2d(dtype=float),
         final_obs: wp.array2d(dtype=float),
@@ -151,11 +160,11 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
         c = curriculum[0]
             # per-environment arrays with a motor or observation index are stored (K, N): coalesced loads
 
-        p0 = pos[i]
-        q = quat[i]
-        v = vel[i]
-        w = omega[i]
-        s = gate[i]
+        p0 = st.pos[i]
+        q = st.quat[i]
+        v = st.vel[i]
+        w = st.omega[i]
+        s = st.gate[i]
 
         # --- motors and wrench (body frame, about the centre of mass)
         force = wp.vec3(0.0)
@@ -165,22 +174,22 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
         for k in range(wp.static(n_motors)):  # unrolled: the motor count is a compile-time constant
             a = wp.clamp(actions[k, i], -1.0, 1.0)
             cmd = lo + 0.5 * (a + 1.0) * (hi - lo)
-            n = speed[k, i]
+            n = st.speed[k, i]
             if motor_kind == MOTOR_FIRST_ORDER:
                 decay = decay_down
                 if cmd > n:
                     decay = decay_up
                 n = cmd + (n - cmd) * decay
             else:
-                nd = speed_rate[k, i]
+                nd = st.speed_rate[k, i]
                 ndd = wn * wn * (cmd - n) - 2.0 * zeta * wn * nd
                 nd = wp.clamp(nd + dt * ndd, -rate_limit, rate_limit)
                 n = n + dt * nd
                 if n < lo or n > hi:
                     nd = 0.0
-                speed_rate[k, i] = nd
+                st.speed_rate[k, i] = nd
             n = wp.clamp(n, lo, hi)
-            speed[k, i] = n
+            st.speed[k, i] = n
             thrust = k_f[d] * n * n
             u = motor_axis[d, k]
             f = thrust * u
@@ -204,7 +213,7 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
         # --- gates: plane x = s.x crossed this step, inside or outside the square
         ev_cross = 0.0
         ev_miss = 0.0
-        s_prev = gate_prev[i]
+        s_prev = st.gate_prev[i]
         d_prev = wp.length(p0 - s)
         if p0[0] < s[0] and p[0] >= s[0]:
             t = (s[0] - p0[0]) / (p[0] - p0[0])
@@ -214,17 +223,17 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
             else:
                 ev_miss = 1.0
             s_prev = s
-            offset, rng = sample_gate_offset(rng_state[i], spacing, lat_lo, lat_hi, ver_lo, ver_hi, jump_p, jlat_lo, jlat_hi, jver_lo, jver_hi)
+            offset, rng = sample_gate_offset(st.rng_state[i], gates)
             s = s + offset
-            rng_state[i] = rng
+            st.rng_state[i] = rng
             d_prev = wp.length(p0 - s)
-            d_best[i] = d_prev
-        n_cross = crossed[i] + int(ev_cross)
-        n_miss = missed[i] + int(ev_miss)
+            st.d_best[i] = d_prev
+        n_cross = st.crossed[i] + int(ev_cross)
+        n_miss = st.missed[i] + int(ev_miss)
 
         # --- reward terms (paper §III-E, DESIGN.md §8)
         dist = wp.length(p - s)
-        best = wp.min(d_best[i], dist)
+        best = wp.min(st.d_best[i], dist)
         r_pos = (d_prev - dist) * (1.0 - c)
 
         # corridor swept by the gate square from s_prev to s, and the box holding both squares
@@ -281,7 +290,7 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
         if not finite:
             r = -100.0 * wp.max(c, c_crash_min)
 
-        step_no = steps[i] + 1
+        step_no = st.steps[i] + 1
         term = n_crash > 0.0
         trunc = (not term) and step_no >= episode_steps
 
@@ -303,8 +312,8 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
             ep_crossed[i] = float(n_cross)
             ep_missed[i] = float(n_miss)
             # --- auto-reset: the paper's initial-state ranges; the first gate is at the world origin
-            p, q, v, w, rng = initial_state(rng_state[i], init_lo, init_hi, init_yaw, init_vel, init_rate)
-            rng_state[i] = rng
+            p, q, v, w, rng = initial_state(st.rng_state[i], init)
+            st.rng_state[i] = rng
             s = wp.vec3(0.0, 0.0, 0.0)
             s_prev = p
             best = wp.length(p - s)
@@ -312,22 +321,22 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
             n_cross = 0
             n_miss = 0
             for k in range(wp.static(n_motors)):  # unrolled: the motor count is a compile-time constant
-                speed[k, i] = n_min[d]
-                speed_rate[k, i] = 0.0
+                st.speed[k, i] = n_min[d]
+                st.speed_rate[k, i] = 0.0
             o = observe(s, p, q, v, w)
 
         for j in range(15):
             obs[j, i] = o[j]
-        pos[i] = p
-        quat[i] = q
-        vel[i] = v
-        omega[i] = w
-        gate[i] = s
-        gate_prev[i] = s_prev
-        d_best[i] = best
-        steps[i] = step_no
-        crossed[i] = n_cross
-        missed[i] = n_miss
+        st.pos[i] = p
+        st.quat[i] = q
+        st.vel[i] = v
+        st.omega[i] = w
+        st.gate[i] = s
+        st.gate_prev[i] = s_prev
+        st.d_best[i] = best
+        st.steps[i] = step_no
+        st.crossed[i] = n_cross
+        st.missed[i] = n_miss
 
     return step_kernel
 
@@ -349,65 +358,36 @@ def reset_kernel(
     seed: int,
     design_id: wp.array(dtype=wp.int32),
     n_min: wp.array(dtype=float),
-    init_lo: wp.vec3,
-    init_hi: wp.vec3,
-    init_yaw: float,
-    init_vel: float,
-    init_rate: float,
-    pos: wp.array(dtype=wp.vec3),
-    quat: wp.array(dtype=wp.quat),
-    vel: wp.array(dtype=wp.vec3),
-    omega: wp.array(dtype=wp.vec3),
-    speed: wp.array2d(dtype=float),
-    speed_rate: wp.array2d(dtype=float),
-    gate: wp.array(dtype=wp.vec3),
-    gate_prev: wp.array(dtype=wp.vec3),
-    d_best: wp.array(dtype=float),
-    steps: wp.array(dtype=wp.int32),
-    crossed: wp.array(dtype=wp.int32),
-    missed: wp.array(dtype=wp.int32),
-    rng_state: wp.array(dtype=wp.uint32),
+    init: InitRanges,
+    st: EnvState,
     obs: wp.array2d(dtype=float),
 ):
     """Start every environment's first episode; seeds each environment's own random stream."""
     i = wp.tid()
-    p, q, v, w, rng = initial_state(wp.rand_init(seed, i), init_lo, init_hi, init_yaw, init_vel, init_rate)
-    rng_state[i] = rng
+    p, q, v, w, rng = initial_state(wp.rand_init(seed, i), init)
+    st.rng_state[i] = rng
     s = wp.vec3(0.0, 0.0, 0.0)
-    pos[i] = p
-    quat[i] = q
-    vel[i] = v
-    omega[i] = w
-    gate[i] = s
-    gate_prev[i] = p
-    d_best[i] = wp.length(p - s)
-    steps[i] = 0
-    crossed[i] = 0
-    missed[i] = 0
-    for k in range(speed.shape[0]):
-        speed[k, i] = n_min[design_id[i]]
-        speed_rate[k, i] = 0.0
+    st.pos[i] = p
+    st.quat[i] = q
+    st.vel[i] = v
+    st.omega[i] = w
+    st.gate[i] = s
+    st.gate_prev[i] = p
+    st.d_best[i] = wp.length(p - s)
+    st.steps[i] = 0
+    st.crossed[i] = 0
+    st.missed[i] = 0
+    for k in range(st.speed.shape[0]):
+        st.speed[k, i] = n_min[design_id[i]]
+        st.speed_rate[k, i] = 0.0
     o = observe(s, p, q, v, w)
     for j in range(15):
         obs[j, i] = o[j]
 
 
 @wp.kernel
-def gate_offsets_kernel(
-    seed: int,
-    spacing: float,
-    lat_lo: float,
-    lat_hi: float,
-    ver_lo: float,
-    ver_hi: float,
-    jump_p: float,
-    jlat_lo: float,
-    jlat_hi: float,
-    jver_lo: float,
-    jver_hi: float,
-    out: wp.array(dtype=wp.vec3),
-):
+def gate_offsets_kernel(seed: int, gates: GateSampler, out: wp.array(dtype=wp.vec3)):
     """Draws of the task's gate-offset distribution, exactly as the step kernel samples it."""
     i = wp.tid()
-    offset, rng = sample_gate_offset(wp.rand_init(seed, i), spacing, lat_lo, lat_hi, ver_lo, ver_hi, jump_p, jlat_lo, jlat_hi, jver_lo, jver_hi)
+    offset, rng = sample_gate_offset(wp.rand_init(seed, i), gates)
     out[i] = offset

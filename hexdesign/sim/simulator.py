@@ -131,6 +131,7 @@ class Simulator:
         self.ep_crossed, self.ep_missed = self._t(n), self._t(n)
         self.curriculum = self._t(1)
         self._wp = {k: self._view(v, k) for k, v in self._buffers().items()}
+        self._structs()
 
     def _buffers(self) -> dict:
         names = ["pos", "quat", "vel", "omega", "speed", "speed_rate", "gate", "gate_prev", "d_best", "steps", "crossed",
@@ -148,33 +149,33 @@ class Simulator:
         return wp.from_torch(t, dtype=self._VEC.get(name))
 
     # ------------------------------------------------------------------ launches
-    def _init_args(self):
+    STATE = ["pos", "quat", "vel", "omega", "speed", "speed_rate", "gate", "gate_prev", "d_best", "steps", "crossed", "missed", "rng_state"]
+
+    def _structs(self) -> None:
+        """The warp structs the kernels take: state arrays, initial-state ranges, the gate sampler."""
         t = self.task
-        return (
-            wp.vec3(t.init_x_m[0], t.init_y_m[0], t.init_z_m[0]),
-            wp.vec3(t.init_x_m[1], t.init_y_m[1], t.init_z_m[1]),
-            math.radians(t.init_yaw_deg), t.init_speed_mps, math.radians(t.init_rate_deg_s),
-        )
+        self._state = kernels.EnvState()
+        for name in self.STATE:
+            setattr(self._state, name, self._wp[name])
+        self._init = kernels.InitRanges()
+        self._init.lo = wp.vec3(t.init_x_m[0], t.init_y_m[0], t.init_z_m[0])
+        self._init.hi = wp.vec3(t.init_x_m[1], t.init_y_m[1], t.init_z_m[1])
+        self._init.yaw, self._init.vel, self._init.rate = math.radians(t.init_yaw_deg), t.init_speed_mps, math.radians(t.init_rate_deg_s)
+        g = self._gates = kernels.GateSampler()
+        g.spacing, g.jump_p = t.gate_spacing_m, t.jump_probability
+        (g.lat_lo, g.lat_hi), (g.ver_lo, g.ver_hi) = t.lateral_m, t.vertical_m
+        (g.jlat_lo, g.jlat_hi), (g.jver_lo, g.jver_hi) = t.jump_lateral_m, t.jump_vertical_m
 
     def reset(self, seed: int = 0) -> torch.Tensor:
         w = self._wp
-        wp.launch(
-            kernels.reset_kernel, dim=self.num_envs, device=self.wp_device,
-            inputs=[int(seed), w["design_id"], w["n_min"], *self._init_args(), w["pos"], w["quat"], w["vel"], w["omega"],
-                    w["speed"], w["speed_rate"], w["gate"], w["gate_prev"], w["d_best"], w["steps"], w["crossed"],
-                    w["missed"], w["rng_state"], w["obs"]],
-        )
+        wp.launch(kernels.reset_kernel, dim=self.num_envs, device=self.wp_device,
+                  inputs=[int(seed), w["design_id"], w["n_min"], self._init, self._state, w["obs"]])
         return self.obs
-
-    def _task_gate_args(self) -> list:
-        t = self.task
-        return [t.gate_spacing_m, t.lateral_m[0], t.lateral_m[1], t.vertical_m[0], t.vertical_m[1], t.jump_probability,
-                t.jump_lateral_m[0], t.jump_lateral_m[1], t.jump_vertical_m[0], t.jump_vertical_m[1]]
 
     def sample_gate_offsets(self, n: int, seed: int = 0) -> torch.Tensor:
         """n draws of next-gate offsets from this task's distribution (the kernel's own sampler)."""
         out = torch.zeros(n, 3, device=self.device)
-        wp.launch(kernels.gate_offsets_kernel, dim=n, inputs=[int(seed), *self._task_gate_args(), wp.from_torch(out, dtype=wp.vec3)],
+        wp.launch(kernels.gate_offsets_kernel, dim=n, inputs=[int(seed), self._gates, wp.from_torch(out, dtype=wp.vec3)],
                   device=self.wp_device)
         return out
 
@@ -185,11 +186,8 @@ class Simulator:
             w["k_f"], w["c_q"], w["n_min"], w["n_max"],
             kernels.MOTOR_FIRST_ORDER if mo.kind == "first_order" else kernels.MOTOR_SECOND_ORDER,
             math.exp(-self.cfg.dt_s / mo.tau_up_s), math.exp(-self.cfg.dt_s / mo.tau_down_s), mo.wn_rad_s, mo.zeta, mo.rate_limit_rps_per_s,
-            self.cfg.dt_s, self.cfg.max_body_rate_rad_s, self.episode_steps, 0.5 * t.gate_size_m, *self._task_gate_args(),
-            *self._init_args(), math.cos(math.radians(t.crash_tilt_deg)), t.c_crash_min, w["curriculum"],
-            w["actions"], w["pos"], w["quat"], w["vel"], w["omega"], w["speed"], w["speed_rate"], w["gate"],
-            w["gate_prev"], w["d_best"], w["steps"], w["crossed"], w["missed"], w["rng_state"],
-            w["obs"], w["final_obs"], w["reward"], w["terminated"], w["truncated"], w["gate_event"],
+            self.cfg.dt_s, self.cfg.max_body_rate_rad_s, self.episode_steps, 0.5 * t.gate_size_m, self._gates, self._init,
+            math.cos(math.radians(t.crash_tilt_deg)), t.c_crash_min, w["curriculum"], w["actions"], self._state, w["obs"], w["final_obs"], w["reward"], w["terminated"], w["truncated"], w["gate_event"],
             w["ep_crossed"], w["ep_missed"],
         ]
 
