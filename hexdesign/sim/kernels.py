@@ -102,6 +102,21 @@ def initial_state(rng: wp.uint32, r: InitRanges):
 
 
 @wp.func
+def store_episode_state(st: EnvState, i: int, p: wp.vec3, q: wp.quat, v: wp.vec3, w: wp.vec3, s: wp.vec3, s_prev: wp.vec3,
+                        best: float, step_no: int, n_cross: int, n_miss: int):
+    st.pos[i] = p
+    st.quat[i] = q
+    st.vel[i] = v
+    st.omega[i] = w
+    st.gate[i] = s
+    st.gate_prev[i] = s_prev
+    st.d_best[i] = best
+    st.steps[i] = step_no
+    st.crossed[i] = n_cross
+    st.missed[i] = n_miss
+
+
+@wp.func
 def observe(s: wp.vec3, p: wp.vec3, q: wp.quat, v: wp.vec3, w: wp.vec3):
     """15-D observation: gate - position (world), first two columns of R, world velocity, body rates."""
     R = wp.quat_to_matrix(q)
@@ -327,16 +342,7 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
 
         for j in range(15):
             obs[j, i] = o[j]
-        st.pos[i] = p
-        st.quat[i] = q
-        st.vel[i] = v
-        st.omega[i] = w
-        st.gate[i] = s
-        st.gate_prev[i] = s_prev
-        st.d_best[i] = best
-        st.steps[i] = step_no
-        st.crossed[i] = n_cross
-        st.missed[i] = n_miss
+        store_episode_state(st, i, p, q, v, w, s, s_prev, best, step_no, n_cross, n_miss)
 
     return step_kernel
 
@@ -367,16 +373,7 @@ def reset_kernel(
     p, q, v, w, rng = initial_state(wp.rand_init(seed, i), init)
     st.rng_state[i] = rng
     s = wp.vec3(0.0, 0.0, 0.0)
-    st.pos[i] = p
-    st.quat[i] = q
-    st.vel[i] = v
-    st.omega[i] = w
-    st.gate[i] = s
-    st.gate_prev[i] = p
-    st.d_best[i] = wp.length(p - s)
-    st.steps[i] = 0
-    st.crossed[i] = 0
-    st.missed[i] = 0
+    store_episode_state(st, i, p, q, v, w, s, p, wp.length(p - s), 0, 0, 0)
     for k in range(st.speed.shape[0]):
         st.speed[k, i] = n_min[design_id[i]]
         st.speed_rate[k, i] = 0.0
