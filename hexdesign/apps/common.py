@@ -11,6 +11,10 @@ from pathlib import Path
 
 from hexdesign.errors import ConfigError
 
+# An absolute path: Hydra resolves a relative config_path against the module (not the file) when an
+# app starts as a console script, and conf/ sits beside the package, not inside it.
+CONF_DIR = str(Path(__file__).resolve().parents[2] / "conf")
+
 
 def run_dir() -> Path:
     from hydra.core.hydra_config import HydraConfig

@@ -17,7 +17,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 import hexdesign.config  # noqa: F401
-from hexdesign.apps.common import run_dir, user_errors_exit, write_json
+from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit, write_json
 from hexdesign.design.airframe import AirframeConstants
 from hexdesign.design.build import build_airframe
 from hexdesign.design.encoding import MirroredEncoding
@@ -104,7 +104,7 @@ def build_designs(cfg: CompareConfig) -> dict:
     return designs, target
 
 
-@hydra.main(version_base="1.3", config_path="../../conf", config_name="compare")
+@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="compare")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
     cfg = OmegaConf.to_object(dcfg.compare)

@@ -12,7 +12,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 
 import hexdesign.config  # noqa: F401
 import hexdesign.viz  # noqa: F401
-from hexdesign.apps.common import run_dir, user_errors_exit, write_json
+from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit, write_json
 from hexdesign.design.airframe import AirframeConstants
 from hexdesign.sim.config import MotorConfig
 from hexdesign.sim2real.motor_fit import fit_motor, load_log, simulate
@@ -46,7 +46,7 @@ def plot_fit(log, fitted: MotorConfig, first: MotorConfig, lo, hi, path, n_serie
     plt.close(fig)
 
 
-@hydra.main(version_base="1.3", config_path="../../conf", config_name="fit_motor")
+@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="fit_motor")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
     cfg = OmegaConf.to_object(dcfg)

@@ -6,7 +6,7 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 import hexdesign.config  # noqa: F401  (registers the schemas)
-from hexdesign.apps.common import run_dir, user_errors_exit, write_json
+from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit, write_json
 from hexdesign.design.build import build_airframe
 from hexdesign.design.feasibility import allocation_rank, axis_envelope, is_hover_feasible, thrust_to_weight
 from hexdesign.viz.airframe import plot_envelopes, render_airframe
@@ -32,7 +32,7 @@ def inspect_airframe(cfg) -> dict:
     }, built
 
 
-@hydra.main(version_base="1.3", config_path="../../conf", config_name="inspect")
+@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="inspect")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
     cfg = OmegaConf.to_object(dcfg)

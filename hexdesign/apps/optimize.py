@@ -12,7 +12,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 import hexdesign.config  # noqa: F401
-from hexdesign.apps.common import run_dir, user_errors_exit, write_json
+from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit, write_json
 from hexdesign.errors import ConfigError
 from hexdesign.optimize.objective import AnalyticObjective, Outcome
 from hexdesign.optimize.study import StudyRunner
@@ -138,7 +138,7 @@ def evaluate_one(cfg, out: Path) -> dict:
     return result
 
 
-@hydra.main(version_base="1.3", config_path="../../conf", config_name="optimize")
+@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="optimize")
 @user_errors_exit
 def main(dcfg: DictConfig):
     cfg = OmegaConf.to_object(dcfg)
