@@ -51,3 +51,16 @@ def test_all_motors_sideways_cannot_hover(design_of):
     af = point_mass_airframe(d.layout())
     assert not is_hover_feasible(af)
     assert axis_envelope(af)["+z"] == 0.0
+
+
+def test_a_design_that_cannot_hover_has_an_empty_envelope(design_of, constants):
+    from hexdesign.design.feasibility import planar_envelope
+
+    xi = [0.5, 0.5, 0.5, 0.5, 0.5, 0.2, 0.5, 0.5, 0.6, 0.1, 0.7, 0.3, 0.5, 0.4, 0.9]  # hovers only while accelerating
+    af = build_airframe(design_of("hex15", f"design.xi={xi}"), constants).airframe
+    assert not is_hover_feasible(af)
+    from hexdesign.design.feasibility import max_acceleration
+
+    assert max_acceleration(af, (1, 0, 0)) > 0.5  # the raw LP finds forward accelerations without a = 0
+    assert all(v == 0.0 for v in axis_envelope(af).values())
+    assert not planar_envelope(af, "x-y", 8).any()

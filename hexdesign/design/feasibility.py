@@ -53,12 +53,18 @@ def max_acceleration(af: Airframe, direction) -> float:
 
 
 def axis_envelope(af: Airframe) -> dict[str, float]:
+    """Largest acceleration along each axis; all 0 for a design that cannot hover (whose feasible
+    accelerations, if any, need not contain a = 0)."""
+    if not is_hover_feasible(af):
+        return {k: 0.0 for k in AXES}
     return {k: max_acceleration(af, v) for k, v in AXES.items()}
 
 
 def planar_envelope(af: Airframe, plane: str, n_directions: int = 72) -> np.ndarray:
     """(n_directions, 2) boundary points a(d) d of the envelope in one coordinate plane."""
     i, j = PLANES[plane]
+    if not is_hover_feasible(af):
+        return np.zeros((n_directions, 2))
     pts = []
     for t in np.linspace(0.0, 2 * np.pi, n_directions, endpoint=False):
         d = np.zeros(3)
