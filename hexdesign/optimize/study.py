@@ -85,7 +85,6 @@ class _Heartbeat:
 
 @dataclass
 class Evaluated:
-    trial: optuna.trial.FrozenTrial | None
     number: int
     stage: str
     xi: np.ndarray
@@ -149,7 +148,7 @@ class StudyRunner:
                 self.study.tell(t, o.value)
             if self.tracker:
                 self.tracker.end_evaluation(run, o, self.best_value())
-            ev = Evaluated(None, t.number, t.user_attrs.get("stage"), x, o)
+            ev = Evaluated(t.number, t.user_attrs.get("stage"), x, o)
             if self.on_result:
                 self.on_result(ev)
             out.append(ev)

@@ -89,6 +89,7 @@ class BatchedPPO:
         self.sim.set_curriculum(cfg.curriculum(self.epoch))
         S, E, M = self.S, self.E, self.M
         raw = torch.empty(S, E, T, OBS_DIM, device=self.device)
+        obs_n = torch.empty_like(raw)  # what the policy saw: normalized once, reused by the update
         final = torch.empty_like(raw)
         acts = torch.empty(S, E, T, M, device=self.device)
         mus = torch.empty_like(acts)
@@ -99,7 +100,8 @@ class BatchedPPO:
         for t in range(T):
             o = self._obs()
             raw[:, :, t] = o
-            mu = m.actor(m.normalized_obs(o, cfg.obs_clip))
+            obs_n[:, :, t] = m.normalized_obs(o, cfg.obs_clip)
+            mu = m.actor(obs_n[:, :, t])
             a = mu + std * self._noise((E, M))
             mus[:, :, t], acts[:, :, t] = mu, a
             self.sim.step(a.reshape(S * E, M))
@@ -108,7 +110,6 @@ class BatchedPPO:
             done[:, :, t] = self.sim.done.reshape(S, E)
             final[:, :, t] = self.sim.final_obs.reshape(S, E, OBS_DIM)
         last = self._obs()
-        obs_n = m.normalized_obs(raw.reshape(S, E * T, OBS_DIM), cfg.obs_clip).reshape(S, E, T, OBS_DIM)
         # the observation after each transition: the next one, or the terminal one where an episode ended
         nxt = torch.cat([raw[:, :, 1:], last[:, :, None]], dim=2)
         nxt = torch.where(done[..., None], final, nxt)
