@@ -113,7 +113,8 @@ def test_kill_9_then_resume_loses_and_repeats_nothing(tmp_path):
     statuses = [x.info.status for x in runs]
     assert "RUNNING" not in statuses
     children = [x for x in runs if x.data.tags.get("mlflow.parentRunId") == s["mlflow_parent_run_id"]]
-    assert len([x for x in children if x.info.status == "FINISHED"]) == 44
+    finished = {int(x.data.tags["hexdesign.trial"]) for x in children if x.info.status == "FINISHED"}
+    assert {t.number for t in complete} <= finished  # every finished evaluation has its finished MLflow run
 
 
 def test_three_workers_on_one_storage_lose_and_duplicate_nothing(tmp_path):

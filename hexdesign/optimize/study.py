@@ -140,14 +140,21 @@ class StudyRunner:
             outcomes = self.objective.evaluate(xs)
         out = []
         for t, x, o, run in zip(trials, xs, outcomes, runs):
-            for k, v in {"feasible": o.feasible, **({"error": o.error[:2000]} if o.error else {})}.items():
-                t.set_user_attr(k, v)
-            if o.value is None:
-                self.study.tell(t, state=TrialState.FAIL)
-            else:
-                self.study.tell(t, o.value)
-            if self.tracker:
-                self.tracker.end_evaluation(run, o, self.best_value())
+            if self.tracker:  # MLflow first: a kill after it leaves a finished run and a retried trial, never a complete trial without its run
+                prior = self.best_value()
+                best = o.value if prior is None else (prior if o.value is None else max(prior, o.value))
+                self.tracker.end_evaluation(run, o, best)
+            try:
+                for k, v in {"feasible": o.feasible, **({"error": o.error[:2000]} if o.error else {})}.items():
+                    t.set_user_attr(k, v)
+                if o.value is None:
+                    self.study.tell(t, state=TrialState.FAIL)
+                else:
+                    self.study.tell(t, o.value)
+            except optuna.exceptions.UpdateFinishedTrialError:
+                # our heartbeat fell behind (an overloaded machine) and the trial was declared stale;
+                # its WAITING retry will be evaluated again, so the study stays consistent
+                continue
             ev = Evaluated(t.number, t.user_attrs.get("stage"), x, o)
             if self.on_result:
                 self.on_result(ev)
