@@ -25,9 +25,10 @@ case "$1" in
                'compare.evaluation.seeds=4' 'compare.evaluation.epochs=[300,300]' 'compare.evaluation.keep=[2,1]' compare.tracking.enabled=false \
                compare.sensitivity.enabled=false compare.cross_task=false hydra.run.dir=/tmp/c_quick      # issue 6
            cp /tmp/c_quick/summary.md /tmp/c_quick/summary.csv "$OUT/" ;;
-  learn)   for s in minibatch epoch; do                                                                # issue 4: the hover trap
-             run python3 -m hexdesign.apps.evaluate design=planar task=task_b evaluation=quick evaluation.seeds=2 'evaluation.epochs=[1000]' \
-                 'evaluation.keep=[1]' ppo.kl_schedule=$s sim.device=cuda hydra.run.dir=/tmp/l_$s
-             cp /tmp/l_$s/summary.json "$OUT/learn_$s.json"; cp /tmp/l_$s/training_curves.png "$OUT/learn_$s.png"; done ;;
+  learn)   # issue 4, the hover trap: 8 seeds x 800 epochs each under three learning-rate schedules
+           i=0; for o in "ppo.kl_schedule=minibatch" "ppo.kl_schedule=epoch" "ppo.lr_min=3e-4 ppo.lr_max=3e-4"; do i=$((i+1))
+             run python3 -m hexdesign.apps.evaluate design=planar task=task_b evaluation=quick evaluation.seeds=8 'evaluation.epochs=[800]' \
+                 'evaluation.keep=[1]' $o sim.device=cuda hydra.run.dir=/tmp/l_$i
+             cp /tmp/l_$i/summary.json "$OUT/learn_$i.json"; cp /tmp/l_$i/training_curves.png "$OUT/learn_$i.png"; done ;;
   *) echo "usage: $0 tests|sim|train|paper|batch|study|compare|learn"; exit 2 ;;
 esac
