@@ -2,7 +2,7 @@
 # The GPU work the open issues still need, one stage per device call (each well under 10 minutes).
 # On the device machine, after ../shared/device/README.md's three boot calls:
 #   . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh <stage>      (results under $OUT)
-# Stages: tests | sim | train | paper | batch | study | compare | learn
+# Stages: tests | sim | train | paper | batch | study | compare | learn | diag
 set -o pipefail
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
 run() { "$@" 2>&1 | tr '\r' '\n' | grep -v "^Warp\|Module\|^     \"" | awk 'NR % 50 == 0 || !/epoch\/s|eval\/s/'; }
@@ -30,5 +30,13 @@ case "$1" in
              run python3 -m hexdesign.apps.evaluate design=planar task=task_b evaluation=quick evaluation.seeds=8 'evaluation.epochs=[800]' \
                  'evaluation.keep=[1]' $o sim.device=cuda hydra.run.dir=/tmp/l_$i
              cp /tmp/l_$i/summary.json "$OUT/learn_$i.json"; cp /tmp/l_$i/training_curves.png "$OUT/learn_$i.png"; done ;;
-  *) echo "usage: $0 tests|sim|train|paper|batch|study|compare|learn"; exit 2 ;;
+  diag)    # issue 4: does the GPU path learn what the CPU path learns? (smoke task, then task B without fast math / graphs)
+           ev() { tag=$1; shift; run python3 -m hexdesign.apps.evaluate design=planar sim.device=cuda hydra.run.dir=/tmp/d_$tag "$@"
+                  for f in summary.json training_curves.png policy.pt; do cp /tmp/d_$tag/$f "$OUT/diag_${tag}_$f"; done; }
+           ev smoke evaluation=smoke sim.device=cuda
+           ev smoke_exact evaluation=smoke sim.device=cuda sim.fast_math=false sim.cuda_graph=false ppo.cuda_graph=false
+           ev b_default task=task_b evaluation=quick evaluation.seeds=8 'evaluation.epochs=[600]' 'evaluation.keep=[1]'
+           ev b_exact task=task_b evaluation=quick evaluation.seeds=4 'evaluation.epochs=[600]' 'evaluation.keep=[1]' \
+               sim.fast_math=false sim.cuda_graph=false ppo.cuda_graph=false ;;
+  *) echo "usage: $0 tests|sim|train|paper|batch|study|compare|learn|diag"; exit 2 ;;
 esac

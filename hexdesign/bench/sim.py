@@ -12,11 +12,12 @@ from hexdesign.sim.simulator import Simulator
 
 # Bytes one env-step must move on the common path (no gate event, no reset), M motors:
 # reads design_id 4, actions 4M, state pos/quat/vel/omega 52, speeds 4M, gate+gate_prev 24,
-# d_best/steps/crossed/missed 16; writes the same state 52 + 4M + 24 + 16, obs 60, reward 4,
-# gate_event 4, terminated + truncated 2. Per-design parameters are cached and not counted.
+# d_best/steps/crossed/missed 16; writes pos/quat/vel/omega 52, speeds 4M, d_best and steps 8, obs 60,
+# reward 4, gate_event 4, terminated + truncated 2 (gates and counters are stored only at a gate event
+# or a reset). Per-design parameters are cached and not counted.
 def bytes_per_env_step(n_motors: int) -> int:
     reads = 4 + 4 * n_motors + 52 + 4 * n_motors + 24 + 16
-    writes = 52 + 4 * n_motors + 24 + 16 + 60 + 4 + 4 + 2
+    writes = 52 + 4 * n_motors + 8 + 60 + 4 + 4 + 2
     return reads + writes
 
 

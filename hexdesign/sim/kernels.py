@@ -102,18 +102,28 @@ def initial_state(rng: wp.uint32, r: InitRanges):
 
 
 @wp.func
-def store_episode_state(st: EnvState, i: int, p: wp.vec3, q: wp.quat, v: wp.vec3, w: wp.vec3, s: wp.vec3, s_prev: wp.vec3,
-                        best: float, step_no: int, n_cross: int, n_miss: int):
+def store_motion(st: EnvState, i: int, p: wp.vec3, q: wp.quat, v: wp.vec3, w: wp.vec3, step_no: int):
     st.pos[i] = p
     st.quat[i] = q
     st.vel[i] = v
     st.omega[i] = w
+    st.steps[i] = step_no
+
+
+@wp.func
+def store_gates(st: EnvState, i: int, s: wp.vec3, s_prev: wp.vec3, n_cross: int, n_miss: int):
     st.gate[i] = s
     st.gate_prev[i] = s_prev
-    st.d_best[i] = best
-    st.steps[i] = step_no
     st.crossed[i] = n_cross
     st.missed[i] = n_miss
+
+
+@wp.func
+def store_episode_state(st: EnvState, i: int, p: wp.vec3, q: wp.quat, v: wp.vec3, w: wp.vec3, s: wp.vec3, s_prev: wp.vec3,
+                        best: float, step_no: int, n_cross: int, n_miss: int):
+    store_motion(st, i, p, q, v, w, step_no)
+    store_gates(st, i, s, s_prev, n_cross, n_miss)
+    st.d_best[i] = best
 
 
 @wp.func
@@ -229,6 +239,8 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
         ev_cross = 0.0
         ev_miss = 0.0
         s_prev = st.gate_prev[i]
+        d_best_old = st.d_best[i]
+        d_best = d_best_old
         d_prev = wp.length(p0 - s)
         if p0[0] < s[0] and p[0] >= s[0]:
             t = (s[0] - p0[0]) / (p[0] - p0[0])
@@ -242,13 +254,13 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
             s = s + offset
             st.rng_state[i] = rng
             d_prev = wp.length(p0 - s)
-            st.d_best[i] = d_prev
+            d_best = d_prev
         n_cross = st.crossed[i] + int(ev_cross)
         n_miss = st.missed[i] + int(ev_miss)
 
         # --- reward terms (paper §III-E, DESIGN.md §8)
         dist = wp.length(p - s)
-        best = wp.min(st.d_best[i], dist)
+        best = wp.min(d_best, dist)
         r_pos = (d_prev - dist) * (1.0 - c)
 
         # corridor swept by the gate square from s_prev to s, and the box holding both squares
@@ -342,7 +354,12 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
 
         for j in range(15):
             obs[j, i] = o[j]
-        store_episode_state(st, i, p, q, v, w, s, s_prev, best, step_no, n_cross, n_miss)
+        # gates and counters change only at a gate event or a reset: store them only then (less traffic)
+        store_motion(st, i, p, q, v, w, step_no)
+        if ev_cross + ev_miss > 0.0 or term or trunc:
+            store_gates(st, i, s, s_prev, n_cross, n_miss)
+        if best != d_best_old:
+            st.d_best[i] = best
 
     return step_kernel
 
