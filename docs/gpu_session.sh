@@ -34,8 +34,6 @@ case "$1" in
            ev() { tag=$1; shift; run python3 -m hexdesign.apps.evaluate design=planar sim.device=cuda hydra.run.dir=/tmp/d_$tag "$@"
                   for f in summary.json training_curves.png policy.pt; do cp /tmp/d_$tag/$f "$OUT/diag_${tag}_$f"; done; }
            ev smoke evaluation=smoke sim.device=cuda
-           ev smoke_exact evaluation=smoke sim.device=cuda sim.fast_math=false sim.cuda_graph=false ppo.cuda_graph=false
-           ev b_default task=task_b evaluation=quick evaluation.seeds=8 'evaluation.epochs=[600]' 'evaluation.keep=[1]'
            ev b_exact task=task_b evaluation=quick evaluation.seeds=4 'evaluation.epochs=[600]' 'evaluation.keep=[1]' \
                sim.fast_math=false sim.cuda_graph=false ppo.cuda_graph=false ;;
   *) echo "usage: $0 tests|sim|train|paper|batch|study|compare|learn|diag"; exit 2 ;;
