@@ -25,11 +25,11 @@ case "$1" in
                'compare.evaluation.seeds=4' 'compare.evaluation.epochs=[300,300]' 'compare.evaluation.keep=[2,1]' compare.tracking.enabled=false \
                compare.sensitivity.enabled=false compare.cross_task=false hydra.run.dir=/tmp/c_quick      # issue 6
            cp /tmp/c_quick/summary.md /tmp/c_quick/summary.csv "$OUT/" ;;
-  learn)   # issue 4, the hover trap: 8 seeds x 800 epochs each under three learning-rate schedules
-           i=0; for o in "ppo.kl_schedule=minibatch" "ppo.kl_schedule=epoch" "ppo.lr_min=3e-4 ppo.lr_max=3e-4"; do i=$((i+1))
+  learn)   # issue 4, the hover trap: 8 seeds x 800 epochs for each override set given after the stage name
+           shift; i=0; for o in "${@:-ppo.kl_schedule=minibatch}"; do i=$((i+1))
              run python3 -m hexdesign.apps.evaluate design=planar task=task_b evaluation=quick evaluation.seeds=8 'evaluation.epochs=[800]' \
                  'evaluation.keep=[1]' $o sim.device=cuda hydra.run.dir=/tmp/l_$i
-             cp /tmp/l_$i/summary.json "$OUT/learn_$i.json"; cp /tmp/l_$i/training_curves.png "$OUT/learn_$i.png"; done ;;
+             for f in summary.json training_curves.png policy.pt; do cp /tmp/l_$i/$f "$OUT/learn_${i}_$f"; done; done ;;
   diag)    # issue 4: does the GPU path learn what the CPU path learns? (smoke task, then task B without fast math / graphs)
            ev() { tag=$1; shift; run python3 -m hexdesign.apps.evaluate design=planar sim.device=cuda hydra.run.dir=/tmp/d_$tag "$@"
                   for f in summary.json training_curves.png policy.pt; do cp /tmp/d_$tag/$f "$OUT/diag_${tag}_$f"; done; }
