@@ -153,3 +153,28 @@ def test_chunked_weight_gradient_equals_autograd_of_baddbmm(chunk):
     gm = torch.autograd.grad(mlp(x).square().sum(), list(mlp.parameters()))
     for a, b in zip(gr, gm):
         torch.testing.assert_close(a, b)
+
+
+@pytest.mark.parametrize("min_weight", [0.0, 0.3])
+def test_running_norm_matches_weighted_statistics_of_all_batches(min_weight):
+    """All-time statistics (min_weight 0) or a moving average: both equal NumPy's weighted mean and
+    variance of every sample seen, each batch weighted as the update rule says it should be."""
+    from hexdesign.rl.networks import RunningNorm
+
+    rng = np.random.default_rng(0)
+    batches = [rng.normal(loc=3.0 * k, scale=1.0 + k, size=(1, 50 + 10 * k, 2)) for k in range(5)]
+    norm = RunningNorm(1, 2, eps=0.0)
+    norm.count.fill_(0.0)
+    weights, count = [], 0
+    for x in batches:
+        b = x.shape[1]
+        w = max(b / (count + b), min_weight) if count else 1.0
+        weights = [v * (1 - w) for v in weights] + [w]
+        count += b
+        norm.update(torch.as_tensor(x, dtype=torch.float64).float(), min_weight if count > b else 0.0)
+    samples = np.concatenate([x[0] for x in batches])
+    per_sample = np.concatenate([np.full(x.shape[1], wb / x.shape[1]) for x, wb in zip(batches, weights)])
+    mean = np.average(samples, axis=0, weights=per_sample)
+    var = np.average((samples - mean) ** 2, axis=0, weights=per_sample)
+    np.testing.assert_allclose(norm.mean[0, 0].numpy(), mean, rtol=1e-5, atol=1e-4)
+    np.testing.assert_allclose(norm.var[0, 0].numpy(), var, rtol=1e-5)

@@ -31,6 +31,9 @@ class PPOConfig:
     obs_clip: float = 5.0  # after normalization
     init_log_std: float = 0.0
     normalize_value: bool = True
+    # weight of each epoch's returns in the value normalizer at least this (0: all-time statistics, as
+    # rl_games); > 0 lets the value scale follow the current policy once the early crash returns are gone
+    value_norm_ema: float = 0.0
     # curriculum c = clip((epoch - start) / length, 0, 1) (paper §III-E, DESIGN.md §8)
     curriculum_start: int = 100
     curriculum_length: int = 400

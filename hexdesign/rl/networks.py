@@ -74,16 +74,16 @@ class RunningNorm(nn.Module):
         self.eps = eps
 
     @torch.no_grad()
-    def update(self, x: torch.Tensor) -> None:
-        """x: (S, B, dim)."""
+    def update(self, x: torch.Tensor, min_weight: float = 0.0) -> None:
+        """x: (S, B, dim). The batch gets weight B / (count + B) (exact all-time statistics), or at least
+        min_weight, which makes old batches fade (an exponential moving average)."""
         b = x.shape[1]
         mean, var = x.mean(1, keepdim=True), x.var(1, unbiased=False, keepdim=True)
         delta = mean - self.mean
-        total = self.count + b
-        self.mean += delta * b / total
-        m2 = self.var * self.count + var * b + delta.square() * self.count * b / total
-        self.var.copy_(m2 / total)
-        self.count.copy_(total)
+        w = (b / (self.count + b)).clamp(min=min_weight)
+        self.mean += w * delta
+        self.var.copy_((1 - w) * self.var + w * var + w * (1 - w) * delta.square())
+        self.count += b
 
     def normalize(self, x: torch.Tensor) -> torch.Tensor:
         return (x - self.mean) / torch.sqrt(self.var + self.eps)

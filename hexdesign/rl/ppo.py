@@ -123,7 +123,7 @@ class BatchedPPO:
         )
         adv, ret = adv[..., 0], ret[..., 0]
         if cfg.normalize_value:
-            m.value_norm.update(ret.reshape(S, -1, 1))
+            m.value_norm.update(ret.reshape(S, -1, 1), cfg.value_norm_ema)
             ret = m.value_norm.normalize(ret.reshape(S, -1, 1)).reshape(S, E, T)
         logp = gaussian_log_prob(acts, mus, m.log_std[:, :, None])
         return Rollout(obs_n, nxt_n if self._caps else None, acts, logp, mus, m.log_std.detach()[:, :, None].clone(), value_n, adv, ret, rew, raw)
