@@ -27,7 +27,7 @@ case "$1" in
            cp /tmp/c_quick/summary.md /tmp/c_quick/summary.csv "$OUT/" ;;
   learn)   # issue 4, the hover trap: 8 seeds x 800 epochs for each override set given after the stage name
            shift; i=0; for o in "${@:-ppo.kl_schedule=minibatch}"; do i=$((i+1))
-             run python3 -m hexdesign.apps.evaluate design=planar task=task_b evaluation=quick evaluation.seeds=8 'evaluation.epochs=[800]' \
+             run python3 -m hexdesign.apps.evaluate design=planar task=task_b evaluation=quick evaluation.seeds=8 "evaluation.epochs=[${EPOCHS:-800}]" \
                  'evaluation.keep=[1]' $o sim.device=cuda hydra.run.dir=/tmp/l_$i
              for f in summary.json training_curves.png policy.pt; do cp /tmp/l_$i/$f "$OUT/learn_${i}_$f"; done; done ;;
   diag)    # issue 4: does the GPU path learn what the CPU path learns? (smoke task, then task B without fast math / graphs)
