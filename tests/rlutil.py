@@ -26,7 +26,8 @@ def synthetic_rollout(S, E, T, M, gen: torch.Generator) -> Rollout:
     r = lambda *s: torch.randn(*s, generator=gen)
     return Rollout(obs=r(S, E, T, 15), next_obs=r(S, E, T, 15), actions=r(S, E, T, M), log_prob=r(S, E, T) - 8.0,
                    mu=0.3 * r(S, E, T, M), log_std=torch.zeros(S, 1, 1, M), value=r(S, E, T), advantage=r(S, E, T),
-                   returns=r(S, E, T), reward=r(S, E, T), raw_obs=r(S, E, T, 15))
+                   returns=r(S, E, T), reward=r(S, E, T), raw_obs=r(S, E, T, 15),
+                   gate_event=torch.zeros(S, E, T), terminated=torch.zeros(S, E, T, dtype=torch.bool))
 
 
 def slice_rollout(ro: Rollout, s: int) -> Rollout:

@@ -2,6 +2,7 @@ import json
 import subprocess
 import sys
 
+import pandas as pd
 import pytest
 import torch
 
@@ -30,6 +31,9 @@ def test_evaluate_writes_summary_policy_and_curves(tmp_path):
     assert policy["seed"] == kept["seed"] and policy["actor.weights.0"].shape == (15, 16)
     assert "obs_norm.mean" in policy and (tmp_path / "training_curves.png").stat().st_size > 5000
     assert "it/s" in r.stderr or "epoch/s" in r.stderr  # the progress bar
+    curves = pd.read_csv(tmp_path / "training_curves.csv")
+    assert set(curves.seed) == {0, 1} and len(curves) == 4 + 2  # every epoch logged: 2 runs x 2, then 1 x 2
+    assert {"epoch", "lr", "reward", "crossed", "missed", "crashes", "gate_distance"} <= set(curves.columns)
 
 
 def test_evaluate_rejects_a_bad_protocol_without_writing(tmp_path):

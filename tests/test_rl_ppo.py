@@ -178,3 +178,19 @@ def test_running_norm_matches_weighted_statistics_of_all_batches(min_weight):
     var = np.average((samples - mean) ** 2, axis=0, weights=per_sample)
     np.testing.assert_allclose(norm.mean[0, 0].numpy(), mean, rtol=1e-5, atol=1e-4)
     np.testing.assert_allclose(norm.var[0, 0].numpy(), var, rtol=1e-5)
+
+
+def test_rollout_stats_count_gate_events_and_crashes_per_episode_length():
+    from hexdesign.rl.ppo import rollout_stats
+
+    ro = synthetic_rollout(2, 4, 5, 6, torch.Generator().manual_seed(0))  # 20 steps per run
+    ro.gate_event[0, 0, 1] = 1.0
+    ro.gate_event[0, 2, 3] = 1.0
+    ro.gate_event[0, 3, 4] = -10.0
+    ro.terminated[1, 1, 2] = True
+    ro.raw_obs[..., :3] = torch.tensor([0.3, 0.4, 0.0])  # distance 0.5 everywhere
+    st = rollout_stats(ro, episode_steps=100)  # 20 steps are a fifth of an episode
+    assert st["crossed"].tolist() == [10.0, 0.0] and st["missed"].tolist() == [5.0, 0.0]
+    assert st["crashes"].tolist() == [0.0, 5.0]
+    torch.testing.assert_close(st["gate_distance"], torch.full((2,), 0.5))
+    torch.testing.assert_close(st["reward"], ro.reward.mean((1, 2)))

@@ -14,7 +14,7 @@ import hexdesign.config  # noqa: F401
 from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit, write_json
 from hexdesign.design.build import build_airframe
 from hexdesign.evaluation.halving import AirframeEvaluator
-from hexdesign.viz.training import plot_training_curves
+from hexdesign.viz.training import curves_frame, plot_training_curves
 
 
 def device_name(device: str) -> str:
@@ -42,6 +42,7 @@ def main(dcfg: DictConfig) -> None:
             bar.update(1)
             if n % 5 == 0:
                 bar.set_postfix(runs=trainer.S, reward=f"{float(stats['reward'].mean()):.2f}",
+                                crossed=f"{float(stats['crossed'].mean()):.1f}", missed=f"{float(stats['missed'].mean()):.1f}",
                                 steps_per_s=f"{env_steps / (time.perf_counter() - t0):.2e}")
 
         result = evaluator.evaluate(built.airframe, progress)
@@ -58,6 +59,7 @@ def main(dcfg: DictConfig) -> None:
         kept = next(s["seed"] for s in result.seeds if s["kept"])
         ends = list(itertools.accumulate(p.epochs))
         plot_training_curves(result.curves, ends, kept, out / "training_curves.png", f"{cfg.design.name} on {cfg.task.name}")
+        curves_frame(result.curves).to_csv(out / "training_curves.csv", index=False)
     print(f"{cfg.design.name} on {cfg.task.name}: task performance {result.task_performance:.2f} "
           f"(untrained {summary['untrained']['task_performance']:.2f}), crossed {result.gates_crossed_mean:.2f}, "
           f"missed {result.gates_missed_mean:.2f}, crash rate {result.crash_rate:.2f}, {result.wall_time_s:.0f} s")

@@ -19,6 +19,9 @@ from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
 from hexdesign.sim.simulator import Simulator
 
 
+CURVE_FIELDS = ("reward", "crossed", "missed", "crashes", "gate_distance")  # logged every log_every epochs
+
+
 def halving_survivors(scores: list[float], keep: int) -> list[int]:
     """Indices of the `keep` best scores, best first (ties: the lower index wins)."""
     order = sorted(range(len(scores)), key=lambda i: (-scores[i], i))
@@ -36,7 +39,7 @@ class EvaluationResult:
     env_steps: int = 0
     wall_time_s: float = 0.0
     timings_s: dict = field(default_factory=dict)  # rollout+update (training), ranking, final
-    curves: dict = field(default_factory=dict)  # seed -> list of (epoch, mean reward, lr)
+    curves: dict = field(default_factory=dict)  # seed -> list of {epoch, lr, *CURVE_FIELDS}
     policy: dict | None = None  # state of the kept policy (weights, normalizers)
 
     def summary(self) -> dict:
@@ -102,7 +105,8 @@ class AirframeEvaluator:
                     env_steps[j] += trainer.E * cfg.horizon
                 if trainer.epoch % p.log_every == 0:
                     for r, key in enumerate(zip(run_design, run_seed)):
-                        curves[key].append((trainer.epoch, float(stats["reward"][r]), float(trainer.lr[r])))
+                        curves[key].append({"epoch": trainer.epoch, "lr": float(trainer.lr[r]),
+                                            **{k: float(stats[k][r]) for k in CURVE_FIELDS}})
                 if progress:
                     progress(trainer, stats)
             for key in zip(run_design, run_seed):

@@ -47,6 +47,22 @@ class Rollout:
     returns: torch.Tensor  # normalized value targets
     reward: torch.Tensor
     raw_obs: torch.Tensor  # for the normalizer update
+    gate_event: torch.Tensor  # crossed - 10 missed at each step (S, E, T)
+    terminated: torch.Tensor  # crashes (S, E, T)
+
+
+def rollout_stats(ro: Rollout, episode_steps: int) -> dict:
+    """What the runs did while exploring, per run (S,): mean reward per step; gates crossed and missed
+    and crashes per episode length of flight; mean distance to the next gate (the hover-trap signature:
+    no gate events and a distance that stays near the start's)."""
+    per_episode = episode_steps / ro.reward[0].numel()
+    return {
+        "reward": ro.reward.mean((1, 2)),
+        "crossed": (ro.gate_event > 0).sum((1, 2)) * per_episode,
+        "missed": (ro.gate_event < 0).sum((1, 2)) * per_episode,
+        "crashes": ro.terminated.sum((1, 2)) * per_episode,
+        "gate_distance": ro.raw_obs[..., :3].norm(dim=-1).mean((1, 2)),
+    }
 
 
 class BatchedPPO:
@@ -96,6 +112,7 @@ class BatchedPPO:
         rew = torch.empty(S, E, T, device=self.device)
         term = torch.empty(S, E, T, dtype=torch.bool, device=self.device)
         done = torch.empty_like(term)
+        gate = torch.empty_like(rew)
         std = m.log_std.exp()
         for t in range(T):
             o = self._obs()
@@ -106,6 +123,7 @@ class BatchedPPO:
             mus[:, :, t], acts[:, :, t] = mu, a
             self.sim.step(a.reshape(S * E, M))
             rew[:, :, t] = self.sim.reward.reshape(S, E)
+            gate[:, :, t] = self.sim.gate_event.reshape(S, E)
             term[:, :, t] = self.sim.terminated.reshape(S, E).bool()
             done[:, :, t] = self.sim.done.reshape(S, E)
             final[:, :, t] = self.sim.final_obs.reshape(S, E, OBS_DIM)
@@ -126,7 +144,7 @@ class BatchedPPO:
             m.value_norm.update(ret.reshape(S, -1, 1), cfg.value_norm_ema)
             ret = m.value_norm.normalize(ret.reshape(S, -1, 1)).reshape(S, E, T)
         logp = gaussian_log_prob(acts, mus, m.log_std[:, :, None])
-        return Rollout(obs_n, nxt_n if self._caps else None, acts, logp, mus, m.log_std.detach()[:, :, None].clone(), value_n, adv, ret, rew, raw)
+        return Rollout(obs_n, nxt_n if self._caps else None, acts, logp, mus, m.log_std.detach()[:, :, None].clone(), value_n, adv, ret, rew, raw, gate, term)
 
     @property
     def _caps(self) -> bool:
@@ -243,7 +261,7 @@ class BatchedPPO:
     def train_epoch(self) -> dict:
         ro = self.rollout()
         stats = self.update(ro)
-        stats["reward"] = ro.reward.mean((1, 2))
+        stats.update(rollout_stats(ro, self.sim.episode_steps))
         self.epoch += 1
         return stats
 
