@@ -35,7 +35,16 @@ class InspectConfig:
 
 
 @dataclass
-class BenchConfig:
+class PhysicsSetup:
+    """What every simulating app shares: airframe constants, motor model, simulator settings."""
+
+    airframe: AirframeConstants = field(default_factory=AirframeConstants)
+    motor: MotorConfig = field(default_factory=MotorConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+
+
+@dataclass
+class BenchConfig(PhysicsSetup):
     """`hexdesign-bench`: throughput tables with a reference measured in the same run."""
 
     target: str = "sim"  # sim | repair | train | policy | samplers | batch
@@ -50,22 +59,16 @@ class BenchConfig:
     batch_q: int = 8  # target=batch: designs evaluated together vs one after another
     seed: int = 0
     task: TaskConfig = field(default_factory=TaskConfig)
-    motor: MotorConfig = field(default_factory=MotorConfig)
-    sim: SimConfig = field(default_factory=SimConfig)
-    airframe: AirframeConstants = field(default_factory=AirframeConstants)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
 
 
 @dataclass
-class TrainingSetup:
+class TrainingSetup(PhysicsSetup):
     """What trains and measures one airframe: shared by hexdesign-evaluate and hexdesign-optimize."""
 
     design: Any = MISSING
-    airframe: AirframeConstants = field(default_factory=AirframeConstants)
     task: TaskConfig = field(default_factory=TaskConfig)
-    motor: MotorConfig = field(default_factory=MotorConfig)
-    sim: SimConfig = field(default_factory=SimConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
     repair_seed: int = 0

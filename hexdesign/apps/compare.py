@@ -16,9 +16,8 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-import hexdesign.config  # noqa: F401
+from hexdesign.config import PhysicsSetup
 from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit, write_json
-from hexdesign.design.airframe import AirframeConstants
 from hexdesign.design.build import build_airframe
 from hexdesign.design.encoding import MirroredEncoding
 from hexdesign.errors import ConfigError
@@ -27,7 +26,6 @@ from hexdesign.evaluation.halving import AirframeEvaluator
 from hexdesign.evaluation.performance import deterministic_policy, record_trajectory
 from hexdesign.rl.config import PPOConfig
 from hexdesign.rl.networks import ActorCritic
-from hexdesign.sim.config import MotorConfig, SimConfig
 from hexdesign.studies.compare import SensitivityConfig, compare_table, smoothing_table, summary_table, train_all
 from hexdesign.studies.poses import pose_table
 from hexdesign.tracking.config import TrackingConfig
@@ -47,7 +45,7 @@ class OptimizedDesign:
 
 
 @dataclass
-class CompareConfig:
+class CompareConfig(PhysicsSetup):
     name: str = "compare"
     optimized: OptimizedDesign = field(default_factory=OptimizedDesign)
     baselines: List[str] = field(default_factory=lambda: ["planar", "franchi", "shen", "rajappa"])
@@ -59,9 +57,6 @@ class CompareConfig:
     cross_task: bool = True
     measure_episodes: int = 4096  # episodes per policy for cross-task and sensitivity evaluations
     sensitivity: SensitivityConfig = field(default_factory=SensitivityConfig)
-    airframe: AirframeConstants = field(default_factory=AirframeConstants)
-    motor: MotorConfig = field(default_factory=MotorConfig)
-    sim: SimConfig = field(default_factory=SimConfig)
     evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
 
