@@ -5,10 +5,9 @@
 # Stages: tests | sim | train | paper | batch | study | compare | learn | diag
 # Next visit, in this order (BENCHMARKS.md says why):
 #   1. bash docs/gpu_session.sh tests && bash docs/gpu_session.sh sim          (the kernel's lighter stores, untimed)
-#   2. EPOCHS=1200 bash docs/gpu_session.sh learn \
-#        "ppo.value_norm_ema=0.05 ppo.curriculum_start=300 ppo.curriculum_length=1200" \
+#   2. EPOCHS=1200 bash docs/gpu_session.sh learn ppo=late_curriculum \
 #        "ppo.curriculum_start=300 ppo.curriculum_length=1200"                  (does the hover trap open at scale?)
-#   3. if it does: make those the defaults in conf/ppo/default.yaml, then the paper, compare and study stages
+#   3. if it does: make it the default PPO, then the paper, compare and study stages
 set -o pipefail
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
 run() { "$@" 2>&1 | tr '\r' '\n' | grep -v "^Warp\|Module\|^     \"" | awk 'NR % 50 == 0 || !/epoch\/s|eval\/s/'; }

@@ -1,5 +1,7 @@
 """PPO pieces against direct computations and torchrl; batched runs against single runs."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -194,3 +196,29 @@ def test_rollout_stats_count_gate_events_and_crashes_per_episode_length():
     assert st["crashes"].tolist() == [0.0, 5.0]
     torch.testing.assert_close(st["gate_distance"], torch.full((2,), 0.5))
     torch.testing.assert_close(st["reward"], ro.reward.mean((1, 2)))
+
+
+@pytest.mark.parametrize("preset", sorted(p.stem for p in (Path(__file__).parents[1] / "conf" / "ppo").glob("*.yaml")))
+def test_every_ppo_preset_composes_and_validates(preset):
+    from tests.conftest import compose_obj
+
+    cfg = compose_obj("evaluate", ["design=planar", f"ppo={preset}"]).ppo
+    cfg.validate()
+    if preset == "late_curriculum":
+        assert (cfg.curriculum(299), cfg.curriculum(900), cfg.curriculum(1500)) == (0.0, 0.5, 1.0)
+
+
+def test_preserving_value_normalization_keeps_the_critics_predictions():
+    """PopArt: after a normalizer update that moves mean and scale a lot, the denormalized critic output
+    is what it was; without preserving, it moves."""
+    from hexdesign.rl.networks import ActorCritic
+
+    m = ActorCritic(2, 15, 6, [16, 16], seed=1)
+    obs = torch.randn(2, 64, 15, generator=torch.Generator().manual_seed(0))
+    returns = 50.0 + 30.0 * torch.randn(2, 500, 1, generator=torch.Generator().manual_seed(1))
+    denorm = lambda: m.value_norm.denormalize(m.critic(obs))
+    before = denorm().detach()
+    m.update_value_norm(returns, min_weight=0.5, preserve_outputs=True)
+    torch.testing.assert_close(denorm().detach(), before, rtol=1e-5, atol=1e-4)
+    m.update_value_norm(-returns, min_weight=0.5, preserve_outputs=False)
+    assert (denorm().detach() - before).abs().max() > 1.0

@@ -22,6 +22,7 @@ max_grad_norm: 1.0
 obs_clip: 5.0
 normalize_value: true
 value_norm_ema: 0.0      # 0: all-time return statistics (rl_games); 0.05: follow the current returns (BENCHMARKS.md, hover trap)
+value_norm_preserve: false  # PopArt: the critic's predictions survive each normalizer update
 curriculum_start: 100
 curriculum_length: 400
 smooth_temporal_coef: 0.0

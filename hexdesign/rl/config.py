@@ -34,6 +34,7 @@ class PPOConfig:
     # weight of each epoch's returns in the value normalizer at least this (0: all-time statistics, as
     # rl_games); > 0 lets the value scale follow the current policy once the early crash returns are gone
     value_norm_ema: float = 0.0
+    value_norm_preserve: bool = False  # PopArt: rescale the critic's last layer so its predictions survive a normalizer update
     # curriculum c = clip((epoch - start) / length, 0, 1) (paper §III-E, DESIGN.md §8)
     curriculum_start: int = 100
     curriculum_length: int = 400

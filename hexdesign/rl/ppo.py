@@ -141,8 +141,12 @@ class BatchedPPO:
         )
         adv, ret = adv[..., 0], ret[..., 0]
         if cfg.normalize_value:
-            m.value_norm.update(ret.reshape(S, -1, 1), cfg.value_norm_ema)
-            ret = m.value_norm.normalize(ret.reshape(S, -1, 1)).reshape(S, E, T)
+            value_raw = denorm(value_n)
+            m.update_value_norm(ret.reshape(S, -1, 1), cfg.value_norm_ema, cfg.value_norm_preserve)
+            norm = lambda v: m.value_norm.normalize(v.reshape(S, -1, 1)).reshape(S, E, T)
+            ret = norm(ret)
+            if cfg.value_norm_preserve:  # the rescaled critic predicts the old values in the new units: clip around those
+                value_n = norm(value_raw)
         logp = gaussian_log_prob(acts, mus, m.log_std[:, :, None])
         return Rollout(obs_n, nxt_n if self._caps else None, acts, logp, mus, m.log_std.detach()[:, :, None].clone(), value_n, adv, ret, rew, raw, gate, term)
 
