@@ -1,5 +1,5 @@
 # DESIGN.md's PPO with the curriculum moved later and a value normalizer that follows the current
-# returns: the candidate way out of the hover trap on task B (BENCHMARKS.md, "The hover trap"). The
+# returns (PopArt-style, so the critic survives its moves): the candidate way out of the hover trap on task B (BENCHMARKS.md, "The hover trap"). The
 # default curriculum is gone (c = 1) by the time the policy stops crashing, and with it the only term
 # that pulls towards the gate; here c runs from epoch 300 to 1,500, inside the paper's 4,800 epochs.
 defaults:
@@ -9,3 +9,4 @@ defaults:
 curriculum_start: 300
 curriculum_length: 1200
 value_norm_ema: 0.05
+value_norm_preserve: true   # PopArt: the fast-moving value scale keeps the critic's predictions

@@ -1,6 +1,6 @@
 """Exploration statistics of one PPO run on planar task B, every 25 epochs (what BENCHMARKS.md tabulates).
 
-Usage (repo root): PYTHONPATH=. python docs/diagnostics/track_exploration.py <epochs> "<PPOConfig overrides as a dict>" <threads>
+Usage (repo root): PYTHONPATH=. python docs/diagnostics/track_exploration.py <epochs> "<PPOConfig overrides as a dict>" <threads> [seed]
 e.g.  ... 1000 "{'value_norm_ema': 0.05, 'curriculum_start': 300, 'curriculum_length': 1200}" 1
 `hexdesign-evaluate` records the same statistics in training_curves.csv."""
 import sys, time, numpy as np, torch
@@ -11,13 +11,14 @@ from hexdesign.sim.config import *
 from hexdesign.rl.config import PPOConfig
 from hexdesign.rl.ppo import BatchedPPO
 torch.set_num_threads(int(sys.argv[3]) if len(sys.argv) > 3 else 1)
+seed = int(sys.argv[4]) if len(sys.argv) > 4 else 0
 epochs = int(sys.argv[1]); kw = eval(sys.argv[2]) if len(sys.argv) > 2 else {}
 task_kw = kw.pop('task', {})
 c = compose_obj("inspect"); af = build_airframe(compose_obj("inspect",["design=planar"]).design, c.airframe).airframe
 cfg = PPOConfig(**{'envs_per_seed': 2048, 'minibatch_size': 8192, **kw})
 task = TaskConfig(**task_kw)
-sim = Simulator([af], np.zeros(cfg.envs_per_seed, int), task, MotorConfig(), SimConfig(), seed=0)
-tr = BatchedPPO(sim, [0], cfg); t=time.time()
+sim = Simulator([af], np.zeros(cfg.envs_per_seed, int), task, MotorConfig(), SimConfig(), seed=seed)
+tr = BatchedPPO(sim, [seed], cfg); t=time.time()
 acc = {'rew': 0., 'dist': 0., 'cross': 0., 'miss': 0., 'crash': 0., 'n': 0}
 orig = sim.step
 def step(a=None):
