@@ -1,7 +1,8 @@
 # DESIGN.md's PPO with the curriculum moved later and a value normalizer that follows the current
-# returns (PopArt-style, so the critic survives its moves): the candidate way out of the hover trap on task B (BENCHMARKS.md, "The hover trap"). The
-# default curriculum is gone (c = 1) by the time the policy stops crashing, and with it the only term
-# that pulls towards the gate; here c runs from epoch 300 to 1,500, inside the paper's 4,800 epochs.
+# returns and rescales the critic when it moves (PopArt): the candidate way out of the hover trap on
+# task B (BENCHMARKS.md, "The hover trap"). With the default curriculum, c = 1 by the time the policy
+# stops crashing, and the only term that pulls towards the gate is gone; here c runs from epoch 300 to
+# 1,500, inside the paper's 4,800 epochs.
 defaults:
   - default
   - _self_
