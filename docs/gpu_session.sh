@@ -5,7 +5,7 @@
 # Stages: tests | sim | train | paper | batch | study | compare | learn | diag
 # Next visit, in this order (BENCHMARKS.md says why):
 #   1. bash docs/gpu_session.sh tests && bash docs/gpu_session.sh sim          (the kernel's lighter stores, untimed)
-#   2. EPOCHS=1200 bash docs/gpu_session.sh learn ppo=late_curriculum "ppo=late_curriculum ppo.value_norm_preserve=true" \
+#   2. EPOCHS=1200 bash docs/gpu_session.sh learn ppo=late_curriculum "ppo=late_curriculum ppo.value_norm_preserve=false" \
 #        "ppo.curriculum_start=300 ppo.curriculum_length=1200"                  (does the hover trap open, and stay open?)
 #   3. if it does: make it the default PPO, then the paper, compare and study stages
 set -o pipefail
