@@ -1,5 +1,5 @@
 # @package _global_
-# CPU smoke (2 cores, a few minutes): shows that the pipeline learns, not the paper's numbers.
+# CPU smoke (2 cores, a few minutes): shows the pipeline end to end; whether it learns varies by run (BENCHMARKS.md).
 # It also selects the easier task=smoke variant (1.5 m gates in a line), the scaled-down ppo=smoke and the CPU.
 defaults:
   - override /task: smoke
