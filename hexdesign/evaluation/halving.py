@@ -103,10 +103,10 @@ class AirframeEvaluator:
                 stats = trainer.train_epoch()
                 for j in run_design:
                     env_steps[j] += trainer.E * cfg.horizon
-                if trainer.epoch % p.log_every == 0:
-                    for r, key in enumerate(zip(run_design, run_seed)):
-                        curves[key].append({"epoch": trainer.epoch, "lr": float(trainer.lr[r]),
-                                            **{k: float(stats[k][r]) for k in CURVE_FIELDS}})
+                if trainer.epoch % p.log_every == 0:  # one device-to-host copy for every run and field
+                    logged = torch.stack([trainer.lr, *(stats[k] for k in CURVE_FIELDS)], 1).tolist()
+                    for key, row in zip(zip(run_design, run_seed), logged):
+                        curves[key].append({"epoch": trainer.epoch, **dict(zip(("lr", *CURVE_FIELDS), row))})
                 if progress:
                     progress(trainer, stats)
             for key in zip(run_design, run_seed):

@@ -113,13 +113,16 @@ class ActorCritic(nn.Module):
         """Update the return statistics with returns (S, B, 1). preserve_outputs rescales the critic's last
         layer so that its denormalized predictions stay what they were (PopArt, van Hasselt et al. 2016):
         a value scale that moves fast then no longer turns yesterday's critic into nonsense."""
-        old_std, old_mean = torch.sqrt(self.value_norm.var + self.value_norm.eps), self.value_norm.mean.clone()
-        self.value_norm.update(returns, min_weight)
-        if preserve_outputs:
-            std, mean = torch.sqrt(self.value_norm.var + self.value_norm.eps), self.value_norm.mean
-            w, b = self.critic.weights[-1], self.critic.biases[-1]  # (S, H, 1), (S, 1, 1)
-            w.mul_(old_std / std)
-            b.copy_((old_std * b + old_mean - mean) / std)
+        vn = self.value_norm
+        if not preserve_outputs:
+            vn.update(returns, min_weight)
+            return
+        old_std, old_mean = torch.sqrt(vn.var + vn.eps), vn.mean.clone()
+        vn.update(returns, min_weight)
+        std = torch.sqrt(vn.var + vn.eps)
+        w, b = self.critic.weights[-1], self.critic.biases[-1]  # (S, H, 1), (S, 1, 1)
+        w.mul_(old_std / std)
+        b.copy_((old_std * b + old_mean - vn.mean) / std)
 
     def normalized_obs(self, obs: torch.Tensor, clip: float) -> torch.Tensor:
         return self.obs_norm.normalize(obs).clamp(-clip, clip)

@@ -135,13 +135,13 @@ class BatchedPPO:
         value_n = m.critic(obs_n.reshape(S, E * T, OBS_DIM)).reshape(S, E, T)
         next_value_n = m.critic(nxt_n.reshape(S, E * T, OBS_DIM)).reshape(S, E, T)
         denorm = (lambda v: m.value_norm.denormalize(v.reshape(S, -1, 1)).reshape(v.shape)) if cfg.normalize_value else (lambda v: v)
+        value_raw = denorm(value_n)
         adv, ret = generalized_advantage_estimate(
-            cfg.gamma, cfg.gae_lambda, denorm(value_n)[..., None], denorm(next_value_n)[..., None], rew[..., None],
+            cfg.gamma, cfg.gae_lambda, value_raw[..., None], denorm(next_value_n)[..., None], rew[..., None],
             done[..., None], term[..., None], time_dim=-2,
         )
         adv, ret = adv[..., 0], ret[..., 0]
         if cfg.normalize_value:
-            value_raw = denorm(value_n)
             m.update_value_norm(ret.reshape(S, -1, 1), cfg.value_norm_ema, cfg.value_norm_preserve)
             norm = lambda v: m.value_norm.normalize(v.reshape(S, -1, 1)).reshape(S, E, T)
             ret = norm(ret)
