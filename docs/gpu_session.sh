@@ -2,12 +2,12 @@
 # The GPU work the open issues still need, one stage per device call (each well under 10 minutes).
 # On the device machine, after ../shared/device/README.md's three boot calls:
 #   . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh <stage>      (results under $OUT)
-# Stages: tests | sim | train | paper | batch | study | compare | learn | diag
+# Stages: tests | sim | train | paper | batch | study | compare | learn | best | diag
 # Next visit, in this order (BENCHMARKS.md says why):
 #   1. bash docs/gpu_session.sh tests && bash docs/gpu_session.sh sim          (the kernel's lighter stores, untimed)
-#   2. EPOCHS=1200 bash docs/gpu_session.sh learn ppo=late_curriculum "ppo=late_curriculum ppo.value_norm_preserve=false" \
-#        "ppo.curriculum_start=300 ppo.curriculum_length=1200"                  (does the hover trap open, and stay open?)
-#   3. if it does: make it the default PPO, then the paper, compare and study stages
+#   2. EPOCHS=1200 bash docs/gpu_session.sh learn ppo=late_curriculum "ppo=late_curriculum ppo.envs_per_seed=2048 ppo.minibatch_size=8192" \
+#        "ppo=late_curriculum ppo.value_norm_preserve=false"                    (does the hover trap open, and stay open?)
+#   3. bash docs/gpu_session.sh best   (the paper protocol, timed, with the override set that learned best in step 2)
 set -o pipefail
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
 run() { "$@" 2>&1 | tr '\r' '\n' | grep -v "^Warp\|Module\|^     \"" | awk 'NR % 50 == 0 || !/epoch\/s|eval\/s/'; }
@@ -34,12 +34,18 @@ case "$1" in
            shift; i=0; for o in "${@:-ppo.kl_schedule=minibatch}"; do i=$((i+1))
              run python3 -m hexdesign.apps.evaluate design=planar task=task_b evaluation=quick evaluation.seeds=8 "evaluation.epochs=[${EPOCHS:-800}]" \
                  'evaluation.keep=[1]' $o sim.device=cuda hydra.run.dir=/tmp/l_$i
+             echo "$o" > /tmp/l_$i/overrides.txt
              for f in summary.json training_curves.png policy.pt; do cp /tmp/l_$i/$f "$OUT/learn_${i}_$f"; done; done ;;
+  best)    # issue 4: the paper protocol (timed) with the learn stage's best override set (median over seeds)
+           o=$(python3 docs/diagnostics/best_overrides.py /tmp/l_*) || exit 3; echo "best override set: $o" | tee "$OUT/best_overrides.txt"
+           run timeout ${BEST_TIMEOUT:-560} python3 -m hexdesign.apps.evaluate design=planar task=task_b evaluation=paper $o sim.device=cuda \
+               hydra.run.dir=/tmp/e_best | tee "$OUT/paper_best.log"
+           cp /tmp/e_best/summary.json "$OUT/paper_best_summary.json"; cp /tmp/e_best/training_curves.png "$OUT/paper_best_curves.png" ;;
   diag)    # issue 4: does the GPU path learn what the CPU path learns? (smoke task, then task B without fast math / graphs)
            ev() { tag=$1; shift; run python3 -m hexdesign.apps.evaluate design=planar sim.device=cuda hydra.run.dir=/tmp/d_$tag "$@"
                   for f in summary.json training_curves.png policy.pt; do cp /tmp/d_$tag/$f "$OUT/diag_${tag}_$f"; done; }
            ev smoke evaluation=smoke sim.device=cuda
            ev b_exact task=task_b evaluation=quick evaluation.seeds=4 'evaluation.epochs=[600]' 'evaluation.keep=[1]' \
                sim.fast_math=false sim.cuda_graph=false ppo.cuda_graph=false ;;
-  *) echo "usage: $0 tests|sim|train|paper|batch|study|compare|learn|diag"; exit 2 ;;
+  *) echo "usage: $0 tests|sim|train|paper|batch|study|compare|learn|best|diag"; exit 2 ;;
 esac
