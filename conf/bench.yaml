@@ -18,5 +18,7 @@ designs: [planar, franchi, shen, rajappa]  # environments are split evenly over 
 repair_designs: 50         # target=repair: random hex15 designs
 train_runs: [1, 8, 32]     # target=train: runs (seeds) trained together, ppo.envs_per_seed each
 train_epochs: 10
-batch_q: 8                 # target=batch: q designs together vs one after another (evaluation=quick)
+batch_q: 8                 # target=batch: q designs together vs one after another (evaluation=quick, shortened below)
 seed: 0
+evaluation:                # target=batch: the throughput ratio needs no full training (quick's 300 + 300
+  epochs: [50, 50]         # epochs make the sequential side alone ~8 minutes on a GPU)

@@ -3,11 +3,12 @@
 # On the device machine, after ../shared/device/README.md's three boot calls:
 #   . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh <stage>      (results under $OUT)
 # Stages: tests | sim | train | paper | batch | study | compare | learn | best | diag
-# Next visit, in this order (BENCHMARKS.md says why):
-#   1. bash docs/gpu_session.sh tests && bash docs/gpu_session.sh sim          (the kernel's lighter stores, untimed)
-#   2. EPOCHS=1200 bash docs/gpu_session.sh learn ppo=late_curriculum "ppo=late_curriculum ppo.envs_per_seed=2048 ppo.minibatch_size=8192" \
-#        "ppo=late_curriculum ppo.value_norm_preserve=false"                    (does the hover trap open, and stay open?)
-#   3. bash docs/gpu_session.sh best   (the paper protocol, timed, with the override set that learned best in step 2)
+# Next visit, in this order (BENCHMARKS.md says why; each line one device call, well under 10 minutes):
+#   1. bash docs/gpu_session.sh tests && bash docs/gpu_session.sh sim && bash docs/gpu_session.sh batch   (H100: the lighter-store kernel; q=8 together vs one by one)
+#   2. timeout 560 bash docs/gpu_session.sh study          (32 quick evaluations, 8 at a time, ~9 min; resumes where it stopped)
+#   3. timeout 560 bash docs/gpu_session.sh study; bash docs/gpu_session.sh train     (finish the study if needed; the train bench)
+#   4. bash docs/gpu_session.sh compare                    (the baselines on task B, quick, R = 2)
+# A call's $OUT comes back even when it is cut at its limit; a stage copies its results only when it ends.
 set -o pipefail
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
 run() { "$@" 2>&1 | tr '\r' '\n' | grep -v "^Warp\|Module\|^     \"" | awk 'NR % 50 == 0 || !/epoch\/s|eval\/s/'; }

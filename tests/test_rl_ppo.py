@@ -204,8 +204,19 @@ def test_every_ppo_preset_composes_and_validates(preset):
 
     cfg = compose_obj("evaluate", ["design=planar", f"ppo={preset}"]).ppo
     cfg.validate()
-    if preset == "late_curriculum":
+    if preset == "default":
         assert (cfg.curriculum(299), cfg.curriculum(900), cfg.curriculum(1500)) == (0.0, 0.5, 1.0)
+    if preset == "design":  # DESIGN.md §8's literal curriculum and all-time value statistics
+        assert (cfg.curriculum(100), cfg.curriculum(300), cfg.curriculum(500), cfg.value_norm_ema) == (0.0, 0.5, 1.0, 0.0)
+
+
+def test_the_ppo_dataclass_defaults_are_the_default_preset():
+    """Configs mirror the code: PPOConfig() and conf/ppo/default.yaml are the same settings."""
+    from tests.conftest import compose_obj
+
+    from hexdesign.rl.config import PPOConfig
+
+    assert compose_obj("evaluate", ["design=planar", "ppo=default"]).ppo == PPOConfig()
 
 
 def test_preserving_value_normalization_keeps_the_critics_predictions():

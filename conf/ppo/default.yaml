@@ -1,4 +1,6 @@
-# PPO (DESIGN.md §9): the authors' rl_games settings. Any field: ppo.lr=1e-4, ppo.envs_per_seed=4096, ...
+# PPO (DESIGN.md §9): the authors' rl_games settings, with the curriculum moved later and a value
+# normalizer that follows the returns: with DESIGN.md's curriculum (ppo=design) 24 of 24 H100 runs hover
+# on task B, with these 6 of 8 learn (BENCHMARKS.md). Any field: ppo.lr=1e-4, ppo.envs_per_seed=4096, ...
 defaults:
   - ppo_schema
   - _self_
@@ -21,9 +23,9 @@ bounds_coef: 1.0e-4
 max_grad_norm: 1.0
 obs_clip: 5.0
 normalize_value: true
-value_norm_ema: 0.0      # 0: all-time return statistics (rl_games); 0.05: follow the current returns (BENCHMARKS.md, hover trap)
+value_norm_ema: 0.05     # each epoch's returns weigh at least 5 % (0: all-time statistics, rl_games)
 value_norm_preserve: false  # PopArt: the critic's predictions survive each normalizer update
-curriculum_start: 100
-curriculum_length: 400
+curriculum_start: 300     # c = clip((epoch - 300) / 1200, 0, 1); DESIGN.md §8: 100 and 400
+curriculum_length: 1200
 smooth_temporal_coef: 0.0
 smooth_spatial_coef: 0.0

@@ -1,4 +1,4 @@
-# Scaled-down PPO for CPU smoke runs: fewer environments per seed, the paper's curriculum.
+# Scaled-down PPO for CPU smoke runs: fewer environments per seed, otherwise the default.
 defaults:
   - default
   - _self_

@@ -1,4 +1,5 @@
-"""PPO settings (conf/ppo/). Defaults follow the authors' rl_games setup (DESIGN.md §9)."""
+"""PPO settings (conf/ppo/). Defaults follow the authors' rl_games setup (DESIGN.md §9), except the
+curriculum and the value normalizer's memory (conf/ppo/design.yaml has DESIGN.md's literal values)."""
 
 from __future__ import annotations
 
@@ -33,11 +34,12 @@ class PPOConfig:
     normalize_value: bool = True
     # weight of each epoch's returns in the value normalizer at least this (0: all-time statistics, as
     # rl_games); > 0 lets the value scale follow the current policy once the early crash returns are gone
-    value_norm_ema: float = 0.0
+    value_norm_ema: float = 0.05
     value_norm_preserve: bool = False  # PopArt: rescale the critic's last layer so its predictions survive a normalizer update
-    # curriculum c = clip((epoch - start) / length, 0, 1) (paper §III-E, DESIGN.md §8)
-    curriculum_start: int = 100
-    curriculum_length: int = 400
+    # curriculum c = clip((epoch - start) / length, 0, 1) (paper §III-E). DESIGN.md §8's 100 and 400 end the
+    # curriculum before the policy has stopped crashing, and PPO then hovers (BENCHMARKS.md): 300 and 1,200
+    curriculum_start: int = 300
+    curriculum_length: int = 1200
     # CAPS action smoothing (Mysore et al. 2021); 0 disables a term
     smooth_temporal_coef: float = 0.0
     smooth_spatial_coef: float = 0.0
