@@ -91,6 +91,8 @@ def test_sequential_halving_keeps_the_runs_ranked_best(planar, monkeypatch, trai
     assert len(by_seed[0]["task_performance"]) == 3 and len(by_seed[2]["task_performance"]) == 3
     assert by_seed[2]["epochs"] == 3 and by_seed[1]["epochs"] == 1
     assert res.task_performance == 42.0 and calls[-1] == (1, 3)
+    t = res.timings_s  # the training time splits into rollout and update, over all three stages' trainers
+    assert t["rollout"] > 0 and t["update"] > 0 and t["rollout"] + t["update"] <= t["training"]
 
 
 def test_infeasible_airframe_scores_zero_without_training(design_of, constants, monkeypatch):

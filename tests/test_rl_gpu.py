@@ -32,3 +32,22 @@ def test_graphed_update_equals_eager_update(design_of, constants):
     for pe, pg in zip(trainers[0].model.parameters(), trainers[1].model.parameters()):
         np.testing.assert_allclose(pg.detach().cpu().numpy(), pe.detach().cpu().numpy(), rtol=1e-4, atol=1e-5)
     np.testing.assert_allclose(trainers[1].lr.cpu().numpy(), trainers[0].lr.cpu().numpy(), rtol=1e-5)
+
+
+def test_cuda_phase_times_add_up_to_the_wall_time_of_synchronized_epochs(design_of, constants):
+    """The CUDA events of the rollout and update spans cover the epochs' work (no host sync in between)."""
+    import time
+
+    af = build_airframe(design_of("planar"), constants).airframe
+    sim = Simulator([af], np.zeros(2 * 256, dtype=np.int64), TaskConfig(), MotorConfig(), SimConfig(device="cuda"))
+    tr = BatchedPPO(sim, [0, 1], tiny_cfg(envs_per_seed=256, horizon=8, minibatch_size=512, update_epochs=2))
+    tr.train_epoch()
+    tr.timer.collect()
+    torch.cuda.synchronize()
+    t0 = time.perf_counter()
+    for _ in range(5):
+        tr.train_epoch()
+    torch.cuda.synchronize()
+    wall = time.perf_counter() - t0
+    t = tr.timer.collect()
+    assert t["rollout"] > 0 and t["update"] > 0 and 0.5 * wall < t["rollout"] + t["update"] <= 1.05 * wall

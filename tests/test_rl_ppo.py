@@ -233,3 +233,18 @@ def test_preserving_value_normalization_keeps_the_critics_predictions():
     torch.testing.assert_close(denorm().detach(), before, rtol=1e-5, atol=1e-4)
     m.update_value_norm(-returns, min_weight=0.5, preserve_outputs=False)
     assert (denorm().detach() - before).abs().max() > 1.0
+
+
+def test_phase_timer_collects_each_span_once():
+    import time
+
+    from hexdesign.rl.timing import PhaseTimer
+
+    timer = PhaseTimer(torch.device("cpu"))
+    a = timer.mark()
+    time.sleep(0.02)
+    b = timer.mark()
+    timer.add("rollout", a, b)
+    timer.add("rollout", b, b)
+    first = timer.collect()
+    assert 0.015 < first["rollout"] < 0.5 and timer.collect() == {}

@@ -38,7 +38,7 @@ class EvaluationResult:
     seeds: list = field(default_factory=list)  # per seed: seed, epochs, task_performance per stage, kept
     env_steps: int = 0
     wall_time_s: float = 0.0
-    timings_s: dict = field(default_factory=dict)  # rollout+update (training), ranking, final
+    timings_s: dict = field(default_factory=dict)  # training (of which rollout and update), ranking, final
     curves: dict = field(default_factory=dict)  # seed -> list of {epoch, lr, *CURVE_FIELDS}
     policy: dict | None = None  # state of the kept policy (weights, normalizers)
 
@@ -96,7 +96,7 @@ class AirframeEvaluator:
         curves = {(j, s): [] for j, s in records}
         env_steps = {j: 0 for j in feasible}
         trainer = BatchedPPO(self._sim([airframes[j] for j in run_design], cfg.envs_per_seed, p.first_seed), run_seed, cfg)
-        timings = {"training": 0.0, "ranking": 0.0, "final": 0.0}
+        timings = {"training": 0.0, "rollout": 0.0, "update": 0.0, "ranking": 0.0, "final": 0.0}
         for stage, (epochs, keep) in enumerate(zip(p.epochs, p.keep)):
             t0 = time.perf_counter()
             for _ in range(epochs):
@@ -112,6 +112,8 @@ class AirframeEvaluator:
             for key in zip(run_design, run_seed):
                 records[key]["epochs"] = trainer.epoch
             timings["training"] += time.perf_counter() - t0
+            for phase, seconds in trainer.timer.collect().items():
+                timings[phase] += seconds
             t0 = time.perf_counter()
             scores = self.measure_runs([airframes[j] for j in run_design], trainer.model, p.ranking_episodes, seed=10_000 + stage).task_performance.tolist()
             for r, key in enumerate(zip(run_design, run_seed)):

@@ -17,6 +17,7 @@ from torchrl.objectives.value.functional import generalized_advantage_estimate
 
 from hexdesign.rl.config import PPOConfig
 from hexdesign.rl.networks import ActorCritic
+from hexdesign.rl.timing import PhaseTimer
 from hexdesign.sim.simulator import OBS_DIM, Simulator
 
 LOG_2PI = math.log(2 * math.pi)
@@ -91,6 +92,7 @@ class BatchedPPO:
         self._eager_steps = 0
         self.epoch = first_epoch
         self.generators = [torch.Generator(device=self.device).manual_seed(1000 + s) for s in self.seeds]
+        self.timer = PhaseTimer(self.device)  # seconds in rollout and update (self.timer.collect())
 
     # ------------------------------------------------------------------ acting
     def _obs(self) -> torch.Tensor:
@@ -263,8 +265,12 @@ class BatchedPPO:
         return {k: torch.stack([s[k] for s in stats]).mean(0) for k in stats[0]}
 
     def train_epoch(self) -> dict:
+        t0 = self.timer.mark()
         ro = self.rollout()
+        t1 = self.timer.mark()
         stats = self.update(ro)
+        self.timer.add("rollout", t0, t1)
+        self.timer.add("update", t1, self.timer.mark())
         stats.update(rollout_stats(ro, self.sim.episode_steps))
         self.epoch += 1
         return stats
