@@ -95,6 +95,24 @@ def test_sequential_halving_keeps_the_runs_ranked_best(planar, monkeypatch, trai
     assert t["rollout"] > 0 and t["update"] > 0 and t["rollout"] + t["update"] <= t["training"]
 
 
+def test_training_curves_are_means_over_each_logging_window(planar, monkeypatch):
+    """A curve point is the mean of the epochs since the previous point, per run, restarting at each stage."""
+    proto = EvaluationConfig(seeds=2, epochs=[6, 4], keep=[1, 1], ranking_episodes=2, final_episodes=2, log_every=3)
+    ev = AirframeEvaluator(TaskConfig(), MotorConfig(), SimConfig(), tiny_cfg(envs_per_seed=8, horizon=2, minibatch_size=16), proto)
+
+    def fake_epoch(self):
+        self.epoch += 1
+        value = torch.full((self.S,), float(self.epoch)) + torch.arange(self.S) * 100  # run r: epoch + 100 r
+        return {k: value for k in ("reward", "crossed", "missed", "crashes", "gate_distance")}
+
+    monkeypatch.setattr(BatchedPPO, "train_epoch", fake_epoch)
+    monkeypatch.setattr(ev, "measure_runs", lambda afs, model, episodes, seed: EpisodeStats(*[torch.zeros(len(afs))] * 4, episodes))
+    res = ev.evaluate(planar)
+    seed0 = [(pt["epoch"], pt["reward"]) for pt in res.curves["0"]]
+    assert seed0 == [(3, 2.0), (6, 5.0), (9, 8.0)]  # means of 1-3, 4-6, then 7-9 (epoch 10 ends the stage early)
+    assert [pt["crossed"] for pt in res.curves["1"]] == [102.0, 105.0]  # seed 1 trains in stage 1 only
+
+
 def test_infeasible_airframe_scores_zero_without_training(design_of, constants, monkeypatch):
     d = design_of("planar")
     for m in d.motors:

@@ -19,7 +19,9 @@ from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
 from hexdesign.sim.simulator import Simulator
 
 
-CURVE_FIELDS = ("reward", "crossed", "missed", "crashes", "gate_distance")  # logged every log_every epochs
+# logged every log_every epochs as means over the epochs since the last point: one epoch's 16-step rollout
+# alone aliases with the episodes, which stay in phase across environments once nothing crashes
+CURVE_FIELDS = ("reward", "crossed", "missed", "crashes", "gate_distance")
 
 
 def halving_survivors(scores: list[float], keep: int) -> list[int]:
@@ -99,12 +101,15 @@ class AirframeEvaluator:
         timings = {"training": 0.0, "rollout": 0.0, "update": 0.0, "ranking": 0.0, "final": 0.0}
         for stage, (epochs, keep) in enumerate(zip(p.epochs, p.keep)):
             t0 = time.perf_counter()
+            window, n_window = 0.0, 0  # curve fields summed since the last logged point (on the device)
             for _ in range(epochs):
                 stats = trainer.train_epoch()
                 for j in run_design:
                     env_steps[j] += trainer.E * cfg.horizon
+                window, n_window = window + torch.stack([stats[k] for k in CURVE_FIELDS], 1), n_window + 1
                 if trainer.epoch % p.log_every == 0:  # one device-to-host copy for every run and field
-                    logged = torch.stack([trainer.lr, *(stats[k] for k in CURVE_FIELDS)], 1).tolist()
+                    logged = torch.cat([trainer.lr[:, None], window / n_window], 1).tolist()
+                    window, n_window = 0.0, 0
                     for key, row in zip(zip(run_design, run_seed), logged):
                         curves[key].append({"epoch": trainer.epoch, **dict(zip(("lr", *CURVE_FIELDS), row))})
                 if progress:
