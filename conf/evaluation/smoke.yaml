@@ -1,5 +1,6 @@
 # @package _global_
-# CPU smoke (2 cores, a few minutes): shows the pipeline end to end; whether it learns varies by run (BENCHMARKS.md).
+# CPU smoke (2 cores, about 2.5 minutes): shows the pipeline end to end and that it learns (BENCHMARKS.md:
+# 14 to 144 against -71 untrained over three seed sets; with DESIGN.md's curriculum it mostly hovered).
 # It also selects the easier task=smoke variant (1.5 m gates in a line), the scaled-down ppo=smoke and the CPU.
 defaults:
   - override /task: smoke

@@ -1,6 +1,6 @@
 # An easier task for CPU smoke runs (named and documented, not the paper's): task B's spacing and
 # rules with 1.5 m gates in a straight line (no jumps) and a start closer to the first gate.
-# PPO leaves the hover trap here in some runs and not in others (BENCHMARKS.md: 1 of 7 recorded smoke runs learned).
+# With the default PPO the smoke evaluation learns it in 3 of 3 seed sets (BENCHMARKS.md).
 defaults:
   - task_b
   - _self_
