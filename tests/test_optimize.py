@@ -165,3 +165,34 @@ def test_airframe_objective_trains_a_batch_in_one_simulation(tmp_path, design_of
     assert all(o.value is not None for o in outs)
     assert calls == [3]  # infeasible ones among them score 0 inside evaluate_many, untrained
     assert all(("policy" in o.artifacts) == o.feasible for o in outs)
+
+
+def test_resuming_a_study_under_other_objective_settings_is_refused_and_changes_nothing(tmp_path):
+    small = "optimizer.stages=[{name: sobol, kind: sobol, budget: 3}]"
+    first = subprocess.run(_optimize_cmd(tmp_path, small, "tracking=none", f"hydra.run.dir={tmp_path}/run1"), capture_output=True, text=True, timeout=300)
+    assert first.returncode == 0, first.stderr[-3000:]
+    study = lambda: optuna.load_study(study_name="analytic", storage=f"sqlite:///{tmp_path}/study.db")
+    before = [(t.number, t.params, t.value) for t in study().get_trials()]
+    # how it runs may change (a slower objective, another xi): the same study resumes
+    again = subprocess.run(_optimize_cmd(tmp_path, small, "tracking=none", "objective.delay_s=0.01", f"hydra.run.dir={tmp_path}/run2"),
+                           capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr[-3000:]
+    # what it measures may not: a clear error naming the field, the study untouched, no results written
+    changed = subprocess.run(_optimize_cmd(tmp_path, small, "tracking=none", "objective.infeasible_below=0.2", f"hydra.run.dir={tmp_path}/run3"),
+                             capture_output=True, text=True, timeout=300)
+    assert changed.returncode != 0
+    assert "objective.infeasible_below" in changed.stderr and "other objective settings" in changed.stderr
+    assert [(t.number, t.params, t.value) for t in study().get_trials()] == before
+    assert not (tmp_path / "run3" / "history.csv").exists() and not (tmp_path / "run3" / "summary.json").exists()
+
+
+def test_objective_settings_cover_what_is_measured_and_skip_how_it_runs():
+    from tests.conftest import compose_cfg
+
+    from hexdesign.optimize.fingerprint import objective_settings
+
+    base = objective_settings(compose_cfg("optimize", ["experiment=smoke"]))
+    assert {"evaluation.epochs", "ppo.curriculum_start", "task.gate_size_m", "airframe.k_f", "sim.dt_s"} <= set(base)
+    assert not {"design.xi", "evaluation.name", "sim.device", "ppo.cuda_graph", "optimizer.batch_size"} & set(base)
+    assert objective_settings(compose_cfg("optimize", ["experiment=smoke", "sim.device=cuda", "optimizer.batch_size=4"])) == base
+    assert objective_settings(compose_cfg("optimize", ["experiment=smoke", "evaluation.epochs=[10]"])) != base

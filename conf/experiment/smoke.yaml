@@ -1,6 +1,7 @@
 # @package _global_
 # The README's main job: a complete BO -> CMA-ES study with real PPO evaluations on 2 CPU cores
-# (~10 minutes). Each evaluation is one seed on the smoke task; the planar reference is evaluated too.
+# (~4 minutes). Each evaluation trains two seeds on the smoke task and keeps the better; the planar
+# reference is evaluated too. Most random hex15 designs cannot hover and score 0 untrained.
 defaults:
   - override /evaluation: smoke
   - override /task: smoke
@@ -12,8 +13,8 @@ ppo:
   minibatch_size: 2048
 evaluation:
   name: smoke_study
-  seeds: 1
-  epochs: [150]
+  seeds: 2          # two seeds x 300 epochs: the best trained designs learn (BENCHMARKS.md); with one x 150 all hovered
+  epochs: [300]
   keep: [1]
   ranking_episodes: 64
   final_episodes: 256

@@ -14,6 +14,7 @@ from tqdm import tqdm
 import hexdesign.config  # noqa: F401
 from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit, write_json
 from hexdesign.errors import ConfigError
+from hexdesign.optimize.fingerprint import check_same_objective, objective_settings
 from hexdesign.optimize.objective import AnalyticObjective, Outcome
 from hexdesign.optimize.study import StudyRunner
 from hexdesign.viz.study import plot_best_so_far
@@ -77,11 +78,11 @@ def run_study_driver(cfg, objective, dcfg: DictConfig, out: Path) -> dict:
     for url in (cfg.optimizer.storage, cfg.tracking.tracking_uri if cfg.tracking.enabled else ""):
         if url.startswith("sqlite:///"):
             Path(url.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
-    total = sum(s.budget for s in cfg.optimizer.stages)
-    bar = tqdm(total=total, desc=f"study {cfg.optimizer.study_name}", unit="eval", dynamic_ncols=True)
-    runner = StudyRunner(objective, cfg.optimizer, cfg.design.dim, heartbeat_s=cfg.heartbeat_s,
-                         on_result=lambda ev: (bar.update(1), bar.set_postfix(stage=ev.stage, best=f"{runner.best_value() or 0:.2f}")))
-    bar.update(len(runner.trials()))
+    runner = StudyRunner(objective, cfg.optimizer, cfg.design.dim, heartbeat_s=cfg.heartbeat_s)
+    check_same_objective(runner.study, objective_settings(dcfg), cfg.optimizer.storage)  # before anything is written
+    bar = tqdm(total=sum(s.budget for s in cfg.optimizer.stages), desc=f"study {cfg.optimizer.study_name}", unit="eval",
+               dynamic_ncols=True, initial=len(runner.trials()))
+    runner.on_result = lambda ev: (bar.update(1), bar.set_postfix(stage=ev.stage, best=f"{runner.best_value() or 0:.2f}"))
     tracker = None
     if cfg.tracking.enabled:
         from hexdesign.tracking.mlflow_tracker import MlflowTracker
