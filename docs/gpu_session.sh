@@ -26,8 +26,10 @@ case "$1" in
                'optimizer.stages=[{name: bo, kind: gp, budget: 24, n_startup: 8},{name: cmaes, kind: cmaes, budget: 8, popsize: 8}]' \
                hydra.run.dir=/tmp/o_study                                                              # issue 5 (resumes when re-run)
            cp /tmp/o_study/summary.json /tmp/o_study/history.csv /tmp/o_study/best_so_far.png "$OUT/" ;;
-  compare) run python3 -m hexdesign.apps.compare compare=paper 'compare.tasks=[task_b]' compare.repeats=2 compare.optimized.study=null \
-               'compare.optimized.xi=[0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5]' compare.evaluation.name=quick \
+  compare) # the optimized design: the study stage's best when it ran on this machine, else the centre of the design space
+           opt=(compare.optimized.study=null 'compare.optimized.xi=[0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5]')
+           [ -f outputs/paper_task_b.db ] && opt=(compare.optimized.study=paper_task_b)
+           run python3 -m hexdesign.apps.compare compare=paper 'compare.tasks=[task_b]' compare.repeats=2 "${opt[@]}" compare.evaluation.name=quick \
                'compare.evaluation.seeds=4' 'compare.evaluation.epochs=[300,300]' 'compare.evaluation.keep=[2,1]' compare.tracking.enabled=false \
                compare.sensitivity.enabled=false compare.cross_task=false hydra.run.dir=/tmp/c_quick      # issue 6
            cp /tmp/c_quick/summary.md /tmp/c_quick/summary.csv "$OUT/" ;;
