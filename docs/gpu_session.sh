@@ -8,6 +8,7 @@
 #   2. timeout 560 bash docs/gpu_session.sh study          (32 quick evaluations, 8 at a time, ~9 min; resumes where it stopped)
 #   3. timeout 560 bash docs/gpu_session.sh study; bash docs/gpu_session.sh train     (finish the study if needed; the train bench)
 #   4. bash docs/gpu_session.sh compare                    (the baselines on task B, quick, R = 2)
+#   5. EPOCHS=1200 bash docs/gpu_session.sh learn ppo.stagger_episodes=false ppo.stagger_episodes=true   (in-phase vs staggered episodes)
 # A call's $OUT comes back even when it is cut at its limit; a stage copies its results only when it ends.
 set -o pipefail
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"

@@ -248,3 +248,18 @@ def test_phase_timer_collects_each_span_once():
     timer.add("rollout", b, b)
     first = timer.collect()
     assert 0.015 < first["rollout"] < 0.5 and timer.collect() == {}
+
+
+def test_stagger_episodes_option_puts_the_training_episodes_out_of_phase(design_of, constants):
+    from hexdesign.rl.ppo import BatchedPPO
+    from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
+    from hexdesign.sim.simulator import Simulator
+
+    af = build_airframe(design_of("planar"), constants).airframe
+    spread = []
+    for stagger in (False, True):
+        sim = Simulator([af], np.zeros(2 * 32, dtype=np.int64), TaskConfig(), MotorConfig(), SimConfig())
+        sim.reset(0)
+        BatchedPPO(sim, [0, 1], tiny_cfg(envs_per_seed=32, horizon=2, minibatch_size=32, stagger_episodes=stagger))
+        spread.append(len(set(sim.steps.tolist())))
+    assert spread[0] == 1 and spread[1] > 16

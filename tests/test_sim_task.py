@@ -79,6 +79,20 @@ def test_episodes_end_at_500_steps(planar):
     assert (sim.steps == 0).all()  # and they started anew
 
 
+def test_staggered_episodes_time_out_at_their_own_steps(planar):
+    sim = make_sim([planar], 64)
+    sim.stagger_episodes(seed=3)
+    start = sim.steps.clone()
+    assert start.min() >= 0 and start.max() < 500 and len(set(start.tolist())) > 32
+    still(sim, pos=(-0.8, 0.0, 0.0))
+    act = hover(sim, planar)
+    first_end = torch.full((64,), -1)
+    for k in range(1, 501):
+        sim.step(act)
+        first_end = torch.where(sim.truncated.bool() & (first_end < 0), torch.tensor(k), first_end)
+    torch.testing.assert_close(first_end, 500 - start.long())  # each env's first episode ends at its own step
+
+
 def test_each_crash_rule_fires_and_a_nan_ends_only_its_own_environment(planar):
     sim = make_sim([planar], 4)
     still(sim, pos=(-0.8, 0.0, 0.0))

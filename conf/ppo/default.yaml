@@ -27,5 +27,6 @@ value_norm_ema: 0.05     # each epoch's returns weigh at least 5 % (0: all-time 
 value_norm_preserve: false  # PopArt: the critic's predictions survive each normalizer update
 curriculum_start: 300     # c = clip((epoch - 300) / 1200, 0, 1); DESIGN.md §8: 100 and 400
 curriculum_length: 1200
+stagger_episodes: false   # true: episodes start at random steps, out of phase across environments
 smooth_temporal_coef: 0.0
 smooth_spatial_coef: 0.0

@@ -44,6 +44,9 @@ class PPOConfig:
     smooth_temporal_coef: float = 0.0
     smooth_spatial_coef: float = 0.0
     smooth_spatial_sigma: float = 0.05  # std of the observation perturbation (normalized units)
+    # start each training simulation's episodes at random steps (out of phase; legged_gym's habit). Off:
+    # the measured defaults ran in phase (BENCHMARKS.md); not yet compared on a GPU
+    stagger_episodes: bool = False
     cuda_graph: bool = True  # on CUDA, replay each minibatch update (loss, backward, clip, Adam) as a CUDA graph
 
     def validate(self, prefix: str = "ppo") -> None:

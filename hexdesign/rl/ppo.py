@@ -76,6 +76,8 @@ class BatchedPPO:
             raise ValueError(f"the simulation has {sim.num_envs} envs, expected {self.S} runs x {self.E}")
         self.M = sim.num_motors
         self.device = sim.device
+        if cfg.stagger_episodes:
+            sim.stagger_episodes(seed=self.seeds[0] + first_epoch)
         if model is None:
             model = ActorCritic(self.S, OBS_DIM, self.M, list(cfg.hidden), cfg.init_log_std, seed=0)
             # each run's initial weights come from its own seed, whatever its position in the batch

@@ -172,6 +172,13 @@ class Simulator:
                   inputs=[int(seed), w["design_id"], w["n_min"], self._init, self._state, w["obs"]])
         return self.obs
 
+    def stagger_episodes(self, seed: int = 0) -> None:
+        """Put each environment's current episode at a random step in [0, episode length), so its first
+        episode times out early and the episodes of different environments run out of phase (otherwise
+        every rollout of a policy that no longer crashes sees all environments at the same episode step)."""
+        g = torch.Generator().manual_seed(int(seed))
+        self.steps.copy_(torch.randint(0, self.episode_steps, (self.num_envs,), generator=g, dtype=torch.int32))
+
     def sample_gate_offsets(self, n: int, seed: int = 0) -> torch.Tensor:
         """n draws of next-gate offsets from this task's distribution (the kernel's own sampler)."""
         out = torch.zeros(n, 3, device=self.device)
