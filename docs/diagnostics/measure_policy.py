@@ -1,7 +1,7 @@
 """Measure a saved policy.pt on the CPU simulator and plot one episode (top view): checks a GPU-trained
 policy against the exact-math CPU kernels.
 
-Usage (repo root): PYTHONPATH=. python docs/diagnostics/measure_policy.py <policy.pt> <design> <task> <episodes> <out stem> [seed]
+Usage (repo root): PYTHONPATH=. python docs/diagnostics/measure_policy.py <policy.pt or MLflow run id> <design> <task> <episodes> <out stem> [seed]
 e.g.  ... docs/diagnostics/measure_policy.py outputs/run/policy.pt planar task_b 2048 /tmp/trajectory 10000
 """
 import sys
@@ -13,6 +13,7 @@ from hexdesign.design.build import build_airframe
 from hexdesign.evaluation.halving import AirframeEvaluator
 from hexdesign.evaluation.performance import deterministic_policy, record_trajectory
 from hexdesign.rl.networks import ActorCritic
+from hexdesign.sim2real.export import load_policy_state
 from hexdesign.viz.compare import plot_trajectories
 from tests.conftest import compose_obj
 
@@ -22,8 +23,8 @@ torch.set_num_threads(1)
 c = compose_obj("evaluate", [f"design={design}", f"task={task}", "sim.device=cpu"])
 af = build_airframe(c.design, c.airframe).airframe
 ev = AirframeEvaluator(c.task, c.motor, c.sim, c.ppo, c.evaluation)
-state = torch.load(path, weights_only=True)
-model = ActorCritic.from_states([{k: v for k, v in state.items() if isinstance(v, torch.Tensor)}])
+state = load_policy_state(path)  # a policy.pt or an MLflow run id, checked
+model = ActorCritic.from_states([state])
 st = ev.measure(af, model, 1, episodes, seed=seed)
 print(f"task performance {float(st.task_performance[0]):.2f}, crossed {float(st.gates_crossed[0]):.2f}, "
       f"missed {float(st.gates_missed[0]):.3f}, crash rate {float(st.crash_rate[0]):.3f} ({episodes} episodes, seed {seed})")

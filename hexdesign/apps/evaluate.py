@@ -40,9 +40,9 @@ def main(dcfg: DictConfig) -> None:
             n = next(steps) + 1
             env_steps = n * trainer.S * trainer.E * cfg.ppo.horizon
             bar.update(1)
-            if n % 5 == 0:
-                bar.set_postfix(runs=trainer.S, reward=f"{float(stats['reward'].mean()):.2f}",
-                                crossed=f"{float(stats['crossed'].mean()):.1f}", missed=f"{float(stats['missed'].mean()):.1f}",
+            if n % 5 == 0:  # one device-to-host copy for the three numbers
+                reward, crossed, missed = torch.stack([stats[k].mean() for k in ("reward", "crossed", "missed")]).tolist()
+                bar.set_postfix(runs=trainer.S, reward=f"{reward:.2f}", crossed=f"{crossed:.1f}", missed=f"{missed:.1f}",
                                 steps_per_s=f"{env_steps / (time.perf_counter() - t0):.2e}")
 
         result = evaluator.evaluate(built.airframe, progress)
