@@ -4,11 +4,10 @@
 #   . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh <stage>      (results under $OUT)
 # Stages: tests | sim | train | paper | batch | study | compare | learn | best | diag
 # Next visit, in this order (BENCHMARKS.md says why; each line one device call, well under 10 minutes):
-#   1. bash docs/gpu_session.sh tests && bash docs/gpu_session.sh sim && bash docs/gpu_session.sh batch   (H100: the lighter-store kernel; q=8 together vs one by one)
-#   2. timeout 560 bash docs/gpu_session.sh study          (32 quick evaluations, 8 at a time, ~9 min; resumes where it stopped)
-#   3. timeout 560 bash docs/gpu_session.sh study; bash docs/gpu_session.sh train     (finish the study if needed; the train bench)
-#   4. bash docs/gpu_session.sh compare                    (the baselines on task B, quick, R = 2)
-#   5. EPOCHS=1200 bash docs/gpu_session.sh learn ppo.stagger_episodes=false ppo.stagger_episodes=true   (in-phase vs staggered episodes)
+#   1. (boot call 3) bash docs/gpu_session.sh tests && bash docs/gpu_session.sh sim && bash docs/gpu_session.sh train   (graphed rollout; flat Adam)
+#   2. bash docs/gpu_session.sh paper                      (the paper protocol, timed, planar task B)
+#   3. timeout 560 bash docs/gpu_session.sh study          (32 quick evaluations, 8 at a time; resumes where it stopped)
+#   4. timeout 300 bash docs/gpu_session.sh study; bash docs/gpu_session.sh compare; bash docs/gpu_session.sh batch
 # A call's $OUT comes back even when it is cut at its limit; a stage copies its results only when it ends.
 set -o pipefail
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
@@ -19,8 +18,9 @@ case "$1" in
            cp /tmp/b_sim/summary.json "$OUT/bench_sim.json" ;;                                        # issue 3
   train)   run python3 -m hexdesign.apps.bench target=train device=cuda 'train_runs=[1,8,32]' hydra.run.dir=/tmp/b_train
            cp /tmp/b_train/summary.json "$OUT/bench_train.json" ;;                                    # issue 4
-  paper)   run python3 -m hexdesign.apps.evaluate design=planar task=task_b evaluation=paper sim.device=cuda hydra.run.dir=/tmp/e_paper
-           cp /tmp/e_paper/summary.json "$OUT/paper_planar_task_b.json" ;;                            # issue 4 (>10 min: split seeds if needed)
+  paper)   run timeout ${PAPER_TIMEOUT:-560} python3 -m hexdesign.apps.evaluate design=${DESIGN:-planar} task=task_b evaluation=paper \
+               sim.device=cuda hydra.run.dir=/tmp/e_paper                                             # issue 4
+           for f in summary.json training_curves.png training_curves.csv; do cp /tmp/e_paper/$f "$OUT/paper_${DESIGN:-planar}_$f"; done ;;
   batch)   run python3 -m hexdesign.apps.bench target=batch device=cuda batch_q=8 hydra.run.dir=/tmp/b_batch
            cp /tmp/b_batch/summary.json "$OUT/bench_batch.json" ;;                                    # issue 5
   study)   run python3 -m hexdesign.apps.optimize experiment=paper_task_b evaluation=quick tracking=none optimizer.batch_size=8 \

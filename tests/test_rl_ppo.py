@@ -135,8 +135,55 @@ def test_selecting_runs_keeps_their_weights_optimizer_state_and_lr(planar):
     assert sub.seeds == [3, 1]
     for p_old, p_new in zip(tr.model.parameters(), sub.model.parameters()):
         torch.testing.assert_close(p_new[0], p_old[2])
-        torch.testing.assert_close(tr.optim.state[p_old]["exp_avg"][0], sub.optim.state[p_new]["exp_avg"][1])
+    old, new = tr.optim.state[tr.flat.param], sub.optim.state[sub.flat.param]
+    for key in ("exp_avg", "exp_avg_sq"):
+        torch.testing.assert_close(old[key][[2, 0]], new[key])
+    torch.testing.assert_close(old["step"], new["step"])
     torch.testing.assert_close(sub.lr, tr.lr[[2, 0]])
+
+
+def test_flat_buffers_take_the_gradients_and_step_like_per_parameter_clipping_and_adam(planar):
+    """Reference: each parameter on its own, its gradient from autograd, the norm clipped per run over all
+    parameters, torch's Adam per parameter, then each run's learning rate applied to its step."""
+    import copy
+
+    cfg = tiny_cfg(max_grad_norm=0.05)
+    tr = tiny_trainer(planar, [4, 5, 6], cfg)
+    tr.lr = torch.tensor([1e-3, 3e-4, 1e-2])
+    ref = copy.deepcopy(tr.model)
+    ref_params = list(ref.parameters())
+    for p in ref_params:
+        p.data = p.data.clone()  # independent storage
+    ref_opt = torch.optim.Adam(ref_params, lr=1.0, eps=1e-8)
+    obs = torch.randn(3, 32, 15, generator=torch.Generator().manual_seed(1))
+    for _ in range(3):
+        tr.flat.zero_grad()
+        (tr.model.actor(obs).square().sum() + tr.model.critic(obs).sum() + tr.model.log_std.sum()).backward()
+        tr.flat.check_views()
+        ref_opt.zero_grad()
+        (ref.actor(obs).square().sum() + ref.critic(obs).sum() + ref.log_std.sum()).backward()
+        for p, q in zip(tr.model.parameters(), ref_params):
+            torch.testing.assert_close(p.grad, q.grad)
+        tr._clip_and_step()
+        with torch.no_grad():
+            norm = sum(q.grad.reshape(3, -1).square().sum(1) for q in ref_params).sqrt()
+            assert (norm > cfg.max_grad_norm).all()  # the clipping is exercised
+            before = [q.detach().clone() for q in ref_params]
+            for q in ref_params:
+                q.grad.mul_((cfg.max_grad_norm / (norm + 1e-6)).clamp(max=1.0).view(-1, *[1] * (q.dim() - 1)))
+            ref_opt.step()
+            for q, b in zip(ref_params, before):
+                q.copy_(b + tr.lr.view(-1, *[1] * (q.dim() - 1)) * (q - b))
+        for p, q in zip(tr.model.parameters(), ref_params):
+            torch.testing.assert_close(p.detach(), q.detach(), rtol=1e-5, atol=1e-7)
+    assert not torch.allclose(before[0], ref_params[0])  # the parameters moved
+
+
+def test_moving_a_flattened_model_is_detected(planar):
+    tr = tiny_trainer(planar, [1], tiny_cfg())
+    tr.model.double()
+    with pytest.raises(RuntimeError, match="flat buffers"):
+        tr.flat.check_views()
 
 
 @pytest.mark.parametrize("chunk", [0, 4, 5])

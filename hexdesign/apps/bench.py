@@ -58,10 +58,11 @@ def run_train(cfg) -> dict:
 
     af = build_airframe(load_design(cfg.designs[0]), cfg.airframe).airframe
     cfg.sim.device = cfg.device
-    print(f"{'runs':>5} {'env-steps/s':>12} {'rollout s/epoch':>16} {'update s/epoch':>15}")
+    print(f"{'runs':>5} {'env-steps/s':>12} {'rollout s/epoch':>16} {'update s/epoch':>15} {'no graphs':>12} {'ratio':>6}")
 
     def show(r):
-        print(f"{r['runs']:>5} {r['env_steps_per_s']:>12.3e} {r['rollout_s_per_epoch']:>16.4f} {r['update_s_per_epoch']:>15.4f}", flush=True)
+        ref = f"{r['no_graphs_env_steps_per_s']:>12.3e} {r['speedup_vs_no_graphs']:>6.2f}" if r["speedup_vs_no_graphs"] else f"{'-':>12} {'-':>6}"
+        print(f"{r['runs']:>5} {r['env_steps_per_s']:>12.3e} {r['rollout_s_per_epoch']:>16.4f} {r['update_s_per_epoch']:>15.4f} {ref}", flush=True)
 
     rows = bench_train(af, cfg.train_runs, cfg.train_epochs, cfg.task, cfg.motor, cfg.sim, cfg.ppo, show)
     return {"target": "train", "device_name": _device_name(cfg.device), "design": cfg.designs[0], "results": rows}

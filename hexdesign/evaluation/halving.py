@@ -153,4 +153,5 @@ class AirframeEvaluator:
 
 def policy_state(model, seed: int, obs_clip: float = 5.0) -> dict:
     """Weights and normalizer statistics of a one-run model as plain tensors (torch.load(weights_only=True))."""
-    return {"seed": seed, "obs_clip": obs_clip, **{k: v.detach().cpu()[0] for k, v in model.state_dict().items()}}
+    # clone: a parameter may be a view into a larger buffer (FlatParameters), which torch.save would store whole
+    return {"seed": seed, "obs_clip": obs_clip, **{k: v.detach()[0].cpu().clone() for k, v in model.state_dict().items()}}

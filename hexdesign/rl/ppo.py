@@ -10,17 +10,21 @@ and against ClipPPOLoss itself).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import torch
 from torchrl.objectives.value.functional import generalized_advantage_estimate
 
 from hexdesign.rl.config import PPOConfig
+from hexdesign.rl.flat_params import FlatParameters
 from hexdesign.rl.networks import ActorCritic
 from hexdesign.rl.timing import PhaseTimer
 from hexdesign.sim.simulator import OBS_DIM, Simulator
 
 LOG_2PI = math.log(2 * math.pi)
+STATS = ("policy_loss", "value_loss", "kl")  # what each minibatch step reports, per run
+SAMPLE_KEYS = ("obs", "next_obs", "actions", "log_prob", "mu", "value", "advantage", "returns")  # gathered per minibatch
 
 
 def gaussian_log_prob(x, mu, log_std):
@@ -87,11 +91,19 @@ class BatchedPPO:
                     for p, q in zip(model.parameters(), single.parameters()):
                         p[r] = q[0]
         self.model = model.to(self.device)
+        self.flat = FlatParameters(list(self.model.parameters()), self.S)  # after .to(): it re-points the parameters
         self.use_graph = cfg.cuda_graph and self.device.type == "cuda"
-        self.optim = torch.optim.Adam(self.model.parameters(), lr=1.0, eps=1e-8, capturable=self.use_graph)
+        self.optim = torch.optim.Adam([self.flat.param], lr=1.0, eps=1e-8, capturable=self.use_graph)
+        self._before_step = torch.empty_like(self.flat.data)
         self.lr = torch.full((self.S,), cfg.lr, device=self.device)
+        self._rows = torch.arange(self.S, device=self.device)[:, None]
         self._graph = None  # the captured minibatch step, its static inputs and outputs
+        self._graph_data = None  # the update data last copied into the graph's static inputs
         self._eager_steps = 0
+        self._rollout_buffers = None  # allocated on the first rollout, reused (static inputs and outputs of its graph)
+        self._rollout_graph = None
+        self._rollouts = 0
+        self.use_rollout_graph = cfg.rollout_cuda_graph and self.device.type == "cuda"
         self.epoch = first_epoch
         self.generators = [torch.Generator(device=self.device).manual_seed(1000 + s) for s in self.seeds]
         self.timer = PhaseTimer(self.device)  # seconds in rollout and update (self.timer.collect())
@@ -100,37 +112,67 @@ class BatchedPPO:
     def _obs(self) -> torch.Tensor:
         return self.sim.obs.reshape(self.S, self.E, OBS_DIM)
 
-    def _noise(self, shape) -> torch.Tensor:
-        return torch.stack([torch.randn(shape, generator=g, device=self.device) for g in self.generators])
+    def _buffers(self) -> dict:
+        if self._rollout_buffers is None:
+            S, E, T, M = self.S, self.E, self.cfg.horizon, self.M
+            f = lambda *shape, dtype=torch.float32: torch.empty(S, E, T, *shape, dtype=dtype, device=self.device)
+            self._rollout_buffers = dict(
+                raw=f(OBS_DIM), obs_n=f(OBS_DIM), final=f(OBS_DIM), acts=f(M), mus=f(M), rew=f(), gate=f(),
+                term=f(dtype=torch.bool), done=f(dtype=torch.bool), noise=torch.empty(S, T, E, M, device=self.device),
+            )
+        return self._rollout_buffers
+
+    def _control_steps(self, b: dict) -> None:
+        """The rollout's T control steps: act on the normalized observation, step the simulation, record."""
+        m, clip, S, E = self.model, self.cfg.obs_clip, self.S, self.E
+        std = m.log_std.exp()
+        for t in range(self.cfg.horizon):
+            o = self._obs()
+            b["raw"][:, :, t] = o
+            obs_n = m.normalized_obs(o, clip)
+            b["obs_n"][:, :, t] = obs_n  # what the policy saw: normalized once, reused by the update
+            mu = m.actor(obs_n)
+            a = mu + std * b["noise"][:, t]
+            b["mus"][:, :, t], b["acts"][:, :, t] = mu, a
+            self.sim.step(a.reshape(S * E, self.M))
+            b["rew"][:, :, t] = self.sim.reward.reshape(S, E)
+            b["gate"][:, :, t] = self.sim.gate_event.reshape(S, E)
+            b["term"][:, :, t] = self.sim.terminated.reshape(S, E).bool()
+            b["done"][:, :, t] = self.sim.done.reshape(S, E)
+            b["final"][:, :, t] = self.sim.final_obs.reshape(S, E, OBS_DIM)
+
+    def _run_control_steps(self, b: dict) -> None:
+        """Eager on CPU and for the first rollout; on CUDA then captured once and replayed (one launch per
+        epoch instead of ~40 per control step). A capture that fails falls back to eager steps."""
+        self._rollouts += 1
+        if self._rollout_graph is not None:
+            self._rollout_graph.replay()
+            return
+        if not self.use_rollout_graph or self._rollouts == 1:
+            self._control_steps(b)
+            return
+        g = torch.cuda.CUDAGraph()
+        try:
+            with torch.cuda.graph(g):
+                self._control_steps(b)
+        except RuntimeError as e:  # e.g. a warp or driver version that cannot join torch's capture
+            warnings.warn(f"rollout CUDA-graph capture failed, running the rollout eagerly: {e}")
+            self.use_rollout_graph = False
+            self._control_steps(b)
+            return
+        self._rollout_graph = g
+        g.replay()  # a capture records without running
 
     @torch.no_grad()
     def rollout(self) -> Rollout:
         cfg, m, T = self.cfg, self.model, self.cfg.horizon
         self.sim.set_curriculum(cfg.curriculum(self.epoch))
         S, E, M = self.S, self.E, self.M
-        raw = torch.empty(S, E, T, OBS_DIM, device=self.device)
-        obs_n = torch.empty_like(raw)  # what the policy saw: normalized once, reused by the update
-        final = torch.empty_like(raw)
-        acts = torch.empty(S, E, T, M, device=self.device)
-        mus = torch.empty_like(acts)
-        rew = torch.empty(S, E, T, device=self.device)
-        term = torch.empty(S, E, T, dtype=torch.bool, device=self.device)
-        done = torch.empty_like(term)
-        gate = torch.empty_like(rew)
-        std = m.log_std.exp()
-        for t in range(T):
-            o = self._obs()
-            raw[:, :, t] = o
-            obs_n[:, :, t] = m.normalized_obs(o, cfg.obs_clip)
-            mu = m.actor(obs_n[:, :, t])
-            a = mu + std * self._noise((E, M))
-            mus[:, :, t], acts[:, :, t] = mu, a
-            self.sim.step(a.reshape(S * E, M))
-            rew[:, :, t] = self.sim.reward.reshape(S, E)
-            gate[:, :, t] = self.sim.gate_event.reshape(S, E)
-            term[:, :, t] = self.sim.terminated.reshape(S, E).bool()
-            done[:, :, t] = self.sim.done.reshape(S, E)
-            final[:, :, t] = self.sim.final_obs.reshape(S, E, OBS_DIM)
+        b = self._buffers()
+        for r, g in enumerate(self.generators):  # one draw per run and epoch (on the CPU the same numbers as T draws)
+            b["noise"][r].normal_(generator=g)
+        self._run_control_steps(b)
+        raw, obs_n, final, acts, mus, rew, term, done, gate = (b[k] for k in ("raw", "obs_n", "final", "acts", "mus", "rew", "term", "done", "gate"))
         last = self._obs()
         # the observation after each transition: the next one, or the terminal one where an episode ended
         nxt = torch.cat([raw[:, :, 1:], last[:, :, None]], dim=2)
@@ -184,87 +226,83 @@ class BatchedPPO:
             kl = gaussian_kl(mb["mu"], mb["log_std"], mu, log_std).mean(1)
         return loss, {"policy_loss": policy.detach(), "value_loss": value.detach(), "kl": kl}
 
+    @torch.no_grad()
     def _clip_and_step(self) -> None:
-        params = [p for p in self.model.parameters() if p.grad is not None]
-        sq = sum(p.grad.reshape(self.S, -1).square().sum(1) for p in params)
-        scale = (self.cfg.max_grad_norm / (sq.sqrt() + 1e-6)).clamp(max=1.0)
-        before = [p.detach().clone() for p in params]
-        for p in params:
-            p.grad.mul_(scale.view(-1, *[1] * (p.dim() - 1)))
-        self.optim.step()  # Adam with lr = 1: the learning rate is applied per run below
-        with torch.no_grad():
-            for p, b in zip(params, before):
-                p.copy_(b + self.lr.view(-1, *[1] * (p.dim() - 1)) * (p - b))
+        """Per-run gradient-norm clipping, Adam, per-run learning rate: on the flat (S, P) buffers."""
+        g, w = self.flat.grad, self.flat.data
+        g.mul_((self.cfg.max_grad_norm / (torch.linalg.vector_norm(g, dim=1) + 1e-6)).clamp(max=1.0)[:, None])
+        self._before_step.copy_(w)
+        self.optim.step()  # Adam with lr = 1: each run's learning rate scales its step below
+        w.copy_(self._before_step.lerp_(w, self.lr[:, None]))
 
     def _adapt_lr(self, kl: torch.Tensor) -> None:
         c = self.cfg
         lr = torch.where(kl > 2 * c.kl_target, (self.lr / 1.5).clamp(min=c.lr_min), self.lr)
         self.lr.copy_(torch.where(kl < 0.5 * c.kl_target, (lr * 1.5).clamp(max=c.lr_max), lr))  # in place: graph-safe
 
-    def _step(self, mb: dict) -> dict:
-        """One minibatch step: loss, backward, per-run clipping, Adam, learning-rate adaptation."""
+    def _step(self, data: dict, idx: torch.Tensor) -> torch.Tensor:
+        """One minibatch step (gather, loss, backward, per-run clipping, Adam, learning-rate adaptation);
+        returns the STATS stacked (3, S)."""
+        mb = {k: (v[self._rows, idx] if k in SAMPLE_KEYS else v) for k, v in data.items()}
+        self.flat.zero_grad()
         loss, st = self.loss(mb)
         loss.sum().backward()
         self._clip_and_step()
         if self.cfg.kl_schedule == "minibatch":
             self._adapt_lr(st["kl"])
-        return st
+        return torch.stack([st[k] for k in STATS])
 
-    def _minibatch_step(self, mb: dict) -> dict:
-        """Eager for the first steps (warm-up, on a side stream when graphs are used), then a CUDA graph."""
+    def _minibatch_step(self, data: dict, idx: torch.Tensor) -> torch.Tensor:
+        """Eager for the first steps (warm-up, on a side stream when graphs are used), then a CUDA graph
+        whose static inputs are the whole update's data (copied once per update) and the minibatch's indices."""
         if not self.use_graph:
-            self.optim.zero_grad(set_to_none=True)
-            return self._step(mb)
+            return self._step(data, idx)
         if self._graph is not None:
-            g, static_mb, static_st = self._graph
-            for k, v in mb.items():
-                static_mb[k].copy_(v)
+            g, static_data, static_idx, static_st = self._graph
+            if self._graph_data is not data:
+                for k, v in data.items():
+                    static_data[k].copy_(v)
+                self._graph_data = data
+            static_idx.copy_(idx)
             g.replay()
-            return {k: v.clone() for k, v in static_st.items()}
+            return static_st.clone()
         side = torch.cuda.Stream(self.device)
         side.wait_stream(torch.cuda.current_stream(self.device))
         with torch.cuda.stream(side):
-            self.optim.zero_grad(set_to_none=True)
-            st = self._step(mb)
+            st = self._step(data, idx)
         torch.cuda.current_stream(self.device).wait_stream(side)
         self._eager_steps += 1
         if self._eager_steps == 3:  # capture after three warm-up steps; the next step replays it
-            static_mb = {k: v.clone() for k, v in mb.items()}
-            self.optim.zero_grad(set_to_none=True)
+            static_data, static_idx = {k: v.clone() for k, v in data.items()}, idx.clone()
             g = torch.cuda.CUDAGraph()
             with torch.cuda.graph(g):
-                static_st = self._step(static_mb)
-            self._graph = (g, static_mb, static_st)
+                static_st = self._step(static_data, static_idx)
+            self._graph, self._graph_data = (g, static_data, static_idx, static_st), data
         return st
 
     def update(self, ro: Rollout, perms: torch.Tensor | None = None) -> dict:
         """update_epochs passes of minibatch SGD. perms (update_epochs, S, E*T) fixes the sample order."""
         cfg, S = self.cfg, self.S
         n = self.E * cfg.horizon
-        flat = {
+        data = {
             "obs": ro.obs.reshape(S, n, OBS_DIM), "actions": ro.actions.reshape(S, n, self.M),
             "log_prob": ro.log_prob.reshape(S, n), "mu": ro.mu.reshape(S, n, self.M), "value": ro.value.reshape(S, n),
-            "returns": ro.returns.reshape(S, n),
+            "returns": ro.returns.reshape(S, n), "log_std": ro.log_std.reshape(S, 1, self.M),
         }
         adv = ro.advantage.reshape(S, n)
-        flat["advantage"] = (adv - adv.mean(1, keepdim=True)) / (adv.std(1, keepdim=True) + 1e-8)
+        data["advantage"] = (adv - adv.mean(1, keepdim=True)) / (adv.std(1, keepdim=True) + 1e-8)
         if ro.next_obs is not None:
-            flat["next_obs"] = ro.next_obs.reshape(S, n, OBS_DIM)
-        log_std_old = ro.log_std.reshape(S, 1, self.M)
-        rows = torch.arange(S, device=self.device)[:, None]
+            data["next_obs"] = ro.next_obs.reshape(S, n, OBS_DIM)
         stats = []
         for k in range(cfg.update_epochs):
             first = len(stats)
             perm = perms[k] if perms is not None else torch.stack([torch.randperm(n, generator=g, device=self.device) for g in self.generators])
             for start in range(0, n, cfg.minibatch_size):
-                idx = perm[:, start:start + cfg.minibatch_size]
-                mb = {key: v[rows, idx] for key, v in flat.items()}
-                mb["log_std"] = log_std_old.expand(S, 1, self.M)
-                stats.append(self._minibatch_step(mb))
+                stats.append(self._minibatch_step(data, perm[:, start:start + cfg.minibatch_size]))
             if cfg.kl_schedule == "epoch":
-                self._adapt_lr(torch.stack([st["kl"] for st in stats[first:]]).mean(0))
+                self._adapt_lr(torch.stack(stats[first:]).mean(0)[STATS.index("kl")])
         self.model.obs_norm.update(ro.raw_obs.reshape(S, -1, OBS_DIM))
-        return {k: torch.stack([s[k] for s in stats]).mean(0) for k in stats[0]}
+        return dict(zip(STATS, torch.stack(stats).mean(0)))
 
     def train_epoch(self) -> dict:
         t0 = self.timer.mark()
@@ -281,11 +319,9 @@ class BatchedPPO:
         """Continue with a subset of the runs (sequential halving) in a smaller simulation."""
         idx = torch.as_tensor(runs, device=self.device)
         new = BatchedPPO(sim, [self.seeds[r] for r in runs], self.cfg, self.model.select(idx), first_epoch=self.epoch)
-        params_old = list(self.model.parameters())
-        for p_new, p_old in zip(new.model.parameters(), params_old):
-            st = self.optim.state.get(p_old)
-            if st:
-                new.optim.state[p_new] = {k: (v[idx].clone() if v.dim() > 0 and v.shape[0] == self.S else v.clone()) for k, v in st.items()}
+        st = self.optim.state.get(self.flat.param)
+        if st:
+            new.optim.state[new.flat.param] = {k: (v[idx].clone() if v.dim() > 0 and v.shape[0] == self.S else v.clone()) for k, v in st.items()}
         new.lr = self.lr[idx].clone()
         new.generators = [self.generators[r] for r in runs]
         return new

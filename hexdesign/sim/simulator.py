@@ -198,14 +198,18 @@ class Simulator:
             w["ep_crossed"], w["ep_missed"],
         ]
 
-    def _launch_step(self) -> None:
-        wp.launch(self._step_kernel, dim=self.num_envs, inputs=self._step_inputs(), device=self.wp_device, block_dim=self.cfg.block_dim)
+    def _launch_step(self, stream=None) -> None:
+        wp.launch(self._step_kernel, dim=self.num_envs, inputs=self._step_inputs(), device=self.wp_device, block_dim=self.cfg.block_dim,
+                  stream=stream)
 
     def step(self, actions: torch.Tensor | None = None) -> None:
-        """Advance every environment one control step. Pass actions, or write them into `self.actions`."""
+        """Advance every environment one control step. Pass actions, or write them into `self.actions`.
+        Inside a torch CUDA-graph capture (a whole graphed rollout) the launch joins the capturing stream."""
         if actions is not None:
             self.actions.copy_(actions)
-        if self.wp_device.is_cuda and self.cfg.cuda_graph:
+        if self.wp_device.is_cuda and torch.cuda.is_current_stream_capturing():
+            self._launch_step(stream=wp.stream_from_torch(torch.cuda.current_stream(self.device)))
+        elif self.wp_device.is_cuda and self.cfg.cuda_graph:
             if self._graph is None:
                 self._launch_step()  # compile and warm up outside the capture
                 with wp.ScopedCapture(device=self.wp_device, force_module_load=False) as cap:

@@ -1,0 +1,45 @@
+"""A model's stacked parameters moved into one (S, P) tensor, their gradients into another.
+
+The per-run gradient clipping, Adam and per-run learning rate then run as a handful of kernels on
+two tensors instead of a few per parameter: on a GPU each of those tiny kernels costs its launch
+latency even inside a CUDA graph, and with 17 parameters they were half of an update step's kernels.
+The module keeps its own parameters (state_dict, forward and in-place edits are unchanged); their
+storage and their `.grad` are column blocks of `data` and `grad`, so autograd accumulates into
+`grad` in place and an optimizer stepping `param` moves every module parameter.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import torch
+from torch import nn
+
+# autograd warns once that a column-block gradient is not dense; it still accumulates in place (tests)
+warnings.filterwarnings("ignore", message="grad and param do not obey the gradient layout contract")
+
+
+class FlatParameters:
+    def __init__(self, params: list[nn.Parameter], runs: int):
+        params = list(params)
+        self.data = torch.cat([p.detach().reshape(runs, -1) for p in params], 1)  # (S, P), each run's values in one row
+        self.grad = torch.zeros_like(self.data)
+        self.param = nn.Parameter(self.data)  # shares data's storage: what the optimizer steps
+        self.param.grad = self.grad
+        offset = 0
+        for p in params:
+            n = p[0].numel()
+            p.data = self.data[:, offset:offset + n].view(p.shape)
+            p.grad = self.grad[:, offset:offset + n].view(p.shape)
+            offset += n
+        self._params = params
+
+    def zero_grad(self) -> None:
+        """Zero in place: a None gradient would let autograd allocate a new one, detached from `grad`."""
+        self.grad.zero_()
+
+    def check_views(self) -> None:
+        """Raise if something replaced a parameter or its gradient (model.to(), zero_grad(set_to_none=True))."""
+        same = lambda t, buf: t is not None and t.untyped_storage().data_ptr() == buf.untyped_storage().data_ptr()
+        if not all(same(p, self.data) and same(p.grad, self.grad) for p in self._params):
+            raise RuntimeError("a parameter or its gradient left the flat buffers; build FlatParameters after moving the model")
