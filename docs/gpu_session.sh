@@ -4,10 +4,10 @@
 #   . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh <stage>      (results under $OUT)
 # Stages: tests | sim | train | paper | batch | study | compare | learn | best | diag
 # Next visit, in this order (BENCHMARKS.md says why; each line one device call, well under 10 minutes):
-#   1. (boot call 3) bash docs/gpu_session.sh tests && bash docs/gpu_session.sh sim && bash docs/gpu_session.sh train   (graphed rollout; flat Adam)
-#   2. bash docs/gpu_session.sh paper                      (the paper protocol, timed, planar task B)
-#   3. timeout 560 bash docs/gpu_session.sh study          (32 quick evaluations, 8 at a time; resumes where it stopped)
-#   4. timeout 300 bash docs/gpu_session.sh study; bash docs/gpu_session.sh compare; bash docs/gpu_session.sh batch
+#   1. (boot call 3) bash docs/gpu_session.sh tests && timeout 420 bash docs/gpu_session.sh study   (the study at the new quick: 1,200 epochs)
+#   2-4. timeout 560 bash docs/gpu_session.sh study     (32 evaluations, 8 at a time, ~5 min per batch; resumes where it stopped)
+#   5. bash docs/gpu_session.sh compare                  (the baselines and the study's best on task B, quick, R = 2)
+# The study's storage (outputs/paper_task_b.db) lives on the device machine: steps 1-5 need it warm.
 # A call's $OUT comes back even when it is cut at its limit; a stage copies its results only when it ends.
 set -o pipefail
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
@@ -31,7 +31,7 @@ case "$1" in
            opt=(compare.optimized.study=null 'compare.optimized.xi=[0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5]')
            [ -f outputs/paper_task_b.db ] && opt=(compare.optimized.study=paper_task_b)
            run python3 -m hexdesign.apps.compare compare=paper 'compare.tasks=[task_b]' compare.repeats=2 "${opt[@]}" compare.evaluation.name=quick \
-               'compare.evaluation.seeds=4' 'compare.evaluation.epochs=[300,300]' 'compare.evaluation.keep=[2,1]' compare.tracking.enabled=false \
+               'compare.evaluation.seeds=4' 'compare.evaluation.epochs=[1200]' 'compare.evaluation.keep=[1]' compare.tracking.enabled=false \
                compare.sensitivity.enabled=false compare.cross_task=false hydra.run.dir=/tmp/c_quick      # issue 6
            cp /tmp/c_quick/summary.md /tmp/c_quick/summary.csv "$OUT/" ;;
   learn)   # issue 4, the hover trap: 8 seeds x 800 epochs for each override set given after the stage name
