@@ -4,10 +4,12 @@
 #   . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh <stage>      (results under $OUT)
 # Stages: tests | sim | train | paper | batch | study | compare | learn | best | diag
 # Next visit, in this order (BENCHMARKS.md says why; each line one device call, well under 10 minutes):
-#   1. (boot call 3) bash docs/gpu_session.sh tests && timeout 420 bash docs/gpu_session.sh study   (the study at the new quick: 1,200 epochs)
-#   2-4. timeout 560 bash docs/gpu_session.sh study     (32 evaluations, 8 at a time, ~5 min per batch; resumes where it stopped)
-#   5. bash docs/gpu_session.sh compare                  (the baselines and the study's best on task B, quick, R = 2)
-# The study's storage (outputs/paper_task_b.db) lives on the device machine: steps 1-5 need it warm.
+#   1. (boot call 3) bash docs/gpu_session.sh tests && bash docs/gpu_session.sh train && bash docs/gpu_session.sh train ppo.fused_adam=true
+#   2. bash docs/gpu_session.sh paper ppo.fused_adam=true  (if the fused train bench was faster: is the protocol under 300 s?)
+#   3. timeout 560 bash docs/gpu_session.sh study          (the study at the new quick: 1,200 epochs; ~5 min per batch of 8)
+#   4-5. timeout 560 bash docs/gpu_session.sh study        (32 evaluations in all; resumes where it stopped)
+#   6. bash docs/gpu_session.sh compare                    (the baselines and the study's best on task B, quick, R = 2)
+# The study's storage (outputs/paper_task_b.db) lives on the device machine: steps 3-6 need it warm.
 # A call's $OUT comes back even when it is cut at its limit; a stage copies its results only when it ends.
 set -o pipefail
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
@@ -16,10 +18,12 @@ case "$1" in
   tests)   run python3 -m pytest -q -m gpu tests -p no:cacheprovider | tee "$OUT/gpu_tests.txt" ;;
   sim)     run python3 -m hexdesign.apps.bench target=sim device=cuda 'sizes=[4096,65536,1048576]' steps=300 hydra.run.dir=/tmp/b_sim
            cp /tmp/b_sim/summary.json "$OUT/bench_sim.json" ;;                                        # issue 3
-  train)   run python3 -m hexdesign.apps.bench target=train device=cuda 'train_runs=[1,8,32]' hydra.run.dir=/tmp/b_train
-           cp /tmp/b_train/summary.json "$OUT/bench_train.json" ;;                                    # issue 4
-  paper)   run timeout ${PAPER_TIMEOUT:-560} python3 -m hexdesign.apps.evaluate design=${DESIGN:-planar} task=task_b evaluation=paper \
-               sim.device=cuda hydra.run.dir=/tmp/e_paper                                             # issue 4
+  train)   shift; tag=$(echo "$*" | tr -c 'a-z0-9_\n' '_')                                                # extra overrides, e.g. ppo.fused_adam=true
+           run python3 -m hexdesign.apps.bench target=train device=cuda 'train_runs=[1,8,32]' "$@" hydra.run.dir=/tmp/b_train
+           cp /tmp/b_train/summary.json "$OUT/bench_train${tag:+_$tag}.json" ;;                       # issue 4
+  paper)   shift                                                                                    # extra overrides after the stage name
+           run timeout ${PAPER_TIMEOUT:-560} python3 -m hexdesign.apps.evaluate design=${DESIGN:-planar} task=task_b evaluation=paper \
+               sim.device=cuda "$@" hydra.run.dir=/tmp/e_paper                                        # issue 4
            for f in summary.json training_curves.png training_curves.csv; do cp /tmp/e_paper/$f "$OUT/paper_${DESIGN:-planar}_$f"; done ;;
   batch)   run python3 -m hexdesign.apps.bench target=batch device=cuda batch_q=8 hydra.run.dir=/tmp/b_batch
            cp /tmp/b_batch/summary.json "$OUT/bench_batch.json" ;;                                    # issue 5

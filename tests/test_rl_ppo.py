@@ -94,9 +94,10 @@ def test_ppo_loss_matches_numpy_and_torchrl_clip_ppo_loss(planar):
     np.testing.assert_allclose(float(out["loss_critic"]), 0.5 * cfg.value_coef * val, rtol=1e-5)
 
 
-@pytest.mark.parametrize("variant", ["plain", "caps", "kl_per_epoch"])
+@pytest.mark.parametrize("variant", ["plain", "caps", "kl_per_epoch", "fused_adam"])
 def test_a_run_updated_inside_the_batch_equals_the_same_run_alone(planar, variant):
-    kw = {"plain": {}, "caps": dict(smooth_temporal_coef=0.3, smooth_spatial_coef=0.0), "kl_per_epoch": dict(kl_schedule="epoch")}[variant]
+    kw = {"plain": {}, "caps": dict(smooth_temporal_coef=0.3, smooth_spatial_coef=0.0), "kl_per_epoch": dict(kl_schedule="epoch"),
+          "fused_adam": dict(fused_adam=True)}[variant]
     cfg = tiny_cfg(**kw)
     seeds = [11, 12, 13]
     batch = tiny_trainer(planar, seeds, cfg)

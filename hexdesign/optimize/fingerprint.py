@@ -16,7 +16,7 @@ from hexdesign.errors import ConfigError
 ATTR = "objective_settings"
 GROUPS = ("design", "airframe", "task", "motor", "ppo", "evaluation", "objective", "repair_seed", "sim.dt_s", "sim.max_body_rate_rad_s")
 # how a run executes or is labelled, not what it measures
-IGNORED = ("design.xi", "objective.delay_s", "evaluation.name", "evaluation.log_every", "ppo.cuda_graph", "ppo.rollout_cuda_graph")
+IGNORED = ("design.xi", "objective.delay_s", "evaluation.name", "evaluation.log_every", "ppo.cuda_graph", "ppo.rollout_cuda_graph", "ppo.fused_adam")
 
 
 def _flatten(value, prefix: str, out: dict) -> None:

@@ -48,6 +48,7 @@ class PPOConfig:
     # the measured defaults ran in phase (BENCHMARKS.md); not yet compared on a GPU
     stagger_episodes: bool = False
     cuda_graph: bool = True  # on CUDA, replay each minibatch update (loss, backward, clip, Adam) as a CUDA graph
+    fused_adam: bool = False  # torch's fused Adam (one kernel per step instead of ~15); not yet timed on a GPU
     rollout_cuda_graph: bool = True  # on CUDA, replay each rollout's control steps (policy and simulation) as one CUDA graph
 
     def validate(self, prefix: str = "ppo") -> None:

@@ -93,7 +93,7 @@ class BatchedPPO:
         self.model = model.to(self.device)
         self.flat = FlatParameters(list(self.model.parameters()), self.S)  # after .to(): it re-points the parameters
         self.use_graph = cfg.cuda_graph and self.device.type == "cuda"
-        self.optim = torch.optim.Adam([self.flat.param], lr=1.0, eps=1e-8, capturable=self.use_graph)
+        self.optim = torch.optim.Adam([self.flat.param], lr=1.0, eps=1e-8, capturable=self.use_graph, fused=cfg.fused_adam or None)
         self._before_step = torch.empty_like(self.flat.data)
         self.lr = torch.full((self.S,), cfg.lr, device=self.device)
         self._rows = torch.arange(self.S, device=self.device)[:, None]
