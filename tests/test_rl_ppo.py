@@ -311,3 +311,34 @@ def test_stagger_episodes_option_puts_the_training_episodes_out_of_phase(design_
         BatchedPPO(sim, [0, 1], tiny_cfg(envs_per_seed=32, horizon=2, minibatch_size=32, stagger_episodes=stagger))
         spread.append(len(set(sim.steps.tolist())))
     assert spread[0] == 1 and spread[1] > 16
+
+
+def test_a_rollout_capture_that_fails_warns_and_runs_the_steps_eagerly(planar, monkeypatch):
+    """The fallback path (e.g. a warp build that cannot join torch's capture), exercised on the CPU by
+    pretending to capture: the second rollout warns, then every rollout matches a trainer that never tried."""
+    cfg = tiny_cfg()
+    tried, plain = tiny_trainer(planar, [3, 4], cfg), tiny_trainer(planar, [3, 4], cfg)
+    tried.use_rollout_graph = True
+
+    class FailingCapture:
+        def __init__(self, graph):
+            pass
+
+        def __enter__(self):
+            raise RuntimeError("operation not permitted when stream is capturing")
+
+        def __exit__(self, *exc):
+            return False
+
+    monkeypatch.setattr(torch.cuda, "CUDAGraph", lambda: None)
+    monkeypatch.setattr(torch.cuda, "graph", FailingCapture)
+    for epoch in range(3):
+        if epoch == 1:
+            with pytest.warns(UserWarning, match="rollout CUDA-graph capture failed"):
+                a = tried.rollout()
+        else:
+            a = tried.rollout()
+        b = plain.rollout()
+        torch.testing.assert_close(a.actions, b.actions)
+        torch.testing.assert_close(a.reward, b.reward)
+    assert not tried.use_rollout_graph and tried._rollout_graph is None
