@@ -94,6 +94,29 @@ def test_ppo_loss_matches_numpy_and_torchrl_clip_ppo_loss(planar):
     np.testing.assert_allclose(float(out["loss_critic"]), 0.5 * cfg.value_coef * val, rtol=1e-5)
 
 
+def test_bounds_and_entropy_terms_match_numpy(planar):
+    """The action-mean bounds loss (beyond +-1.1) and the Gaussian entropy bonus, against NumPy."""
+    import dataclasses
+
+    tr = tiny_trainer(planar, [2, 9], tiny_cfg(bounds_coef=0.0, entropy_coef=0.0))
+    ro = synthetic_rollout(2, 16, 4, 6, torch.Generator().manual_seed(3))
+    mb = {k: getattr(ro, k).reshape(2, 64, *getattr(ro, k).shape[3:]) for k in ["obs", "actions", "log_prob", "mu", "value", "advantage", "returns"]}
+    mb["log_std"] = ro.log_std.reshape(2, 1, 6)
+    with torch.no_grad():
+        tr.model.actor.biases[-1].add_(torch.tensor([3.0, -3.0, 0.0, 1.5, -1.5, 0.2]))  # some means beyond the bounds
+        tr.model.log_std.copy_(torch.linspace(-1.0, 0.5, 6).expand(2, 1, 6))
+    plain, _ = tr.loss(mb)
+    tr.cfg = dataclasses.replace(tr.cfg, bounds_coef=0.3, entropy_coef=0.01)
+    both, _ = tr.loss(mb)
+    with torch.no_grad():
+        mu = tr.model.actor(mb["obs"]).double().numpy()
+    ls = tr.model.log_std.detach()[:, 0].double().numpy()
+    bounds = (np.maximum(mu - 1.1, 0) ** 2 + np.maximum(-1.1 - mu, 0) ** 2).sum(-1).mean(1)
+    assert (bounds > 0).all()
+    entropy = (ls + 0.5 * np.log(2 * np.pi * np.e)).sum(-1)
+    np.testing.assert_allclose((both - plain).detach().double().numpy(), 0.3 * bounds - 0.01 * entropy, rtol=1e-4, atol=1e-6)
+
+
 @pytest.mark.parametrize("variant", ["plain", "caps", "kl_per_epoch", "fused_adam"])
 def test_a_run_updated_inside_the_batch_equals_the_same_run_alone(planar, variant):
     kw = {"plain": {}, "caps": dict(smooth_temporal_coef=0.3, smooth_spatial_coef=0.0), "kl_per_epoch": dict(kl_schedule="epoch"),

@@ -17,11 +17,23 @@ NO_KERNEL = {"empty", "empty_like", "empty_strided", "view", "reshape", "_unsafe
              "resolve_conj", "resolve_neg", "lift_fresh", "result_type"}
 
 
+def _cpu_only(event) -> bool:
+    """Work the CPU does that a GPU does not launch: wrapping a Python scalar into a tensor (to / _to_copy)
+    and the zero-fill before a CPU reduction."""
+    if event.name == "aten::fill_" and event.cpu_parent is not None and event.cpu_parent.name in ("aten::sum", "aten::mean"):
+        return True
+    while event is not None:
+        if event.name in ("aten::to", "aten::_to_copy"):
+            return True
+        event = event.cpu_parent
+    return False
+
+
 def kernel_ops(prof) -> int:
-    """Leaf aten operators (those that call no other operator), views excluded."""
+    """Leaf aten operators (those that call no other operator), views and CPU-only work excluded."""
     events = [e for e in prof.events() if e.name.startswith("aten::")]
     parents = {id(e.cpu_parent) for e in events if e.cpu_parent is not None}
-    return sum(1 for e in events if id(e) not in parents and e.name[6:] not in NO_KERNEL)
+    return sum(1 for e in events if id(e) not in parents and e.name[6:] not in NO_KERNEL and not _cpu_only(e))
 
 
 def main() -> None:

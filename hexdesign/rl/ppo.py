@@ -213,9 +213,12 @@ class BatchedPPO:
         v = m.critic(mb["obs"])[..., 0]
         v_clipped = mb["value"] + (v - mb["value"]).clamp(-cfg.value_clip, cfg.value_clip)
         value = torch.max((v - mb["returns"]).square(), (v_clipped - mb["returns"]).square()).mean(1)
-        bounds = ((mu - 1.1).clamp(min=0).square() + (-1.1 - mu).clamp(min=0).square()).sum(-1).mean(1)
-        entropy = (log_std + 0.5 * (1 + LOG_2PI)).sum(-1).expand(-1, mu.shape[1]).mean(1)
-        loss = policy + 0.5 * cfg.value_coef * value + cfg.bounds_coef * bounds - cfg.entropy_coef * entropy
+        loss = policy + 0.5 * cfg.value_coef * value
+        # terms with a zero weight are skipped, not multiplied by 0: on a GPU each op is a kernel launch
+        if cfg.bounds_coef:
+            loss = loss + cfg.bounds_coef * (mu.abs() - 1.1).clamp(min=0).square().sum(-1).mean(1)  # rl_games' bound loss
+        if cfg.entropy_coef:  # the Gaussian's entropy depends on log_std only
+            loss = loss - cfg.entropy_coef * (log_std + 0.5 * (1 + LOG_2PI)).sum((-2, -1))
         if self._caps:
             if cfg.smooth_temporal_coef > 0:
                 loss = loss + cfg.smooth_temporal_coef * (mu - m.actor(mb["next_obs"])).norm(dim=-1).mean(1)
