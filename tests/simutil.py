@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import torch
 
 from hexdesign.design.airframe import Airframe
 from hexdesign.design.poses import MotorLayout

@@ -8,7 +8,7 @@ import torch
 
 from hexdesign.design.build import build_airframe
 from hexdesign.design.feasibility import hover_thrusts
-from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
+from hexdesign.sim.config import MotorConfig, TaskConfig
 from hexdesign.sim.reference import quat_to_matrix
 from tests.simutil import make_sim
 

@@ -3,14 +3,12 @@ evaluation, sensitivity to task variations, figures; tables to CSV/Markdown, eve
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import List, Optional
 
 import hydra
 import numpy as np
-import torch
 from hydra import compose
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf

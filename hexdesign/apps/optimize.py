@@ -15,7 +15,7 @@ import hexdesign.config  # noqa: F401
 from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit, write_json
 from hexdesign.errors import ConfigError
 from hexdesign.optimize.fingerprint import check_same_objective, objective_settings
-from hexdesign.optimize.objective import AnalyticObjective, Outcome
+from hexdesign.optimize.objective import AnalyticObjective
 from hexdesign.optimize.study import StudyRunner
 from hexdesign.viz.study import plot_best_so_far
 

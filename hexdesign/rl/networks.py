@@ -85,11 +85,14 @@ class RunningNorm(nn.Module):
         self.var.copy_((1 - w) * self.var + w * var + w * (1 - w) * delta.square())
         self.count += b
 
+    def std(self) -> torch.Tensor:
+        return torch.sqrt(self.var + self.eps)
+
     def normalize(self, x: torch.Tensor) -> torch.Tensor:
-        return (x - self.mean) / torch.sqrt(self.var + self.eps)
+        return (x - self.mean) / self.std()
 
     def denormalize(self, x: torch.Tensor) -> torch.Tensor:
-        return x * torch.sqrt(self.var + self.eps) + self.mean
+        return x * self.std() + self.mean
 
 
 class ActorCritic(nn.Module):
@@ -117,9 +120,9 @@ class ActorCritic(nn.Module):
         if not preserve_outputs:
             vn.update(returns, min_weight)
             return
-        old_std, old_mean = torch.sqrt(vn.var + vn.eps), vn.mean.clone()
+        old_std, old_mean = vn.std(), vn.mean.clone()
         vn.update(returns, min_weight)
-        std = torch.sqrt(vn.var + vn.eps)
+        std = vn.std()
         w, b = self.critic.weights[-1], self.critic.biases[-1]  # (S, H, 1), (S, 1, 1)
         w.mul_(old_std / std)
         b.copy_((old_std * b + old_mean - vn.mean) / std)

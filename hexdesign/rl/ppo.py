@@ -167,7 +167,7 @@ class BatchedPPO:
     def rollout(self) -> Rollout:
         cfg, m, T = self.cfg, self.model, self.cfg.horizon
         self.sim.set_curriculum(cfg.curriculum(self.epoch))
-        S, E, M = self.S, self.E, self.M
+        S, E = self.S, self.E
         b = self._buffers()
         for r, g in enumerate(self.generators):  # one draw per run and epoch (on the CPU the same numbers as T draws)
             b["noise"][r].normal_(generator=g)

@@ -8,7 +8,6 @@ from typing import List
 
 import numpy as np
 import pandas as pd
-import torch
 
 from hexdesign.design.airframe import Airframe
 from hexdesign.evaluation.halving import AirframeEvaluator
