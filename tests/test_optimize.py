@@ -196,3 +196,15 @@ def test_objective_settings_cover_what_is_measured_and_skip_how_it_runs():
     assert not {"design.xi", "evaluation.name", "sim.device", "ppo.cuda_graph", "optimizer.batch_size"} & set(base)
     assert objective_settings(compose_cfg("optimize", ["experiment=smoke", "sim.device=cuda", "optimizer.batch_size=4"])) == base
     assert objective_settings(compose_cfg("optimize", ["experiment=smoke", "evaluation.epochs=[10]"])) != base
+
+
+@pytest.mark.parametrize("experiment", ["analytic", "smoke", "paper_task_b"])
+@pytest.mark.parametrize("optimizer", ["tpe", "random", "cmaes"])
+def test_an_optimizer_on_the_command_line_replaces_the_presets_stages(experiment, optimizer):
+    from tests.conftest import compose_cfg
+
+    default = compose_cfg("optimize", [f"experiment={experiment}"]).optimizer
+    chosen = compose_cfg("optimize", [f"experiment={experiment}", f"optimizer={optimizer}"]).optimizer
+    alone = compose_cfg("optimize", [f"optimizer={optimizer}"]).optimizer
+    assert [s.name for s in chosen.stages] == [s.name for s in alone.stages] != [s.name for s in default.stages]
+    assert chosen.study_name == default.study_name and chosen.storage == default.storage  # the preset's study stays

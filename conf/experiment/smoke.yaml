@@ -5,6 +5,7 @@
 defaults:
   - override /evaluation: smoke
   - override /task: smoke
+  - override /optimizer: smoke     # its stages (conf/optimizer/smoke.yaml); optimizer=<other> on the command line replaces them
 
 sim:
   device: cpu
@@ -21,6 +22,3 @@ evaluation:
 optimizer:
   study_name: smoke
   storage: sqlite:///outputs/smoke.db
-  stages:
-    - {name: bo, kind: gp, budget: 5, patience: 0, n_startup: 3, seed: 0}
-    - {name: cmaes, kind: cmaes, budget: 4, patience: 0, sigma0: 0.25, popsize: 4, seed: 0}
