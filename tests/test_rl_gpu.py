@@ -54,21 +54,25 @@ def test_cuda_phase_times_add_up_to_the_wall_time_of_synchronized_epochs(design_
     assert t["rollout"] > 0 and t["update"] > 0 and 0.5 * wall < t["rollout"] + t["update"] <= 1.05 * wall
 
 
-def test_graphed_rollout_equals_eager_rollout_across_updates(design_of, constants):
-    """The rollout's control steps captured once (policy and warp step in one torch graph) and replayed
-    see the updated weights and the advanced simulation: the same transitions as eager steps."""
+@pytest.mark.parametrize("popart", [False, True])
+def test_graphed_rollout_equals_eager_rollout_across_updates(design_of, constants, popart):
+    """The rollout captured once (policy and warp step, then GAE and the value normalizer, in one torch
+    graph) and replayed sees the updated weights and the advanced simulation: the same transitions and
+    targets as eager rollouts."""
     af = build_airframe(design_of("franchi"), constants).airframe
     trainers = []
     for graph in (False, True):
-        cfg = tiny_cfg(envs_per_seed=128, horizon=8, minibatch_size=256, update_epochs=2, rollout_cuda_graph=graph)
+        cfg = tiny_cfg(envs_per_seed=128, horizon=8, minibatch_size=256, update_epochs=2, rollout_cuda_graph=graph,
+                       value_norm_preserve=popart)
         sim = Simulator([af], np.zeros(2 * 128, dtype=np.int64), TaskConfig(), MotorConfig(), SimConfig(device="cuda"), seed=3)
         trainers.append(BatchedPPO(sim, [5, 6], cfg))
     for epoch in range(4):  # eager, capture + replay, replay, replay
         ros = [tr.rollout() for tr in trainers]
-        for key in ("raw_obs", "actions", "reward", "gate_event", "terminated", "advantage"):
+        for key in ("raw_obs", "obs", "actions", "log_prob", "reward", "gate_event", "terminated", "value", "advantage", "returns"):
             a, b = getattr(ros[0], key), getattr(ros[1], key)
             np.testing.assert_allclose(b.float().cpu().numpy(), a.float().cpu().numpy(), rtol=1e-4, atol=1e-5, err_msg=f"{key}, epoch {epoch}")
         perms = torch.stack([torch.stack([torch.randperm(128 * 8, device="cuda") for _ in range(2)]) for _ in range(2)])
         for tr, ro in zip(trainers, ros):
             tr.update(ro, perms)
     assert trainers[1]._rollout_graph is not None and trainers[0]._rollout_graph is None
+    torch.testing.assert_close(trainers[1].model.value_norm.mean, trainers[0].model.value_norm.mean, rtol=1e-4, atol=1e-5)

@@ -180,9 +180,13 @@ def test_flat_buffers_take_the_gradients_and_step_like_per_parameter_clipping_an
         p.data = p.data.clone()  # independent storage
     ref_opt = torch.optim.Adam(ref_params, lr=1.0, eps=1e-8)
     obs = torch.randn(3, 32, 15, generator=torch.Generator().manual_seed(1))
-    for _ in range(3):
-        tr.flat.zero_grad()
-        (tr.model.actor(obs).square().sum() + tr.model.critic(obs).sum() + tr.model.log_std.sum()).backward()
+    for i in range(4):
+        loss = tr.model.actor(obs).square().sum() + tr.model.critic(obs).sum() + tr.model.log_std.sum()
+        if i % 2:  # the trainer's way: autograd.grad's gradients copied in at once
+            tr.flat.set_grads(torch.autograd.grad(loss, tr.flat.params))
+        else:  # backward() accumulating into the flat buffer's views
+            tr.flat.zero_grad()
+            loss.backward()
         tr.flat.check_views()
         ref_opt.zero_grad()
         (ref.actor(obs).square().sum() + ref.critic(obs).sum() + ref.log_std.sum()).backward()
@@ -365,3 +369,14 @@ def test_a_rollout_capture_that_fails_warns_and_runs_the_steps_eagerly(planar, m
         torch.testing.assert_close(a.actions, b.actions)
         torch.testing.assert_close(a.reward, b.reward)
     assert not tried.use_rollout_graph and tried._rollout_graph is None
+
+
+def test_minibatch_orders_are_permutations_drawn_from_each_runs_own_generator(planar):
+    cfg = tiny_cfg(update_epochs=3)
+    batch, alone = tiny_trainer(planar, [11, 12, 13], cfg), tiny_trainer(planar, [12], cfg)
+    pb, pa = batch._permutations(), alone._permutations()
+    n = cfg.envs_per_seed * cfg.horizon
+    assert pb.shape == (3, 3, n)
+    torch.testing.assert_close(pb[:, 1], pa[:, 0])  # the run's order does not depend on its batch
+    assert (pb.sort(-1).values == torch.arange(n)).all()  # every pass of every run visits each sample once
+    assert not torch.equal(pb[0, 0], pb[1, 0]) and not torch.equal(pb[0, 0], pb[0, 2])  # passes and runs differ

@@ -4,8 +4,9 @@ The per-run gradient clipping, Adam and per-run learning rate then run as a hand
 two tensors instead of a few per parameter: on a GPU each of those tiny kernels costs its launch
 latency even inside a CUDA graph, and with 17 parameters they were half of an update step's kernels.
 The module keeps its own parameters (state_dict, forward and in-place edits are unchanged); their
-storage and their `.grad` are column blocks of `data` and `grad`, so autograd accumulates into
-`grad` in place and an optimizer stepping `param` moves every module parameter.
+storage and their `.grad` are column blocks of `data` and `grad`, so `backward()` accumulates into
+`grad` in place and an optimizer stepping `param` moves every module parameter. `set_grads` takes
+`torch.autograd.grad`'s gradients instead in one copy: no zero-fill and one accumulation per parameter.
 """
 
 from __future__ import annotations
@@ -32,7 +33,12 @@ class FlatParameters:
             p.data = self.data[:, offset:offset + n].view(p.shape)
             p.grad = self.grad[:, offset:offset + n].view(p.shape)
             offset += n
-        self._params = params
+        self.params = params
+        self.runs = runs
+
+    def set_grads(self, grads: tuple[torch.Tensor, ...]) -> None:
+        """Write the gradients of `params` (in their order, e.g. from torch.autograd.grad) into `grad`."""
+        torch.cat([g.reshape(self.runs, -1) for g in grads], 1, out=self.grad)
 
     def zero_grad(self) -> None:
         """Zero in place: a None gradient would let autograd allocate a new one, detached from `grad`."""
@@ -41,5 +47,5 @@ class FlatParameters:
     def check_views(self) -> None:
         """Raise if something replaced a parameter or its gradient (model.to(), zero_grad(set_to_none=True))."""
         same = lambda t, buf: t is not None and t.untyped_storage().data_ptr() == buf.untyped_storage().data_ptr()
-        if not all(same(p, self.data) and same(p.grad, self.grad) for p in self._params):
+        if not all(same(p, self.data) and same(p.grad, self.grad) for p in self.params):
             raise RuntimeError("a parameter or its gradient left the flat buffers; build FlatParameters after moving the model")

@@ -24,7 +24,6 @@ from hexdesign.sim.simulator import OBS_DIM, Simulator
 
 LOG_2PI = math.log(2 * math.pi)
 STATS = ("policy_loss", "value_loss", "kl")  # what each minibatch step reports, per run
-SAMPLE_KEYS = ("obs", "next_obs", "actions", "log_prob", "mu", "value", "advantage", "returns")  # gathered per minibatch
 
 
 def gaussian_log_prob(x, mu, log_std):
@@ -97,11 +96,14 @@ class BatchedPPO:
         self._before_step = torch.empty_like(self.flat.data)
         self.lr = torch.full((self.S,), cfg.lr, device=self.device)
         self._rows = torch.arange(self.S, device=self.device)[:, None]
-        self._graph = None  # the captured minibatch step, its static inputs and outputs
-        self._graph_data = None  # the update data last copied into the graph's static inputs
-        self._eager_steps = 0
+        self._graph = None  # the captured update (every minibatch step of its passes)
+        self._graph_stats = None  # its output: each step's STATS
+        self._inputs = None  # the update's static inputs: sampled fields, log-std, minibatch orders
+        self._columns = None  # each field's columns in the sampled tensor
+        self._updates = 0
         self._rollout_buffers = None  # allocated on the first rollout, reused (static inputs and outputs of its graph)
         self._rollout_graph = None
+        self._rollout_out = None  # the captured rollout's outputs (static tensors, rewritten by each replay)
         self._rollouts = 0
         self.use_rollout_graph = cfg.rollout_cuda_graph and self.device.type == "cuda"
         self.epoch = first_epoch
@@ -141,38 +143,12 @@ class BatchedPPO:
             b["done"][:, :, t] = self.sim.done.reshape(S, E)
             b["final"][:, :, t] = self.sim.final_obs.reshape(S, E, OBS_DIM)
 
-    def _run_control_steps(self, b: dict) -> None:
-        """Eager on CPU and for the first rollout; on CUDA then captured once and replayed (one launch per
-        epoch instead of ~40 per control step). A capture that fails falls back to eager steps."""
-        self._rollouts += 1
-        if self._rollout_graph is not None:
-            self._rollout_graph.replay()
-            return
-        if not self.use_rollout_graph or self._rollouts == 1:
-            self._control_steps(b)
-            return
-        g = torch.cuda.CUDAGraph()
-        try:
-            with torch.cuda.graph(g):
-                self._control_steps(b)
-        except RuntimeError as e:  # e.g. a warp or driver version that cannot join torch's capture
-            warnings.warn(f"rollout CUDA-graph capture failed, running the rollout eagerly: {e}")
-            self.use_rollout_graph = False
-            self._control_steps(b)
-            return
-        self._rollout_graph = g
-        g.replay()  # a capture records without running
-
-    @torch.no_grad()
-    def rollout(self) -> Rollout:
-        cfg, m, T = self.cfg, self.model, self.cfg.horizon
-        self.sim.set_curriculum(cfg.curriculum(self.epoch))
-        S, E = self.S, self.E
-        b = self._buffers()
-        for r, g in enumerate(self.generators):  # one draw per run and epoch (on the CPU the same numbers as T draws)
-            b["noise"][r].normal_(generator=g)
-        self._run_control_steps(b)
-        raw, obs_n, final, acts, mus, rew, term, done, gate = (b[k] for k in ("raw", "obs_n", "final", "acts", "mus", "rew", "term", "done", "gate"))
+    def _collect(self, b: dict) -> Rollout:
+        """The T control steps, then what the update needs from them: GAE over the denormalized values,
+        the value normalizer's update, normalized targets, the behaviour policy's log-probabilities."""
+        cfg, m, S, E, T = self.cfg, self.model, self.S, self.E, self.cfg.horizon
+        self._control_steps(b)
+        raw, obs_n, final, acts, mus, rew, term, done = (b[k] for k in ("raw", "obs_n", "final", "acts", "mus", "rew", "term", "done"))
         last = self._obs()
         # the observation after each transition: the next one, or the terminal one where an episode ended
         nxt = torch.cat([raw[:, :, 1:], last[:, :, None]], dim=2)
@@ -194,7 +170,39 @@ class BatchedPPO:
             if cfg.value_norm_preserve:  # the rescaled critic predicts the old values in the new units: clip around those
                 value_n = norm(value_raw)
         logp = gaussian_log_prob(acts, mus, m.log_std[:, :, None])
-        return Rollout(obs_n, nxt_n if self._caps else None, acts, logp, mus, m.log_std.detach()[:, :, None].clone(), value_n, adv, ret, rew, raw, gate, term)
+        return Rollout(obs_n, nxt_n if self._caps else None, acts, logp, mus, m.log_std.detach()[:, :, None].clone(), value_n, adv, ret,
+                       rew, raw, b["gate"], term)
+
+    def _run_collect(self, b: dict) -> Rollout:
+        """Eager on CPU and for the first rollout; on CUDA then captured once and replayed (one launch per
+        epoch instead of ~40 per control step and ~150 for GAE and the targets). A capture that fails
+        falls back to eager rollouts."""
+        self._rollouts += 1
+        if self._rollout_graph is not None:
+            self._rollout_graph.replay()
+            return self._rollout_out
+        if not self.use_rollout_graph or self._rollouts == 1:
+            return self._collect(b)
+        g = torch.cuda.CUDAGraph()
+        try:
+            with torch.cuda.graph(g):
+                out = self._collect(b)
+        except RuntimeError as e:  # e.g. a warp or driver version that cannot join torch's capture
+            warnings.warn(f"rollout CUDA-graph capture failed, running the rollout eagerly: {e}")
+            self.use_rollout_graph = False
+            return self._collect(b)
+        self._rollout_graph, self._rollout_out = g, out
+        g.replay()  # a capture records without running
+        return out
+
+    @torch.no_grad()
+    def rollout(self) -> Rollout:
+        """One epoch's transitions. Its tensors are the trainer's buffers: valid until the next rollout."""
+        self.sim.set_curriculum(self.cfg.curriculum(self.epoch))
+        b = self._buffers()
+        for r, g in enumerate(self.generators):  # one draw per run and epoch (on the CPU the same numbers as T draws)
+            b["noise"][r].normal_(generator=g)
+        return self._run_collect(b)
 
     @property
     def _caps(self) -> bool:
@@ -236,76 +244,100 @@ class BatchedPPO:
         g.mul_((self.cfg.max_grad_norm / (torch.linalg.vector_norm(g, dim=1) + 1e-6)).clamp(max=1.0)[:, None])
         self._before_step.copy_(w)
         self.optim.step()  # Adam with lr = 1: each run's learning rate scales its step below
-        w.copy_(self._before_step.lerp_(w, self.lr[:, None]))
+        torch.lerp(self._before_step, w, self.lr[:, None], out=w)  # elementwise, so writing over an input is safe
 
     def _adapt_lr(self, kl: torch.Tensor) -> None:
         c = self.cfg
         lr = torch.where(kl > 2 * c.kl_target, (self.lr / 1.5).clamp(min=c.lr_min), self.lr)
         self.lr.copy_(torch.where(kl < 0.5 * c.kl_target, (lr * 1.5).clamp(max=c.lr_max), lr))  # in place: graph-safe
 
-    def _step(self, data: dict, idx: torch.Tensor) -> torch.Tensor:
+    def _fill_inputs(self, ro: Rollout) -> None:
+        """Copy what the minibatches sample into one (S, n, D) tensor (one gather per minibatch instead of
+        one per field), with the advantages normalized per run; the buffers persist (a graph's static inputs)."""
+        S, n, M = self.S, self.E * self.cfg.horizon, self.M
+        adv = ro.advantage.reshape(S, n)
+        fields = {
+            "obs": ro.obs.reshape(S, n, OBS_DIM), "actions": ro.actions.reshape(S, n, M), "mu": ro.mu.reshape(S, n, M),
+            "log_prob": ro.log_prob.reshape(S, n, 1), "value": ro.value.reshape(S, n, 1), "returns": ro.returns.reshape(S, n, 1),
+            "advantage": ((adv - adv.mean(1, keepdim=True)) / (adv.std(1, keepdim=True) + 1e-8))[..., None],
+        }
+        if ro.next_obs is not None:
+            fields["next_obs"] = ro.next_obs.reshape(S, n, OBS_DIM)
+        if self._inputs is None:
+            self._columns, start = {}, 0
+            for k, v in fields.items():  # width-1 fields become (S, B) views of the gathered minibatch
+                self._columns[k] = start if v.shape[-1] == 1 else slice(start, start + v.shape[-1])
+                start += v.shape[-1]
+            self._inputs = {"samples": torch.empty(S, n, start, device=self.device), "log_std": torch.empty(S, 1, M, device=self.device),
+                            "perms": torch.empty(self.cfg.update_epochs, S, n, dtype=torch.long, device=self.device)}
+        torch.cat(list(fields.values()), -1, out=self._inputs["samples"])
+        self._inputs["log_std"].copy_(ro.log_std.reshape(S, 1, M))
+
+    def _permutations(self) -> torch.Tensor:
+        """Each run's minibatch order for all update_epochs passes, (K, S, n): the argsort of uniform keys
+        drawn from the run's own generator (float64: ties are rarer than one in a million permutations).
+        One draw per run and one batched sort instead of K randperm calls per run."""
+        K, n = self.cfg.update_epochs, self.E * self.cfg.horizon
+        keys = torch.empty(self.S, K, n, dtype=torch.float64, device=self.device)
+        for r, g in enumerate(self.generators):
+            keys[r].uniform_(generator=g)
+        return keys.argsort(-1).transpose(0, 1)
+
+    def _step(self, idx: torch.Tensor) -> torch.Tensor:
         """One minibatch step (gather, loss, backward, per-run clipping, Adam, learning-rate adaptation);
         returns the STATS stacked (3, S)."""
-        mb = {k: (v[self._rows, idx] if k in SAMPLE_KEYS else v) for k, v in data.items()}
-        self.flat.zero_grad()
+        samples = self._inputs["samples"][self._rows, idx]
+        mb = {k: samples[..., c] for k, c in self._columns.items()}
+        mb["log_std"] = self._inputs["log_std"]
         loss, st = self.loss(mb)
-        loss.sum().backward()
+        self.flat.set_grads(torch.autograd.grad(loss.sum(), self.flat.params))  # one copy, no accumulation per parameter
         self._clip_and_step()
         if self.cfg.kl_schedule == "minibatch":
             self._adapt_lr(st["kl"])
         return torch.stack([st[k] for k in STATS])
 
-    def _minibatch_step(self, data: dict, idx: torch.Tensor) -> torch.Tensor:
-        """Eager for the first steps (warm-up, on a side stream when graphs are used), then a CUDA graph
-        whose static inputs are the whole update's data (copied once per update) and the minibatch's indices."""
+    def _passes(self) -> torch.Tensor:
+        """The update_epochs passes of minibatch steps over the inputs; the STATS of every step (steps, 3, S)."""
+        cfg, n = self.cfg, self.E * self.cfg.horizon
+        stats = []
+        for perm in self._inputs["perms"]:
+            first = len(stats)
+            for start in range(0, n, cfg.minibatch_size):
+                stats.append(self._step(perm[:, start:start + cfg.minibatch_size]))
+            if cfg.kl_schedule == "epoch":
+                self._adapt_lr(torch.stack(stats[first:]).mean(0)[STATS.index("kl")])
+        return torch.stack(stats)
+
+    def _run_passes(self) -> torch.Tensor:
+        """Eager on CPU; on CUDA the first update runs eagerly on a side stream (warm-up: Adam's state, cuBLAS
+        workspaces), the second is captured whole (every minibatch step, one graph) and then replayed."""
         if not self.use_graph:
-            return self._step(data, idx)
+            return self._passes()
         if self._graph is not None:
-            g, static_data, static_idx, static_st = self._graph
-            if self._graph_data is not data:
-                for k, v in data.items():
-                    static_data[k].copy_(v)
-                self._graph_data = data
-            static_idx.copy_(idx)
-            g.replay()
-            return static_st.clone()
-        side = torch.cuda.Stream(self.device)
-        side.wait_stream(torch.cuda.current_stream(self.device))
-        with torch.cuda.stream(side):
-            st = self._step(data, idx)
-        torch.cuda.current_stream(self.device).wait_stream(side)
-        self._eager_steps += 1
-        if self._eager_steps == 3:  # capture after three warm-up steps; the next step replays it
-            static_data, static_idx = {k: v.clone() for k, v in data.items()}, idx.clone()
-            g = torch.cuda.CUDAGraph()
-            with torch.cuda.graph(g):
-                static_st = self._step(static_data, static_idx)
-            self._graph, self._graph_data = (g, static_data, static_idx, static_st), data
-        return st
+            self._graph.replay()
+            return self._graph_stats.clone()
+        if self._updates == 0:
+            side = torch.cuda.Stream(self.device)
+            side.wait_stream(torch.cuda.current_stream(self.device))
+            with torch.cuda.stream(side):
+                stats = self._passes()
+            torch.cuda.current_stream(self.device).wait_stream(side)
+            return stats
+        g = torch.cuda.CUDAGraph()
+        with torch.cuda.graph(g):
+            self._graph_stats = self._passes()
+        self._graph = g
+        g.replay()  # a capture records without running
+        return self._graph_stats.clone()
 
     def update(self, ro: Rollout, perms: torch.Tensor | None = None) -> dict:
         """update_epochs passes of minibatch SGD. perms (update_epochs, S, E*T) fixes the sample order."""
-        cfg, S = self.cfg, self.S
-        n = self.E * cfg.horizon
-        data = {
-            "obs": ro.obs.reshape(S, n, OBS_DIM), "actions": ro.actions.reshape(S, n, self.M),
-            "log_prob": ro.log_prob.reshape(S, n), "mu": ro.mu.reshape(S, n, self.M), "value": ro.value.reshape(S, n),
-            "returns": ro.returns.reshape(S, n), "log_std": ro.log_std.reshape(S, 1, self.M),
-        }
-        adv = ro.advantage.reshape(S, n)
-        data["advantage"] = (adv - adv.mean(1, keepdim=True)) / (adv.std(1, keepdim=True) + 1e-8)
-        if ro.next_obs is not None:
-            data["next_obs"] = ro.next_obs.reshape(S, n, OBS_DIM)
-        stats = []
-        for k in range(cfg.update_epochs):
-            first = len(stats)
-            perm = perms[k] if perms is not None else torch.stack([torch.randperm(n, generator=g, device=self.device) for g in self.generators])
-            for start in range(0, n, cfg.minibatch_size):
-                stats.append(self._minibatch_step(data, perm[:, start:start + cfg.minibatch_size]))
-            if cfg.kl_schedule == "epoch":
-                self._adapt_lr(torch.stack(stats[first:]).mean(0)[STATS.index("kl")])
-        self.model.obs_norm.update(ro.raw_obs.reshape(S, -1, OBS_DIM))
-        return dict(zip(STATS, torch.stack(stats).mean(0)))
+        self._fill_inputs(ro)
+        self._inputs["perms"].copy_(perms if perms is not None else self._permutations())
+        stats = self._run_passes()
+        self._updates += 1
+        self.model.obs_norm.update(ro.raw_obs.reshape(self.S, -1, OBS_DIM))
+        return dict(zip(STATS, stats.mean(0)))
 
     def train_epoch(self) -> dict:
         t0 = self.timer.mark()
