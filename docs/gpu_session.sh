@@ -4,12 +4,11 @@
 #   . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh <stage>      (results under $OUT)
 # Stages: tests | sim | train | choose | profile | paper | quick | batch | study | compare | learn | best | diag
 # Next visit, in this order (BENCHMARKS.md says why; each line one device call, well under 10 minutes):
-#   1. (boot call 3) bash docs/gpu_session.sh tests && bash docs/gpu_session.sh train && bash docs/gpu_session.sh train ppo.fused_adam=true
-#        && bash docs/gpu_session.sh choose && bash docs/gpu_session.sh profile
-#   2. bash docs/gpu_session.sh paper                      (planar, task B, with the faster Adam `choose` picked: under 300 s?)
-#   3. DESIGN=franchi bash docs/gpu_session.sh paper && bash docs/gpu_session.sh quick
-#   4-6. timeout 560 bash docs/gpu_session.sh study        (the study at the new quick: 1,200 epochs; ~5 min per batch of 8)
-#   7. bash docs/gpu_session.sh compare                    (the baselines and the study's best on task B, quick, R = 2)
+#   1. (boot call 3) bash docs/gpu_session.sh tests && bash docs/gpu_session.sh train
+#   2-5. timeout 560 bash docs/gpu_session.sh study        (the 32-evaluation study at quick = 1,200 epochs; resumes where it stopped)
+#   6. bash docs/gpu_session.sh compare                    (the baselines and the study's best on task B, quick, R = 2)
+# Done in the fifth session (2026-12-12, H100): train with and without fused Adam, choose, profile, paper
+# for planar and franchi (270 s each), quick (61 s), compare with the centre design, a 16-evaluation study.
 # The study's storage (outputs/paper_task_b.db) and `choose`'s pick (/tmp/hexdesign-choice) live on the device
 # machine: later steps need it warm. A call's $OUT comes back even when it is cut at its limit; a stage
 # copies its results only when it ends.

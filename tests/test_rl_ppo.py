@@ -117,10 +117,10 @@ def test_bounds_and_entropy_terms_match_numpy(planar):
     np.testing.assert_allclose((both - plain).detach().double().numpy(), 0.3 * bounds - 0.01 * entropy, rtol=1e-4, atol=1e-6)
 
 
-@pytest.mark.parametrize("variant", ["plain", "caps", "kl_per_epoch", "fused_adam"])
+@pytest.mark.parametrize("variant", ["plain", "caps", "kl_per_epoch", "foreach_adam"])
 def test_a_run_updated_inside_the_batch_equals_the_same_run_alone(planar, variant):
     kw = {"plain": {}, "caps": dict(smooth_temporal_coef=0.3, smooth_spatial_coef=0.0), "kl_per_epoch": dict(kl_schedule="epoch"),
-          "fused_adam": dict(fused_adam=True)}[variant]
+          "foreach_adam": dict(fused_adam=False)}[variant]
     cfg = tiny_cfg(**kw)
     seeds = [11, 12, 13]
     batch = tiny_trainer(planar, seeds, cfg)

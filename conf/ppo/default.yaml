@@ -30,6 +30,6 @@ curriculum_length: 1200
 stagger_episodes: false   # true: episodes start at random steps, out of phase across environments
 smooth_temporal_coef: 0.0
 smooth_spatial_coef: 0.0
-fused_adam: false         # torch's fused Adam kernel (not yet timed on a GPU)
+fused_adam: true          # torch's fused Adam kernel (false: the foreach implementation; BENCHMARKS.md times both)
 cuda_graph: true          # on CUDA: each minibatch update replays one CUDA graph
 rollout_cuda_graph: true  # on CUDA: each rollout's control steps (policy + simulation) replay one CUDA graph

@@ -48,7 +48,7 @@ class PPOConfig:
     # the measured defaults ran in phase (BENCHMARKS.md); not yet compared on a GPU
     stagger_episodes: bool = False
     cuda_graph: bool = True  # on CUDA, replay each minibatch update (loss, backward, clip, Adam) as a CUDA graph
-    fused_adam: bool = False  # torch's fused Adam (one kernel per step instead of ~15); not yet timed on a GPU
+    fused_adam: bool = True  # torch's fused Adam: one kernel per step instead of ~15 (faster at every run count on an H100, BENCHMARKS.md)
     rollout_cuda_graph: bool = True  # on CUDA, replay each rollout's control steps (policy and simulation) as one CUDA graph
 
     def validate(self, prefix: str = "ppo") -> None:
