@@ -34,6 +34,26 @@ def test_scripted_passes_cross_or_miss_exactly_at_the_square(planar, y, expect):
     np.testing.assert_allclose(sim.gate_prev[0].numpy(), [0.0, 0.0, 0.0], atol=1e-6)
 
 
+def test_a_gate_passed_in_the_same_step_as_the_one_before_is_never_counted_and_ends_the_episode(planar):
+    """At most one gate event per step: faster than spacing / dt (25 m/s on task B), the second gate plane
+    crossed in a step is behind the drone, counts neither as crossed nor as missed, and flying on away
+    from it is a distance crash (what the conventions promise for flight that fast)."""
+    sim = make_sim([planar], 1, task=TaskConfig(jump_probability=0.0))
+    still(sim, pos=(-0.05, 0.0, 0.0), vel=(40.0, 0.0, 0.0))  # 0.4 m per step: through x = 0 and x = 0.25 at once
+    sim.set_curriculum(0.0)
+    act = hover(sim, planar)
+    events, ended = [], None
+    for k in range(12):
+        sim.step(act)
+        events.append(float(sim.gate_event[0]))
+        if sim.terminated[0]:
+            ended = k
+            break
+    assert events[0] == 1.0 and all(e == 0.0 for e in events[1:])  # the first gate only, no miss
+    assert ended is not None and ended <= 3  # dist > d_best + 0.5 after about 0.5 m more
+    assert int(sim.steps[0]) == 0  # the crashed environment restarted
+
+
 def test_task_b_jump_fraction_and_ranges_match_the_parameters(planar):
     sim = make_sim([planar], 1, task=TaskConfig())  # task B defaults: Pr = 0.05
     off = sim.sample_gate_offsets(200_000, seed=1).numpy()
