@@ -2,16 +2,15 @@
 # The GPU work the open issues still need, one stage per device call (each well under 10 minutes).
 # On the device machine, after ../shared/device/README.md's three boot calls:
 #   . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh <stage>      (results under $OUT)
-# Stages: tests | sim | train | choose | profile | paper | quick | batch | study | compare | learn | best | diag
+# Stages: tests | sim | train | profile | paper | quick | batch | study | compare | learn | best | diag
 # Next visit, in this order (BENCHMARKS.md says why; each line one device call, well under 10 minutes):
 #   1. (boot call 3) bash docs/gpu_session.sh tests && bash docs/gpu_session.sh train
 #   2-5. timeout 560 bash docs/gpu_session.sh study        (the 32-evaluation study at quick = 1,200 epochs; resumes where it stopped)
 #   6. bash docs/gpu_session.sh compare                    (the baselines and the study's best on task B, quick, R = 2)
-# Done in the fifth session (2026-12-12, H100): train with and without fused Adam, choose, profile, paper
+# Done in the fifth session (2026-12-12, H100): train with and without fused Adam (fused, faster, became the default), profile, paper
 # for planar and franchi (270 s each), quick (61 s), compare with the centre design, a 16-evaluation study.
-# The study's storage (outputs/paper_task_b.db) and `choose`'s pick (/tmp/hexdesign-choice) live on the device
-# machine: later steps need it warm. A call's $OUT comes back even when it is cut at its limit; a stage
-# copies its results only when it ends.
+# The study's storage (outputs/paper_task_b.db) lives on the device machine: later steps need it warm.
+# A call's $OUT comes back even when it is cut at its limit; a stage copies its results only when it ends.
 set -o pipefail
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
 run() { "$@" 2>&1 | tr '\r' '\n' | grep -v "^Warp\|Module\|^     \"" | awk 'NR % 50 == 0 || !/epoch\/s|eval\/s/'; }
@@ -19,24 +18,16 @@ case "$1" in
   tests)   run python3 -m pytest -q -m gpu tests -p no:cacheprovider | tee "$OUT/gpu_tests.txt" ;;
   sim)     run python3 -m hexdesign.apps.bench target=sim device=cuda 'sizes=[4096,65536,1048576]' steps=300 hydra.run.dir=/tmp/b_sim
            cp /tmp/b_sim/summary.json "$OUT/bench_sim.json" ;;                                        # issue 3
-  train)   shift; tag=$(echo "$*" | tr -c 'a-z0-9_\n' '_')                                                # extra overrides, e.g. ppo.fused_adam=true
+  train)   shift; tag=$(echo "$*" | tr -c 'a-z0-9_\n' '_')                                                # extra overrides, e.g. ppo.fused_adam=false
            run python3 -m hexdesign.apps.bench target=train device=cuda 'train_runs=[1,4,8,32]' "$@" hydra.run.dir=/tmp/b_train
            cp /tmp/b_train/summary.json "$OUT/bench_train${tag:+_$tag}.json" ;;                       # issue 4
-  choose)  # the Adam implementation of the faster train bench at 4 runs (the paper's longest stage); later stages add it
-           python3 - "$OUT" > /tmp/hexdesign-choice <<'PY'
-import json, sys
-rate = lambda f: {r["runs"]: r["env_steps_per_s"] for r in json.load(open(f))["results"]}
-plain, fused = rate(f"{sys.argv[1]}/bench_train.json"), rate(f"{sys.argv[1]}/bench_train_ppo_fused_adam_true.json")
-print("ppo.fused_adam=true" if fused[4] > plain[4] else "ppo.fused_adam=false")
-PY
-           echo "choice: $(cat /tmp/hexdesign-choice)" | tee "$OUT/choice.txt" ;;
-  profile) shift; run python3 docs/diagnostics/profile_update.py ${RUNS:-4} $(cat /tmp/hexdesign-choice 2>/dev/null) "$@" | tee "$OUT/profile_${RUNS:-4}.txt" ;;
+  profile) shift; run python3 docs/diagnostics/profile_update.py ${RUNS:-4} "$@" | tee "$OUT/profile_${RUNS:-4}.txt" ;;
   paper)   shift                                                                                    # extra overrides after the stage name
            run timeout ${PAPER_TIMEOUT:-560} python3 -m hexdesign.apps.evaluate design=${DESIGN:-planar} task=task_b evaluation=paper \
-               sim.device=cuda $(cat /tmp/hexdesign-choice 2>/dev/null) "$@" hydra.run.dir=/tmp/e_paper   # issue 4
+               sim.device=cuda "$@" hydra.run.dir=/tmp/e_paper   # issue 4
            for f in summary.json training_curves.png training_curves.csv; do cp /tmp/e_paper/$f "$OUT/paper_${DESIGN:-planar}_$f"; done ;;
   quick)   shift; run python3 -m hexdesign.apps.evaluate design=${DESIGN:-planar} task=task_b evaluation=quick sim.device=cuda \
-               $(cat /tmp/hexdesign-choice 2>/dev/null) "$@" hydra.run.dir=/tmp/e_quick                    # issue 4: about a minute?
+               "$@" hydra.run.dir=/tmp/e_quick                    # issue 4: about a minute?
            for f in summary.json training_curves.png; do cp /tmp/e_quick/$f "$OUT/quick_${DESIGN:-planar}_$f"; done ;;
   batch)   run python3 -m hexdesign.apps.bench target=batch device=cuda batch_q=8 hydra.run.dir=/tmp/b_batch
            cp /tmp/b_batch/summary.json "$OUT/bench_batch.json" ;;                                    # issue 5
@@ -68,5 +59,5 @@ PY
            ev smoke evaluation=smoke sim.device=cuda
            ev b_exact task=task_b evaluation=quick evaluation.seeds=4 'evaluation.epochs=[600]' 'evaluation.keep=[1]' \
                sim.fast_math=false sim.cuda_graph=false ppo.cuda_graph=false ;;
-  *) echo "usage: $0 tests|sim|train|choose|profile|paper|quick|batch|study|compare|learn|best|diag"; exit 2 ;;
+  *) echo "usage: $0 tests|sim|train|profile|paper|quick|batch|study|compare|learn|best|diag"; exit 2 ;;
 esac

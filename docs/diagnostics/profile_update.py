@@ -5,7 +5,7 @@ evaluation runs. Prints the top kernels, the kernel count and the GPU time per e
 second table group them by name family (gemm, elementwise, reduce, sort, warp step, ...).
 
 Usage (repo root, on a GPU): PYTHONPATH=. python docs/diagnostics/profile_update.py [runs] [overrides...]
-e.g. `... profile_update.py 4 ppo.fused_adam=true` (runs: seeds trained together; stage 3 of the paper has 4)
+e.g. `... profile_update.py 4 ppo.fused_adam=false` (runs: seeds trained together; stage 3 of the paper has 4)
 """
 
 import collections

@@ -4,20 +4,16 @@ The per-run gradient clipping, Adam and per-run learning rate then run as a hand
 two tensors instead of a few per parameter: on a GPU each of those tiny kernels costs its launch
 latency even inside a CUDA graph, and with 17 parameters they were half of an update step's kernels.
 The module keeps its own parameters (state_dict, forward and in-place edits are unchanged); their
-storage and their `.grad` are column blocks of `data` and `grad`, so `backward()` accumulates into
-`grad` in place and an optimizer stepping `param` moves every module parameter. `set_grads` takes
-`torch.autograd.grad`'s gradients instead in one copy: no zero-fill and one accumulation per parameter.
+storage and their `.grad` are column blocks of `data` and `grad`, so an optimizer stepping `param`
+moves every module parameter. The trainer fills `grad` with `set_grads` (torch.autograd.grad's
+gradients in one copy, instead of a zero-fill and one accumulation kernel per parameter); `backward()`
+also works, accumulating into the column blocks in place (autograd warns once that they are not dense).
 """
 
 from __future__ import annotations
 
-import warnings
-
 import torch
 from torch import nn
-
-# autograd warns once that a column-block gradient is not dense; it still accumulates in place (tests)
-warnings.filterwarnings("ignore", message="grad and param do not obey the gradient layout contract")
 
 
 class FlatParameters:

@@ -148,7 +148,7 @@ class BatchedPPO:
         the value normalizer's update, normalized targets, the behaviour policy's log-probabilities."""
         cfg, m, S, E, T = self.cfg, self.model, self.S, self.E, self.cfg.horizon
         self._control_steps(b)
-        raw, obs_n, final, acts, mus, rew, term, done = (b[k] for k in ("raw", "obs_n", "final", "acts", "mus", "rew", "term", "done"))
+        raw, obs_n, final, acts, mus, rew, gate, term, done = (b[k] for k in ("raw", "obs_n", "final", "acts", "mus", "rew", "gate", "term", "done"))
         last = self._obs()
         # the observation after each transition: the next one, or the terminal one where an episode ended
         nxt = torch.cat([raw[:, :, 1:], last[:, :, None]], dim=2)
@@ -171,7 +171,7 @@ class BatchedPPO:
                 value_n = norm(value_raw)
         logp = gaussian_log_prob(acts, mus, m.log_std[:, :, None])
         return Rollout(obs_n, nxt_n if self._caps else None, acts, logp, mus, m.log_std.detach()[:, :, None].clone(), value_n, adv, ret,
-                       rew, raw, b["gate"], term)
+                       rew, raw, gate, term)
 
     def _run_collect(self, b: dict) -> Rollout:
         """Eager on CPU and for the first rollout; on CUDA then captured once and replayed (one launch per
