@@ -169,3 +169,13 @@ def test_several_airframes_train_together_and_each_keeps_its_own_best(design_of,
     assert kept(res[0]) == 1 and kept(res[2]) == 0
     assert res[0].task_performance == 100.0 and res[2].task_performance == 101.0
     assert res[0].policy["seed"] == 1 and res[2].policy["seed"] == 0
+
+
+@pytest.mark.parametrize("field,kw", [("evaluation.seeds", dict(seeds=0, epochs=[1], keep=[1])),
+                                      ("evaluation.keep", dict(seeds=2, epochs=[1, 1], keep=[3, 1])),
+                                      ("evaluation.keep", dict(seeds=2, epochs=[1], keep=[1, 1]))])
+def test_a_bad_protocol_names_its_field(field, kw):
+    from hexdesign.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
+        EvaluationConfig(**kw).validate()

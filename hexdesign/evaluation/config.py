@@ -25,6 +25,8 @@ class EvaluationConfig:
     def validate(self, prefix: str = "evaluation") -> None:
         if len(self.epochs) != len(self.keep) or not self.epochs:
             raise ConfigError(f"{prefix}.keep", f"needs one entry per stage in epochs ({len(self.epochs)}), got {len(self.keep)}")
+        if self.seeds < 1:
+            raise ConfigError(f"{prefix}.seeds", f"must be at least 1, got {self.seeds}")
         alive = self.seeds
         for i, k in enumerate(self.keep):
             if not 1 <= k <= alive:
