@@ -19,6 +19,9 @@ class Outcome:
     params: dict = field(default_factory=dict)
     artifacts: dict = field(default_factory=dict)  # name -> file path, for the tracker
     error: str | None = None
+    # True when the evaluation was cut off before it could be judged (a cancelled launcher job, a
+    # preempted worker): the study retries the design instead of recording a FAIL.
+    interrupted: bool = False
 
 
 def guarded(fn, xi) -> Outcome:
