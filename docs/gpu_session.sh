@@ -2,15 +2,12 @@
 # The GPU work the open issues still need, one stage per device call (each well under 10 minutes).
 # On the device machine, after ../shared/device/README.md's three boot calls:
 #   . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh <stage>      (results under $OUT)
-# Stages: tests | sim | train | profile | paper | quick | batch | study | compare | learn | best | diag
-# Next visit, in this order (BENCHMARKS.md says why; each line one device call, well under 10 minutes):
-#   1. (boot call 3) bash docs/gpu_session.sh tests && bash docs/gpu_session.sh train
-#   2-5. timeout 560 bash docs/gpu_session.sh study        (the 32-evaluation study at quick = 1,200 epochs; resumes where it stopped)
-#   6. bash docs/gpu_session.sh compare                    (the baselines and the study's best on task B, quick, R = 2)
-# Done in the fifth session (2026-12-12, H100): train with and without fused Adam (fused, faster, became the default), profile, paper
-# for planar and franchi (270 s each), quick (61 s), compare with the centre design, a 16-evaluation study.
-# The study's storage (outputs/paper_task_b.db) lives on the device machine: later steps need it warm.
-# A call's $OUT comes back even when it is cut at its limit; a stage copies its results only when it ends.
+# Stages: tests | sim | train | tf32 | profile | paper | quick | batch | headline | study | compare | learn | best | diag
+# Next visit, in this order (each line one device call, well under 10 minutes):
+#   1. (boot call 3) bash docs/gpu_session.sh tests && bash docs/gpu_session.sh tf32
+#   2.. bash docs/gpu_session.sh headline     (issue 21: the task B study; carry [".study"]; resumes across visits)
+# The headline study's storage travels: a visit's $OUT/paper_task_b.db goes to .study/ here (git-ignored,
+# copied to docs/results/study/ when committed) and comes back as the next call's carry [".study"].
 set -o pipefail
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
 run() { "$@" 2>&1 | tr '\r' '\n' | grep -v "^Warp\|Module\|^     \"" | awk 'NR % 50 == 0 || !/epoch\/s|eval\/s/'; }
@@ -21,6 +18,10 @@ case "$1" in
   train)   shift; tag=$(echo "$*" | tr -c 'a-z0-9_\n' '_')                                                # extra overrides, e.g. ppo.fused_adam=false
            run python3 -m hexdesign.apps.bench target=train device=cuda 'train_runs=[1,4,8,32]' "$@" hydra.run.dir=/tmp/b_train
            cp /tmp/b_train/summary.json "$OUT/bench_train${tag:+_$tag}.json" ;;                       # issue 4
+  tf32)    # issue 18: the training bench with TF32 matrix products (cuBLAS override) next to the default, same machine
+           run python3 -m hexdesign.apps.bench target=train device=cuda 'train_runs=[4,8]' hydra.run.dir=/tmp/b_fp32
+           TORCH_ALLOW_TF32_CUBLAS_OVERRIDE=1 run python3 -m hexdesign.apps.bench target=train device=cuda 'train_runs=[4,8]' hydra.run.dir=/tmp/b_tf32
+           cp /tmp/b_fp32/summary.json "$OUT/bench_train_fp32.json"; cp /tmp/b_tf32/summary.json "$OUT/bench_train_tf32.json" ;;
   profile) shift; run python3 docs/diagnostics/profile_update.py ${RUNS:-4} "$@" | tee "$OUT/profile_${RUNS:-4}.txt" ;;
   paper)   shift                                                                                    # extra overrides after the stage name
            run timeout ${PAPER_TIMEOUT:-560} python3 -m hexdesign.apps.evaluate design=${DESIGN:-planar} task=task_b evaluation=paper \
@@ -31,6 +32,12 @@ case "$1" in
            for f in summary.json training_curves.png; do cp /tmp/e_quick/$f "$OUT/quick_${DESIGN:-planar}_$f"; done ;;
   batch)   run python3 -m hexdesign.apps.bench target=batch device=cuda batch_q=8 hydra.run.dir=/tmp/b_batch
            cp /tmp/b_batch/summary.json "$OUT/bench_batch.json" ;;                                    # issue 5
+  headline) # issue 21: the paper's task B study at quick, 8 designs trained together, across visits (storage in .study/)
+           mkdir -p outputs; [ -f outputs/paper_task_b.db ] || { [ -f .study/paper_task_b.db ] && cp .study/paper_task_b.db outputs/; }
+           run timeout -s INT ${STUDY_TIMEOUT:-520} python3 -m hexdesign.apps.optimize experiment=paper_task_b evaluation=quick tracking=none \
+               optimizer.batch_size=8 heartbeat_s=20 hydra.run.dir=/tmp/o_headline "$@"
+           cp outputs/paper_task_b.db "$OUT/"; cp /tmp/o_headline/summary.json /tmp/o_headline/history.csv /tmp/o_headline/best_so_far.png "$OUT/" 2>/dev/null
+           true ;;
   study)   run python3 -m hexdesign.apps.optimize experiment=paper_task_b evaluation=quick tracking=none optimizer.batch_size=8 \
                'optimizer.stages=[{name: bo, kind: gp, budget: 24, n_startup: 8},{name: cmaes, kind: cmaes, budget: 8, popsize: 8}]' \
                hydra.run.dir=/tmp/o_study                                                              # issue 5 (resumes when re-run)
@@ -59,5 +66,5 @@ case "$1" in
            ev smoke evaluation=smoke sim.device=cuda
            ev b_exact task=task_b evaluation=quick evaluation.seeds=4 'evaluation.epochs=[600]' 'evaluation.keep=[1]' \
                sim.fast_math=false sim.cuda_graph=false ppo.cuda_graph=false ;;
-  *) echo "usage: $0 tests|sim|train|profile|paper|quick|batch|study|compare|learn|best|diag"; exit 2 ;;
+  *) echo "usage: $0 tests|sim|train|tf32|profile|paper|quick|batch|headline|study|compare|learn|best|diag"; exit 2 ;;
 esac
