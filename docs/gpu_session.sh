@@ -32,7 +32,7 @@ case "$1" in
            for f in summary.json training_curves.png; do cp /tmp/e_quick/$f "$OUT/quick_${DESIGN:-planar}_$f"; done ;;
   batch)   run python3 -m hexdesign.apps.bench target=batch device=cuda batch_q=8 hydra.run.dir=/tmp/b_batch
            cp /tmp/b_batch/summary.json "$OUT/bench_batch.json" ;;                                    # issue 5
-  headline) # issue 21: the paper's task B study at quick, 8 designs trained together, across visits (storage in .study/)
+  headline) shift  # issue 21: the paper's task B study at quick, 8 designs trained together, across visits (storage in .study/)
            mkdir -p outputs; [ -f outputs/paper_task_b.db ] || { [ -f .study/paper_task_b.db ] && cp .study/paper_task_b.db outputs/; }
            run timeout -s INT ${STUDY_TIMEOUT:-520} python3 -m hexdesign.apps.optimize experiment=paper_task_b evaluation=quick tracking=none \
                optimizer.batch_size=8 heartbeat_s=20 hydra.run.dir=/tmp/o_headline "$@"
