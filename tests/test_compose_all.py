@@ -1,0 +1,138 @@
+"""Every YAML file of every config group composes, with every app that uses its group, into the
+app's typed schema; and every command the README shows composes as written (lightning-hydra-template's
+habit: a config that no test composes is a config that breaks silently)."""
+
+from __future__ import annotations
+
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+import yaml
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from omegaconf import OmegaConf
+
+import importlib
+import pkgutil
+
+import hexdesign.apps
+import hexdesign.config  # noqa: F401  (registers the schemas)
+
+for _app in pkgutil.iter_modules(hexdesign.apps.__path__):  # some apps register their own schema
+    importlib.import_module(f"hexdesign.apps.{_app.name}")
+
+ROOT = Path(__file__).resolve().parents[1]
+CONF = ROOT / "conf"
+APPS = sorted(p.stem for p in CONF.glob("*.yaml"))
+GROUPS = sorted(p.name for p in CONF.iterdir() if p.is_dir())
+
+
+def _groups_of(app: str) -> set[str]:
+    """The config groups an app's primary config lists in its defaults."""
+    out = set()
+    for entry in yaml.safe_load((CONF / f"{app}.yaml").read_text()).get("defaults", []):
+        if isinstance(entry, dict):
+            for key in entry:
+                key = key.removeprefix("override ").lstrip("/").split("@")[0]
+                out.add(key)
+    return out
+
+
+# mandatory values an app takes from its command line (MISSING in its schema)
+REQUIRED = {"export": ["run=policy.pt"], "fit_motor": ["data=flight_log.csv"]}
+
+
+def _compose(app: str, overrides: list[str], config_dirs: tuple[Path, ...] = ()):
+    GlobalHydra.instance().clear()
+    given = {o.split("=")[0] for o in overrides}
+    overrides = [r for r in REQUIRED.get(app, []) if r.split("=")[0] not in given] + overrides
+    extra = [f"hydra.searchpath=[{','.join(f'file://{d}' for d in config_dirs)}]"] if config_dirs else []
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose(app, overrides=overrides + extra)
+    return OmegaConf.to_object(cfg)  # the structured conversion type-checks every field
+
+
+CASES = [(app, group, p.stem) for group in GROUPS for p in sorted((CONF / group).glob("*.yaml"))
+         for app in APPS if group in _groups_of(app)]
+
+
+def test_every_group_option_is_used_by_some_app():
+    used = {(g, o) for _, g, o in CASES}
+    every = {(g, p.stem) for g in GROUPS for p in (CONF / g).glob("*.yaml")}
+    assert every - used == set(), "config files that no app's defaults can select"
+
+
+@pytest.mark.parametrize("app", APPS)
+def test_every_app_config_composes(app):
+    assert _compose(app, []) is not None
+
+
+@pytest.mark.parametrize("app,group,option", CASES, ids=[f"{a}-{g}={o}" for a, g, o in CASES])
+def test_every_group_option_composes(app, group, option):
+    if group == "design" and app == "optimize" and option in _fixed_designs():
+        pytest.skip("the optimizer takes encodings only (refused with a one-line error, tested in test_optimize)")
+    assert _compose(app, [f"{group}={option}"]) is not None
+
+
+def _fixed_designs() -> set[str]:
+    return {p.stem for p in (CONF / "design").glob("*.yaml") if "pairs" not in p.read_text()}
+
+
+def _readme_commands() -> list[tuple[str, list[str], str]]:
+    """(app, overrides, line) of every `hexdesign-<app> ...` line in the README's code blocks."""
+    text = (ROOT / "README.md").read_text()
+    out = []
+    for block in re.findall(r"```(?:bash|sh)?\n(.*?)```", text, flags=re.S):
+        for line in block.splitlines():
+            cmd = line.split("  #")[0].split(" # ")[0].strip()
+            m = re.match(r"^(?:python -m hexdesign\.apps\.(\w+)|hexdesign-([\w-]+))\s*(.*)$", cmd)
+            if not m:
+                continue
+            app = (m.group(1) or m.group(2)).replace("-", "_")
+            out.append((app, shlex.split(m.group(3)), line))
+    return out
+
+
+README = _readme_commands()
+
+
+def _placeholder(tokens: list[str]) -> bool:
+    return any("<" in t or "..." in t for t in tokens)
+
+
+def test_the_readme_shows_commands_that_this_test_composes():
+    composable = [c for c in README if not _placeholder(c[1])]
+    assert len(composable) >= 15, f"only {len(composable)} README commands found: the README's code blocks changed shape"
+
+
+@pytest.mark.parametrize("app,tokens,line", README, ids=[c[2].strip()[:80] for c in README])
+def test_every_readme_command_composes(app, tokens, line):
+    if _placeholder(tokens):
+        pytest.skip("a placeholder for the user's own value (a run id, a design vector)")
+    if app not in APPS:
+        pytest.skip(f"{app} has no config of its own")
+    overrides, dirs, it = [], [], iter(tokens)
+    for t in it:
+        if t == "-m" or t.startswith("--"):
+            if t == "--config-dir":
+                dirs.append(ROOT / next(it))
+            continue
+        if t.startswith("hydra.") or t.startswith("hydra/"):
+            continue  # launcher and sweeper choices need a multirun; their files are composed below
+        overrides.append(t)
+    assert _compose(app, overrides, tuple(dirs)) is not None
+
+
+SWEEPS = sorted(p.stem for p in (ROOT / "sweeps" / "sweep").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("sweep", SWEEPS)
+def test_every_sweep_preset_composes_with_its_launcher(sweep):
+    text = (ROOT / "sweeps" / "sweep" / f"{sweep}.yaml").read_text()
+    app = "evaluate" if "baselines" in sweep else "optimize"
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose(app, overrides=[f"hydra.searchpath=[file://{ROOT / 'sweeps'}]", f"+sweep={sweep}"], return_hydra_config=True)
+    assert cfg.hydra.launcher is not None and "_target_" in cfg.hydra.launcher, text[:200]
