@@ -66,3 +66,21 @@ def test_hex_spins_alternate(design_of, rng):
 def test_bad_xi_is_rejected_naming_the_field(design_of, xi, match):
     with pytest.raises(ConfigError, match=match):
         design_of("hex15").layout(xi) if xi is not None else design_of("hex15").layout()
+
+
+def test_layout_angles_come_back_in_the_canonical_range_and_rebuild_the_layout(rng):
+    from hexdesign.design.poses import MotorAngles, MotorLayout
+
+    motors = [MotorAngles(rng.uniform(0.1, 0.3), rng.uniform(-1.2, 1.2), rng.uniform(-7, 7), rng.uniform(-1.5, 1.5), rng.uniform(-7, 7))
+              for _ in range(200)]
+    layout = MotorLayout.from_angles(motors)
+    back = layout.to_angles()
+    again = MotorLayout.from_angles(back)
+    np.testing.assert_allclose(again.positions, layout.positions, atol=1e-12)
+    np.testing.assert_allclose(again.axes, layout.axes, atol=1e-12)
+    for m, b in zip(motors, back):
+        assert np.isclose(b.r, m.r) and -np.pi / 2 <= b.theta <= np.pi / 2
+        assert 0 <= b.phi < 2 * np.pi and 0 <= b.alpha <= np.pi and 0 <= b.gamma < 2 * np.pi
+    # a vertical axis has no gamma: 0, and gamma = 360 deg is shown as 0
+    assert MotorLayout.from_angles([MotorAngles(0.2, 0.0, 0.0, 0.0, 1.0)]).to_angles()[0].gamma == 0.0
+    assert MotorLayout.from_angles([MotorAngles(0.2, 0.0, 0.0, 0.5, 2 * np.pi)]).to_angles()[0].gamma == 0.0

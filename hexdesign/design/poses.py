@@ -63,6 +63,20 @@ class MotorLayout:
         ax = np.array([thrust_axis(m.alpha, m.gamma) for m in motors])
         return MotorLayout(pos, ax, alternating_spins(len(motors)) if spins is None else np.asarray(spins, float))
 
+    def to_angles(self) -> list[MotorAngles]:
+        """Each motor's pose back in the paper's parameters, in one canonical range: r >= 0,
+        theta in [-90, 90] deg, phi in [0, 360), alpha in [0, 180] (an axis (alpha, gamma) is also
+        (-alpha, gamma + 180)), gamma in [0, 360) (0 for a vertical axis, where it is undefined)."""
+        out = []
+        for p, u in zip(self.positions, self.axes):
+            r = float(np.linalg.norm(p))
+            theta = float(np.arcsin(np.clip(p[2] / r, -1.0, 1.0))) if r > 0 else 0.0
+            phi = float(np.arctan2(p[1], p[0]) % (2 * np.pi)) if np.hypot(p[0], p[1]) > 1e-12 else 0.0
+            alpha = float(np.arccos(np.clip(u[2] / np.linalg.norm(u), -1.0, 1.0)))
+            gamma = float(np.arctan2(u[0], -u[1]) % (2 * np.pi)) if np.hypot(u[0], u[1]) > 1e-12 else 0.0
+            out.append(MotorAngles(r, theta, phi, alpha, 0.0 if np.isclose(gamma, 2 * np.pi) else gamma))
+        return out
+
     def translated(self, translations: np.ndarray) -> "MotorLayout":
         return MotorLayout(self.positions + translations, self.axes, self.spins)
 

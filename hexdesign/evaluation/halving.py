@@ -111,7 +111,7 @@ class AirframeEvaluator:
                     logged = torch.cat([trainer.lr[:, None], window / n_window], 1).tolist()
                     window, n_window = 0.0, 0
                     for key, row in zip(zip(run_design, run_seed), logged):
-                        curves[key].append({"epoch": trainer.epoch, **dict(zip(("lr", *CURVE_FIELDS), row))})
+                        curves[key].append({"epoch": trainer.epoch, "stage": stage, **dict(zip(("lr", *CURVE_FIELDS), row))})
                 if progress:
                     progress(trainer, stats)
             for key in zip(run_design, run_seed):

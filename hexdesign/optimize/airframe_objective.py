@@ -58,9 +58,11 @@ class AirframeObjective:
         for s in res.seeds:
             for i, v in enumerate(s["task_performance"]):
                 metrics[f"seed{s['seed']}_stage{i}"] = v
+        kept = next((s["seed"] for s in res.seeds if s.get("kept")), None)
         params = {"motors": json.dumps(af.layout.to_json()), "translations_m": json.dumps(built.repair.translations.tolist()),
-                  "mass_kg": af.mass, "inertia_kgm2": json.dumps(af.inertia.tolist()), "hover_feasible": res.hover_feasible}
-        return Outcome(res.task_performance, res.hover_feasible, metrics, params, artifacts)
+                  "mass_kg": af.mass, "inertia_kgm2": json.dumps(af.inertia.tolist()), "hover_feasible": res.hover_feasible,
+                  **({"kept_seed": kept} if kept is not None else {})}
+        return Outcome(res.task_performance, res.hover_feasible, metrics, params, artifacts, curves=res.curves)
 
     def evaluate(self, xs: list) -> list[Outcome]:
         built = [guarded(lambda x: Outcome(0.0, params={"built": self._build(x)}), x) for x in xs]

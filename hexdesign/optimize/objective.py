@@ -18,6 +18,7 @@ class Outcome:
     metrics: dict = field(default_factory=dict)
     params: dict = field(default_factory=dict)
     artifacts: dict = field(default_factory=dict)  # name -> file path, for the tracker
+    curves: dict = field(default_factory=dict)  # seed -> per-epoch points (the evaluation's training curves), for the tracker
     error: str | None = None
     # True when the evaluation was cut off before it could be judged (a cancelled launcher job, a
     # preempted worker): the study retries the design instead of recording a FAIL.

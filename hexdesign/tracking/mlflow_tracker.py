@@ -1,37 +1,74 @@
-"""MLflow tracking of a study: one parent run per study, one child run per evaluated airframe.
+"""MLflow tracking: one parent run per study, one child run per evaluated airframe; single evaluations
+(`hexdesign-evaluate`, a study's reference design) are runs of the same schema (`schema.py`).
 
-Nothing on the hot path logs: the study calls the tracker before and after each evaluation.
-Child runs still RUNNING from a worker that was killed are marked KILLED when the study resumes;
-an evaluation that raised or returned NaN ends FAILED.
+Nothing on the hot path logs: the study calls the tracker before and after each evaluation, and each
+call sends its parameters, metrics (the per-epoch curves included) and tags in a few `log_batch`
+requests. Child runs still RUNNING from a worker that was killed are marked KILLED when the study
+resumes; an evaluation that raised or returned NaN ends FAILED.
 """
 
 from __future__ import annotations
 
-import json
 import os
+import time
 from pathlib import Path
 
+from mlflow.entities import Metric, Param, RunTag
 from mlflow.tracking import MlflowClient
 
+from hexdesign.tracking import schema
 from hexdesign.tracking.config import TrackingConfig
+
+# MLflow's limits per log_batch request
+_MAX_METRICS, _MAX_PARAMS, _MAX_TAGS = 1000, 100, 100
 
 
 class MlflowTracker:
-    def __init__(self, cfg: TrackingConfig, study_name: str, study_attrs: dict, set_study_attr):
+    def __init__(self, cfg: TrackingConfig, study_name: str | None = None, study_attrs: dict | None = None, set_study_attr=None,
+                 context: dict | None = None, config_yaml: str | None = None):
+        """`context`: parameters every run carries (task, encoding, evaluation, ppo, ...); `config_yaml`:
+        the resolved configuration, kept as `config.yaml` on every run. Without a study, runs have no parent."""
         Path(cfg.artifact_root).mkdir(parents=True, exist_ok=True)
         self.client = MlflowClient(tracking_uri=cfg.tracking_uri)
         exp = self.client.get_experiment_by_name(cfg.experiment)
         self.experiment_id = exp.experiment_id if exp else self.client.create_experiment(
             cfg.experiment, artifact_location=Path(cfg.artifact_root).resolve().as_uri())
-        parent = study_attrs.get("mlflow_parent_run_id")
+        self.context = {k: str(v) for k, v in (context or {}).items()}
+        if study_name is not None:
+            self.context.setdefault("study", study_name)
+        self.config_yaml = config_yaml
+        self.tracking_s = 0.0  # seconds spent in MLflow calls (the overhead, reported by the study)
+        self.parent, self.steps = None, 0
+        if study_name is None:
+            return
+        parent = (study_attrs or {}).get("mlflow_parent_run_id")
         if parent is None:
-            parent = self.client.create_run(self.experiment_id, run_name=study_name, tags={"hexdesign.study": study_name}).info.run_id
+            parent = self._create(study_name, {"hexdesign.study": study_name}, parent=None)
             set_study_attr("mlflow_parent_run_id", parent)
         else:
             self.client.update_run(parent, status="RUNNING")
         self.parent = parent
         self._mark_orphans_killed()
         self.steps = len(self.client.get_metric_history(parent, "best_so_far"))
+
+    # ------------------------------------------------------------------ plumbing
+    def _create(self, name: str, tags: dict, parent: str | None) -> str:
+        tags = {**schema.source_tags(), **tags, **({"mlflow.parentRunId": parent} if parent else {})}
+        rid = self.client.create_run(self.experiment_id, run_name=name, tags=tags).info.run_id
+        self._batch(rid, params=self.context)
+        if self.config_yaml:
+            self.client.log_text(rid, self.config_yaml, "config.yaml")
+        return rid
+
+    def _batch(self, run_id: str, params: dict | None = None, metrics: list | None = None, tags: dict | None = None) -> None:
+        """Everything in as few requests as MLflow's per-request limits allow."""
+        now = int(time.time() * 1000)
+        ps = [Param(k, str(v)[:schema.PARAM_LIMIT]) for k, v in (params or {}).items()]
+        ms = [Metric(k, v, now, step) for k, v, step in (metrics or [])]
+        ts = [RunTag(k, str(v)[:5000]) for k, v in (tags or {}).items()]
+        while ps or ms or ts:
+            self.client.log_batch(run_id, metrics=ms[:_MAX_METRICS], params=ps[:_MAX_PARAMS], tags=ts[:_MAX_TAGS])
+            ps, ms, ts = ps[_MAX_PARAMS:], ms[_MAX_METRICS:], ts[_MAX_TAGS:]
 
     def _mark_orphans_killed(self) -> None:
         runs = self.client.search_runs([self.experiment_id], filter_string=f"tags.mlflow.parentRunId = '{self.parent}' and attributes.status = 'RUNNING'")
@@ -40,40 +77,52 @@ class MlflowTracker:
             if pid is None or not _alive(int(pid), r.data.tags.get("hexdesign.host")):
                 self.client.set_terminated(r.info.run_id, status="KILLED")
 
+    # ------------------------------------------------------------------ the study's calls
     def log_params(self, params: dict) -> None:
-        for k, v in params.items():
-            self.client.log_param(self.parent, k, str(v)[:6000])
+        """Parameters of the study's parent run."""
+        t0 = time.perf_counter()
+        self._batch(self.parent, params=params)
+        self.tracking_s += time.perf_counter() - t0
 
-    def start_evaluation(self, number: int, stage: str, xi) -> str:
-        run = self.client.create_run(self.experiment_id, run_name=f"trial-{number:04d}", tags={
-            "mlflow.parentRunId": self.parent, "hexdesign.stage": str(stage), "hexdesign.trial": str(number),
-            "hexdesign.pid": str(os.getpid()), "hexdesign.host": os.uname().nodename})
-        rid = run.info.run_id
-        self.client.log_param(rid, "xi", json.dumps([round(float(v), 6) for v in xi]))
-        self.client.log_param(rid, "stage", stage)
+    def start_evaluation(self, number: int, stage: str, xi, name: str | None = None) -> str:
+        t0 = time.perf_counter()
+        trial = {"trial": number} if number >= 0 else {}  # < 0: not a trial of a study
+        rid = self._create(name or f"trial-{number:04d}", {
+            "hexdesign.stage": str(stage), "hexdesign.status": "running", "hexdesign.pid": str(os.getpid()),
+            "hexdesign.host": os.uname().nodename, **{f"hexdesign.{k}": str(v) for k, v in trial.items()}}, parent=self.parent)
+        self._batch(rid, params={"stage": stage, **trial, **schema.design_params(xi)})
+        self.tracking_s += time.perf_counter() - t0
         return rid
 
     def end_evaluation(self, run_id: str, outcome, best_so_far) -> None:
-        for k, v in outcome.params.items():
-            self.client.log_param(run_id, k, str(v)[:6000])
-        metrics = dict(outcome.metrics)
-        if outcome.value is not None:
-            metrics["task_performance"] = outcome.value
-        for k, v in metrics.items():
-            if isinstance(v, (int, float)):
-                self.client.log_metric(run_id, k, float(v))
-        self.client.set_tag(run_id, "hexdesign.feasible", str(outcome.feasible))
-        for name, path in outcome.artifacts.items():
+        t0 = time.perf_counter()
+        metrics = [(k, v, 0) for k, v in schema.scalar_metrics(outcome).items()]
+        curves = getattr(outcome, "curves", None) or {}
+        metrics += schema.curve_metrics(curves, outcome.params.get("kept_seed"))
+        tags = {"hexdesign.status": schema.status_of(outcome), "hexdesign.feasible": str(outcome.feasible)}
+        if outcome.error:
+            tags["hexdesign.error"] = outcome.error
+        self._batch(run_id, params=schema.outcome_params(outcome), metrics=metrics, tags=tags)
+        for path in outcome.artifacts.values():
             if Path(path).exists():
                 self.client.log_artifact(run_id, str(path))
-        if outcome.error:
-            self.client.set_tag(run_id, "hexdesign.error", outcome.error[:5000])
         self.client.set_terminated(run_id, status="FAILED" if outcome.value is None else "FINISHED")
-        if best_so_far is not None:
+        if best_so_far is not None and self.parent:
             self.client.log_metric(self.parent, "best_so_far", float(best_so_far), step=self.steps)
             self.steps += 1
+        self.tracking_s += time.perf_counter() - t0
+
+    def log_evaluation(self, name: str, xi, outcome, stage: str = "single", tags: dict | None = None) -> str:
+        """One evaluated airframe outside the study's loop (the reference design, `hexdesign-evaluate`)."""
+        rid = self.start_evaluation(-1, stage, xi if xi is not None else [], name=name)
+        if tags:
+            self._batch(rid, tags=tags)
+        self.end_evaluation(rid, outcome, None)
+        return rid
 
     def finish(self, status: str = "FINISHED", artifacts=()) -> None:
+        if self.parent is None:
+            return
         for p in artifacts:
             if Path(p).exists():
                 self.client.log_artifact(self.parent, str(p))
