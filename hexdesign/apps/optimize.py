@@ -61,6 +61,15 @@ def reference_value(cfg, runner: StudyRunner) -> float | None:
     return runner.study.user_attrs[key]
 
 
+def study_context(cfg) -> dict:
+    """What every MLflow run of the study carries, so a filter on the task or protocol finds its trials."""
+    from hydra.core.hydra_config import HydraConfig
+
+    choices = HydraConfig.get().runtime.choices if HydraConfig.initialized() else {}
+    return {"encoding": cfg.design.name, "task": cfg.task.name, "evaluation": cfg.evaluation.name,
+            "ppo": choices.get("ppo", "default"), "objective": cfg.objective.kind}
+
+
 def history_frame(runner: StudyRunner) -> pd.DataFrame:
     rows = [{"evaluation": i + 1, "trial": t.number, "stage": t.user_attrs.get("stage"), "sampler": t.user_attrs.get("sampler"),
              "task_performance": t.value, "feasible": t.user_attrs.get("feasible", True)}
@@ -87,9 +96,9 @@ def run_study_driver(cfg, objective, dcfg: DictConfig, out: Path) -> dict:
     if cfg.tracking.enabled:
         from hexdesign.tracking.mlflow_tracker import MlflowTracker
 
-        tracker = MlflowTracker(cfg.tracking, cfg.optimizer.study_name, runner.study.user_attrs, runner.study.set_user_attr)
-        tracker.log_params({"design": cfg.design.name, "task": cfg.task.name, "evaluation": cfg.evaluation.name,
-                            "stages": OmegaConf.to_yaml(dcfg.optimizer.stages)})
+        tracker = MlflowTracker(cfg.tracking, cfg.optimizer.study_name, runner.study.user_attrs, runner.study.set_user_attr,
+                                context=study_context(cfg), config_yaml=OmegaConf.to_yaml(dcfg, resolve=True))
+        tracker.log_params({"stages": OmegaConf.to_yaml(dcfg.optimizer.stages)})
         runner.tracker = tracker
     status, reference = "FAILED", None
     try:
