@@ -2,7 +2,7 @@
 # The GPU work the open issues still need, one stage per device call (each well under 10 minutes).
 # On the device machine, after ../shared/device/README.md's three boot calls:
 #   . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh <stage>      (results under $OUT)
-# Stages: tests | sim | train | tf32 | profile | paper | quick | batch | headline | study | compare | learn | best | diag
+# Stages: tests | mlflow | sim | train | tf32 | profile | paper | quick | batch | headline | study | compare | learn | best | diag
 # Next visit, in this order (each line one device call, well under 10 minutes):
 #   1. (boot call 3) bash docs/gpu_session.sh tests && bash docs/gpu_session.sh tf32
 #   2.. bash docs/gpu_session.sh headline     (issue 21: the task B study; carry [".study"]; resumes across visits)
@@ -22,6 +22,11 @@ case "$1" in
            run python3 -m hexdesign.apps.bench target=train device=cuda 'train_runs=[4,8]' hydra.run.dir=/tmp/b_fp32
            TORCH_ALLOW_TF32_CUBLAS_OVERRIDE=1 run python3 -m hexdesign.apps.bench target=train device=cuda 'train_runs=[4,8]' hydra.run.dir=/tmp/b_tf32
            cp /tmp/b_fp32/summary.json "$OUT/bench_train_fp32.json"; cp /tmp/b_tf32/summary.json "$OUT/bench_train_tf32.json" ;;
+  mlflow)  # issue 19 item 4: MLflow's client from the carried .device/mlflow (docs/device_mlflow.sh), checked with a tracked run
+           python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site .device/mlflow/*.whl
+           run python3 -c "from hexdesign.tracking.config import TrackingConfig; from hexdesign.tracking.mlflow_tracker import MlflowTracker; \
+from hexdesign.optimize.objective import Outcome; t = MlflowTracker(TrackingConfig(tracking_uri='sqlite:///outputs/mlflow.db', artifact_root='outputs/mlartifacts')); \
+print('mlflow ok, run', t.log_evaluation('device check', [0.5], Outcome(1.0)))" | tee "$OUT/mlflow_check.txt" ;;
   profile) shift; run python3 docs/diagnostics/profile_update.py ${RUNS:-4} "$@" | tee "$OUT/profile_${RUNS:-4}.txt" ;;
   paper)   shift                                                                                    # extra overrides after the stage name
            run timeout ${PAPER_TIMEOUT:-560} python3 -m hexdesign.apps.evaluate design=${DESIGN:-planar} task=task_b evaluation=paper \
@@ -66,5 +71,5 @@ case "$1" in
            ev smoke evaluation=smoke sim.device=cuda
            ev b_exact task=task_b evaluation=quick evaluation.seeds=4 'evaluation.epochs=[600]' 'evaluation.keep=[1]' \
                sim.fast_math=false sim.cuda_graph=false ppo.cuda_graph=false ;;
-  *) echo "usage: $0 tests|sim|train|tf32|profile|paper|quick|batch|headline|study|compare|learn|best|diag"; exit 2 ;;
+  *) echo "usage: $0 tests|mlflow|sim|train|tf32|profile|paper|quick|batch|headline|study|compare|learn|best|diag"; exit 2 ;;
 esac
