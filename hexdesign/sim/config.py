@@ -44,6 +44,10 @@ class TaskConfig:
                 raise ConfigError(f"{prefix}.{name}", f"must be positive, got {getattr(self, name)}")
 
 
+MOTOR_DISCRETIZATIONS = ("exact", "discrete_euler", "discrete_rk4")
+MOTOR_RESETS = ("n_min", "uniform_thrust")
+
+
 @dataclass
 class MotorConfig:
     """Rotor-speed dynamics. first_order: dn/dt = (u - n)/tau (tau_up when speeding up).
@@ -55,20 +59,140 @@ class MotorConfig:
     wn_rad_s: float = 40.0
     zeta: float = 0.9
     rate_limit_rps_per_s: float = 6000.0
+    # first_order only. exact: n += (u - n)(1 - exp(-dt/tau)). discrete_euler / discrete_rk4: Aerial Gym's
+    # use_discrete_approximation, dn/dt = (u - n)/(dt + tau) integrated by one Euler or one RK4 step (less responsive)
+    discretization: str = "exact"
+    reset: str = "n_min"  # speeds at an episode start: n_min, or uniform_thrust (each motor's thrust ~ U[T_min, T_max])
 
     def validate(self, prefix: str = "motor") -> None:
         if self.kind not in ("first_order", "second_order"):
             raise ConfigError(f"{prefix}.kind", f"must be 'first_order' or 'second_order', got '{self.kind}'")
+        if self.discretization not in MOTOR_DISCRETIZATIONS:
+            raise ConfigError(f"{prefix}.discretization", f"must be one of {', '.join(MOTOR_DISCRETIZATIONS)}, got '{self.discretization}'")
+        if self.reset not in MOTOR_RESETS:
+            raise ConfigError(f"{prefix}.reset", f"must be one of {', '.join(MOTOR_RESETS)}, got '{self.reset}'")
         for name in ("tau_up_s", "tau_down_s", "wn_rad_s", "rate_limit_rps_per_s"):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"{prefix}.{name}", f"must be positive, got {getattr(self, name)}")
+
+
+def _vec3(prefix: str, name: str, v, nonnegative: bool = True) -> None:
+    if len(v) != 3 or (nonnegative and min(v) < 0):
+        raise ConfigError(f"{prefix}.{name}", f"must be three {'non-negative ' if nonnegative else ''}numbers (body x, y, z), got {list(v)}")
+
+
+def _range(prefix: str, name: str, v, positive: bool = True) -> None:
+    if len(v) != 2 or v[0] > v[1] or (positive and v[0] <= 0):
+        raise ConfigError(f"{prefix}.{name}", f"must be [low, high] with {'0 < ' if positive else ''}low <= high, got {list(v)}")
+
+
+@dataclass
+class DampingConfig:
+    """PhysX rigid-body damping (what Isaac Gym's linear_damping / angular_damping set): after each step's
+    forces, v *= max(0, 1 - dt c) and w *= max(0, 1 - dt c_w) (PhysX bodyCoreComputeUnconstrainedVelocity)."""
+
+    linear_per_s: float = 0.0
+    angular_per_s: float = 0.0
+
+
+@dataclass
+class DragConfig:
+    """Aerodynamic drag along the body axes: F_b = -(linear v_b + quadratic |v_b| v_b) and
+    tau_b = -(angular_linear w + angular_quadratic |w| w), per axis, with v_b the body-frame velocity."""
+
+    linear_n_s_per_m: List[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    quadratic_n_s2_per_m2: List[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    angular_linear_nm_s: List[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    angular_quadratic_nm_s2: List[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+
+@dataclass
+class DisturbanceConfig:
+    """Random pushes: each step, with this probability per environment, a body-frame force and torque with
+    each component ~ U[-max, max] act for that step (Aerial Gym's apply_disturbance)."""
+
+    probability: float = 0.0
+    force_n: List[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    torque_nm: List[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+
+@dataclass
+class ObsNoiseConfig:
+    """Zero-mean Gaussian noise on what the policy sees (the state stays exact), sigma per group:
+    gate - position, attitude (a random rotation with this sigma per body axis), velocity, body rates."""
+
+    gate_m: float = 0.0
+    attitude_rad: float = 0.0
+    vel_mps: float = 0.0
+    rate_rad_s: float = 0.0
+
+
+@dataclass
+class RandomizationConfig:
+    """Domain randomization for training (paper §V): at every episode start each environment draws a scale
+    ~ U[low, high] per quantity and extra action latency ~ U{low..high} steps. [1, 1] and [0, 0]: off.
+    Measurement episodes of the evaluation always fly the nominal airframe."""
+
+    mass_scale: List[float] = field(default_factory=lambda: [1.0, 1.0])
+    inertia_scale: List[float] = field(default_factory=lambda: [1.0, 1.0])
+    k_f_scale: List[float] = field(default_factory=lambda: [1.0, 1.0])
+    c_q_scale: List[float] = field(default_factory=lambda: [1.0, 1.0])
+    motor_tau_scale: List[float] = field(default_factory=lambda: [1.0, 1.0])
+    latency_extra_steps: List[int] = field(default_factory=lambda: [0, 0])
+
+    SCALES = ("mass_scale", "inertia_scale", "k_f_scale", "c_q_scale", "motor_tau_scale")
+
+    @property
+    def scales_on(self) -> bool:
+        return any(list(getattr(self, n)) != [1.0, 1.0] for n in self.SCALES)
+
+    @property
+    def enabled(self) -> bool:
+        return self.scales_on or list(self.latency_extra_steps) != [0, 0]
 
 
 @dataclass
 class SimConfig:
     device: str = "cpu"  # "cpu" or "cuda" (or "cuda:N")
     dt_s: float = 0.01  # physics and control step: one physics step per action
-    max_body_rate_rad_s: float = 64.0  # body-rate magnitude clamp (Isaac Gym's default)
+    max_body_rate_rad_s: float = 64.0  # body-rate magnitude clamp (Isaac Gym's default; Aerial Gym's robots: 100)
     cuda_graph: bool = True  # replay the step as a CUDA graph on GPUs
     fast_math: bool = True  # CUDA approximate math in the step kernel (~10 % faster on an H100; CPU builds are exact)
     block_dim: int = 256  # CUDA threads per block of the step kernel
+    action_latency_steps: int = 0  # the motors receive the action of k control steps ago (per-environment ring buffer)
+    damping: DampingConfig = field(default_factory=DampingConfig)
+    drag: DragConfig = field(default_factory=DragConfig)
+    disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
+    obs_noise: ObsNoiseConfig = field(default_factory=ObsNoiseConfig)
+    randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
+
+    @property
+    def latency_slots(self) -> int:
+        """Slots of the per-environment action ring buffer: the largest latency + 1."""
+        return self.action_latency_steps + int(self.randomization.latency_extra_steps[1]) + 1
+
+    def validate(self, prefix: str = "sim") -> None:
+        if self.dt_s <= 0:
+            raise ConfigError(f"{prefix}.dt_s", f"must be positive, got {self.dt_s}")
+        if self.max_body_rate_rad_s <= 0:
+            raise ConfigError(f"{prefix}.max_body_rate_rad_s", f"must be positive, got {self.max_body_rate_rad_s}")
+        if self.action_latency_steps < 0:
+            raise ConfigError(f"{prefix}.action_latency_steps", f"must be >= 0, got {self.action_latency_steps}")
+        for name in ("linear_per_s", "angular_per_s"):
+            if getattr(self.damping, name) < 0:
+                raise ConfigError(f"{prefix}.damping.{name}", f"must be >= 0, got {getattr(self.damping, name)}")
+        for name in ("linear_n_s_per_m", "quadratic_n_s2_per_m2", "angular_linear_nm_s", "angular_quadratic_nm_s2"):
+            _vec3(f"{prefix}.drag", name, getattr(self.drag, name))
+        if not 0.0 <= self.disturbance.probability <= 1.0:
+            raise ConfigError(f"{prefix}.disturbance.probability", f"must be in [0, 1], got {self.disturbance.probability}")
+        for name in ("force_n", "torque_nm"):
+            _vec3(f"{prefix}.disturbance", name, getattr(self.disturbance, name))
+        for name in ("gate_m", "attitude_rad", "vel_mps", "rate_rad_s"):
+            if getattr(self.obs_noise, name) < 0:
+                raise ConfigError(f"{prefix}.obs_noise.{name}", f"must be >= 0, got {getattr(self.obs_noise, name)}")
+        r = self.randomization
+        for name in RandomizationConfig.SCALES:
+            _range(f"{prefix}.randomization", name, getattr(r, name))
+        _range(f"{prefix}.randomization", "latency_extra_steps", r.latency_extra_steps, positive=False)
+        if r.latency_extra_steps[0] < 0:
+            raise ConfigError(f"{prefix}.randomization.latency_extra_steps", f"must be >= 0, got {list(r.latency_extra_steps)}")

@@ -16,6 +16,13 @@ wp.set_module_options({"enable_backward": False})
 
 MOTOR_FIRST_ORDER = 0
 MOTOR_SECOND_ORDER = 1
+# first-order lag discretisations (hexdesign.sim.motor_model.lag_decay)
+LAG_EXACT = 0
+LAG_DISCRETE_EULER = 1
+LAG_DISCRETE_RK4 = 2
+N_DR_SCALES = 5  # mass, inertia, k_f, c_q, motor time constants
+
+vec5 = wp.types.vector(length=N_DR_SCALES, dtype=float)
 
 
 @wp.struct
@@ -35,6 +42,43 @@ class EnvState:
     crossed: wp.array(dtype=wp.int32)
     missed: wp.array(dtype=wp.int32)
     rng_state: wp.array(dtype=wp.uint32)
+    dr_scale: wp.array2d(dtype=float)  # (5, N) this episode's domain-randomization scales
+    latency: wp.array(dtype=wp.int32)  # this episode's action latency in steps
+    act_buf: wp.array2d(dtype=float)  # (slots * M, N) ring buffer of past actions (slots = 1 without latency)
+    act_head: wp.array(dtype=wp.int32)  # slot of the newest action
+
+
+@wp.struct
+class SimOptions:
+    """Options beyond the paper's model (conf/sim, conf/motor). Each is a uniform branch that is skipped
+    when off, so the common path reads and writes nothing more."""
+
+    lag: int  # LAG_*: first-order discretisation, used in-kernel only with randomized time constants
+    tau_up: float
+    tau_down: float
+    reset_uniform_thrust: int
+    lin_damp: float  # velocity multiplier per step max(0, 1 - dt c); 1: off
+    ang_damp: float
+    drag: int
+    drag_lin: wp.vec3
+    drag_quad: wp.vec3
+    drag_ang_lin: wp.vec3
+    drag_ang_quad: wp.vec3
+    dist_p: float  # 0: off
+    dist_force: wp.vec3
+    dist_torque: wp.vec3
+    noise: int
+    noise_gate: float
+    noise_att: float
+    noise_vel: float
+    noise_rate: float
+    latency_slots: int  # ring-buffer slots (largest latency + 1); 1: no latency
+    latency_base: int
+    dr_scales: int
+    dr_lo: vec5
+    dr_hi: vec5
+    dr_lat_lo: int
+    dr_lat_hi: int
 
 
 @wp.struct
@@ -102,6 +146,43 @@ def initial_state(rng: wp.uint32, r: InitRanges):
 
 
 @wp.func
+def lag_decay(dt: float, tau: float, lag: int):
+    """Per-step decay of the first-order lag (hexdesign.sim.motor_model.lag_decay)."""
+    if lag == LAG_EXACT:
+        return wp.exp(-dt / tau)
+    h = dt / (dt + tau)
+    if lag == LAG_DISCRETE_EULER:
+        return 1.0 - h
+    return 1.0 - h * (1.0 - h * (0.5 - h * (1.0 / 6.0 - h / 24.0)))
+
+
+@wp.func
+def start_motors(st: EnvState, i: int, lo: float, hi: float, opt: SimOptions, rng: wp.uint32, n_motors: int):
+    """An episode's motor state and per-episode draws: domain-randomization scales, latency, rotor speeds
+    (n_min, or thrust uniform in [T_min, T_max]) and a ring buffer filled with the action that holds them."""
+    if opt.dr_scales != 0:
+        for j in range(N_DR_SCALES):
+            st.dr_scale[j, i] = wp.randf(rng, opt.dr_lo[j], opt.dr_hi[j])
+    if opt.latency_slots > 1:
+        extra = opt.dr_lat_lo
+        if opt.dr_lat_hi > opt.dr_lat_lo:
+            extra = wp.min(opt.dr_lat_lo + int(wp.randf(rng) * float(opt.dr_lat_hi - opt.dr_lat_lo + 1)), opt.dr_lat_hi)
+        st.latency[i] = opt.latency_base + extra
+        st.act_head[i] = 0
+    for k in range(n_motors):
+        n = lo
+        if opt.reset_uniform_thrust != 0:
+            n = wp.sqrt(lo * lo + wp.randf(rng) * (hi * hi - lo * lo))
+        st.speed[k, i] = n
+        st.speed_rate[k, i] = 0.0
+        if opt.latency_slots > 1:
+            hold = 2.0 * (n - lo) / (hi - lo) - 1.0
+            for j in range(opt.latency_slots):
+                st.act_buf[j * n_motors + k, i] = hold
+    return rng
+
+
+@wp.func
 def store_motion(st: EnvState, i: int, p: wp.vec3, q: wp.quat, v: wp.vec3, w: wp.vec3, step_no: int):
     st.pos[i] = p
     st.quat[i] = q
@@ -134,6 +215,30 @@ def observe(s: wp.vec3, p: wp.vec3, q: wp.quat, v: wp.vec3, w: wp.vec3):
     return wp.vector(rel[0], rel[1], rel[2], R[0, 0], R[1, 0], R[2, 0], R[0, 1], R[1, 1], R[2, 1], v[0], v[1], v[2], w[0], w[1], w[2], length=15, dtype=float)
 
 
+@wp.func
+def observe_noisy(s: wp.vec3, p: wp.vec3, q: wp.quat, v: wp.vec3, w: wp.vec3, opt: SimOptions, rng: wp.uint32):
+    """observe() with Gaussian noise per group; the attitude seen is q * exp(delta / 2), delta ~ N(0, sigma^2 I)."""
+    delta = opt.noise_att * wp.vec3(wp.randn(rng), wp.randn(rng), wp.randn(rng))
+    angle = wp.length(delta)
+    qn = q
+    if angle > 0.0:
+        qn = q * wp.quat_from_axis_angle(delta / angle, angle)
+    sn = s + opt.noise_gate * wp.vec3(wp.randn(rng), wp.randn(rng), wp.randn(rng))
+    vn = v + opt.noise_vel * wp.vec3(wp.randn(rng), wp.randn(rng), wp.randn(rng))
+    wn = w + opt.noise_rate * wp.vec3(wp.randn(rng), wp.randn(rng), wp.randn(rng))
+    return observe(sn, p, qn, vn, wn), rng
+
+
+@wp.func
+def observe_with(s: wp.vec3, p: wp.vec3, q: wp.quat, v: wp.vec3, w: wp.vec3, opt: SimOptions, st: EnvState, i: int):
+    """The observation the policy sees: exact, or with sim.obs_noise (advancing the environment's random stream)."""
+    if opt.noise != 0:
+        o, rng = observe_noisy(s, p, q, v, w, opt, st.rng_state[i])
+        st.rng_state[i] = rng
+        return o
+    return observe(s, p, q, v, w)
+
+
 def _make_step_kernel(n_motors: int, fast_math: bool):
     @wp.kernel(module="unique", module_options={"enable_backward": False, "fast_math": fast_math})
     def step_kernel(
@@ -163,6 +268,7 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
         gate_half: float,
         gates: GateSampler,
         init: InitRanges,
+        opt: SimOptions,
         crash_tilt_cos: float,
         c_crash_min: float,
         curriculum: wp.array(dtype=float),  # [c], a device scalar so CUDA graphs stay valid as c changes
@@ -179,6 +285,7 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
         gate_event: wp.array(dtype=float),  # instantaneous task performance: crossed - 10 missed this step
         ep_crossed: wp.array(dtype=float),  # set when an episode ends: its counters
         ep_missed: wp.array(dtype=float),
+        disturbance: wp.array2d(dtype=float),  # (6, N) body-frame force and torque pushed this step (written when on)
     ):
         i = wp.tid()
         d = design_id[i]
@@ -191,6 +298,30 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
         w = st.omega[i]
         s = st.gate[i]
 
+        # --- this episode's airframe: nominal, or scaled by domain randomization
+        m_d = mass[d]
+        J = inertia[d]
+        Ji = inertia_inv[d]
+        kf = k_f[d]
+        cq = c_q[d]
+        dec_up = decay_up
+        dec_down = decay_down
+        if opt.dr_scales != 0:
+            m_d = m_d * st.dr_scale[0, i]
+            J = J * st.dr_scale[1, i]
+            Ji = Ji / st.dr_scale[1, i]
+            kf = kf * st.dr_scale[2, i]
+            cq = cq * st.dr_scale[3, i]
+            dec_up = lag_decay(dt, opt.tau_up * st.dr_scale[4, i], opt.lag)
+            dec_down = lag_decay(dt, opt.tau_down * st.dr_scale[4, i], opt.lag)
+        # action latency: write this action at head + 1 of the ring buffer, apply the one of `latency` steps ago
+        slot_new = 0
+        slot_old = 0
+        if opt.latency_slots > 1:
+            slot_new = (st.act_head[i] + 1) % opt.latency_slots
+            slot_old = (slot_new - st.latency[i] + opt.latency_slots) % opt.latency_slots
+            st.act_head[i] = slot_new
+
         # --- motors and wrench (body frame, about the centre of mass)
         force = wp.vec3(0.0)
         torque = wp.vec3(0.0)
@@ -198,12 +329,15 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
         hi = n_max[d]
         for k in range(wp.static(n_motors)):  # unrolled: the motor count is a compile-time constant
             a = wp.clamp(actions[k, i], -1.0, 1.0)
+            if opt.latency_slots > 1:
+                st.act_buf[slot_new * n_motors + k, i] = a
+                a = st.act_buf[slot_old * n_motors + k, i]
             cmd = lo + 0.5 * (a + 1.0) * (hi - lo)
             n = st.speed[k, i]
             if motor_kind == MOTOR_FIRST_ORDER:
-                decay = decay_down
+                decay = dec_down
                 if cmd > n:
-                    decay = decay_up
+                    decay = dec_up
                 n = cmd + (n - cmd) * decay
             else:
                 nd = st.speed_rate[k, i]
@@ -215,23 +349,45 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
                 st.speed_rate[k, i] = nd
             n = wp.clamp(n, lo, hi)
             st.speed[k, i] = n
-            thrust = k_f[d] * n * n
+            thrust = kf * n * n
             u = motor_axis[d, k]
             f = thrust * u
             force = force + f
-            torque = torque + wp.cross(motor_pos[d, k], f) - (motor_spin[d, k] * c_q[d] * thrust) * u
+            torque = torque + wp.cross(motor_pos[d, k], f) - (motor_spin[d, k] * cq * thrust) * u
+
+        # --- drag along the body axes and random pushes (body frame)
+        if opt.drag != 0:
+            vb = wp.quat_rotate_inv(q, v)
+            force = force - wp.cw_mul(opt.drag_lin, vb) - wp.cw_mul(opt.drag_quad, wp.cw_mul(wp.vec3(wp.abs(vb[0]), wp.abs(vb[1]), wp.abs(vb[2])), vb))
+            torque = torque - wp.cw_mul(opt.drag_ang_lin, w) - wp.cw_mul(opt.drag_ang_quad, wp.cw_mul(wp.vec3(wp.abs(w[0]), wp.abs(w[1]), wp.abs(w[2])), w))
+        if opt.dist_p > 0.0:
+            rng_d = st.rng_state[i]
+            push_f = wp.vec3(0.0)
+            push_t = wp.vec3(0.0)
+            if wp.randf(rng_d) < opt.dist_p:
+                push_f = wp.cw_mul(opt.dist_force, wp.vec3(wp.randf(rng_d, -1.0, 1.0), wp.randf(rng_d, -1.0, 1.0), wp.randf(rng_d, -1.0, 1.0)))
+                push_t = wp.cw_mul(opt.dist_torque, wp.vec3(wp.randf(rng_d, -1.0, 1.0), wp.randf(rng_d, -1.0, 1.0), wp.randf(rng_d, -1.0, 1.0)))
+            st.rng_state[i] = rng_d
+            force = force + push_f
+            torque = torque + push_t
+            for j in range(3):
+                disturbance[j, i] = push_f[j]
+                disturbance[3 + j, i] = push_t[j]
 
         # --- rigid body: midpoint rule for the body rates (the gyroscopic term makes explicit Euler
-        # gain energy), semi-implicit Euler for translation, exact rotation for the new body rate
-        J = inertia[d]
-        Ji = inertia_inv[d]
+        # gain energy), semi-implicit Euler for translation, exact rotation for the new body rate;
+        # PhysX-style damping of both velocities after the step's forces, before the rate clamp
         w_half = w + (0.5 * dt) * (Ji * (torque - wp.cross(w, J * w)))
         w = w + dt * (Ji * (torque - wp.cross(w_half, J * w_half)))
+        if opt.ang_damp != 1.0:
+            w = w * opt.ang_damp
         rate = wp.length(w)
         if rate > max_rate:
             w = w * (max_rate / rate)
-        acc = wp.quat_rotate(q, force) / mass[d] + wp.vec3(0.0, 0.0, -9.81)
+        acc = wp.quat_rotate(q, force) / m_d + wp.vec3(0.0, 0.0, -9.81)
         v = v + dt * acc
+        if opt.lin_damp != 1.0:
+            v = v * opt.lin_damp
         p = p0 + dt * v
         q = quat_rotate_exp(q, w, dt)
 
@@ -331,7 +487,7 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
             truncated[i] = wp.uint8(1)
 
         # observation of the post-step state (kept in final_obs for bootstrapping when the episode ends)
-        o = observe(s, p, q, v, w)
+        o = observe_with(s, p, q, v, w, opt, st, i)
 
         if term or trunc:
             for j in range(15):
@@ -340,17 +496,14 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
             ep_missed[i] = float(n_miss)
             # --- auto-reset: the paper's initial-state ranges; the first gate is at the world origin
             p, q, v, w, rng = initial_state(st.rng_state[i], init)
-            st.rng_state[i] = rng
+            st.rng_state[i] = start_motors(st, i, lo, hi, opt, rng, wp.static(n_motors))
             s = wp.vec3(0.0, 0.0, 0.0)
             s_prev = p
             best = wp.length(p - s)
             step_no = 0
             n_cross = 0
             n_miss = 0
-            for k in range(wp.static(n_motors)):  # unrolled: the motor count is a compile-time constant
-                st.speed[k, i] = n_min[d]
-                st.speed_rate[k, i] = 0.0
-            o = observe(s, p, q, v, w)
+            o = observe_with(s, p, q, v, w, opt, st, i)
 
         for j in range(15):
             obs[j, i] = o[j]
@@ -381,20 +534,20 @@ def reset_kernel(
     seed: int,
     design_id: wp.array(dtype=wp.int32),
     n_min: wp.array(dtype=float),
+    n_max: wp.array(dtype=float),
     init: InitRanges,
+    opt: SimOptions,
     st: EnvState,
     obs: wp.array2d(dtype=float),
 ):
     """Start every environment's first episode; seeds each environment's own random stream."""
     i = wp.tid()
     p, q, v, w, rng = initial_state(wp.rand_init(seed, i), init)
-    st.rng_state[i] = rng
+    d = design_id[i]
+    st.rng_state[i] = start_motors(st, i, n_min[d], n_max[d], opt, rng, st.speed.shape[0])
     s = wp.vec3(0.0, 0.0, 0.0)
     store_episode_state(st, i, p, q, v, w, s, p, wp.length(p - s), 0, 0, 0)
-    for k in range(st.speed.shape[0]):
-        st.speed[k, i] = n_min[design_id[i]]
-        st.speed_rate[k, i] = 0.0
-    o = observe(s, p, q, v, w)
+    o = observe_with(s, p, q, v, w, opt, st, i)
     for j in range(15):
         obs[j, i] = o[j]
 

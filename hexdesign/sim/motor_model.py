@@ -10,16 +10,41 @@ from array_api_compat import array_namespace
 from hexdesign.sim.config import MotorConfig
 
 
-def motor_step(n, nd, cmd, lo, hi, motor: MotorConfig, dt: float):
+def lag_decay(dt: float, tau, discretization: str, xp=math):
+    """Per-step decay d of the first-order lag, n <- u + (n - u) d, for a time constant tau (a float, or an
+    array with xp its namespace).
+
+    exact: d = exp(-dt/tau), the lag's exact solution over a step with the command held.
+    discrete_euler / discrete_rk4: Aerial Gym's use_discrete_approximation, dn/dt = (u - n)/(dt + tau), one
+    Euler step (d = 1 - h) or one classical RK4 step (d = 1 - h + h^2/2 - h^3/6 + h^4/24, what its four
+    stages give for a linear rate) with h = dt/(dt + tau): slower than the exact lag for the same tau.
+    """
+    if discretization == "exact":
+        return xp.exp(-dt / tau)
+    h = dt / (dt + tau)
+    if discretization == "discrete_euler":
+        return 1.0 - h
+    if discretization == "discrete_rk4":
+        return 1.0 - h * (1.0 - h * (0.5 - h * (1.0 / 6.0 - h / 24.0)))
+    raise ValueError(f"unknown motor discretization {discretization!r}")
+
+
+def motor_step(n, nd, cmd, lo, hi, motor: MotorConfig, dt: float, tau_scale=None):
     """One step of the rotor speeds n (rev/s) and their rates nd towards the commands cmd.
 
-    first_order: exact discretisation of dn/dt = (u - n)/tau (tau_up when u > n).
+    first_order: dn/dt = (u - n)/tau (tau_up when u > n), discretised as motor.discretization says
+    (lag_decay); tau_scale (per environment, (N, 1)) scales both time constants (domain randomization).
     second_order: semi-implicit Euler of n'' = wn^2 (u - n) - 2 zeta wn n' with |n'| <= rate limit;
     speeds are clamped to [lo, hi] and the rate is zeroed when a limit is hit.
     """
     xp = array_namespace(n)
     if motor.kind == "first_order":
-        decay = xp.where(cmd > n, math.exp(-dt / motor.tau_up_s), math.exp(-dt / motor.tau_down_s))
+        if tau_scale is None:
+            up, down = lag_decay(dt, motor.tau_up_s, motor.discretization), lag_decay(dt, motor.tau_down_s, motor.discretization)
+        else:
+            up = lag_decay(dt, motor.tau_up_s * tau_scale, motor.discretization, xp)
+            down = lag_decay(dt, motor.tau_down_s * tau_scale, motor.discretization, xp)
+        decay = xp.where(cmd > n, up, down)
         n = cmd + (n - cmd) * decay
     else:
         ndd = motor.wn_rad_s**2 * (cmd - n) - 2.0 * motor.zeta * motor.wn_rad_s * nd

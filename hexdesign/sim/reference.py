@@ -72,31 +72,118 @@ def initial_state(xp, rand, n, task: TaskConfig, like):
     return pos, quat, vel, omega
 
 
-def step(state: dict, params: dict, actions, task: TaskConfig, motor: MotorConfig, sim: SimConfig, c: float, rand):
-    """One control step for all environments; returns (new_state, outputs)."""
+def _normal(xp, rand, *shape):
+    """Standard normal draws from uniform ones (Box-Muller)."""
+    u = rand(2, *shape)
+    return xp.sqrt(-2.0 * xp.log(1.0 - u[0])) * xp.cos(2.0 * math.pi * u[1])
+
+
+def noisy_observe(xp, rand, gate, pos, quat, vel, omega, noise):
+    """observe() with sim.obs_noise: Gaussian noise per group; the attitude seen is q * exp(delta / 2)
+    with delta ~ N(0, sigma^2 I) in the body frame."""
+    n = pos.shape[0]
+    if noise.attitude_rad > 0:
+        delta = noise.attitude_rad * _normal(xp, rand, n, 3)
+        angle = _norm(xp, delta)
+        axis = delta / xp.maximum(angle, 1e-30)[:, None]
+        dq = xp.concat([axis * xp.sin(0.5 * angle)[:, None], xp.cos(0.5 * angle)[:, None]], axis=-1)
+        quat = _quat_mul(xp, quat, dq)
+    sigma = [noise.gate_m] * 3 + [0.0] * 6 + [noise.vel_mps] * 3 + [noise.rate_rad_s] * 3
+    sig = xp.asarray(sigma, dtype=pos.dtype, device=device_of(pos))
+    return observe(xp, gate, pos, quat, vel, omega) + sig * _normal(xp, rand, n, 15)
+
+
+def _any_noise(noise) -> bool:
+    return any(getattr(noise, k) > 0 for k in ("gate_m", "attitude_rad", "vel_mps", "rate_rad_s"))
+
+
+def reset_extras(xp, rand, n, m, lo, hi, motor: MotorConfig, sim: SimConfig, like):
+    """What an episode start draws besides the initial state: domain-randomization scales (N, 5: mass,
+    inertia, k_f, c_q, motor tau), the episode's latency, rotor speeds (N, M) and the action that holds them.
+    lo, hi: (N, 1) speed limits."""
+    r = sim.randomization
+    dev = device_of(like)
+    if r.scales_on:
+        lo_s = xp.asarray([getattr(r, k)[0] for k in r.SCALES], dtype=like.dtype, device=dev)
+        hi_s = xp.asarray([getattr(r, k)[1] for k in r.SCALES], dtype=like.dtype, device=dev)
+        scale = lo_s + (hi_s - lo_s) * rand(n, 5)
+    else:
+        scale = xp.ones((n, 5), dtype=like.dtype, device=dev)
+    a, b = r.latency_extra_steps
+    extra = xp.floor(a + (b - a + 1) * rand(n)) if b > a else xp.full((n,), float(a), dtype=like.dtype, device=dev)
+    latency = sim.action_latency_steps + xp.astype(xp.minimum(extra, float(b)), xp.int64)
+    lo_m, hi_m = lo * xp.ones((n, m), dtype=like.dtype, device=dev), hi * xp.ones((n, m), dtype=like.dtype, device=dev)
+    if motor.reset == "uniform_thrust":  # thrust k_f n^2 uniform in [k_f lo^2, k_f hi^2]
+        speed = xp.sqrt(lo_m * lo_m + rand(n, m) * (hi_m * hi_m - lo_m * lo_m))
+    else:
+        speed = lo_m
+    hold = 2.0 * (speed - lo_m) / (hi_m - lo_m) - 1.0
+    return scale, latency, speed, hold
+
+
+def step(state: dict, params: dict, actions, task: TaskConfig, motor: MotorConfig, sim: SimConfig, c: float, rand, draws: dict | None = None):
+    """One control step for all environments; returns (new_state, outputs).
+
+    draws may hold the kernel's own random draws to replay them: "disturbance" (N, 6), the body-frame
+    force and torque applied this step. Options that are off draw nothing."""
     xp = array_namespace(actions)
     did = state["design_id"]
     g = {k: v[did] for k, v in params.items()}  # per-environment airframe parameters
     dt = sim.dt_s
     n_env = actions.shape[0]
+    dev = device_of(actions)
     lo, hi = g["n_min"][:, None], g["n_max"][:, None]
-    cmd = lo + 0.5 * (xp.clip(actions, -1.0, 1.0) + 1.0) * (hi - lo)
-    n, nd = motor_step(state["speed"], state["speed_rate"], cmd, lo, hi, motor, dt)
-    thrust = g["k_f"][:, None] * n * n
+    a = xp.clip(actions, -1.0, 1.0)
+    cap = sim.latency_slots
+    if cap > 1:  # ring buffer: write this action at head + 1, apply the one written latency steps ago
+        slots = xp.arange(cap, device=dev)[None, :]
+        head = (state["act_head"] + 1) % cap
+        buf = xp.where((slots == head[:, None])[..., None], a[:, None, :], state["act_buf"])
+        read = (head - state["latency"]) % cap
+        a = xp.sum(xp.where((slots == read[:, None])[..., None], buf, 0.0), axis=1)
+    dr = sim.randomization.scales_on
+    scale = state["dr_scale"] if dr else None
+    mass, J, Ji, k_f, c_q = g["mass"], g["inertia"], g["inertia_inv"], g["k_f"], g["c_q"]
+    if dr:
+        mass, k_f, c_q = mass * scale[:, 0], k_f * scale[:, 2], c_q * scale[:, 3]
+        J, Ji = J * scale[:, 1, None, None], Ji / scale[:, 1, None, None]
+    cmd = lo + 0.5 * (a + 1.0) * (hi - lo)
+    n, nd = motor_step(state["speed"], state["speed_rate"], cmd, lo, hi, motor, dt, tau_scale=scale[:, 4:5] if dr else None)
+    thrust = k_f[:, None] * n * n
     f = thrust[..., None] * g["motor_axis"]
     force = xp.sum(f, axis=1)
-    torque = xp.sum(_cross(xp, g["motor_pos"], f) - (g["motor_spin"] * g["c_q"][:, None] * thrust)[..., None] * g["motor_axis"], axis=1)
+    torque = xp.sum(_cross(xp, g["motor_pos"], f) - (g["motor_spin"] * c_q[:, None] * thrust)[..., None] * g["motor_axis"], axis=1)
 
     q, v, w, p0 = state["quat"], state["vel"], state["omega"], state["pos"]
-    J = g["inertia"]
-    Ji = g["inertia_inv"]
+    R0 = quat_to_matrix(xp, q)
+    dg = sim.drag
+    vec = lambda x: xp.asarray(list(x), dtype=force.dtype, device=dev)
+    if any(any(x) for x in (dg.linear_n_s_per_m, dg.quadratic_n_s2_per_m2, dg.angular_linear_nm_s, dg.angular_quadratic_nm_s2)):
+        vb = _matvec(xp, xp.permute_dims(R0, (0, 2, 1)), v)  # body-frame velocity
+        force = force - (vec(dg.linear_n_s_per_m) * vb + vec(dg.quadratic_n_s2_per_m2) * xp.abs(vb) * vb)
+        torque = torque - (vec(dg.angular_linear_nm_s) * w + vec(dg.angular_quadratic_nm_s2) * xp.abs(w) * w)
+    ds = sim.disturbance
+    disturbance = xp.zeros((n_env, 6), dtype=force.dtype, device=dev)
+    if ds.probability > 0:
+        if draws is not None and "disturbance" in draws:
+            disturbance = draws["disturbance"]
+        else:
+            u = rand(n_env, 7)
+            on = (u[:, :1] < ds.probability)
+            disturbance = xp.where(on, (2.0 * u[:, 1:] - 1.0) * vec(list(ds.force_n) + list(ds.torque_nm)), 0.0)
+        force, torque = force + disturbance[:, :3], torque + disturbance[:, 3:]
+
     w_half = w + 0.5 * dt * _matvec(xp, Ji, torque - _cross(xp, w, _matvec(xp, J, w)))
     w = w + dt * _matvec(xp, Ji, torque - _cross(xp, w_half, _matvec(xp, J, w_half)))
+    if sim.damping.angular_per_s > 0:  # PhysX: w *= max(0, 1 - dt c), before its velocity clamp
+        w = w * max(0.0, 1.0 - dt * sim.damping.angular_per_s)
     rate = _norm(xp, w)
     w = w * xp.where(rate > sim.max_body_rate_rad_s, sim.max_body_rate_rad_s / xp.maximum(rate, 1e-30), 1.0)[:, None]
-    acc = _matvec(xp, quat_to_matrix(xp, q), force) / g["mass"][:, None]
-    acc = acc + xp.asarray([0.0, 0.0, -9.81], dtype=acc.dtype, device=device_of(acc))
+    acc = _matvec(xp, R0, force) / mass[:, None]
+    acc = acc + xp.asarray([0.0, 0.0, -9.81], dtype=acc.dtype, device=dev)
     v = v + dt * acc
+    if sim.damping.linear_per_s > 0:
+        v = v * max(0.0, 1.0 - dt * sim.damping.linear_per_s)
     p = p0 + dt * v
     angle = _norm(xp, w) * dt
     axis = w / xp.maximum(_norm(xp, w), 1e-30)[:, None]
@@ -164,7 +251,9 @@ def step(state: dict, params: dict, actions, task: TaskConfig, motor: MotorConfi
     term = n_crash > 0
     trunc = ~term & (steps >= int(round(task.episode_s / sim.dt_s)))
     done = term | trunc
-    obs_final = observe(xp, s, p, q, v, w)
+    noise = sim.obs_noise if _any_noise(sim.obs_noise) else None
+    see = (lambda *x: noisy_observe(xp, rand, *x, noise)) if noise else (lambda *x: observe(xp, *x))
+    obs_final = see(s, p, q, v, w)
 
     # auto-reset of finished environments
     rp, rq, rv, rw = initial_state(xp, rand, n_env, task, p)
@@ -174,14 +263,24 @@ def step(state: dict, params: dict, actions, task: TaskConfig, motor: MotorConfi
     s = xp.where(sel, xp.zeros_like(s), s)
     best = xp.where(done, _norm(xp, p - s), best)
     zero_i = xp.zeros_like(steps)
+    r_scale, r_latency, r_speed, r_hold = reset_extras(xp, rand, n_env, n.shape[1], lo, hi, motor, sim, p)
     new = {
         "design_id": did, "pos": p, "quat": q, "vel": v, "omega": w,
-        "speed": xp.where(sel, lo, n), "speed_rate": xp.where(sel, 0.0, nd),
+        "speed": xp.where(sel, r_speed, n), "speed_rate": xp.where(sel, 0.0, nd),
         "gate": s, "gate_prev": s_prev, "d_best": best, "steps": xp.where(done, zero_i, steps),
         "crossed": xp.where(done, zero_i, n_cross), "missed": xp.where(done, zero_i, n_miss),
     }
+    if "dr_scale" in state:
+        new["dr_scale"] = xp.where(sel, r_scale, state["dr_scale"]) if sim.randomization.scales_on else state["dr_scale"]
+        new["latency"] = xp.where(done, xp.astype(r_latency, state["latency"].dtype), state["latency"])
+    if cap > 1:
+        new["act_buf"] = xp.where(sel[..., None], r_hold[:, None, :], buf)
+        new["act_head"] = xp.where(done, xp.zeros_like(head), head)
+    elif "act_buf" in state:
+        new["act_buf"], new["act_head"] = state["act_buf"], state["act_head"]
     out = {
-        "obs": observe(xp, s, p, q, v, w), "final_obs": obs_final, "reward": r, "terminated": term, "truncated": trunc,
+        "obs": see(s, p, q, v, w), "final_obs": obs_final, "reward": r, "terminated": term, "truncated": trunc,
         "gate_event": inst, "ep_crossed": xp.astype(n_cross, p.dtype), "ep_missed": xp.astype(n_miss, p.dtype),
+        "disturbance": disturbance,
     }
     return new, out

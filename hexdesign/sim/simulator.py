@@ -8,7 +8,7 @@ replays a captured graph.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
@@ -16,7 +16,8 @@ import warp as wp
 
 from hexdesign.design.airframe import Airframe
 from hexdesign.sim import kernels
-from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
+from hexdesign.sim.config import MotorConfig, RandomizationConfig, SimConfig, TaskConfig
+from hexdesign.sim.motor_model import lag_decay
 
 OBS_DIM = 15
 
@@ -73,10 +74,16 @@ class Simulator:
         motor: MotorConfig,
         sim: SimConfig,
         seed: int = 0,
+        domain_randomization: bool = True,
     ):
+        """domain_randomization False flies the nominal airframe whatever sim.randomization says (the
+        evaluation's measurement episodes); True applies it (training)."""
         init_warp()
         task.validate()
         motor.validate()
+        sim.validate()
+        if not domain_randomization and sim.randomization.enabled:
+            sim = replace(sim, randomization=RandomizationConfig())
         self.task, self.motor, self.cfg = task, motor, sim
         self.device = torch.device(sim.device)
         if self.device.type == "cuda" and self.device.index is None:
@@ -120,6 +127,15 @@ class Simulator:
         self.crossed = self._t(n, dtype=torch.int32)
         self.missed = self._t(n, dtype=torch.int32)
         self.rng_state = self._t(n, dtype=torch.int32)  # viewed as uint32 by warp
+        # per-episode options (read by the kernel only when on): domain-randomization scales (mass, inertia,
+        # k_f, c_q, motor tau), action latency and its ring buffer of past actions, exposed as (N, ...) views
+        self.latency_slots = self.cfg.latency_slots
+        self._dr_scale = torch.ones(kernels.N_DR_SCALES, n, device=dev)
+        self.dr_scale = self._dr_scale.T
+        self.latency = self._t(n, dtype=torch.int32)
+        self._act_buf = self._t(self.latency_slots * m, n)
+        self.act_buf = self._act_buf.T.reshape(n, self.latency_slots, m)
+        self.act_head = self._t(n, dtype=torch.int32)
         # exchange buffers
         self._actions = self._t(m, n)
         self._obs, self._final_obs = self._t(OBS_DIM, n), self._t(OBS_DIM, n)
@@ -129,6 +145,8 @@ class Simulator:
         self.truncated = self._t(n, dtype=torch.uint8)
         self.gate_event = self._t(n)
         self.ep_crossed, self.ep_missed = self._t(n), self._t(n)
+        self._disturbance = self._t(6, n)  # body-frame force and torque pushed in the last step (sim.disturbance)
+        self.disturbance = self._disturbance.T
         self.curriculum = self._t(1)
         self._wp = {k: self._view(v, k) for k, v in self._buffers().items()}
         self._structs()
@@ -136,8 +154,8 @@ class Simulator:
     def _buffers(self) -> dict:
         names = ["pos", "quat", "vel", "omega", "speed", "speed_rate", "gate", "gate_prev", "d_best", "steps", "crossed",
                  "missed", "rng_state", "actions", "obs", "final_obs", "reward", "terminated", "truncated", "gate_event",
-                 "ep_crossed", "ep_missed", "curriculum", "design_id"]
-        transposed = {"speed", "speed_rate", "actions", "obs", "final_obs"}
+                 "ep_crossed", "ep_missed", "curriculum", "design_id", "dr_scale", "latency", "act_buf", "act_head", "disturbance"]
+        transposed = {"speed", "speed_rate", "actions", "obs", "final_obs", "dr_scale", "act_buf", "disturbance"}
         return {**{k: getattr(self, "_" + k if k in transposed else k) for k in names}, **self.params}
 
     _VEC = {"pos": wp.vec3, "vel": wp.vec3, "omega": wp.vec3, "gate": wp.vec3, "gate_prev": wp.vec3, "quat": wp.quat,
@@ -149,7 +167,8 @@ class Simulator:
         return wp.from_torch(t, dtype=self._VEC.get(name))
 
     # ------------------------------------------------------------------ launches
-    STATE = ["pos", "quat", "vel", "omega", "speed", "speed_rate", "gate", "gate_prev", "d_best", "steps", "crossed", "missed", "rng_state"]
+    STATE = ["pos", "quat", "vel", "omega", "speed", "speed_rate", "gate", "gate_prev", "d_best", "steps", "crossed", "missed", "rng_state",
+             "dr_scale", "latency", "act_buf", "act_head"]
 
     def _structs(self) -> None:
         """The warp structs the kernels take: state arrays, initial-state ranges, the gate sampler."""
@@ -165,11 +184,37 @@ class Simulator:
         g.spacing, g.jump_p = t.gate_spacing_m, t.jump_probability
         (g.lat_lo, g.lat_hi), (g.ver_lo, g.ver_hi) = t.lateral_m, t.vertical_m
         (g.jlat_lo, g.jlat_hi), (g.jver_lo, g.jver_hi) = t.jump_lateral_m, t.jump_vertical_m
+        self._opt = self._options()
+
+    def _options(self) -> "kernels.SimOptions":
+        """The kernels' SimOptions from conf/sim and conf/motor (every option off by default)."""
+        c, mo, o = self.cfg, self.motor, kernels.SimOptions()
+        o.lag = {"exact": kernels.LAG_EXACT, "discrete_euler": kernels.LAG_DISCRETE_EULER, "discrete_rk4": kernels.LAG_DISCRETE_RK4}[mo.discretization]
+        o.tau_up, o.tau_down = mo.tau_up_s, mo.tau_down_s
+        o.reset_uniform_thrust = int(mo.reset == "uniform_thrust")
+        o.lin_damp = max(0.0, 1.0 - c.dt_s * c.damping.linear_per_s)
+        o.ang_damp = max(0.0, 1.0 - c.dt_s * c.damping.angular_per_s)
+        dg = c.drag
+        o.drag = int(any(any(x) for x in (dg.linear_n_s_per_m, dg.quadratic_n_s2_per_m2, dg.angular_linear_nm_s, dg.angular_quadratic_nm_s2)))
+        o.drag_lin, o.drag_quad = wp.vec3(*dg.linear_n_s_per_m), wp.vec3(*dg.quadratic_n_s2_per_m2)
+        o.drag_ang_lin, o.drag_ang_quad = wp.vec3(*dg.angular_linear_nm_s), wp.vec3(*dg.angular_quadratic_nm_s2)
+        o.dist_p = c.disturbance.probability
+        o.dist_force, o.dist_torque = wp.vec3(*c.disturbance.force_n), wp.vec3(*c.disturbance.torque_nm)
+        nz = c.obs_noise
+        o.noise_gate, o.noise_att, o.noise_vel, o.noise_rate = nz.gate_m, nz.attitude_rad, nz.vel_mps, nz.rate_rad_s
+        o.noise = int(max(nz.gate_m, nz.attitude_rad, nz.vel_mps, nz.rate_rad_s) > 0)
+        o.latency_slots, o.latency_base = self.latency_slots, c.action_latency_steps
+        r = c.randomization
+        o.dr_scales = int(r.scales_on)
+        o.dr_lo = kernels.vec5(*[getattr(r, k)[0] for k in r.SCALES])
+        o.dr_hi = kernels.vec5(*[getattr(r, k)[1] for k in r.SCALES])
+        o.dr_lat_lo, o.dr_lat_hi = int(r.latency_extra_steps[0]), int(r.latency_extra_steps[1])
+        return o
 
     def reset(self, seed: int = 0) -> torch.Tensor:
         w = self._wp
         wp.launch(kernels.reset_kernel, dim=self.num_envs, device=self.wp_device,
-                  inputs=[int(seed), w["design_id"], w["n_min"], self._init, self._state, w["obs"]])
+                  inputs=[int(seed), w["design_id"], w["n_min"], w["n_max"], self._init, self._opt, self._state, w["obs"]])
         return self.obs
 
     def stagger_episodes(self, seed: int = 0) -> None:
@@ -192,10 +237,11 @@ class Simulator:
             w["design_id"], w["motor_pos"], w["motor_axis"], w["motor_spin"], w["mass"], w["inertia"], w["inertia_inv"],
             w["k_f"], w["c_q"], w["n_min"], w["n_max"],
             kernels.MOTOR_FIRST_ORDER if mo.kind == "first_order" else kernels.MOTOR_SECOND_ORDER,
-            math.exp(-self.cfg.dt_s / mo.tau_up_s), math.exp(-self.cfg.dt_s / mo.tau_down_s), mo.wn_rad_s, mo.zeta, mo.rate_limit_rps_per_s,
-            self.cfg.dt_s, self.cfg.max_body_rate_rad_s, self.episode_steps, 0.5 * t.gate_size_m, self._gates, self._init,
+            lag_decay(self.cfg.dt_s, mo.tau_up_s, mo.discretization), lag_decay(self.cfg.dt_s, mo.tau_down_s, mo.discretization),
+            mo.wn_rad_s, mo.zeta, mo.rate_limit_rps_per_s,
+            self.cfg.dt_s, self.cfg.max_body_rate_rad_s, self.episode_steps, 0.5 * t.gate_size_m, self._gates, self._init, self._opt,
             math.cos(math.radians(t.crash_tilt_deg)), t.c_crash_min, w["curriculum"], w["actions"], self._state, w["obs"], w["final_obs"], w["reward"], w["terminated"], w["truncated"], w["gate_event"],
-            w["ep_crossed"], w["ep_missed"],
+            w["ep_crossed"], w["ep_missed"], w["disturbance"],
         ]
 
     def _launch_step(self, stream=None) -> None:
