@@ -9,7 +9,8 @@ from hexdesign.design.poses import MotorLayout
 from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
 from hexdesign.sim.simulator import Simulator
 
-STATE = ["design_id", "pos", "quat", "vel", "omega", "speed", "speed_rate", "gate", "gate_prev", "d_best", "steps", "crossed", "missed"]
+STATE = ["design_id", "pos", "quat", "vel", "omega", "speed", "speed_rate", "gate", "gate_prev", "d_best", "steps", "crossed", "missed",
+         "dr_scale", "latency", "act_buf", "act_head"]
 
 
 def random_airframe(rng, n_motors=6, name="rand") -> Airframe:

@@ -145,9 +145,9 @@ def test_several_airframes_train_together_and_each_keeps_its_own_best(design_of,
     sims = []
     orig_sim = ev._sim
 
-    def spy_sim(run_airframes, envs, seed):
+    def spy_sim(run_airframes, envs, seed, training):
         sims.append([a.name for a in run_airframes])
-        return orig_sim(run_airframes, envs, seed)
+        return orig_sim(run_airframes, envs, seed, training)
 
     def fake_measure(run_airframes, model, episodes, seed):
         if episodes == proto.ranking_episodes:

@@ -135,7 +135,7 @@ def main(dcfg: DictConfig) -> None:
         if t.repeat == 0 and t.variant == cfg.variants[0] and t.train_task == first_task and t.policy is not None:
             ev = make_evaluator(tasks[first_task], None)
             model = ActorCritic.from_states([t.policy]).to(cfg.sim.device)
-            trajectories[t.design] = record_trajectory(ev._sim([t.airframe], 1, seed=3), deterministic_policy(model, 5.0))
+            trajectories[t.design] = record_trajectory(ev._sim([t.airframe], 1, seed=3, training=False), deterministic_policy(model, 5.0))
     if trajectories:
         plot_trajectories(trajectories, tasks[first_task].gate_size_m, figs / "trajectories")
     poses = {n: pose_table(b.airframe.layout).to_dict(orient="records") for n, b in built.items()}

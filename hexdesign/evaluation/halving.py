@@ -56,16 +56,17 @@ class AirframeEvaluator:
         ppo.validate()
         self.task, self.motor, self.sim_cfg, self.ppo, self.protocol = task, motor, sim, ppo, protocol
 
-    def _sim(self, run_airframes: list, envs: int, seed: int) -> Simulator:
-        """A simulation with `envs` environments per run, each run on its own airframe."""
+    def _sim(self, run_airframes: list, envs: int, seed: int, training: bool) -> Simulator:
+        """A simulation with `envs` environments per run, each run on its own airframe. Only training
+        applies sim.randomization: ranking and final measurements fly the nominal airframe."""
         designs = list({id(a): a for a in run_airframes}.values())
         index = {id(a): i for i, a in enumerate(designs)}
         design_id = np.repeat([index[id(a)] for a in run_airframes], envs)
-        return Simulator(designs, design_id, self.task, self.motor, self.sim_cfg, seed=seed)
+        return Simulator(designs, design_id, self.task, self.motor, self.sim_cfg, seed=seed, domain_randomization=training)
 
     def measure_runs(self, run_airframes: list, model, episodes: int, seed: int) -> EpisodeStats:
         """Task performance of every run (model None: untrained zero actions) on its airframe."""
-        sim = self._sim(run_airframes, episodes, seed)
+        sim = self._sim(run_airframes, episodes, seed, training=False)
         m = run_airframes[0].n_motors
         act = (lambda o: torch.zeros(*o.shape[:2], m, device=o.device)) if model is None else deterministic_policy(model, self.ppo.obs_clip)
         return run_episodes(sim, len(run_airframes), act)
@@ -97,7 +98,7 @@ class AirframeEvaluator:
         records = {(j, s): {"seed": s, "epochs": 0, "task_performance": [], "kept": False} for j, s in zip(run_design, run_seed)}
         curves = {(j, s): [] for j, s in records}
         env_steps = {j: 0 for j in feasible}
-        trainer = BatchedPPO(self._sim([airframes[j] for j in run_design], cfg.envs_per_seed, p.first_seed), run_seed, cfg)
+        trainer = BatchedPPO(self._sim([airframes[j] for j in run_design], cfg.envs_per_seed, p.first_seed, training=True), run_seed, cfg)
         timings = {"training": 0.0, "rollout": 0.0, "update": 0.0, "ranking": 0.0, "final": 0.0}
         for stage, (epochs, keep) in enumerate(zip(p.epochs, p.keep)):
             t0 = time.perf_counter()
@@ -130,7 +131,7 @@ class AirframeEvaluator:
             timings["ranking"] += time.perf_counter() - t0
             if stage < len(p.epochs) - 1:
                 run_design, run_seed = [run_design[r] for r in survivors], [run_seed[r] for r in survivors]
-                trainer = trainer.select(survivors, self._sim([airframes[j] for j in run_design], cfg.envs_per_seed, p.first_seed + 100 * (stage + 1)))
+                trainer = trainer.select(survivors, self._sim([airframes[j] for j in run_design], cfg.envs_per_seed, p.first_seed + 100 * (stage + 1), training=True))
         best_runs = survivors  # one per airframe after the last stage (keep[-1] == 1), in design order
         t0 = time.perf_counter()
         best_model = trainer.model.select(torch.as_tensor(best_runs, device=trainer.device))
