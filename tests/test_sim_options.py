@@ -293,3 +293,26 @@ def test_bad_options_name_their_field_and_value(planar, field, kw, msg):
     with pytest.raises(ConfigError) as e:
         make_sim([planar], 1, **kw)
     assert e.value.field == field and msg in str(e.value)
+
+
+@pytest.mark.parametrize("preset", ["aerial_gym", "aerial_gym_disturbance", "aerial_gym_sim2real_noise"])
+def test_aerial_gym_presets_compose_and_fly(planar, preset):
+    import os
+
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from hexdesign.config import register_schemas
+
+    register_schemas()
+    conf = os.path.join(os.path.dirname(__file__), "..", "conf")
+    with initialize_config_dir(config_dir=os.path.abspath(conf), version_base=None):
+        cfg = OmegaConf.to_object(compose("evaluate", overrides=[f"sim={preset}", "motor=aerial_gym", "design=planar"]))
+    assert cfg.sim.max_body_rate_rad_s == 100.0 and cfg.sim.damping == DampingConfig(0.01, 0.01)
+    assert cfg.motor.discretization == "discrete_rk4" and cfg.motor.reset == "uniform_thrust" and cfg.motor.tau_up_s == 0.047
+    assert (cfg.sim.disturbance.probability == 0.02) == (preset == "aerial_gym_disturbance")
+    assert (cfg.sim.obs_noise.attitude_rad == pytest.approx(math.pi / 1032, rel=1e-4)) == (preset == "aerial_gym_sim2real_noise")
+    sim = make_sim([planar], 16, motor=cfg.motor, sim=cfg.sim)
+    for _ in range(5):
+        sim.step(hover(sim, planar).expand(16, 6))
+    assert torch.isfinite(sim.obs).all()
