@@ -11,7 +11,7 @@ import pytest
 
 from hexdesign.design.build import design_layout
 from hexdesign.design.mass import arm_lengths
-from hexdesign.studies.compare import scaled_task, smoothing_table, summary_table
+from hexdesign.studies.compare import SensitivityConfig, Trained, compare_table, scaled_airframe, scaled_task, smoothing_table, summary_table, train_all
 from hexdesign.sim.config import TaskConfig
 
 
@@ -47,6 +47,57 @@ def test_smoothing_table_gives_the_relative_drop():
 def test_scaled_tasks_scale_scalars_and_both_ends_of_ranges():
     t = scaled_task(TaskConfig(), "jump_lateral_m", 1.25)
     assert t.jump_lateral_m == pytest.approx([0.625, 0.875]) and scaled_task(TaskConfig(), "jump_probability", 1.25).jump_probability == pytest.approx(0.0625)
+
+
+def test_airframe_sensitivity_measures_every_variant_on_the_same_scaled_airframes(design_of, constants):
+    """Variants (e.g. default and default+dr) reach the evaluator by name for training; the sensitivity rows
+    airframe.<field> measure every trained policy on the same airframes with that field scaled."""
+    from dataclasses import replace
+
+    import torch
+
+    from hexdesign.design.build import build_airframe
+    from hexdesign.evaluation.halving import EvaluationResult
+    from hexdesign.evaluation.performance import EpisodeStats
+    from hexdesign.sim.config import SimConfig
+
+    af = build_airframe(design_of("planar"), constants).airframe
+    assert scaled_airframe(af, "mass", 1.2).mass == pytest.approx(1.2 * af.mass) and scaled_airframe(af, "mass", 1.2).k_f == af.k_f
+    np.testing.assert_allclose(scaled_airframe(af, "inertia", 0.9).inertia, 0.9 * af.inertia)
+    with pytest.raises(ValueError):
+        scaled_airframe(af, "arm_length", 1.1)
+    seen, measured = [], []
+
+    class FakeEvaluator:
+        def __init__(self, variant):
+            self.variant = variant
+            self.sim_cfg = SimConfig()
+
+        def evaluate_many(self, afs, progress=None, seed_offsets=None):
+            seen.append(self.variant)
+            return [EvaluationResult(task_performance=1.0, policy=None) for _ in afs]
+
+        def measure_runs(self, afs, model, episodes, seed):
+            measured.append([a.mass for a in afs])
+            v = torch.tensor([a.mass for a in afs])
+            return EpisodeStats(v, v, v * 0, v * 0, episodes)
+
+    trained = train_all({"planar": af}, {"task_b": TaskConfig()}, {"default": None, "default+dr": None},
+                        lambda task, ppo, variant=None: FakeEvaluator(variant), repeats=1)
+    assert seen == ["default", "default+dr"]
+    trained = [replace(t, policy={"fake": True}) for t in trained]
+    import hexdesign.studies.compare as cmp
+
+    orig = cmp.ActorCritic.from_states
+    cmp.ActorCritic.from_states = staticmethod(lambda states: torch.nn.Linear(1, 1))
+    try:
+        df = compare_table(trained, {"task_b": TaskConfig()}, lambda task, ppo, variant=None: FakeEvaluator(variant), 8, False,
+                           SensitivityConfig(fields=[], scales=[1.0, 1.25], airframe_fields=["mass"]))
+    finally:
+        cmp.ActorCritic.from_states = orig
+    rows = df[df.field == "airframe.mass"]
+    assert sorted(rows.variant) == ["default", "default+dr"] and np.allclose(rows.task_performance, 1.25 * af.mass)
+    assert measured == [[1.25 * af.mass], [1.25 * af.mass]]  # each variant's policy on the same scaled airframe
 
 
 def test_each_figure_draws_from_a_tiny_fixture(tmp_path, design_of, constants):

@@ -3,7 +3,7 @@ evaluation, sensitivity to task variations, figures; tables to CSV/Markdown, eve
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import List, Optional
 
@@ -24,7 +24,9 @@ from hexdesign.evaluation.halving import AirframeEvaluator
 from hexdesign.evaluation.performance import deterministic_policy, record_trajectory
 from hexdesign.rl.config import PPOConfig
 from hexdesign.rl.networks import ActorCritic
-from hexdesign.studies.compare import SensitivityConfig, compare_table, smoothing_table, summary_table, train_all
+from hexdesign.sim.config import RandomizationConfig
+from hexdesign.studies.compare import (AIRFRAME_FIELDS, RANDOMIZED_SUFFIX, SensitivityConfig, compare_table, smoothing_table,
+                                       summary_table, train_all)
 from hexdesign.studies.poses import pose_table
 from hexdesign.tracking.config import TrackingConfig
 from hexdesign.viz.airframe import plot_envelopes, render_airframe
@@ -49,7 +51,7 @@ class CompareConfig(PhysicsSetup):
     baselines: List[str] = field(default_factory=lambda: ["planar", "franchi", "shen", "rajappa"])
     match_arm_length: bool = True  # baselines at the optimized design's mean arm length (the paper's matching)
     tasks: List[str] = field(default_factory=lambda: ["task_b"])
-    variants: List[str] = field(default_factory=lambda: ["default"])  # ppo configs, e.g. [default, smooth]
+    variants: List[str] = field(default_factory=lambda: ["default"])  # ppo configs, e.g. [default, smooth]; <ppo>+dr trains with sim.randomization
     ppo_overrides: List[str] = field(default_factory=list)  # applied to every variant, e.g. [envs_per_seed=512]
     repeats: int = 8
     cross_task: bool = True
@@ -105,8 +107,15 @@ def main(dcfg: DictConfig) -> None:
     built, target_arm = build_designs(cfg)
     airframes = {n: b.airframe for n, b in built.items()}
     tasks = {n: load("task", n) for n in cfg.tasks}
-    variants = {n: load("ppo", n, cfg.ppo_overrides) for n in cfg.variants}
-    make_evaluator = lambda task, ppo: AirframeEvaluator(task, cfg.motor, cfg.sim, ppo or PPOConfig(), cfg.evaluation)
+    variants = {n: load("ppo", n.removesuffix(RANDOMIZED_SUFFIX), cfg.ppo_overrides) for n in cfg.variants}
+    if any(n.endswith(RANDOMIZED_SUFFIX) for n in cfg.variants) and not cfg.sim.randomization.enabled:
+        raise ConfigError("compare.variants", f"{cfg.variants} asks for training with domain randomization ({RANDOMIZED_SUFFIX}) but sim.randomization is off")
+    bad = [f for f in cfg.sensitivity.airframe_fields if f not in AIRFRAME_FIELDS]
+    if bad:
+        raise ConfigError("compare.sensitivity.airframe_fields", f"{bad} are not among {list(AIRFRAME_FIELDS)}")
+    nominal = replace(cfg.sim, randomization=RandomizationConfig())  # variants without +dr train the nominal airframe
+    make_evaluator = lambda task, ppo, variant="": AirframeEvaluator(task, cfg.motor, cfg.sim if variant.endswith(RANDOMIZED_SUFFIX) else nominal,
+                                                                     ppo or PPOConfig(), cfg.evaluation)
     total = len(variants) * len(tasks) * sum(cfg.evaluation.epochs)
     with tqdm(total=total, desc=f"compare {cfg.name}", unit="epoch", dynamic_ncols=True) as bar:
         trained = train_all(airframes, tasks, variants, make_evaluator, cfg.repeats, progress=lambda tr, st: bar.update(1))

@@ -17,17 +17,30 @@ from hexdesign.sim.config import TaskConfig
 
 @dataclass
 class SensitivityConfig:
-    """Re-evaluate the policies trained on `task` with each field scaled by every factor."""
+    """Re-evaluate the policies trained on `task` with each field scaled by every factor: task fields, and
+    airframe fields (mass, inertia, k_f, c_q: the same scaled airframes for every variant, e.g. trained
+    with and without domain randomization; rows named airframe.<field>)."""
 
     enabled: bool = True
     task: str = "task_b"
     fields: List[str] = field(default_factory=lambda: ["jump_probability", "jump_lateral_m", "jump_vertical_m"])
     scales: List[float] = field(default_factory=lambda: [1.0, 1.05, 1.10, 1.15, 1.20, 1.25])
+    airframe_fields: List[str] = field(default_factory=list)
+
+
+AIRFRAME_FIELDS = ("mass", "inertia", "k_f", "c_q")
+RANDOMIZED_SUFFIX = "+dr"  # a variant <ppo>+dr trains with sim.randomization; the others train the nominal airframe
 
 
 def scaled_task(task: TaskConfig, name: str, scale: float) -> TaskConfig:
     v = getattr(task, name)
     return replace(task, **{name: [x * scale for x in v] if isinstance(v, (list, tuple)) else v * scale})
+
+
+def scaled_airframe(af: Airframe, name: str, scale: float) -> Airframe:
+    if name not in AIRFRAME_FIELDS:
+        raise ValueError(f"airframe field {name!r} is not one of {AIRFRAME_FIELDS}")
+    return replace(af, **{name: getattr(af, name) * scale})
 
 
 @dataclass
@@ -47,7 +60,7 @@ def train_all(designs: dict, tasks: dict, variants: dict, make_evaluator, repeat
     names = list(designs)
     for vname in variants:
         for tname, task in tasks.items():
-            ev = make_evaluator(task, variants[vname])
+            ev = make_evaluator(task, variants[vname], vname)
             afs = [designs[n] for n in names for _ in range(repeats)]
             offsets = [1000 * r for _ in names for r in range(repeats)]
             results = ev.evaluate_many(afs, progress, seed_offsets=offsets)
@@ -100,6 +113,13 @@ def compare_table(trained: list[Trained], tasks: dict, make_evaluator, episodes:
                         continue
                     ok, st = evaluate_policies(group, scaled_task(tasks[train_task], fld, scale), make_evaluator, episodes, seed=11)
                     rows += _rows(ok, st, train_task, fld, scale)
+            for fld in sensitivity.airframe_fields:
+                for scale in sensitivity.scales:
+                    if scale == 1.0:
+                        continue
+                    scaled = [replace(t, airframe=scaled_airframe(t.airframe, fld, scale)) for t in group]
+                    ok, st = evaluate_policies(scaled, tasks[train_task], make_evaluator, episodes, seed=11)
+                    rows += _rows(ok, st, train_task, f"airframe.{fld}", scale)
     return pd.DataFrame(rows)
 
 
