@@ -28,6 +28,6 @@ model = ActorCritic.from_states([state])
 st = ev.measure(af, model, 1, episodes, seed=seed)
 print(f"task performance {float(st.task_performance[0]):.2f}, crossed {float(st.gates_crossed[0]):.2f}, "
       f"missed {float(st.gates_missed[0]):.3f}, crash rate {float(st.crash_rate[0]):.3f} ({episodes} episodes, seed {seed})")
-tr = record_trajectory(ev._sim([af], 1, seed=3), deterministic_policy(model, state.get("obs_clip", 5.0)))
+tr = record_trajectory(ev._sim([af], 1, seed=3, training=False), deterministic_policy(model, state.get("obs_clip", 5.0)))
 print(f"one episode: {len(tr['pos'])} steps, {int((tr['events'] > 0).sum())} crossed, {int((tr['events'] < 0).sum())} missed")
 print("wrote", plot_trajectories({f"{design} ({Path(path).name}, seed {state.get('seed')})": tr}, c.task.gate_size_m, out))
