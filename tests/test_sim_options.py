@@ -316,3 +316,26 @@ def test_aerial_gym_presets_compose_and_fly(planar, preset):
     for _ in range(5):
         sim.step(hover(sim, planar).expand(16, 6))
     assert torch.isfinite(sim.obs).all()
+
+
+def test_calibration_table_sets_each_setting_beside_the_paper(tmp_path):
+    """docs/diagnostics/calibrate.py's table from finished settings (the GPU study's output), and its
+    override merging (later wins, Hydra refuses duplicates)."""
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("calibrate", Path(__file__).parents[1] / "docs" / "diagnostics" / "calibrate.py")
+    cal = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(cal)
+    assert cal.merged(cal.BASE, ["evaluation=paper", "motor=aerial_gym"]) == ["task=task_b", "evaluation=paper", "sim.device=cuda", "motor=aerial_gym"]
+    (tmp_path / "calibration").mkdir()
+    for name, (p, f) in {"aerial_gym": (24.0, 27.0), "ours": (30.0, 33.0)}.items():
+        rows = [{"setting": name, "overrides": " ".join(cal.SETTINGS[name]), "design": d, "task": "task_b", "evaluation": "quick",
+                 "task_performance": v, "gates_crossed": v + 1, "gates_missed": 0.1, "crash_rate": 0.0, "mean_speed_mps": 3.0,
+                 "paper": cal.PAPER[d], "wall_s": 1.0, "device": "H100"} for d, v in (("planar", p), ("franchi", f))]
+        (tmp_path / "calibration" / f"{name}.json").write_text(json.dumps(rows))
+    lines = cal.write_table(tmp_path).read_text().splitlines()
+    body = [ln for ln in lines if ln.startswith("| ours") or ln.startswith("| aerial_gym")]
+    assert body[0].startswith("| ours | 30.0 | 33.0 | 1.10 |") and body[1].startswith("| aerial_gym | 24.0 | 27.0 | 1.12 |")
+    assert "`sim=aerial_gym motor=aerial_gym`" in body[1]
