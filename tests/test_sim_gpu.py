@@ -25,3 +25,29 @@ def test_cuda_graph_step_matches_cpu_step():
             a, b = getattr(sims["cpu"], k), getattr(sims["cuda"], k).cpu()
             np.testing.assert_allclose(b.numpy(), a.numpy(), rtol=1e-3, atol=1e-3, err_msg=f"{k} at step {t}")
     assert sims["cuda"]._graph is not None
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_cuda_graph_step_with_every_option_matches_cpu_step():
+    """The options (issue 20) on CUDA: the same per-environment random streams give the same pushes, noise,
+    per-episode scales and latencies as on the CPU (fast math off so that the draws compare closely)."""
+    from dataclasses import replace
+
+    from tests.test_sim_options import OPTIONS
+
+    motor_kw, sim_kw = OPTIONS["all"]
+    from hexdesign.sim.config import MotorConfig
+
+    rng = np.random.default_rng(0)
+    afs = [random_airframe(rng, name=f"r{i}") for i in range(3)]
+    sims = {d: make_sim(afs, 512, motor=MotorConfig(**motor_kw), sim=replace(SimConfig(**sim_kw), device=d, fast_math=False), seed=4)
+            for d in ("cpu", "cuda")}
+    gen = torch.Generator().manual_seed(1)
+    for t in range(20):
+        act = 0.1 + 0.5 * torch.randn(sims["cpu"].num_envs, 6, generator=gen)
+        for d, s in sims.items():
+            s.actions.copy_(act.to(d))
+            s.step()
+        for k in ["pos", "vel", "omega", "obs", "reward", "speed", "dr_scale", "latency", "disturbance"]:
+            a, b = getattr(sims["cpu"], k), getattr(sims["cuda"], k).cpu()
+            np.testing.assert_allclose(b.numpy(), a.numpy(), rtol=1e-3, atol=1e-3, err_msg=f"{k} at step {t}")

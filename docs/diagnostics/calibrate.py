@@ -11,6 +11,11 @@ Usage (repo root):
   python docs/diagnostics/calibrate.py --out $OUT [--jobs 3] [--only ours,aerial_gym] [--timeout 540] [overrides...]
   e.g. the final candidates under the paper's protocol: --only ours,aerial_gym evaluation=paper
   CPU smoke: --smoke (task=smoke, evaluation=smoke, sim.device=cpu)
+
+Budget: `quick` is ~61 s for one design alone on an H100 and ~37 s per evaluation when 10 train together
+(BENCHMARKS.md), so one setting (2 designs) should take ~80-100 s and the 11 settings ~15 min serially;
+with --jobs 3 on one H100 expect ~8-12 min (unmeasured). The 540 s default limit stops what still runs;
+calling the script again with the same --out resumes with the settings not yet done.
 """
 
 from __future__ import annotations
@@ -78,8 +83,9 @@ def mean_speed(evaluator, airframes, policies, episodes: int, seed: int = 4242) 
     return (total.reshape(runs, -1).sum(1) / count.reshape(runs, -1).sum(1).clamp(min=1)).tolist()
 
 
-def run_setting(name: str, overrides: list[str], out: Path) -> dict:
-    """Train and measure planar and franchi together under one setting; returns the row dict."""
+def run_setting(name: str, overrides: list[str], out: Path) -> list[dict]:
+    """Train and measure planar and franchi together under one setting (overrides: all of them, the
+    base and extra ones included); writes and returns its rows."""
     import torch
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
@@ -100,7 +106,7 @@ def run_setting(name: str, overrides: list[str], out: Path) -> dict:
     wall = time.perf_counter() - t0
     ok = [r.policy is not None for r in results]
     speeds = mean_speed(ev, [a for a, k in zip(airframes, ok) if k], [r.policy for r in results if r.policy is not None], 1024) if all(ok) else [float("nan")] * 2
-    rows = [{"setting": name, "overrides": " ".join(overrides), "design": d, "task": c.task.name, "evaluation": c.evaluation.name,
+    rows = [{"setting": name, "overrides": " ".join(SETTINGS[name]), "all_overrides": " ".join(overrides), "design": d, "task": c.task.name, "evaluation": c.evaluation.name,
              "task_performance": r.task_performance, "gates_crossed": r.gates_crossed_mean, "gates_missed": r.gates_missed_mean,
              "crash_rate": r.crash_rate, "mean_speed_mps": s, "paper": PAPER[d], "wall_s": wall,
              "device": torch.cuda.get_device_name() if c.sim.device.startswith("cuda") else "cpu"}
@@ -129,11 +135,28 @@ def write_table(out: Path) -> Path:
     for s in p.index:
         g = lambda k, d: p.loc[s, (k, d)] if (k, d) in p.columns else float("nan")
         tp, tf = g("task_performance", "planar"), g("task_performance", "franchi")
-        ov = df[df.setting == s]["overrides"].iloc[0]
+        ov = df[df.setting == s]["overrides"].iloc[0] or "(defaults)"
         lines.append(f"| {s} | {tp:.1f} | {tf:.1f} | {tf / tp if tp else float('nan'):.2f} | {g('gates_crossed', 'planar'):.1f} / {g('gates_crossed', 'franchi'):.1f} "
                      f"| {g('gates_missed', 'planar'):.2f} / {g('gates_missed', 'franchi'):.2f} | {g('mean_speed_mps', 'planar'):.2f} / {g('mean_speed_mps', 'franchi'):.2f} | `{ov}` |")
     (out / "calibration.md").write_text("\n".join(lines) + "\n")
     return out / "calibration.md"
+
+
+def warm_kernels(overrides: list[str]) -> None:
+    """Compile the step kernels once before the settings' processes start (they share warp's kernel cache)."""
+    import numpy as np
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from hexdesign.config import register_schemas
+    from hexdesign.design.build import build_airframe
+    from hexdesign.sim.simulator import Simulator
+
+    register_schemas()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        c = OmegaConf.to_object(compose("evaluate", overrides=overrides + ["design=planar"]))
+    sim = Simulator([build_airframe(c.design, c.airframe).airframe], np.zeros(1, dtype=int), c.task, c.motor, c.sim)
+    sim.step()
 
 
 def main() -> int:
@@ -159,6 +182,8 @@ def main() -> int:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(ROOT / "plugins"), os.environ.get("PYTHONPATH", "")])}
     (out / "calibration").mkdir(parents=True, exist_ok=True)
     deadline = time.monotonic() + a.timeout
+    if todo:
+        warm_kernels(merged(BASE, SMOKE if a.smoke else [], a.overrides))
     running: dict = {}
     while todo or running:
         while todo and len(running) < a.jobs:
