@@ -32,6 +32,7 @@ OPTIONS = {
     "obs_noise": ({}, {"obs_noise": ObsNoiseConfig(0.01, 0.02, 0.03, 0.04)}),
     "latency": ({}, {"action_latency_steps": 3}),
     "randomization": ({"reset": "uniform_thrust"}, {"action_latency_steps": 1, "randomization": DR}),
+    "randomization_second_order": ({"kind": "second_order", "rate_limit_rps_per_s": 3000.0}, {"randomization": DR}),
     "all": ({"discretization": "discrete_rk4", "reset": "uniform_thrust"},
             {"max_body_rate_rad_s": 100.0, "action_latency_steps": 2, "damping": DampingConfig(0.5, 0.5),
              "drag": DragConfig([0.1, 0.1, 0.2], [0.05, 0.05, 0.1], [1e-3] * 3, [1e-4] * 3),

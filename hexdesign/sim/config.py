@@ -131,6 +131,7 @@ class ObsNoiseConfig:
 class RandomizationConfig:
     """Domain randomization for training (paper §V): at every episode start each environment draws a scale
     ~ U[low, high] per quantity and extra action latency ~ U{low..high} steps. [1, 1] and [0, 0]: off.
+    motor_tau_scale scales the first-order time constants (and 1/wn of the second-order model).
     Measurement episodes of the evaluation always fly the nominal airframe."""
 
     mass_scale: List[float] = field(default_factory=lambda: [1.0, 1.0])

@@ -306,6 +306,7 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
         cq = c_q[d]
         dec_up = decay_up
         dec_down = decay_down
+        wn_d = wn
         if opt.dr_scales != 0:
             m_d = m_d * st.dr_scale[0, i]
             J = J * st.dr_scale[1, i]
@@ -314,6 +315,7 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
             cq = cq * st.dr_scale[3, i]
             dec_up = lag_decay(dt, opt.tau_up * st.dr_scale[4, i], opt.lag)
             dec_down = lag_decay(dt, opt.tau_down * st.dr_scale[4, i], opt.lag)
+            wn_d = wn / st.dr_scale[4, i]  # the second-order model's time scale 1/wn scales alike
         # action latency: write this action at head + 1 of the ring buffer, apply the one of `latency` steps ago
         slot_new = 0
         slot_old = 0
@@ -341,7 +343,7 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
                 n = cmd + (n - cmd) * decay
             else:
                 nd = st.speed_rate[k, i]
-                ndd = wn * wn * (cmd - n) - 2.0 * zeta * wn * nd
+                ndd = wn_d * wn_d * (cmd - n) - 2.0 * zeta * wn_d * nd
                 nd = wp.clamp(nd + dt * ndd, -rate_limit, rate_limit)
                 n = n + dt * nd
                 if n < lo or n > hi:

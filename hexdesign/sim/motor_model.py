@@ -33,7 +33,8 @@ def motor_step(n, nd, cmd, lo, hi, motor: MotorConfig, dt: float, tau_scale=None
     """One step of the rotor speeds n (rev/s) and their rates nd towards the commands cmd.
 
     first_order: dn/dt = (u - n)/tau (tau_up when u > n), discretised as motor.discretization says
-    (lag_decay); tau_scale (per environment, (N, 1)) scales both time constants (domain randomization).
+    (lag_decay); tau_scale (per environment, (N, 1)) scales both time constants (domain randomization),
+    and for second_order divides wn.
     second_order: semi-implicit Euler of n'' = wn^2 (u - n) - 2 zeta wn n' with |n'| <= rate limit;
     speeds are clamped to [lo, hi] and the rate is zeroed when a limit is hit.
     """
@@ -47,7 +48,8 @@ def motor_step(n, nd, cmd, lo, hi, motor: MotorConfig, dt: float, tau_scale=None
         decay = xp.where(cmd > n, up, down)
         n = cmd + (n - cmd) * decay
     else:
-        ndd = motor.wn_rad_s**2 * (cmd - n) - 2.0 * motor.zeta * motor.wn_rad_s * nd
+        wn = motor.wn_rad_s if tau_scale is None else motor.wn_rad_s / tau_scale
+        ndd = wn**2 * (cmd - n) - 2.0 * motor.zeta * wn * nd
         nd = xp.clip(nd + dt * ndd, -motor.rate_limit_rps_per_s, motor.rate_limit_rps_per_s)
         n = n + dt * nd
         nd = xp.where((n < lo) | (n > hi), 0.0, nd)
