@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 from scipy import stats
+from scipy.spatial.transform import Rotation
 
 from hexdesign.design.build import build_airframe
 from hexdesign.errors import ConfigError
@@ -210,7 +211,7 @@ def test_observation_noise_is_zero_mean_with_its_sigma_and_leaves_the_state_exac
     noisy, clean = (make_sim([planar], 4096, task=task, sim=SimConfig(obs_noise=o), seed=2) for o in (sigma, ObsNoiseConfig()))
     act = hover(clean, planar)
     hover(noisy, planar)
-    errs = []
+    errs, rotvecs = [], []
     for _ in range(10):
         noisy.step(act)
         clean.step(act)
@@ -223,12 +224,16 @@ def test_observation_noise_is_zero_mean_with_its_sigma_and_leaves_the_state_exac
         c0, c1 = seen[:, 3:6], seen[:, 6:9]
         np.testing.assert_allclose(np.linalg.norm(c0, axis=1), 1.0, atol=1e-5)  # still a rotation
         np.testing.assert_allclose(np.sum(c0 * c1, axis=1), 0.0, atol=1e-5)
+        r_seen = np.stack([c0, c1, np.cross(c0, c1)], axis=-1)
+        r_true = reference.quat_to_matrix(np, noisy.quat.double().numpy()[live])
+        rotvecs.append(Rotation.from_matrix(np.swapaxes(r_true, 1, 2) @ r_seen).as_rotvec())  # body-frame attitude error
     e = np.concatenate(errs)
     for cols, s in ((slice(0, 3), 0.01), (slice(9, 12), 0.03), (slice(12, 15), 0.04)):
         np.testing.assert_allclose(e[:, cols].mean(0), 0.0, atol=4 * s / math.sqrt(len(e)))
         np.testing.assert_allclose(e[:, cols].std(0), s, rtol=0.03)
-    # attitude: small rotations with sigma per axis move each matrix entry by ~ sigma (of its two neighbours)
-    np.testing.assert_allclose(e[:, 3:9].std(0).mean(), 0.02 * math.sqrt(2 / 3) * math.sqrt(1.0), rtol=0.3)
+    rv = np.concatenate(rotvecs)  # the attitude seen is off by N(0, sigma^2) about each body axis
+    np.testing.assert_allclose(rv.mean(0), 0.0, atol=4 * 0.02 / math.sqrt(len(rv)))
+    np.testing.assert_allclose(rv.std(0), 0.02, rtol=0.03)
     # the reference's own noise has the same statistics
     st = snapshot(noisy)
     ref = reference.noisy_observe(np, lambda *s, g=np.random.default_rng(0): g.random(s), st["gate"], st["pos"], st["quat"], st["vel"], st["omega"], sigma)
