@@ -335,6 +335,8 @@ def test_calibration_table_sets_each_setting_beside_the_paper(tmp_path):
     cal = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(cal)
     assert cal.merged(cal.BASE, ["evaluation=paper", "motor=aerial_gym"]) == ["task=task_b", "evaluation=paper", "sim.device=cuda", "motor=aerial_gym"]
+    g = cal.groups(list(cal.SETTINGS))  # settings differing only in airframe constants share one simulation
+    assert ["ours", "k_f_1.286e-5"] in g and ["aerial_gym", "aerial_gym_k_f"] in g and len(g) == len(cal.SETTINGS) - 2
     (tmp_path / "calibration").mkdir()
     for name, (p, f) in {"aerial_gym": (24.0, 27.0), "ours": (30.0, 33.0)}.items():
         rows = [{"setting": name, "overrides": " ".join(cal.SETTINGS[name]), "design": d, "task": "task_b", "evaluation": "quick",

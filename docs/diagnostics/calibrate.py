@@ -2,8 +2,9 @@
 Aerial Gym option alone and with the presets, a table of task performance, crossed/missed, crash rate
 and mean speed next to the paper's 24.3 and 26.6 (franchi/planar 1.09).
 
-Each setting trains both designs together in one simulation (AirframeEvaluator.evaluate_many) and runs
-in its own process; --jobs settings run at once on the one GPU. Each finished setting writes
+Each setting trains both designs together in one simulation (AirframeEvaluator.evaluate_many), settings
+that differ only in airframe constants (k_f) share that simulation, and each simulation runs in its own
+process; --jobs of them run at once on the one GPU. Each finished setting writes
 <out>/calibration/<setting>.json and is skipped when the script runs again (a cut-off call resumes);
 the table (calibration.md, calibration.csv) is written from whatever has finished.
 
@@ -13,8 +14,8 @@ Usage (repo root):
   CPU smoke: --smoke (task=smoke, evaluation=smoke, sim.device=cpu)
 
 Budget: `quick` is ~61 s for one design alone on an H100 and ~37 s per evaluation when 10 train together
-(BENCHMARKS.md), so one setting (2 designs) should take ~80-100 s and the 11 settings ~15 min serially;
-with --jobs 3 on one H100 expect ~8-12 min (unmeasured). The 540 s default limit stops what still runs;
+(BENCHMARKS.md), so one setting (2 designs) should take ~80-100 s; the 11 settings are 9 simulations
+(~13 min serially); with --jobs 3 on one H100 expect ~7-10 min (unmeasured). The 540 s default limit stops what still runs;
 calling the script again with the same --out resumes with the settings not yet done.
 """
 
@@ -83,9 +84,9 @@ def mean_speed(evaluator, airframes, policies, episodes: int, seed: int = 4242) 
     return (total.reshape(runs, -1).sum(1) / count.reshape(runs, -1).sum(1).clamp(min=1)).tolist()
 
 
-def run_setting(name: str, overrides: list[str], out: Path) -> list[dict]:
-    """Train and measure planar and franchi together under one setting (overrides: all of them, the
-    base and extra ones included); writes and returns its rows."""
+def run_group(names: list[str], extra: list[str], out: Path) -> None:
+    """Train and measure planar and franchi under each setting of a group (settings that differ only in
+    airframe constants) together in one simulation; writes each setting's rows."""
     import torch
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
@@ -96,24 +97,38 @@ def run_setting(name: str, overrides: list[str], out: Path) -> list[dict]:
 
     register_schemas()
     torch.set_num_threads(1)
+    overrides = {n: merged(BASE, SETTINGS[n], extra) for n in names}
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfgs = {d: OmegaConf.to_object(compose("evaluate", overrides=overrides + [f"design={d}"])) for d in DESIGNS}
-    c = cfgs[DESIGNS[0]]
-    airframes = [build_airframe(cfgs[d].design, cfgs[d].airframe, repair_seed=cfgs[d].repair_seed).airframe for d in DESIGNS]
+        cfgs = {(n, d): OmegaConf.to_object(compose("evaluate", overrides=overrides[n] + [f"design={d}"])) for n in names for d in DESIGNS}
+    c = cfgs[names[0], DESIGNS[0]]
+    for k, o in cfgs.items():  # one simulation: everything but the airframe must agree
+        if (o.task, o.motor, o.sim, o.ppo, o.evaluation) != (c.task, c.motor, c.sim, c.ppo, c.evaluation):
+            raise ValueError(f"settings {names} differ in more than airframe constants ({k})")
+    keys = [(n, d) for n in names for d in DESIGNS]
+    airframes = [build_airframe(cfgs[k].design, cfgs[k].airframe, repair_seed=cfgs[k].repair_seed).airframe for k in keys]
     ev = AirframeEvaluator(c.task, c.motor, c.sim, c.ppo, c.evaluation)
     t0 = time.perf_counter()
     results = ev.evaluate_many(airframes)
     wall = time.perf_counter() - t0
-    ok = [r.policy is not None for r in results]
-    speeds = mean_speed(ev, [a for a, k in zip(airframes, ok) if k], [r.policy for r in results if r.policy is not None], 1024) if all(ok) else [float("nan")] * 2
-    rows = [{"setting": name, "overrides": " ".join(SETTINGS[name]), "all_overrides": " ".join(overrides), "design": d, "task": c.task.name, "evaluation": c.evaluation.name,
-             "task_performance": r.task_performance, "gates_crossed": r.gates_crossed_mean, "gates_missed": r.gates_missed_mean,
-             "crash_rate": r.crash_rate, "mean_speed_mps": s, "paper": PAPER[d], "wall_s": wall,
-             "device": torch.cuda.get_device_name() if c.sim.device.startswith("cuda") else "cpu"}
-            for d, r, s in zip(DESIGNS, results, speeds)]
+    flown = [i for i, r in enumerate(results) if r.policy is not None]
+    speeds = dict(zip(flown, mean_speed(ev, [airframes[i] for i in flown], [results[i].policy for i in flown], 1024) if flown else []))
+    device = torch.cuda.get_device_name() if c.sim.device.startswith("cuda") else "cpu"
     (out / "calibration").mkdir(parents=True, exist_ok=True)
-    (out / "calibration" / f"{name}.json").write_text(json.dumps(rows, indent=1))
-    return rows
+    for n in names:
+        rows = [{"setting": n, "overrides": " ".join(SETTINGS[n]), "all_overrides": " ".join(overrides[n]), "design": d, "task": c.task.name,
+                 "evaluation": c.evaluation.name, "task_performance": results[i].task_performance, "gates_crossed": results[i].gates_crossed_mean,
+                 "gates_missed": results[i].gates_missed_mean, "crash_rate": results[i].crash_rate, "mean_speed_mps": speeds.get(i, float("nan")),
+                 "paper": PAPER[d], "wall_s": wall, "trained_with": ",".join(names), "device": device}
+                for i, (m, d) in enumerate(keys) if m == n]
+        (out / "calibration" / f"{n}.json").write_text(json.dumps(rows, indent=1))
+
+
+def groups(names: list[str]) -> list[list[str]]:
+    """Settings whose overrides differ only in airframe.* train together (e.g. ours and k_f_1.286e-5)."""
+    out: dict = {}
+    for n in names:
+        out.setdefault(tuple(o for o in SETTINGS[n] if not o.startswith("airframe.")), []).append(n)
+    return list(out.values())
 
 
 def write_table(out: Path) -> Path:
@@ -166,35 +181,36 @@ def main() -> int:
     ap.add_argument("--only", default="", help="comma-separated settings (default: all)")
     ap.add_argument("--timeout", type=int, default=540, help="seconds after which running settings are stopped")
     ap.add_argument("--smoke", action="store_true", help="tiny CPU run of the whole pipeline")
-    ap.add_argument("--one", default=None, help=argparse.SUPPRESS)  # child process: run this setting
+    ap.add_argument("--one", default=None, help=argparse.SUPPRESS)  # child process: run these settings (comma-separated)
     ap.add_argument("overrides", nargs="*", help="extra overrides for every setting, e.g. evaluation=paper")
     a = ap.parse_args()
     out = Path(a.out)
+    extra = merged(SMOKE if a.smoke else [], a.overrides)
     if a.one is not None:
-        run_setting(a.one, merged(BASE, SMOKE if a.smoke else [], SETTINGS[a.one], a.overrides), out)
+        run_group(a.one.split(","), extra, out)
         return 0
     names = [n for n in (a.only.split(",") if a.only else SETTINGS) if n]
     unknown = [n for n in names if n not in SETTINGS]
     if unknown:
         print(f"error: --only: unknown settings {unknown} (known: {', '.join(SETTINGS)})", file=sys.stderr)
         return 2
-    todo = [n for n in names if not (out / "calibration" / f"{n}.json").exists()]
+    todo = [",".join(g) for g in groups([n for n in names if not (out / "calibration" / f"{n}.json").exists()])]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(ROOT / "plugins"), os.environ.get("PYTHONPATH", "")])}
     (out / "calibration").mkdir(parents=True, exist_ok=True)
     deadline = time.monotonic() + a.timeout
     if todo:
-        warm_kernels(merged(BASE, SMOKE if a.smoke else [], a.overrides))
+        warm_kernels(merged(BASE, extra))
     running: dict = {}
     while todo or running:
         while todo and len(running) < a.jobs:
             n = todo.pop(0)
-            log = open(out / "calibration" / f"{n}.log", "w")
+            log = open(out / "calibration" / f"{n.replace(',', '+')}.log", "w")
             cmd = [sys.executable, __file__, "--out", str(out), "--one", n, *(["--smoke"] if a.smoke else []), *a.overrides]
             running[n] = (subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT), log)
         for n, (proc, log) in list(running.items()):
             if proc.poll() is not None:
                 log.close()
-                print(f"{n}: {'done' if proc.returncode == 0 else f'failed ({proc.returncode}), see calibration/{n}.log'}", flush=True)
+                print(f"{n}: {'done' if proc.returncode == 0 else f'failed ({proc.returncode}), see its log in calibration/'}", flush=True)
                 del running[n]
         if time.monotonic() > deadline:
             for n, (proc, log) in running.items():
