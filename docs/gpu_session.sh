@@ -2,10 +2,12 @@
 # The GPU work the open issues still need, one stage per device call (each well under 10 minutes).
 # On the device machine, after ../shared/device/README.md's three boot calls:
 #   . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh <stage>      (results under $OUT)
-# Stages: tests | mlflow | sim | train | tf32 | profile | paper | quick | batch | headline | study | compare | learn | best | diag
+# Stages: tests | mlflow | calibrate | sim | train | tf32 | profile | paper | quick | batch | headline | study | compare | learn | best | diag
 # Next visit, in this order (each line one device call, well under 10 minutes):
-#   1. (boot call 3) bash docs/gpu_session.sh tests && bash docs/gpu_session.sh tf32
-#   2.. bash docs/gpu_session.sh headline     (issue 21: the task B study; carry [".study"]; resumes across visits)
+#   1. (boot call 3) bash docs/gpu_session.sh tests        (GPU tests: every simulator option on CUDA against the CPU)
+#   2. carry [".device/mlflow"]: bash docs/gpu_session.sh mlflow    (issue 19: MLflow's client there; then tracking=mlflow works)
+#   3. bash docs/gpu_session.sh calibrate     (issue 20: planar and franchi at quick under each Aerial Gym option; resumable, rerun if cut)
+#   4.. carry [".study"]: bash docs/gpu_session.sh headline  (issue 21: the task B study; resumes across visits)
 # The headline study's storage travels: a visit's $OUT/paper_task_b.db goes to .study/ here (git-ignored,
 # copied to docs/results/study/ when committed) and comes back as the next call's carry [".study"].
 set -o pipefail
@@ -37,6 +39,9 @@ print('mlflow ok, run', t.log_evaluation('device check', [0.5], Outcome(1.0)))" 
            for f in summary.json training_curves.png; do cp /tmp/e_quick/$f "$OUT/quick_${DESIGN:-planar}_$f"; done ;;
   batch)   run python3 -m hexdesign.apps.bench target=batch device=cuda batch_q=8 hydra.run.dir=/tmp/b_batch
            cp /tmp/b_batch/summary.json "$OUT/bench_batch.json" ;;                                    # issue 5
+  calibrate) shift  # issue 20: docs/diagnostics/calibrate.py (resumes from $OUT's table when rerun on a warm machine)
+           mkdir -p /tmp/calib; run timeout 580 python3 docs/diagnostics/calibrate.py --out /tmp/calib --jobs 3 --timeout ${CALIB_TIMEOUT:-520} "$@"
+           cp /tmp/calib/calibration.md /tmp/calib/calibration.csv "$OUT/" 2>/dev/null; true ;;
   headline) shift  # issue 21: the paper's task B study at quick, 8 designs trained together, across visits (storage in .study/)
            mkdir -p outputs; [ -f outputs/paper_task_b.db ] || { [ -f .study/paper_task_b.db ] && cp .study/paper_task_b.db outputs/; }
            run timeout -s INT ${STUDY_TIMEOUT:-520} python3 -m hexdesign.apps.optimize experiment=paper_task_b evaluation=quick tracking=none \
@@ -71,5 +76,5 @@ print('mlflow ok, run', t.log_evaluation('device check', [0.5], Outcome(1.0)))" 
            ev smoke evaluation=smoke sim.device=cuda
            ev b_exact task=task_b evaluation=quick evaluation.seeds=4 'evaluation.epochs=[600]' 'evaluation.keep=[1]' \
                sim.fast_math=false sim.cuda_graph=false ppo.cuda_graph=false ;;
-  *) echo "usage: $0 tests|mlflow|sim|train|tf32|profile|paper|quick|batch|headline|study|compare|learn|best|diag"; exit 2 ;;
+  *) echo "usage: $0 tests|mlflow|calibrate|sim|train|tf32|profile|paper|quick|batch|headline|study|compare|learn|best|diag"; exit 2 ;;
 esac
