@@ -22,3 +22,8 @@ batch_q: 8                 # target=batch: q designs together vs one after anoth
 seed: 0
 evaluation:                # target=batch: the throughput ratio needs no full training (quick's 300 + 300
   epochs: [50, 50]         # epochs make the sequential side alone ~8 minutes on a GPU)
+
+hydra:
+  callbacks:
+    refuse_bad_input:  # checks the config before Hydra creates the run folder (hexdesign/apps/common.py)
+      _target_: hexdesign.apps.common.RefuseBadInput

@@ -12,3 +12,8 @@ defaults:
 
 repair_seed: 0
 baseline_episodes: 1024   # untrained (zero-action) reference measured in the same run
+
+hydra:
+  callbacks:
+    refuse_bad_input:  # checks the config before Hydra creates the run folder (hexdesign/apps/common.py)
+      _target_: hexdesign.apps.common.RefuseBadInput

@@ -6,3 +6,8 @@ defaults:
 
 tracking_uri: sqlite:///outputs/mlflow.db
 check_samples: 1000
+
+hydra:
+  callbacks:
+    refuse_bad_input:  # checks the config before Hydra creates the run folder (hexdesign/apps/common.py)
+      _target_: hexdesign.apps.common.RefuseBadInput

@@ -5,3 +5,8 @@ defaults:
   - _self_
 
 plot_series: 4
+
+hydra:
+  callbacks:
+    refuse_bad_input:  # checks the config before Hydra creates the run folder (hexdesign/apps/common.py)
+      _target_: hexdesign.apps.common.RefuseBadInput

@@ -17,3 +17,8 @@ defaults:
 reference_design: planar
 repair_seed: 0
 heartbeat_s: 60
+
+hydra:
+  callbacks:
+    refuse_bad_input:  # checks the config before Hydra creates the run folder (hexdesign/apps/common.py)
+      _target_: hexdesign.apps.common.RefuseBadInput

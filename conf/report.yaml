@@ -4,3 +4,8 @@ defaults:
   - _self_
 
 title: hexdesign report
+
+hydra:
+  callbacks:
+    refuse_bad_input:  # checks the config before Hydra creates the run folder (hexdesign/apps/common.py)
+      _target_: hexdesign.apps.common.RefuseBadInput

@@ -15,6 +15,9 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
 
 from hexdesign.design.airframe import AirframeConstants
+from hexdesign.design.build import check_design
+from hexdesign.errors import ConfigError
+from hexdesign.sim.devices import check_device
 from hexdesign.design.baselines import BaselineDesign
 from hexdesign.design.encoding import MirroredEncoding
 from hexdesign.evaluation.config import EvaluationConfig
@@ -22,6 +25,7 @@ from hexdesign.optimize.config import OptimizerConfig, StageConfig
 from hexdesign.tracking.config import TrackingConfig
 from hexdesign.rl.config import PPOConfig
 from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
+from hexdesign.validation import at_least, join, non_negative, one_of
 
 
 @dataclass
@@ -32,6 +36,11 @@ class InspectConfig:
     airframe: AirframeConstants = field(default_factory=AirframeConstants)
     repair_seed: int = 0  # seeds differential evolution in the repair
     envelope_directions: int = 72  # directions per plane in envelope.png
+
+    def validate(self, prefix: str = "") -> None:
+        at_least(join(prefix, "repair_seed"), self.repair_seed, 0)
+        at_least(join(prefix, "envelope_directions"), self.envelope_directions, 4)
+        check_design(self.design, self.airframe)
 
 
 @dataclass
@@ -62,6 +71,22 @@ class BenchConfig(PhysicsSetup):
     ppo: PPOConfig = field(default_factory=PPOConfig)
     evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
 
+    def validate(self, prefix: str = "") -> None:
+        one_of(join(prefix, "target"), self.target, BENCH_TARGETS)
+        check_device(join(prefix, "device"), self.device, usable=False)
+        for name in ("sizes", "train_runs"):
+            for i, n in enumerate(getattr(self, name)):
+                at_least(join(prefix, f"{name}[{i}]"), n, 1)
+        for name in ("steps", "train_epochs", "batch_q", "repair_designs"):
+            at_least(join(prefix, name), getattr(self, name), 1)
+        at_least(join(prefix, "eager_max_n"), self.eager_max_n, 0)
+        at_least(join(prefix, "seed"), self.seed, 0)
+        if not self.designs:
+            raise ConfigError(join(prefix, "designs"), "needs at least one design")
+
+
+BENCH_TARGETS = ("sim", "repair", "train", "policy", "samplers", "batch")
+
 
 @dataclass
 class TrainingSetup(PhysicsSetup):
@@ -73,12 +98,22 @@ class TrainingSetup(PhysicsSetup):
     evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
     repair_seed: int = 0
 
+    def validate(self, prefix: str = "") -> None:
+        at_least(join(prefix, "repair_seed"), self.repair_seed, 0)
+        if self.task.episode_s / self.sim.dt_s < 1:
+            raise ConfigError("sim.dt_s", f"{self.sim.dt_s} s is longer than the episode (task.episode_s = {self.task.episode_s} s)")
+
 
 @dataclass
 class EvaluateConfig(TrainingSetup):
     """`hexdesign-evaluate`: closed-loop task performance of one airframe."""
 
     baseline_episodes: int = 1024  # episodes of the untrained policy, measured in the same run
+
+    def validate(self, prefix: str = "") -> None:
+        super().validate(prefix)
+        at_least(join(prefix, "baseline_episodes"), self.baseline_episodes, 1)
+        check_design(self.design, self.airframe)
 
 
 @dataclass
@@ -92,6 +127,10 @@ class ObjectiveConfig:
     raise_above: float = 2.0  # analytic: xi[0] above this raises
     delay_s: float = 0.0  # analytic: seconds per evaluation (fault tests)
 
+    def validate(self, prefix: str = "objective") -> None:
+        one_of(f"{prefix}.kind", self.kind, ("airframe", "analytic"))
+        non_negative(f"{prefix}.delay_s", self.delay_s)
+
 
 @dataclass
 class OptimizeConfig(TrainingSetup):
@@ -103,6 +142,14 @@ class OptimizeConfig(TrainingSetup):
     reference_design: Optional[str] = "planar"  # evaluated once with the same protocol, drawn on the plot
     heartbeat_s: int = 60  # optuna heartbeat; a worker silent for 2x this is taken as dead
     role: str = "study"  # study: run the optimizer; evaluate: one design (design.xi), as a sweeper's launcher job
+
+    def validate(self, prefix: str = "") -> None:
+        super().validate(prefix)
+        one_of(join(prefix, "role"), self.role, ("study", "evaluate"))
+        at_least(join(prefix, "heartbeat_s"), self.heartbeat_s, 1)
+        if not hasattr(self.design, "dim"):
+            raise ConfigError("design", f"the optimizer needs an encoding (hex15, quad10), got the fixed design '{self.design.name}'")
+        check_design(self.design, self.airframe, needs_xi=self.role == "evaluate")
 
 
 def register(group: str | None, name: str, node) -> None:

@@ -1,7 +1,15 @@
-"""What every Hydra entry point shares: error reporting, the run directory, atomic JSON output."""
+"""What every Hydra entry point shares: the checked config, error reporting, the run directory, atomic JSON output.
+
+Bad input is refused before anything is written. `RefuseBadInput` (a Hydra callback every app's config
+names) runs `load_config` on the composed config before Hydra creates the run directory; a refusal
+found later inside an app (a damaged storage, an unreadable log) removes what Hydra created for the run
+(its .hydra/ files, the log, the folders that did not exist before), so a refused run leaves nothing.
+"""
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
 import functools
 import json
 import os
@@ -9,7 +17,11 @@ import sys
 import tempfile
 from pathlib import Path
 
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig, ListConfig, OmegaConf, open_dict
+
 from hexdesign.errors import ConfigError
+from hexdesign.validation import join, validate_tree
 
 # An absolute path: Hydra resolves a relative config_path against the module (not the file) when an
 # app starts as a console script, and conf/ sits beside the package, not inside it.
@@ -38,8 +50,123 @@ def _jsonable(x):
     raise TypeError(f"not JSON serializable: {type(x).__name__}")
 
 
+def refuse_unknown_keys(node, prefix: str = "") -> None:
+    """Refuse keys a schema does not have (added with `+`): OmegaConf.to_object would keep them silently."""
+    if isinstance(node, ListConfig):
+        if not node._is_none() and not node._is_missing():
+            for i in range(len(node)):
+                refuse_unknown_keys(node._get_node(i), f"{prefix}[{i}]")
+        return
+    if not isinstance(node, DictConfig) or node._is_none() or node._is_missing():
+        return
+    schema = node._metadata.object_type
+    known = {f.name for f in dataclasses.fields(schema)} if dataclasses.is_dataclass(schema) else None
+    for key in node.keys():
+        if not prefix and key == "hydra":
+            continue
+        path = join(prefix, str(key))
+        if known is not None and key not in known:
+            near = difflib.get_close_matches(str(key), sorted(known), n=1)
+            raise ConfigError(path, f"no such setting{f' (did you mean {join(prefix, near[0])}?)' if near else ''}: "
+                                    f"{schema.__name__} has {', '.join(sorted(known))}")
+        refuse_unknown_keys(node._get_node(key), path)
+
+
+def refuse_schema_choices(choices) -> None:
+    """`design=baseline_schema`: a schema is what a group's configs extend, not an option of the group."""
+    for group, option in (choices or {}).items():
+        if option and not group.startswith("hydra/") and str(option).endswith("_schema"):
+            options = [o for o in _group_options(group) if not o.endswith("_schema")]
+            raise ConfigError(group, f"'{option}' is the schema that {group} configs extend, not a {group}"
+                                     f"{': choose one of ' + ', '.join(options) if options else ''}")
+
+
+def _group_options(group: str) -> list[str]:
+    from hydra.core.global_hydra import GlobalHydra
+
+    gh = GlobalHydra.instance()
+    return gh.config_loader().get_group_options(group) if gh.is_initialized() else []
+
+
+def device_fields(node, prefix: str = ""):
+    """(dotted field, value) of every `device` setting in a tree of dataclasses."""
+    if dataclasses.is_dataclass(node) and not isinstance(node, type):
+        for f in dataclasses.fields(node):
+            v, path = getattr(node, f.name), join(prefix, f.name)
+            if f.name == "device" and isinstance(v, str):
+                yield path, v
+            else:
+                yield from device_fields(v, path)
+    elif isinstance(node, dict):
+        for k, v in node.items():
+            yield from device_fields(v, join(prefix, str(k)))
+
+
+def load_config(dcfg: DictConfig, choices=None):
+    """The app's config as dataclasses, refused (ConfigError) before any work: unknown keys, schemas chosen
+    as options, every schema's own validate(), then every device it names (can this machine run on it?)."""
+    from hexdesign.sim.devices import check_device
+
+    refuse_unknown_keys(dcfg)
+    refuse_schema_choices(choices if choices is not None else _hydra_choices())
+    node = dcfg
+    if "hydra" in dcfg:
+        node = dcfg.copy()
+        with open_dict(node):
+            del node["hydra"]
+    cfg = OmegaConf.to_object(node)
+    validate_tree(cfg)
+    for path, device in device_fields(cfg):
+        check_device(path, device)
+    return cfg
+
+
+def _hydra_choices():
+    from hydra.core.hydra_config import HydraConfig
+
+    return HydraConfig.get().runtime.choices if HydraConfig.initialized() else {}
+
+
+# directories of this run's hydra.run.dir that did not exist before Hydra made it (RefuseBadInput records them)
+_CREATED_BY_RUN: list[Path] = []
+HYDRA_FILES = (".hydra/config.yaml", ".hydra/hydra.yaml", ".hydra/overrides.yaml")
+
+
+class RefuseBadInput(Callback):
+    """Hydra callback: check the composed config before Hydra creates the run directory (single runs; a
+    multirun's jobs are checked by their app's load_config in the job itself)."""
+
+    def on_run_start(self, config: DictConfig, **kwargs) -> None:
+        run = Path(os.path.abspath(str(OmegaConf.select(config, "hydra.run.dir"))))
+        _CREATED_BY_RUN[:] = [p for p in [run, *run.parents] if not p.exists()]
+        try:
+            load_config(config, config.hydra.runtime.choices)
+        except ConfigError as e:
+            print(f"error: {e}", file=sys.stderr)
+            sys.exit(2)
+
+
+def remove_hydra_files(run: Path | None) -> None:
+    """Undo what Hydra wrote for a refused run: its own files, then the folders this run created while empty.
+    Files the app wrote stay (and so does their folder): this only removes what Hydra made."""
+    if run is None or not _CREATED_BY_RUN or Path(os.path.abspath(run)) != _CREATED_BY_RUN[0]:
+        return
+    from hydra.core.hydra_config import HydraConfig
+
+    names = [*HYDRA_FILES, f"{HydraConfig.get().job.name}.log"]
+    for name in names:
+        (run / name).unlink(missing_ok=True)
+    for d in [run / ".hydra", *_CREATED_BY_RUN]:
+        try:
+            d.rmdir()
+        except FileNotFoundError:
+            continue
+        except OSError:  # not empty: the app wrote something, or the folder holds other runs
+            return
+
+
 def user_errors_exit(fn):
-    """Turn a ConfigError into one line on stderr and exit code 2 (no traceback)."""
+    """Turn a ConfigError into one line on stderr and exit code 2 (no traceback), leaving no run folder behind."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
@@ -47,6 +174,15 @@ def user_errors_exit(fn):
             return fn(*args, **kwargs)
         except ConfigError as e:
             print(f"error: {e}", file=sys.stderr)
+            remove_hydra_files(_current_run_dir())
             sys.exit(2)
 
     return wrapper
+
+
+def _current_run_dir() -> Path | None:
+    from hydra.core.hydra_config import HydraConfig
+
+    if not HydraConfig.initialized():
+        return None
+    return Path(HydraConfig.get().runtime.output_dir)

@@ -15,7 +15,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from hexdesign.config import PhysicsSetup
-from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit, write_json
+from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit, write_json
 from hexdesign.design.build import build_airframe
 from hexdesign.design.encoding import MirroredEncoding
 from hexdesign.errors import ConfigError
@@ -100,7 +100,7 @@ def build_designs(cfg: CompareConfig) -> dict:
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="compare")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
-    cfg = OmegaConf.to_object(dcfg.compare)
+    cfg = load_config(dcfg)["compare"]
     out = run_dir()
     built, target_arm = build_designs(cfg)
     airframes = {n: b.airframe for n, b in built.items()}

@@ -11,7 +11,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 import hexdesign.config  # noqa: F401
-from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit, write_json
+from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit, write_json
 from hexdesign.design.build import build_airframe
 from hexdesign.evaluation.halving import AirframeEvaluator
 from hexdesign.viz.training import curves_frame, plot_training_curves
@@ -24,7 +24,7 @@ def device_name(device: str) -> str:
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="evaluate")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
-    cfg = OmegaConf.to_object(dcfg)
+    cfg = load_config(dcfg)
     out = run_dir()
     built = build_airframe(cfg.design, cfg.airframe, repair_seed=cfg.repair_seed)
     evaluator = AirframeEvaluator(cfg.task, cfg.motor, cfg.sim, cfg.ppo, cfg.evaluation)

@@ -12,7 +12,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 import hexdesign.config  # noqa: F401
-from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit, write_json
+from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit, write_json
 from hexdesign.design.airframe import AirframeConstants
 from hexdesign.sim.simulator import OBS_DIM
 from hexdesign.sim2real.export import DeployedPolicy, export_c, export_onnx, load_policy_state, write_conventions
@@ -32,7 +32,7 @@ ConfigStore.instance().store(name="export_schema", node=ExportConfig)
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="export")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
-    cfg = OmegaConf.to_object(dcfg)
+    cfg = load_config(dcfg)
     policy = DeployedPolicy(load_policy_state(cfg.run, cfg.tracking_uri)).eval()
     out = run_dir()
     onnx_path = export_onnx(policy, out / "policy.onnx")

@@ -12,7 +12,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 
 import hexdesign.config  # noqa: F401
 import hexdesign.viz  # noqa: F401
-from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit, write_json
+from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit, write_json
 from hexdesign.design.airframe import AirframeConstants
 from hexdesign.sim.config import MotorConfig
 from hexdesign.sim2real.motor_fit import fit_motor, load_log, simulate
@@ -49,7 +49,7 @@ def plot_fit(log, fitted: MotorConfig, first: MotorConfig, lo, hi, path, n_serie
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="fit_motor")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
-    cfg = OmegaConf.to_object(dcfg)
+    cfg = load_config(dcfg)
     log = load_log(cfg.data)
     lo, hi = cfg.airframe.speed_min_rps, cfg.airframe.speed_max_rps
     res = fit_motor(log, lo, hi)

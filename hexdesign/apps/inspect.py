@@ -6,7 +6,7 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 import hexdesign.config  # noqa: F401  (registers the schemas)
-from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit, write_json
+from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit, write_json
 from hexdesign.design.build import build_airframe
 from hexdesign.design.feasibility import allocation_rank, axis_envelope, is_hover_feasible, thrust_to_weight
 from hexdesign.viz.airframe import plot_envelopes, render_airframe
@@ -35,7 +35,7 @@ def inspect_airframe(cfg) -> dict:
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="inspect")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
-    cfg = OmegaConf.to_object(dcfg)
+    cfg = load_config(dcfg)
     summary, built = inspect_airframe(cfg)
     out = run_dir()
     write_json(out / "summary.json", summary)

@@ -12,7 +12,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 import hexdesign.config  # noqa: F401
-from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit, write_json
+from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit, write_json
 from hexdesign.errors import ConfigError
 from hexdesign.optimize.fingerprint import check_same_objective, objective_settings
 from hexdesign.optimize.objective import AnalyticObjective
@@ -142,7 +142,7 @@ def evaluate_one(cfg, out: Path) -> dict:
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="optimize")
 @user_errors_exit
 def main(dcfg: DictConfig):
-    cfg = OmegaConf.to_object(dcfg)
+    cfg = load_config(dcfg)
     if not hasattr(cfg.design, "dim"):
         raise ConfigError("design", f"the optimizer needs an encoding (hex15, quad10), got the fixed design '{cfg.design.name}'")
     if cfg.role == "evaluate":

@@ -11,7 +11,7 @@ import hydra
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
-from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit
+from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit
 from hexdesign.errors import ConfigError
 from hexdesign.studies.report import build_report
 
@@ -31,7 +31,7 @@ ConfigStore.instance().store(name="report_schema", node=ReportConfig)
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="report")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
-    cfg = OmegaConf.to_object(dcfg)
+    cfg = load_config(dcfg)
     if cfg.compare_dir:
         src = Path(cfg.compare_dir)
         if not (src / "summary.csv").exists():

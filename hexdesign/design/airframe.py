@@ -9,6 +9,7 @@ import numpy as np
 
 from hexdesign.design.poses import MotorLayout
 from hexdesign.errors import ConfigError
+from hexdesign.validation import non_negative, positive, vector
 
 GRAVITY = 9.81
 
@@ -38,6 +39,22 @@ class MassOverride:
             raise ConfigError("airframe.mass_override.file", f"{self.file} has unknown keys {sorted(unknown)}")
         return MassOverride(None, *(getattr(self, k) if getattr(self, k) is not None else data.get(k) for k in ("mass_kg", "com_m", "inertia_kgm2")))
 
+    def validate(self, prefix: str = "airframe.mass_override") -> None:
+        """The resolved values (file included): a positive mass, a 3-vector, a symmetric positive-definite inertia."""
+        ov = self.resolved()
+        if ov.mass_kg is not None:
+            positive(f"{prefix}.mass_kg", ov.mass_kg)
+        if ov.com_m is not None:
+            vector(f"{prefix}.com_m", ov.com_m, 3)
+        if ov.inertia_kgm2 is not None:
+            j = ov.inertia_kgm2
+            try:
+                m = np.asarray(j, float)
+            except (TypeError, ValueError):
+                m = np.zeros(0)
+            if m.shape != (3, 3) or not np.all(np.isfinite(m)) or not np.allclose(m, m.T) or np.any(np.linalg.eigvalsh(m) <= 0):
+                raise ConfigError(f"{prefix}.inertia_kgm2", f"must be a symmetric positive-definite 3x3 matrix, got {j}")
+
 
 @dataclass
 class AirframeConstants:
@@ -55,6 +72,15 @@ class AirframeConstants:
     speed_min_rps: float = 83.0
     speed_max_rps: float = 400.0
     mass_override: MassOverride = field(default_factory=MassOverride)
+
+    def validate(self, prefix: str = "airframe") -> None:
+        vector(f"{prefix}.cage_size_m", self.cage_size_m, 3, positive)
+        for name in ("cage_mass_kg", "motor_mass_kg", "propeller_diameter_m", "airflow_length_factor", "k_f", "c_q", "speed_max_rps"):
+            positive(f"{prefix}.{name}", getattr(self, name))
+        for name in ("arm_density_kg_per_m", "propeller_margin_m", "speed_min_rps"):
+            non_negative(f"{prefix}.{name}", getattr(self, name))
+        if self.speed_min_rps >= self.speed_max_rps:
+            raise ConfigError(f"{prefix}.speed_min_rps", f"must be below speed_max_rps = {self.speed_max_rps}, got {self.speed_min_rps}")
 
     @property
     def propeller_radius_m(self) -> float:

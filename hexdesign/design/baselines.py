@@ -9,6 +9,7 @@ import numpy as np
 
 from hexdesign.design.poses import MotorAngles, MotorLayout
 from hexdesign.errors import ConfigError
+from hexdesign.validation import finite, positive
 
 
 @dataclass
@@ -32,6 +33,16 @@ class BaselineDesign:
     r_m: float = 0.14
     arm_length_m: Optional[float] = None
     xi: Optional[List[float]] = None  # always None; present so every design config has the field
+
+    def validate(self, prefix: str = "design") -> None:
+        if not self.motors:
+            raise ConfigError(prefix, f"'{self.name}' has no motors (a design config lists them; baseline_schema alone is no design)")
+        positive(f"{prefix}.r_m", self.r_m)
+        if self.arm_length_m is not None:
+            positive(f"{prefix}.arm_length_m", self.arm_length_m)
+        for i, m in enumerate(self.motors):
+            for name in ("phi_deg", "theta_deg", "alpha_deg", "gamma_deg"):
+                finite(f"{prefix}.motors[{i}].{name}", getattr(m, name))
 
     @property
     def n_motors(self) -> int:

@@ -25,20 +25,45 @@ class BuiltAirframe:
     arm_lengths: np.ndarray
 
 
-def _numeric(x) -> bool:
-    try:
-        np.asarray(x, float)
-        return True
-    except (TypeError, ValueError):
-        return False
+R_SEARCH_M = (1e-4, 10.0)  # motor distances searched for a requested mean arm length
+
+
+def _cage_exit_radius(design: BaselineDesign, cage_size_m) -> float:
+    """The smallest r at which every motor of the baseline lies outside the cage box."""
+    half = 0.5 * np.asarray(cage_size_m, float)
+    d = np.abs(design.layout_at(1.0).positions)  # motor directions (positions at r = 1)
+    with np.errstate(divide="ignore"):
+        return float(np.max(np.min(np.where(d > 0, half / d, np.inf), axis=1)))
 
 
 def radius_for_mean_arm_length(design: BaselineDesign, target_m: float, cage_size_m) -> float:
     """The r at which the baseline's mean arm length (cage surface to motor) equals target_m."""
-    if target_m <= 0:
+    if not np.isfinite(target_m) or target_m <= 0:
         raise ConfigError("design.arm_length_m", f"must be positive, got {target_m}")
     f = lambda r: arm_lengths(design.layout_at(r), cage_size_m).mean() - target_m
-    return brentq(f, 1e-4, 10.0, xtol=1e-12)
+    lo, hi = R_SEARCH_M
+    if f(lo) * f(hi) <= 0:
+        return brentq(f, lo, hi, xtol=1e-12)
+    if f(hi) < 0:
+        raise ConfigError("design.arm_length_m", f"{target_m} m is impossible for '{design.name}': its mean arm length "
+                          f"is at most {f(hi) + target_m:.3g} m (motors at r = {hi:g} m)")
+    r_out = _cage_exit_radius(design, cage_size_m)  # below it some motors sit inside the cage
+    if r_out >= hi or f(r_out) > 0:
+        raise ConfigError("design.arm_length_m", f"{target_m} m is impossible for '{design.name}': with every motor outside "
+                          f"the cage its mean arm length is at least {f(min(r_out, hi)) + target_m:.3g} m")
+    return brentq(f, r_out, hi, xtol=1e-12)
+
+
+def check_design(design: DesignSpec, constants: AirframeConstants, needs_xi: bool = True) -> None:
+    """Refuse, before any work, a design that cannot be built: an encoding without its design vector, a
+    baseline whose requested arm length cannot be reached. Cheap: no repair, no mass properties."""
+    if isinstance(design, MirroredEncoding):
+        if needs_xi or design.xi is not None:
+            design.validate_xi(design.xi)
+    elif design.arm_length_m is not None:
+        radius_for_mean_arm_length(design, design.arm_length_m, constants.cage_size_m)
+    elif design.xi is not None:
+        design.layout()  # refuses the design vector of a fixed design
 
 
 def design_layout(design: DesignSpec, constants: AirframeConstants):
@@ -52,18 +77,13 @@ def build_airframe(design: DesignSpec, constants: AirframeConstants, repair_seed
     props = mass_properties(fixed.layout, constants)
     mass, com, inertia = props.mass, props.com, props.inertia
     ov = constants.mass_override.resolved()
+    ov.validate()
     if ov.mass_kg is not None:
-        if ov.mass_kg <= 0:
-            raise ConfigError("airframe.mass_override.mass_kg", f"must be positive, got {ov.mass_kg}")
         mass = float(ov.mass_kg)
     if ov.com_m is not None:
         com = np.asarray(ov.com_m, float)
-        if com.shape != (3,):
-            raise ConfigError("airframe.mass_override.com_m", f"must be 3 values, got {ov.com_m}")
     if ov.inertia_kgm2 is not None:
-        inertia = np.asarray(ov.inertia_kgm2, float) if _numeric(ov.inertia_kgm2) else np.zeros(0)
-        if inertia.shape != (3, 3) or not np.allclose(inertia, inertia.T) or np.any(np.linalg.eigvalsh(inertia) <= 0):
-            raise ConfigError("airframe.mass_override.inertia_kgm2", f"must be a symmetric positive-definite 3x3 matrix, got {ov.inertia_kgm2}")
+        inertia = np.asarray(ov.inertia_kgm2, float)
     af = Airframe(
         name=design.name,
         layout=fixed.layout,

@@ -13,6 +13,7 @@ import numpy as np
 
 from hexdesign.design.poses import MotorAngles, MotorLayout, mirrored_layout
 from hexdesign.errors import ConfigError
+from hexdesign.validation import vector
 
 PARAMS = ("r_m", "theta_deg", "phi_deg", "alpha_deg", "gamma_deg")
 
@@ -26,6 +27,12 @@ class MotorBounds:
     phi_deg: List[float] = field(default_factory=lambda: [0.0, 60.0])
     alpha_deg: List[float] = field(default_factory=lambda: [-60.0, 60.0])
     gamma_deg: List[float] = field(default_factory=lambda: [0.0, 360.0])
+
+    def validate(self, prefix: str = "design.pairs[0]") -> None:
+        for p in PARAMS:
+            lo, hi = vector(f"{prefix}.{p}", getattr(self, p), 2)
+            if lo > hi or (p == "r_m" and lo <= 0):
+                raise ConfigError(f"{prefix}.{p}", f"must be [low, high] with {'0 < ' if p == 'r_m' else ''}low <= high, got {getattr(self, p)}")
 
     def lows_highs(self) -> tuple[np.ndarray, np.ndarray]:
         """Bounds in SI (m, rad), ordered as PARAMS."""
@@ -45,6 +52,10 @@ class MirroredEncoding:
     name: str = "hex15"
     pairs: List[MotorBounds] = field(default_factory=list)
     xi: Optional[List[float]] = None
+
+    def validate(self, prefix: str = "design") -> None:
+        if not self.pairs:
+            raise ConfigError(prefix, f"the encoding '{self.name}' has no motor pairs (a design config lists them; encoding_schema alone is no design)")
 
     @property
     def dim(self) -> int:

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from typing import List
 
 from hexdesign.errors import ConfigError
+from hexdesign.validation import at_least
 
 
 @dataclass
@@ -25,8 +26,13 @@ class EvaluationConfig:
     def validate(self, prefix: str = "evaluation") -> None:
         if len(self.epochs) != len(self.keep) or not self.epochs:
             raise ConfigError(f"{prefix}.keep", f"needs one entry per stage in epochs ({len(self.epochs)}), got {len(self.keep)}")
-        if self.seeds < 1:
-            raise ConfigError(f"{prefix}.seeds", f"must be at least 1, got {self.seeds}")
+        at_least(f"{prefix}.seeds", self.seeds, 1)
+        at_least(f"{prefix}.log_every", self.log_every, 1)
+        at_least(f"{prefix}.first_seed", self.first_seed, 0)
+        at_least(f"{prefix}.ranking_episodes", self.ranking_episodes, 1)
+        at_least(f"{prefix}.final_episodes", self.final_episodes, 1)
+        for i, e in enumerate(self.epochs):
+            at_least(f"{prefix}.epochs[{i}]", e, 0)
         alive = self.seeds
         for i, k in enumerate(self.keep):
             if not 1 <= k <= alive:
@@ -34,5 +40,3 @@ class EvaluationConfig:
             alive = k
         if self.keep[-1] != 1:
             raise ConfigError(f"{prefix}.keep", f"the last stage must keep one policy, got {self.keep[-1]}")
-        if any(e < 0 for e in self.epochs) or self.final_episodes <= 0 or self.ranking_episodes <= 0:
-            raise ConfigError(f"{prefix}.epochs", "epochs must be >= 0 and episode counts positive")

@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 from typing import List
 
 from hexdesign.errors import ConfigError
+from hexdesign.optimize.storage import check_storage_url
+from hexdesign.validation import at_least, in_range
 
 KINDS = ("sobol", "random", "tpe", "gp", "cmaes")
 
@@ -23,6 +25,16 @@ class StageConfig:
     popsize: int = 0  # cmaes: population per generation (0: cma's default 4 + 3 ln d)
     seed: int = 0
 
+    def validate(self, prefix: str = "optimizer.stages[0]") -> None:
+        if self.kind not in KINDS:
+            raise ConfigError(f"{prefix}.kind", f"must be one of {list(KINDS)}, got '{self.kind}'")
+        for name in ("budget", "patience", "n_startup", "popsize", "seed"):
+            at_least(f"{prefix}.{name}", getattr(self, name), 0)
+        if self.kind == "cmaes":
+            in_range(f"{prefix}.sigma0", self.sigma0, 0.0, 1.0, low_open=True)
+        if self.kind == "cmaes" and self.popsize == 1:
+            raise ConfigError(f"{prefix}.popsize", "must be 0 (cma's default) or at least 2, got 1")
+
 
 @dataclass
 class OptimizerConfig:
@@ -38,11 +50,8 @@ class OptimizerConfig:
         if len(set(names)) != len(names):
             raise ConfigError(f"{prefix}.stages", f"stage names must be unique, got {names}")
         for i, s in enumerate(self.stages):
-            if s.kind not in KINDS:
-                raise ConfigError(f"{prefix}.stages[{i}].kind", f"must be one of {list(KINDS)}, got '{s.kind}'")
-            if s.budget < 0 or s.patience < 0 or s.n_startup < 0:
-                raise ConfigError(f"{prefix}.stages[{i}].budget", "budget, patience and n_startup must be >= 0")
-            if s.kind == "cmaes" and not 0 < s.sigma0 <= 1:
-                raise ConfigError(f"{prefix}.stages[{i}].sigma0", f"must be in (0, 1], got {s.sigma0}")
-        if self.batch_size < 1:
-            raise ConfigError(f"{prefix}.batch_size", f"must be >= 1, got {self.batch_size}")
+            s.validate(f"{prefix}.stages[{i}]")
+        at_least(f"{prefix}.batch_size", self.batch_size, 1)
+        if not self.study_name.strip():
+            raise ConfigError(f"{prefix}.study_name", "must not be empty")
+        check_storage_url(self.storage, f"{prefix}.storage")

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from typing import List
 
 from hexdesign.errors import ConfigError
+from hexdesign.validation import at_least, finite, in_range, non_negative, positive
 
 
 @dataclass
@@ -61,6 +62,20 @@ class PPOConfig:
             raise ConfigError(f"{prefix}.kl_schedule", f"must be 'minibatch' or 'epoch', got '{self.kl_schedule}'")
         if not self.hidden:
             raise ConfigError(f"{prefix}.hidden", "needs at least one hidden layer")
+        for i, h in enumerate(self.hidden):
+            at_least(f"{prefix}.hidden[{i}]", h, 1)
+        at_least(f"{prefix}.update_epochs", self.update_epochs, 1)
+        for name in ("lr_min", "lr_max", "kl_target", "clip", "value_clip", "max_grad_norm", "obs_clip"):
+            positive(f"{prefix}.{name}", getattr(self, name))
+        in_range(f"{prefix}.lr", self.lr, self.lr_min, self.lr_max)
+        in_range(f"{prefix}.gamma", self.gamma, 0.0, 1.0, low_open=True)
+        in_range(f"{prefix}.gae_lambda", self.gae_lambda, 0.0, 1.0)
+        in_range(f"{prefix}.value_norm_ema", self.value_norm_ema, 0.0, 1.0)
+        for name in ("value_coef", "entropy_coef", "bounds_coef", "smooth_temporal_coef", "smooth_spatial_coef", "smooth_spatial_sigma"):
+            non_negative(f"{prefix}.{name}", getattr(self, name))
+        finite(f"{prefix}.init_log_std", self.init_log_std)
+        at_least(f"{prefix}.curriculum_start", self.curriculum_start, 0)
+        at_least(f"{prefix}.curriculum_length", self.curriculum_length, 0)
 
     def curriculum(self, epoch: int) -> float:
         return min(max((epoch - self.curriculum_start) / max(self.curriculum_length, 1), 0.0), 1.0)

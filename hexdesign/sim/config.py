@@ -6,6 +6,11 @@ from dataclasses import dataclass, field
 from typing import List
 
 from hexdesign.errors import ConfigError
+from hexdesign.sim.devices import check_device
+from hexdesign.validation import at_least, finite, in_range, non_negative, one_of, positive, vector
+
+DT_RANGE_S = (1e-4, 0.1)  # a physics step outside this is a typo (0.01 is 100 Hz): too slow to simulate, or unstable
+EPISODE_MAX_S = 600.0
 
 
 @dataclass
@@ -35,13 +40,15 @@ class TaskConfig:
     def validate(self, prefix: str = "task") -> None:
         for name in ("lateral_m", "vertical_m", "jump_lateral_m", "jump_vertical_m", "init_x_m", "init_y_m", "init_z_m"):
             v = getattr(self, name)
-            if len(v) != 2 or v[0] > v[1]:
+            if len(v) != 2 or vector(f"{prefix}.{name}", v, 2)[0] > v[1]:
                 raise ConfigError(f"{prefix}.{name}", f"must be [low, high] with low <= high, got {list(v)}")
-        if not 0.0 <= self.jump_probability <= 1.0:
-            raise ConfigError(f"{prefix}.jump_probability", f"must be in [0, 1], got {self.jump_probability}")
-        for name in ("gate_size_m", "gate_spacing_m", "episode_s"):
-            if getattr(self, name) <= 0:
-                raise ConfigError(f"{prefix}.{name}", f"must be positive, got {getattr(self, name)}")
+        in_range(f"{prefix}.jump_probability", self.jump_probability, 0.0, 1.0)
+        for name in ("gate_size_m", "gate_spacing_m"):
+            positive(f"{prefix}.{name}", getattr(self, name))
+        in_range(f"{prefix}.episode_s", self.episode_s, 0.0, EPISODE_MAX_S, low_open=True)
+        for name in ("init_yaw_deg", "init_speed_mps", "init_rate_deg_s", "c_crash_min"):
+            non_negative(f"{prefix}.{name}", getattr(self, name))
+        in_range(f"{prefix}.crash_tilt_deg", self.crash_tilt_deg, 0.0, 180.0, low_open=True)
 
 
 @dataclass
@@ -57,11 +64,9 @@ class MotorConfig:
     rate_limit_rps_per_s: float = 6000.0
 
     def validate(self, prefix: str = "motor") -> None:
-        if self.kind not in ("first_order", "second_order"):
-            raise ConfigError(f"{prefix}.kind", f"must be 'first_order' or 'second_order', got '{self.kind}'")
-        for name in ("tau_up_s", "tau_down_s", "wn_rad_s", "rate_limit_rps_per_s"):
-            if getattr(self, name) <= 0:
-                raise ConfigError(f"{prefix}.{name}", f"must be positive, got {getattr(self, name)}")
+        one_of(f"{prefix}.kind", self.kind, ("first_order", "second_order"))
+        for name in ("tau_up_s", "tau_down_s", "wn_rad_s", "zeta", "rate_limit_rps_per_s"):
+            positive(f"{prefix}.{name}", getattr(self, name))
 
 
 @dataclass
@@ -72,3 +77,11 @@ class SimConfig:
     cuda_graph: bool = True  # replay the step as a CUDA graph on GPUs
     fast_math: bool = True  # CUDA approximate math in the step kernel (~10 % faster on an H100; CPU builds are exact)
     block_dim: int = 256  # CUDA threads per block of the step kernel
+
+    def validate(self, prefix: str = "sim") -> None:
+        check_device(f"{prefix}.device", self.device, usable=False)
+        in_range(f"{prefix}.dt_s", self.dt_s, *DT_RANGE_S, low_open=True)
+        positive(f"{prefix}.max_body_rate_rad_s", self.max_body_rate_rad_s)
+        at_least(f"{prefix}.block_dim", self.block_dim, 1)
+        if self.block_dim > 1024 or self.block_dim % 32:
+            raise ConfigError(f"{prefix}.block_dim", f"must be a multiple of 32 up to 1024 (CUDA threads per block), got {self.block_dim}")

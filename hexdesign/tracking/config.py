@@ -4,6 +4,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from hexdesign.errors import ConfigError
+
+MLFLOW_SCHEMES = ("http", "https", "file", "databricks")  # besides the database URLs SQLAlchemy knows
+
 
 @dataclass
 class TrackingConfig:
@@ -11,3 +15,14 @@ class TrackingConfig:
     tracking_uri: str = "sqlite:///outputs/mlflow.db"
     artifact_root: str = "outputs/mlartifacts"  # used when the experiment is first created
     experiment: str = "hexdesign"
+
+    def validate(self, prefix: str = "tracking") -> None:
+        if not self.enabled:
+            return
+        if not self.experiment.strip():
+            raise ConfigError(f"{prefix}.experiment", "must not be empty")
+        scheme = self.tracking_uri.split("://", 1)[0] if "://" in self.tracking_uri else ""
+        if scheme and scheme.split("+")[0] not in MLFLOW_SCHEMES:
+            from hexdesign.optimize.storage import check_storage_url
+
+            check_storage_url(self.tracking_uri, f"{prefix}.tracking_uri")

@@ -1,0 +1,83 @@
+"""Is a study's storage usable before the study is opened? An SQLite file that is not a database (or is
+truncated) or a server that does not answer is one line naming the storage, and nothing is written to it
+(optuna would otherwise create tables in it, or fail deep inside with a traceback)."""
+
+from __future__ import annotations
+
+import sqlite3
+from pathlib import Path
+
+from hexdesign.errors import ConfigError
+
+CONNECT_TIMEOUT_S = 5  # a database server that has not answered by then is taken as down
+SQLITE_HEADER = b"SQLite format 3\x00"
+
+
+def _url(url: str, field: str):
+    from sqlalchemy.engine import make_url
+    from sqlalchemy.exc import ArgumentError, NoSuchModuleError
+
+    try:
+        u = make_url(url)
+        u.get_dialect()
+    except (ArgumentError, NoSuchModuleError, ValueError, TypeError):
+        raise ConfigError(field, f"{url!r} is not a database URL SQLAlchemy knows (e.g. sqlite:///outputs/optuna.db, "
+                                 "postgresql://user@host/db)") from None
+    return u
+
+
+def check_storage_url(url: str, field: str = "optimizer.storage") -> None:
+    """The URL's form only (no I/O): a scheme SQLAlchemy has a dialect for."""
+    _url(url, field)
+
+
+def check_storage(url: str, field: str = "optimizer.storage", timeout_s: float = CONNECT_TIMEOUT_S) -> None:
+    """Refuse a storage that cannot serve a study; a missing SQLite file is fine (optuna creates it)."""
+    u = _url(url, field)
+    if u.get_backend_name() == "sqlite":
+        _check_sqlite(u.database, field)
+    else:
+        _check_server(u, field, timeout_s)
+
+
+def _check_sqlite(database: str | None, field: str) -> None:
+    if not database or database == ":memory:" or database.startswith("file:"):
+        return
+    path = Path(database)
+    if path.is_dir():
+        raise ConfigError(field, f"{path} is a directory, not an SQLite database file")
+    if not path.exists() or path.stat().st_size == 0:  # SQLite takes an empty file for an empty database
+        return
+    with open(path, "rb") as f:
+        if f.read(len(SQLITE_HEADER)) != SQLITE_HEADER:
+            raise ConfigError(field, f"{path} is not an SQLite database (its first bytes are not the SQLite header)")
+    try:
+        # mode=rw: never creates; the check only reads (a hot journal of a killed writer is rolled back, as any opener would)
+        con = sqlite3.connect(f"file:{path.resolve()}?mode=rw", uri=True, timeout=120)
+        try:
+            rows = con.execute("PRAGMA quick_check").fetchall()
+        finally:
+            con.close()
+    except sqlite3.DatabaseError as e:
+        raise ConfigError(field, f"{path} is a damaged SQLite database ({e})") from None
+    if rows != [("ok",)]:
+        raise ConfigError(field, f"{path} is a damaged SQLite database (quick_check: {rows[0][0]})")
+
+
+def _check_server(u, field: str, timeout_s: float) -> None:
+    import sqlalchemy
+    from sqlalchemy.pool import NullPool
+
+    shown = u.render_as_string(hide_password=True)
+    try:
+        engine = sqlalchemy.create_engine(u, poolclass=NullPool, connect_args={"connect_timeout": max(1, int(timeout_s))})
+    except ImportError as e:
+        raise ConfigError(field, f"no driver for {u.drivername} is installed ({e}; for PostgreSQL: pip install 'hexdesign[postgres]')") from None
+    try:
+        with engine.connect() as con:
+            con.execute(sqlalchemy.text("SELECT 1"))
+    except sqlalchemy.exc.DBAPIError as e:
+        reason = str(getattr(e, "orig", e)).strip().splitlines()
+        raise ConfigError(field, f"{shown} does not answer ({reason[0] if reason else type(e).__name__})") from None
+    finally:
+        engine.dispose()
