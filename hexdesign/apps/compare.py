@@ -69,6 +69,9 @@ def optimized_xi(o: OptimizedDesign) -> list:
         raise ConfigError("compare.optimized", "give xi, or study and storage of an optimization study")
     import optuna
 
+    from hexdesign.optimize.storage import check_storage
+
+    check_storage(o.storage, "compare.optimized.storage")  # a damaged file or a silent server: one line, nothing written
     try:
         best = optuna.load_study(study_name=o.study, storage=o.storage).best_trial
     except (KeyError, ValueError) as e:

@@ -14,8 +14,10 @@ from tqdm import tqdm
 import hexdesign.config  # noqa: F401
 from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit, write_json
 from hexdesign.errors import ConfigError
+from hexdesign.validation import validate_tree
 from hexdesign.optimize.fingerprint import check_same_objective, objective_settings
 from hexdesign.optimize.objective import AnalyticObjective
+from hexdesign.optimize.storage import check_storage
 from hexdesign.optimize.study import StudyRunner
 from hexdesign.viz.study import plot_best_so_far
 
@@ -72,8 +74,10 @@ def history_frame(runner: StudyRunner) -> pd.DataFrame:
 
 def run_study_driver(cfg, objective, dcfg: DictConfig, out: Path) -> dict:
     """Run (or resume) the study with `objective`, tracked in MLflow; write summary, history and plot."""
-    cfg.optimizer.validate()
-    cfg.evaluation.validate()
+    validate_tree(cfg)  # again here: the sweeper builds cfg itself (its jobs check their own devices)
+    check_storage(cfg.optimizer.storage, "optimizer.storage")  # before the study is opened (or anything written)
+    if cfg.tracking.enabled:
+        check_storage(cfg.tracking.tracking_uri, "tracking.tracking_uri", database_only=True)
     out.mkdir(parents=True, exist_ok=True)
     for url in (cfg.optimizer.storage, cfg.tracking.tracking_uri if cfg.tracking.enabled else ""):
         if url.startswith("sqlite:///"):
@@ -142,13 +146,9 @@ def evaluate_one(cfg, out: Path) -> dict:
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="optimize")
 @user_errors_exit
 def main(dcfg: DictConfig):
-    cfg = load_config(dcfg)
-    if not hasattr(cfg.design, "dim"):
-        raise ConfigError("design", f"the optimizer needs an encoding (hex15, quad10), got the fixed design '{cfg.design.name}'")
+    cfg = load_config(dcfg)  # refuses a fixed design, a bad role, a device this machine cannot run, ...
     if cfg.role == "evaluate":
         return evaluate_one(cfg, run_dir())
-    if cfg.role != "study":
-        raise ConfigError("role", f"must be 'study' or 'evaluate', got '{cfg.role}'")
     out = run_dir()
     return run_study_driver(cfg, make_objective(cfg, out), dcfg, out)
 

@@ -8,6 +8,7 @@ import sqlite3
 from pathlib import Path
 
 from hexdesign.errors import ConfigError
+from hexdesign.tracking.config import MLFLOW_SCHEMES
 
 CONNECT_TIMEOUT_S = 5  # a database server that has not answered by then is taken as down
 SQLITE_HEADER = b"SQLite format 3\x00"
@@ -31,8 +32,11 @@ def check_storage_url(url: str, field: str = "optimizer.storage") -> None:
     _url(url, field)
 
 
-def check_storage(url: str, field: str = "optimizer.storage", timeout_s: float = CONNECT_TIMEOUT_S) -> None:
-    """Refuse a storage that cannot serve a study; a missing SQLite file is fine (optuna creates it)."""
+def check_storage(url: str, field: str = "optimizer.storage", timeout_s: float = CONNECT_TIMEOUT_S, database_only: bool = False) -> None:
+    """Refuse a storage that cannot serve a study; a missing SQLite file is fine (optuna creates it).
+    database_only: pass URLs that are no database (an MLflow tracking URI may be a folder or an http server)."""
+    if database_only and ("://" not in url or url.split("://", 1)[0].split("+")[0] in MLFLOW_SCHEMES):
+        return
     u = _url(url, field)
     if u.get_backend_name() == "sqlite":
         _check_sqlite(u.database, field)

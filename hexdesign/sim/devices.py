@@ -22,7 +22,7 @@ def _syntax_problem(device) -> str | None:
         d = torch.device(device)
     except (RuntimeError, TypeError):
         d = None
-    if d is None or d.type not in ("cpu", "cuda") or (d.type == "cpu" and d.index not in (None, 0)):
+    if d is None or d.type not in ("cpu", "cuda"):
         return f"must be 'cpu', 'cuda' or 'cuda:N', got {device!r}"
     return None
 
