@@ -20,8 +20,9 @@ train_runs: [1, 8, 32]     # target=train: runs (seeds) trained together, ppo.en
 train_epochs: 10
 batch_q: 8                 # target=batch: q designs together vs one after another (evaluation=quick, shortened below)
 seed: 0
-evaluation:                # target=batch: the throughput ratio needs no full training (quick's 300 + 300
-  epochs: [50, 50]         # epochs make the sequential side alone ~8 minutes on a GPU)
+evaluation:                # target=batch: the throughput ratio needs no full training (quick's 1,200
+  epochs: [100]            # epochs make the sequential side alone ~30 minutes on a GPU)
+  keep: [1]
 
 hydra:
   callbacks:

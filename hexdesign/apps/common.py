@@ -104,7 +104,7 @@ def device_fields(node, prefix: str = ""):
 
 def load_config(dcfg: DictConfig, choices=None):
     """The app's config as dataclasses, refused (ConfigError) before any work: unknown keys, schemas chosen
-    as options, every schema's own validate(), then every device it names (can this machine run on it?)."""
+    as options, every device it names (can this machine run on it?), then every schema's own validate()."""
     from hexdesign.sim.devices import check_device
 
     refuse_unknown_keys(dcfg)
@@ -115,9 +115,9 @@ def load_config(dcfg: DictConfig, choices=None):
         with open_dict(node):
             del node["hydra"]
     cfg = OmegaConf.to_object(node)
-    validate_tree(cfg)
-    for path, device in device_fields(cfg):
+    for path, device in device_fields(cfg):  # first: nothing else matters on a machine that cannot run
         check_device(path, device)
+    validate_tree(cfg)
     return cfg
 
 
