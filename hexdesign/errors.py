@@ -7,3 +7,7 @@ class ConfigError(ValueError):
     def __init__(self, field: str, message: str):
         self.field = field
         super().__init__(f"{field}: {message}")
+
+
+class NonFiniteError(RuntimeError):
+    """An evaluation whose states, losses or weights went NaN or infinite: a failure, never a score."""

@@ -20,7 +20,7 @@ from pathlib import Path
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, ListConfig, OmegaConf, open_dict
 
-from hexdesign.errors import ConfigError
+from hexdesign.errors import ConfigError, NonFiniteError
 from hexdesign.validation import join, validate_tree
 
 # An absolute path: Hydra resolves a relative config_path against the module (not the file) when an
@@ -166,7 +166,8 @@ def remove_hydra_files(run: Path | None) -> None:
 
 
 def user_errors_exit(fn):
-    """Turn a ConfigError into one line on stderr and exit code 2 (no traceback), leaving no run folder behind."""
+    """Turn a ConfigError into one line on stderr and exit code 2 (no traceback), leaving no run folder behind;
+    an evaluation that went non-finite into one line and exit code 1 (and no result files)."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
@@ -176,6 +177,9 @@ def user_errors_exit(fn):
             print(f"error: {e}", file=sys.stderr)
             remove_hydra_files(_current_run_dir())
             sys.exit(2)
+        except NonFiniteError as e:  # the run was valid but failed: its log stays, no result is written
+            print(f"error: {e}", file=sys.stderr)
+            sys.exit(1)
 
     return wrapper
 

@@ -11,6 +11,7 @@ import torch
 
 from hexdesign.design.airframe import Airframe
 from hexdesign.design.feasibility import is_hover_feasible
+from hexdesign.errors import NonFiniteError
 from hexdesign.evaluation.config import EvaluationConfig
 from hexdesign.evaluation.performance import EpisodeStats, deterministic_policy, run_episodes
 from hexdesign.rl.config import PPOConfig
@@ -22,6 +23,21 @@ from hexdesign.sim.simulator import Simulator
 # logged every log_every epochs as means over the epochs since the last point: one epoch's 16-step rollout
 # alone aliases with the episodes, which stay in phase across environments once nothing crashes
 CURVE_FIELDS = ("reward", "crossed", "missed", "crashes", "gate_distance")
+# summed over each stage's epochs (a NaN or infinity survives the sum) and checked once at the stage's end
+LOSS_FIELDS = ("policy_loss", "value_loss", "kl")
+STATE_FIELDS = ("reward", "gate_distance")
+
+
+def check_finite(trainer: BatchedPPO, sums: torch.Tensor, run_seed: list[int]) -> None:
+    """Raise NonFiniteError naming the first run whose losses, flown states or weights went non-finite.
+    sums: (len(LOSS_FIELDS) + len(STATE_FIELDS), S) per-run sums over the stage's epochs."""
+    bad = {"losses": ~torch.isfinite(sums[: len(LOSS_FIELDS)]).all(0), "states": ~torch.isfinite(sums[len(LOSS_FIELDS):]).all(0),
+           "weights": trainer.nonfinite_runs()}
+    flags = torch.stack(list(bad.values())).cpu()  # one device-to-host copy per stage
+    for what, row in zip(bad, flags):
+        if row.any():
+            run = int(row.nonzero()[0, 0])
+            raise NonFiniteError(f"training diverged: non-finite {what} in the run of seed {run_seed[run]} by epoch {trainer.epoch}")
 
 
 def halving_survivors(scores: list[float], keep: int) -> list[int]:
@@ -102,8 +118,10 @@ class AirframeEvaluator:
         for stage, (epochs, keep) in enumerate(zip(p.epochs, p.keep)):
             t0 = time.perf_counter()
             window, n_window = 0.0, 0  # curve fields summed since the last logged point (on the device)
+            sums = torch.zeros(len(LOSS_FIELDS) + len(STATE_FIELDS), trainer.S, device=trainer.device)
             for _ in range(epochs):
                 stats = trainer.train_epoch()
+                sums += torch.stack([stats[k] for k in (*LOSS_FIELDS, *STATE_FIELDS)])
                 for j in run_design:
                     env_steps[j] += trainer.E * cfg.horizon
                 window, n_window = window + torch.stack([stats[k] for k in CURVE_FIELDS], 1), n_window + 1
@@ -114,6 +132,7 @@ class AirframeEvaluator:
                         curves[key].append({"epoch": trainer.epoch, **dict(zip(("lr", *CURVE_FIELDS), row))})
                 if progress:
                     progress(trainer, stats)
+            check_finite(trainer, sums, run_seed)
             for key in zip(run_design, run_seed):
                 records[key]["epochs"] = trainer.epoch
             timings["training"] += time.perf_counter() - t0

@@ -350,6 +350,14 @@ class BatchedPPO:
         self.epoch += 1
         return stats
 
+    def nonfinite_runs(self) -> torch.Tensor:
+        """(S,) True where a run's weights or normalizer statistics hold a NaN or an infinity. One reduction per
+        tensor and no host sync: the caller reads it once per halving stage, not per step."""
+        bad = torch.zeros(self.S, dtype=torch.bool, device=self.device)
+        for v in self.model.state_dict().values():
+            bad |= ~torch.isfinite(v.reshape(self.S, -1)).all(1)
+        return bad
+
     def select(self, runs: list[int], sim: Simulator) -> "BatchedPPO":
         """Continue with a subset of the runs (sequential halving) in a smaller simulation."""
         idx = torch.as_tensor(runs, device=self.device)
