@@ -6,6 +6,7 @@ defaults:
 
 tracking_uri: sqlite:///outputs/mlflow.db
 check_samples: 1000
+tolerance: 1.0e-5           # largest |action difference| between torch and the ONNX or C export
 
 hydra:
   callbacks:

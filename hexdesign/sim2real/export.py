@@ -30,9 +30,15 @@ def load_policy_state(source: str, tracking_uri: str | None = None) -> dict:
             path = Path(mlflow.artifacts.download_artifacts(run_id=source, artifact_path="policy.pt", tracking_uri=tracking_uri))
         except Exception as e:  # noqa: BLE001 - any MLflow failure is a bad 'run' argument for the user
             raise ConfigError("run", f"'{source}' is neither a policy.pt file nor an MLflow run with a policy.pt artifact ({type(e).__name__}: {e})") from None
-    state = torch.load(path, weights_only=True)
-    if "actor.weights.0" not in state:
+    try:
+        state = torch.load(path, weights_only=True)
+    except Exception as e:  # noqa: BLE001 - not a torch file, a truncated one, a pickle with code in it
+        raise ConfigError("run", f"{path} is not a readable policy.pt ({type(e).__name__})") from None
+    if not isinstance(state, dict) or "actor.weights.0" not in state:
         raise ConfigError("run", f"{path} holds no hexdesign policy (no actor weights)")
+    for k, v in state.items():
+        if isinstance(v, torch.Tensor) and v.is_floating_point() and not torch.isfinite(v).all():
+            raise ConfigError("run", f"{path} holds non-finite values in {k} (a diverged training): nothing to deploy")
     return state
 
 
@@ -106,6 +112,42 @@ def export_c(policy: DeployedPolicy, directory: Path, prefix: str = "policy") ->
     body.append("}\n")
     c.write_text("".join(body))
     return h, c
+
+
+C_HARNESS = r"""
+#include <stdio.h>
+#include "policy.h"
+int main(void) {
+    float obs[POLICY_OBS_DIM], act[POLICY_ACT_DIM];
+    for (;;) {
+        for (int i = 0; i < POLICY_OBS_DIM; ++i) if (scanf("%f", &obs[i]) != 1) return 0;
+        policy(obs, act);
+        for (int j = 0; j < POLICY_ACT_DIM; ++j) printf("%.9g ", act[j]);
+        printf("\n");
+    }
+}
+"""
+
+
+def c_actions(c_file: Path, h_file: Path, obs: np.ndarray) -> np.ndarray | None:
+    """The exported C policy's actions on `obs`, compiled with the system's C compiler (None: no compiler)."""
+    import shutil
+    import subprocess
+    import tempfile
+
+    cc = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+    if cc is None:
+        return None
+    with tempfile.TemporaryDirectory() as d:
+        d = Path(d)
+        for f in (c_file, h_file):
+            shutil.copy(f, d / f.name)
+        (d / "main.c").write_text(C_HARNESS)
+        subprocess.run([cc, "-std=c99", "-O2", "-o", str(d / "p"), str(d / "main.c"), str(d / c_file.name), "-lm"],
+                       check=True, capture_output=True)
+        text = "\n".join(" ".join(f"{v:.9g}" for v in row) for row in obs)
+        out = subprocess.run([str(d / "p")], input=text, capture_output=True, text=True, check=True).stdout
+    return np.array([[float(v) for v in line.split()] for line in out.strip().splitlines()])
 
 
 CONVENTIONS = """# Exported hexdesign policy: conventions
