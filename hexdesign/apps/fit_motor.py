@@ -15,7 +15,8 @@ import hexdesign.viz  # noqa: F401
 from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit, write_json
 from hexdesign.design.airframe import AirframeConstants
 from hexdesign.sim.config import MotorConfig
-from hexdesign.sim2real.motor_fit import fit_motor, load_log, simulate
+from hexdesign.sim2real.motor_fit import check_local_file, fit_motor, load_log, simulate
+from hexdesign.validation import at_least
 
 
 @dataclass
@@ -23,6 +24,10 @@ class FitMotorConfig:
     data: str = MISSING  # CSV with time_s, motor, command_rps, measured_rps[, run]
     airframe: AirframeConstants = field(default_factory=AirframeConstants)  # speed limits
     plot_series: int = 4  # series drawn in fit.png
+
+    def validate(self, prefix: str = "") -> None:
+        check_local_file(self.data, "data")
+        at_least("plot_series", self.plot_series, 1)
 
 
 ConfigStore.instance().store(name="fit_motor_schema", node=FitMotorConfig)
@@ -50,8 +55,8 @@ def plot_fit(log, fitted: MotorConfig, first: MotorConfig, lo, hi, path, n_serie
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
     cfg = load_config(dcfg)
-    log = load_log(cfg.data)
     lo, hi = cfg.airframe.speed_min_rps, cfg.airframe.speed_max_rps
+    log = load_log(cfg.data, speed_max_rps=hi)
     res = fit_motor(log, lo, hi)
     out = run_dir()
     fitted = res.motor_config()

@@ -8,6 +8,7 @@ reference uses (hexdesign.sim.motor_model), and scipy's least_squares fits the p
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -18,6 +19,7 @@ from hexdesign.sim.config import MotorConfig
 from hexdesign.sim.motor_model import motor_step
 
 COLUMNS = ["time_s", "motor", "command_rps", "measured_rps"]
+FIT_BOUNDS = ([0.5, 0.02, 1.0], [2000.0, 10.0, 1e7])  # wn_rad_s, zeta, rate_limit_rps_per_s
 
 
 @dataclass
@@ -31,16 +33,33 @@ class MotorLog:
     labels: list  # (run, motor) per series
 
 
-def load_log(path: str, field: str = "data") -> MotorLog:
+def check_local_file(path: str, field: str = "data") -> Path:
+    """A readable local file: no URL (pandas would fetch it), no directory."""
+    if "://" in str(path) or str(path).split(":", 1)[0] in ("http", "https", "ftp", "s3", "gs"):
+        raise ConfigError(field, f"{path} is a URL: give a local file (download it first)")
+    p = Path(path)
+    if p.is_dir():
+        raise ConfigError(field, f"{path} is a directory, not a CSV file")
+    if not p.exists():
+        raise ConfigError(field, f"no such file: {path}")
+    return p
+
+
+def load_log(path: str, field: str = "data", speed_max_rps: float | None = None) -> MotorLog:
+    """Read and check a log. speed_max_rps: speeds far above it (rpm for rev/s?) are refused as impossible."""
+    p = check_local_file(path, field)
     try:
-        df = pd.read_csv(path)
-    except FileNotFoundError:
-        raise ConfigError(field, f"no such file: {path}") from None
+        with open(p, "rb") as f:  # a file object: pandas never resolves the name itself
+            df = pd.read_csv(f)
+    except OSError as e:
+        raise ConfigError(field, f"cannot read {path}: {e.strerror}") from None
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as e:
         raise ConfigError(field, f"{path} is not a readable CSV file ({e})") from None
     missing = [c for c in COLUMNS if c not in df.columns]
     if missing:
         raise ConfigError(field, f"{path} lacks the columns {missing} (needs {COLUMNS}, optional 'run')")
+    if df.empty:
+        raise ConfigError(field, f"{path} has a header but no data rows")
     if "run" not in df.columns:
         df["run"] = 0
     for c in COLUMNS:
@@ -48,6 +67,19 @@ def load_log(path: str, field: str = "data") -> MotorLog:
         if bad.any():
             raise ConfigError(field, f"{path}: column '{c}' has a missing or non-numeric value at data row {int(np.flatnonzero(bad)[0]) + 1}")
         df[c] = pd.to_numeric(df[c])
+        inf = ~np.isfinite(df[c].to_numpy(float))
+        if inf.any():
+            raise ConfigError(field, f"{path}: column '{c}' has the non-finite value {df[c].iloc[int(np.flatnonzero(inf)[0])]} at data row {int(np.flatnonzero(inf)[0]) + 1}")
+    for c in ("command_rps", "measured_rps"):
+        neg = np.flatnonzero(df[c].to_numpy(float) < 0)
+        if neg.size:
+            raise ConfigError(field, f"{path}: column '{c}' has the negative speed {df[c].iloc[neg[0]]} at data row {neg[0] + 1} "
+                                     "(speeds are magnitudes in rev/s)")
+        if speed_max_rps is not None:
+            high = np.flatnonzero(df[c].to_numpy(float) > 2 * speed_max_rps)
+            if high.size:
+                raise ConfigError(field, f"{path}: column '{c}' has {df[c].iloc[high[0]]} rev/s at data row {high[0] + 1}, over twice "
+                                         f"airframe.speed_max_rps = {speed_max_rps:g} (rpm instead of rev/s?)")
     series = []
     for (run, motor), g in df.groupby(["run", "motor"], sort=True):
         t = g["time_s"].to_numpy(float)
@@ -57,6 +89,8 @@ def load_log(path: str, field: str = "data") -> MotorLog:
         if len(t) < 3:
             raise ConfigError(field, f"{path}: run {run}, motor {motor} has fewer than 3 samples")
         series.append(((run, motor), t, g["command_rps"].to_numpy(float), g["measured_rps"].to_numpy(float)))
+    if all(np.ptp(c) == 0 for _, _, c, _ in series):
+        raise ConfigError(field, f"{path}: the commanded speed never changes: the log shows no response to fit")
     T = max(len(s[1]) for s in series)
     G = len(series)
     dt, cmd, meas, mask = np.zeros((G, T - 1)), np.zeros((G, T)), np.zeros((G, T)), np.zeros((G, T), bool)
@@ -112,7 +146,7 @@ def fit_motor(log: MotorLog, lo: float, hi: float) -> FitResult:
     slope = np.abs(np.diff(log.measured, axis=1) / np.where(log.dt > 0, log.dt, np.inf))
     rate0 = max(float(np.percentile(slope[log.mask[:, 1:]], 99.5)) * 1.1, 10.0)
     starts = [(wn, z, rate0) for wn in (15.0, 40.0, 100.0) for z in (0.5, 1.0)]
-    best = min((least_squares(second, x0, bounds=([0.5, 0.02, 1.0], [2000.0, 10.0, 1e7]), x_scale="jac", diff_step=1e-3)
+    best = min((least_squares(second, x0, bounds=FIT_BOUNDS, x_scale="jac", diff_step=1e-3)
                 for x0 in starts), key=lambda r: r.cost)
 
     def first(p):
@@ -121,4 +155,9 @@ def fit_motor(log: MotorLog, lo: float, hi: float) -> FitResult:
 
     fo = min((least_squares(first, [t0], bounds=([1e-4], [5.0])) for t0 in (0.02, 0.1)), key=lambda r: r.cost)
     wn, zeta, rate = map(float, best.x)
+    for i, (name, value) in enumerate((("wn_rad_s", wn), ("zeta", zeta))):  # the rate limit may well be unlimited
+        bounds = (FIT_BOUNDS[0][i], FIT_BOUNDS[1][i])
+        if np.isclose(value, bounds, rtol=1e-6).any():  # the log did not determine it: not a rotor's response
+            raise ConfigError("data", f"the fit is pinned at its bound {name} = {value:g} (of {list(bounds)}): the log does not "
+                                      "show a rotor following its commands (command and measured speeds, both in rev/s?)")
     return FitResult(wn, zeta, rate, float(np.sqrt(np.mean(best.fun**2))), float(fo.x[0]), float(np.sqrt(np.mean(fo.fun**2))))
