@@ -19,6 +19,8 @@ from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_ex
 from hexdesign.design.build import build_airframe
 from hexdesign.design.encoding import MirroredEncoding
 from hexdesign.errors import ConfigError
+from hexdesign.optimize.storage import check_storage_url
+from hexdesign.validation import at_least
 from hexdesign.evaluation.config import EvaluationConfig
 from hexdesign.evaluation.halving import AirframeEvaluator
 from hexdesign.evaluation.performance import deterministic_policy, record_trajectory
@@ -57,6 +59,17 @@ class CompareConfig(PhysicsSetup):
     sensitivity: SensitivityConfig = field(default_factory=SensitivityConfig)
     evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
+
+    def validate(self, prefix: str = "compare") -> None:
+        for name in ("repeats", "measure_episodes"):
+            at_least(f"{prefix}.{name}", getattr(self, name), 1)
+        for name in ("tasks", "variants"):
+            if not getattr(self, name):
+                raise ConfigError(f"{prefix}.{name}", "needs at least one entry")
+        if self.optimized.xi is None and (self.optimized.study is None or self.optimized.storage is None):
+            raise ConfigError(f"{prefix}.optimized", "give xi, or study and storage of an optimization study")
+        if self.optimized.storage is not None:
+            check_storage_url(self.optimized.storage, f"{prefix}.optimized.storage")
 
 
 ConfigStore.instance().store(name="compare_schema", node=CompareConfig)

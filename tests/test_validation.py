@@ -1,0 +1,223 @@
+"""Issue #15, items 5-8, in-process: every setting the issue's table names is refused by the shared
+load_config path (one ConfigError naming the field and the value); damaged storages, devices that cannot
+run, non-finite evaluations and impossible logs are caught where the apps call them."""
+
+from __future__ import annotations
+
+import dataclasses
+import sqlite3
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+import hexdesign.apps.compare  # noqa: F401  (registers compare_schema)
+from hexdesign.apps.common import load_config
+from hexdesign.design.build import build_airframe
+from hexdesign.errors import ConfigError, NonFiniteError
+from hexdesign.evaluation.config import EvaluationConfig
+from hexdesign.evaluation.halving import AirframeEvaluator
+from hexdesign.optimize.storage import check_storage
+from hexdesign.rl.config import PPOConfig
+from hexdesign.sim import devices
+from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
+from hexdesign.sim2real.motor_fit import load_log
+from tests.conftest import CONF, compose_obj
+
+ANALYTIC = ["experiment=analytic"]
+
+
+def refusal(app: str, *overrides: str) -> ConfigError:
+    """The ConfigError load_config raises for the app's config with these overrides (as RefuseBadInput calls it)."""
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        cfg = compose(app, overrides=list(overrides), return_hydra_config=True)
+        with pytest.raises(ConfigError) as e:
+            load_config(cfg, cfg.hydra.runtime.choices)
+    return e.value
+
+
+@pytest.mark.parametrize("app,override,field,says", [
+    # the table's rows, as written
+    ("inspect", "airframe.k_f=nan", "airframe.k_f", "finite"),
+    ("evaluate", "airframe.k_f=nan", "airframe.k_f", "finite"),
+    ("inspect", "airframe.cage_mass_kg=-1", "airframe.cage_mass_kg", "positive"),
+    ("inspect", "airframe.k_f=0", "airframe.k_f", "positive"),
+    ("inspect", "airframe.speed_min_rps=500 airframe.speed_max_rps=100", "airframe.speed_min_rps", "below speed_max_rps"),
+    ("evaluate", "sim.dt_s=-0.01", "sim.dt_s", "(0.0001, 0.1]"),
+    ("evaluate", "sim.dt_s=1e-7", "sim.dt_s", "(0.0001, 0.1]"),
+    ("evaluate", "sim.dt_s=0", "sim.dt_s", "(0.0001, 0.1]"),
+    ("evaluate", "evaluation.log_every=0", "evaluation.log_every", "at least 1"),
+    ("inspect", "airframe.mass_override.mass_kg=nan", "airframe.mass_override.mass_kg", "finite"),
+    ("inspect", "airframe.cage_size_m=[0.09]", "airframe.cage_size_m", "3 numbers"),
+    ("inspect", "design.arm_length_m=100", "design.arm_length_m", "at most 9.95 m"),
+    ("inspect", "design.arm_length_m=0.001", "design.arm_length_m", "outside the cage"),
+    ("inspect", "design=baseline_schema", "design", "planar"),
+    ("evaluate", "design=encoding_schema", "design", "hex15"),
+    ("optimize", "heartbeat_s=0", "heartbeat_s", "at least 1"),
+    ("optimize", "optimizer.storage=foo://", "optimizer.storage", "foo://"),
+    ("inspect", "+nosuchkey=1", "nosuchkey", "no such setting"),
+    ("inspect", "+airframe.k_ff=1", "airframe.k_ff", "did you mean airframe.k_f"),
+    ("optimize", "+optimizer.stages.0.budgett=3", "optimizer.stages[0].budgett", "no such setting"),
+    # the rest of the schemas: motor, task, ppo, optimizer, tracking, mass override, bench, compare
+    ("evaluate", "motor.tau_up_s=0", "motor.tau_up_s", "positive"),
+    ("evaluate", "task.episode_s=1e9", "task.episode_s", "(0, 600]"),
+    ("evaluate", "task.crash_tilt_deg=nan", "task.crash_tilt_deg", "finite"),
+    ("evaluate", "ppo.gamma=1.5", "ppo.gamma", "(0, 1]"),
+    ("evaluate", "sim.max_body_rate_rad_s=-1", "sim.max_body_rate_rad_s", "positive"),
+    ("optimize", "optimizer.stages.0.budget=-1", "optimizer.stages[0].budget", "at least 0"),
+    ("optimize", "optimizer.batch_size=0", "optimizer.batch_size", "at least 1"),
+    ("optimize", "tracking.tracking_uri=foo://x", "tracking.tracking_uri", "foo://x"),
+    ("optimize", "design=planar", "design", "encoding"),
+    ("inspect", "airframe.mass_override.com_m=[0,0]", "airframe.mass_override.com_m", "3 numbers"),
+    ("inspect", "airframe.mass_override.inertia_kgm2=[[1,0,0],[0,1,0],[0,0,-1]]", "airframe.mass_override.inertia_kgm2", "positive-definite"),
+    ("inspect", "airframe.mass_override.inertia_kgm2=[[1,0.5,0],[0,1,0],[0,0,1]]", "airframe.mass_override.inertia_kgm2", "symmetric"),
+    ("bench", "target=nope", "target", "one of"),
+    ("bench", "steps=0", "steps", "at least 1"),
+    ("compare", "compare=smoke compare.repeats=0", "compare.repeats", "at least 1"),
+])
+def test_every_bad_setting_is_one_error_naming_the_field_and_value(app, override, field, says):
+    e = refusal(app, *override.split())
+    assert e.field == field and says in str(e)
+
+
+def test_the_shipped_configs_pass_validation():
+    for app, ov in [("inspect", []), ("evaluate", []), ("optimize", []), ("optimize", ANALYTIC), ("bench", []), ("compare", ["compare=smoke"]),
+                    ("inspect", ["design=hex15", f"design.xi=[{','.join(['0.5'] * 15)}]"]), ("inspect", ["design=franchi", "design.arm_length_m=0.01"])]:
+        with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+            cfg = compose(app, overrides=ov, return_hydra_config=True)
+        load_config(cfg, cfg.hydra.runtime.choices)
+
+
+def test_a_cuda_device_without_a_usable_gpu_is_refused_first(monkeypatch):
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    devices._usability_problem.cache_clear()
+    try:
+        for app, ov, field in [("evaluate", "sim.device=cuda", "sim.device"), ("optimize", "sim.device=cuda:1", "sim.device"),
+                               ("bench", "device=cuda", "device")]:
+            e = refusal(app, ov, "evaluation.log_every=0")  # the device comes before any other check
+            assert e.field == field and "no usable CUDA GPU" in str(e)
+        assert refusal("evaluate", "sim.device=gpu").field == "sim.device"
+    finally:
+        devices._usability_problem.cache_clear()
+
+
+def sqlite_study(path):
+    con = sqlite3.connect(path)
+    con.execute("create table t (x)")
+    con.executemany("insert into t values (?)", [(i,) for i in range(3000)])
+    con.commit()
+    con.close()
+    return path
+
+
+@pytest.mark.parametrize("damage,says", [("truncate", "damaged SQLite database"), ("random", "not an SQLite database"),
+                                         ("header", "damaged SQLite database")])
+def test_a_damaged_sqlite_storage_is_named_and_left_untouched(tmp_path, damage, says):
+    path = sqlite_study(tmp_path / "s.db")
+    data = path.read_bytes()
+    bad = {"truncate": data[: len(data) // 3], "random": np.random.default_rng(0).bytes(len(data)),
+           "header": data[:16] + np.random.default_rng(1).bytes(len(data) - 16)}[damage]
+    path.write_bytes(bad)
+    with pytest.raises(ConfigError, match=says) as e:
+        check_storage(f"sqlite:///{path}")
+    assert e.value.field == "optimizer.storage" and path.read_bytes() == bad
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.db"]  # no journal, no new file
+
+
+def test_a_good_missing_or_empty_sqlite_storage_passes(tmp_path):
+    check_storage(f"sqlite:///{sqlite_study(tmp_path / 'ok.db')}")
+    check_storage(f"sqlite:///{tmp_path / 'new.db'}")
+    assert not (tmp_path / "new.db").exists()
+    with pytest.raises(ConfigError, match="directory"):
+        check_storage(f"sqlite:///{tmp_path}")
+
+
+def test_a_postgresql_server_that_does_not_answer_is_named_within_seconds():
+    import socket
+    import time
+
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    t0 = time.perf_counter()
+    with pytest.raises(ConfigError, match=f"127.0.0.1:{port}/db does not answer") as e:
+        check_storage(f"postgresql://nobody:secret@127.0.0.1:{port}/db")
+    assert time.perf_counter() - t0 < 10 and "secret" not in str(e.value)
+
+
+@pytest.fixture(scope="module")
+def franchi():
+    cfg = compose_obj("inspect", ["design=franchi"])
+    return build_airframe(cfg.design, cfg.airframe).airframe
+
+
+def tiny_evaluator():
+    return AirframeEvaluator(TaskConfig(), MotorConfig(), SimConfig(), PPOConfig(envs_per_seed=32, minibatch_size=128, hidden=[16, 16]),
+                             EvaluationConfig(seeds=2, epochs=[2], keep=[1], ranking_episodes=8, final_episodes=8, log_every=1))
+
+
+def test_an_evaluation_that_goes_non_finite_fails_with_its_reason(franchi):
+    broken = dataclasses.replace(franchi, inertia=franchi.inertia * np.nan)  # states go NaN, then losses and weights
+    with pytest.raises(NonFiniteError, match="training diverged: non-finite losses in the run of seed 0 by epoch 2"):
+        tiny_evaluator().evaluate(broken)
+
+
+def test_in_a_study_a_non_finite_evaluation_is_a_failed_outcome_and_the_others_are_scored(franchi, tmp_path):
+    from hexdesign.optimize.airframe_objective import AirframeObjective
+
+    cfg = compose_obj("optimize", ["design=hex15"])
+    broken = dataclasses.replace(franchi, inertia=franchi.inertia * np.nan)
+
+    class Objective(AirframeObjective):
+        def _build(self, xi):
+            return dataclasses.replace(super()._build(xi), airframe=broken if xi[0] > 0.5 else franchi)  # franchi hovers
+
+    obj = Objective(cfg.design, cfg.airframe, tiny_evaluator(), tmp_path, render=False)
+    good, bad = obj.evaluate([np.full(15, 0.3), np.full(15, 0.6)])
+    assert bad.value is None and bad.error.startswith("NonFiniteError: training diverged")
+    assert good.value is not None and np.isfinite(good.value) and good.error is None
+    assert all(torch.isfinite(v).all() for v in torch.load(good.artifacts["policy"], weights_only=True).values() if torch.is_tensor(v))
+    assert len(list(tmp_path.glob("*/policy.pt"))) == 1  # no policy.pt for the failed one
+
+
+def test_the_trainers_weight_check_finds_the_one_broken_run(franchi):
+    from tests.rlutil import tiny_cfg, tiny_trainer
+
+    tr = tiny_trainer(franchi, [0, 1, 2], tiny_cfg())
+    assert not tr.nonfinite_runs().any()
+    with torch.no_grad():
+        tr.model.obs_norm.var[1, 0, 3] = float("inf")
+    assert tr.nonfinite_runs().tolist() == [False, True, False]
+
+
+HEADER = "time_s,motor,command_rps,measured_rps\n"
+
+
+@pytest.mark.parametrize("content,says", [
+    (HEADER, "header but no data rows"),
+    (HEADER + "0,0,100,100\n0.01,0,inf,101\n0.02,0,100,102\n", "non-finite value inf"),
+    (HEADER + "0,0,100,100\n0.01,0,-120,101\n0.02,0,100,102\n", "negative speed -120"),
+    (HEADER + "0,0,6000,6000\n0.01,0,6000,6001\n0.02,0,12000,6002\n", "rpm instead of rev/s"),
+    (HEADER + "0,0,150,150\n0.01,0,150,150\n0.02,0,150,150\n", "never changes"),
+])
+def test_impossible_motor_logs_are_refused(tmp_path, content, says):
+    (tmp_path / "log.csv").write_text(content)
+    with pytest.raises(ConfigError, match=says) as e:
+        load_log(str(tmp_path / "log.csv"), speed_max_rps=400.0)
+    assert e.value.field == "data"
+
+
+def test_motor_logs_are_local_files_only_and_pandas_never_resolves_a_name(tmp_path, monkeypatch):
+    with pytest.raises(ConfigError, match="is a directory"):
+        load_log(str(tmp_path))
+    for url in ("http://127.0.0.1:9/log.csv", "https://example.org/log.csv", "s3://bucket/log.csv"):
+        with pytest.raises(ConfigError, match="is a URL"):
+            load_log(url)
+    seen = []
+    real = pd.read_csv
+    monkeypatch.setattr(pd, "read_csv", lambda f, *a, **k: seen.append(f) or real(f, *a, **k))
+    (tmp_path / "log.csv").write_text(HEADER + "0,0,100,100\n0.01,0,200,101\n0.02,0,200,102\n")
+    load_log(str(tmp_path / "log.csv"))
+    assert seen and not isinstance(seen[0], str)
