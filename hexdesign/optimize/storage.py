@@ -57,7 +57,7 @@ def _check_sqlite(database: str | None, field: str) -> None:
             raise ConfigError(field, f"{path} is not an SQLite database (its first bytes are not the SQLite header)")
     try:
         # mode=rw: never creates; the check only reads (a hot journal of a killed writer is rolled back, as any opener would)
-        con = sqlite3.connect(f"file:{path.resolve()}?mode=rw", uri=True, timeout=120)
+        con = sqlite3.connect(f"{path.resolve().as_uri()}?mode=rw", uri=True, timeout=120)
         try:
             rows = con.execute("PRAGMA quick_check").fetchall()
         finally:
