@@ -15,10 +15,12 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from hexdesign.config import PhysicsSetup
-from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit, write_json
+from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit, write_json
 from hexdesign.design.build import build_airframe
 from hexdesign.design.encoding import MirroredEncoding
 from hexdesign.errors import ConfigError
+from hexdesign.optimize.storage import check_storage_url
+from hexdesign.validation import at_least
 from hexdesign.evaluation.config import EvaluationConfig
 from hexdesign.evaluation.halving import AirframeEvaluator
 from hexdesign.evaluation.performance import deterministic_policy, record_trajectory
@@ -60,6 +62,17 @@ class CompareConfig(PhysicsSetup):
     evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
 
+    def validate(self, prefix: str = "compare") -> None:
+        for name in ("repeats", "measure_episodes"):
+            at_least(f"{prefix}.{name}", getattr(self, name), 1)
+        for name in ("tasks", "variants"):
+            if not getattr(self, name):
+                raise ConfigError(f"{prefix}.{name}", "needs at least one entry")
+        if self.optimized.xi is None and (self.optimized.study is None or self.optimized.storage is None):
+            raise ConfigError(f"{prefix}.optimized", "give xi, or study and storage of an optimization study")
+        if self.optimized.storage is not None:
+            check_storage_url(self.optimized.storage, f"{prefix}.optimized.storage")
+
 
 ConfigStore.instance().store(name="compare_schema", node=CompareConfig)
 
@@ -71,6 +84,9 @@ def optimized_xi(o: OptimizedDesign) -> list:
         raise ConfigError("compare.optimized", "give xi, or study and storage of an optimization study")
     import optuna
 
+    from hexdesign.optimize.storage import check_storage
+
+    check_storage(o.storage, "compare.optimized.storage")  # a damaged file or a silent server: one line, nothing written
     try:
         best = optuna.load_study(study_name=o.study, storage=o.storage).best_trial
     except (KeyError, ValueError) as e:
@@ -102,7 +118,7 @@ def build_designs(cfg: CompareConfig) -> dict:
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="compare")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
-    cfg = OmegaConf.to_object(dcfg.compare)
+    cfg = load_config(dcfg)["compare"]
     out = run_dir()
     built, target_arm = build_designs(cfg)
     airframes = {n: b.airframe for n, b in built.items()}

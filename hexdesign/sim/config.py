@@ -6,6 +6,11 @@ from dataclasses import dataclass, field
 from typing import List
 
 from hexdesign.errors import ConfigError
+from hexdesign.sim.devices import check_device
+from hexdesign.validation import at_least, finite, in_range, non_negative, one_of, positive, vector
+
+DT_RANGE_S = (1e-4, 0.1)  # a physics step outside this is a typo (0.01 is 100 Hz): too slow to simulate, or unstable
+EPISODE_MAX_S = 600.0
 
 
 @dataclass
@@ -35,13 +40,15 @@ class TaskConfig:
     def validate(self, prefix: str = "task") -> None:
         for name in ("lateral_m", "vertical_m", "jump_lateral_m", "jump_vertical_m", "init_x_m", "init_y_m", "init_z_m"):
             v = getattr(self, name)
-            if len(v) != 2 or v[0] > v[1]:
+            if len(v) != 2 or vector(f"{prefix}.{name}", v, 2)[0] > v[1]:
                 raise ConfigError(f"{prefix}.{name}", f"must be [low, high] with low <= high, got {list(v)}")
-        if not 0.0 <= self.jump_probability <= 1.0:
-            raise ConfigError(f"{prefix}.jump_probability", f"must be in [0, 1], got {self.jump_probability}")
-        for name in ("gate_size_m", "gate_spacing_m", "episode_s"):
-            if getattr(self, name) <= 0:
-                raise ConfigError(f"{prefix}.{name}", f"must be positive, got {getattr(self, name)}")
+        in_range(f"{prefix}.jump_probability", self.jump_probability, 0.0, 1.0)
+        for name in ("gate_size_m", "gate_spacing_m"):
+            positive(f"{prefix}.{name}", getattr(self, name))
+        in_range(f"{prefix}.episode_s", self.episode_s, 0.0, EPISODE_MAX_S, low_open=True)
+        for name in ("init_yaw_deg", "init_speed_mps", "init_rate_deg_s", "c_crash_min"):
+            non_negative(f"{prefix}.{name}", getattr(self, name))
+        in_range(f"{prefix}.crash_tilt_deg", self.crash_tilt_deg, 0.0, 180.0, low_open=True)
 
 
 MOTOR_DISCRETIZATIONS = ("exact", "discrete_euler", "discrete_rk4")
@@ -65,23 +72,21 @@ class MotorConfig:
     reset: str = "n_min"  # speeds at an episode start: n_min, or uniform_thrust (each motor's thrust ~ U[T_min, T_max])
 
     def validate(self, prefix: str = "motor") -> None:
-        if self.kind not in ("first_order", "second_order"):
-            raise ConfigError(f"{prefix}.kind", f"must be 'first_order' or 'second_order', got '{self.kind}'")
-        if self.discretization not in MOTOR_DISCRETIZATIONS:
-            raise ConfigError(f"{prefix}.discretization", f"must be one of {', '.join(MOTOR_DISCRETIZATIONS)}, got '{self.discretization}'")
-        if self.reset not in MOTOR_RESETS:
-            raise ConfigError(f"{prefix}.reset", f"must be one of {', '.join(MOTOR_RESETS)}, got '{self.reset}'")
-        for name in ("tau_up_s", "tau_down_s", "wn_rad_s", "rate_limit_rps_per_s"):
-            if getattr(self, name) <= 0:
-                raise ConfigError(f"{prefix}.{name}", f"must be positive, got {getattr(self, name)}")
+        one_of(f"{prefix}.kind", self.kind, ("first_order", "second_order"))
+        one_of(f"{prefix}.discretization", self.discretization, MOTOR_DISCRETIZATIONS)
+        one_of(f"{prefix}.reset", self.reset, MOTOR_RESETS)
+        for name in ("tau_up_s", "tau_down_s", "wn_rad_s", "zeta", "rate_limit_rps_per_s"):
+            positive(f"{prefix}.{name}", getattr(self, name))
 
 
 def _vec3(prefix: str, name: str, v, nonnegative: bool = True) -> None:
-    if len(v) != 3 or (nonnegative and min(v) < 0):
+    vector(f"{prefix}.{name}", list(v), 3)  # three finite numbers
+    if nonnegative and min(v) < 0:
         raise ConfigError(f"{prefix}.{name}", f"must be three {'non-negative ' if nonnegative else ''}numbers (body x, y, z), got {list(v)}")
 
 
 def _range(prefix: str, name: str, v, positive: bool = True) -> None:
+    vector(f"{prefix}.{name}", list(v), 2)  # two finite numbers
     if len(v) != 2 or v[0] > v[1] or (positive and v[0] <= 0):
         raise ConfigError(f"{prefix}.{name}", f"must be [low, high] with {'0 < ' if positive else ''}low <= high, got {list(v)}")
 
@@ -173,24 +178,22 @@ class SimConfig:
         return self.action_latency_steps + int(self.randomization.latency_extra_steps[1]) + 1
 
     def validate(self, prefix: str = "sim") -> None:
-        if self.dt_s <= 0:
-            raise ConfigError(f"{prefix}.dt_s", f"must be positive, got {self.dt_s}")
-        if self.max_body_rate_rad_s <= 0:
-            raise ConfigError(f"{prefix}.max_body_rate_rad_s", f"must be positive, got {self.max_body_rate_rad_s}")
-        if self.action_latency_steps < 0:
-            raise ConfigError(f"{prefix}.action_latency_steps", f"must be >= 0, got {self.action_latency_steps}")
+        check_device(f"{prefix}.device", self.device, usable=False)
+        in_range(f"{prefix}.dt_s", self.dt_s, *DT_RANGE_S, low_open=True)
+        positive(f"{prefix}.max_body_rate_rad_s", self.max_body_rate_rad_s)
+        at_least(f"{prefix}.block_dim", self.block_dim, 1)
+        if self.block_dim > 1024 or self.block_dim % 32:
+            raise ConfigError(f"{prefix}.block_dim", f"must be a multiple of 32 up to 1024 (CUDA threads per block), got {self.block_dim}")
+        at_least(f"{prefix}.action_latency_steps", self.action_latency_steps, 0)
         for name in ("linear_per_s", "angular_per_s"):
-            if getattr(self.damping, name) < 0:
-                raise ConfigError(f"{prefix}.damping.{name}", f"must be >= 0, got {getattr(self.damping, name)}")
+            non_negative(f"{prefix}.damping.{name}", getattr(self.damping, name))
         for name in ("linear_n_s_per_m", "quadratic_n_s2_per_m2", "angular_linear_nm_s", "angular_quadratic_nm_s2"):
             _vec3(f"{prefix}.drag", name, getattr(self.drag, name))
-        if not 0.0 <= self.disturbance.probability <= 1.0:
-            raise ConfigError(f"{prefix}.disturbance.probability", f"must be in [0, 1], got {self.disturbance.probability}")
+        in_range(f"{prefix}.disturbance.probability", self.disturbance.probability, 0.0, 1.0)
         for name in ("force_n", "torque_nm"):
             _vec3(f"{prefix}.disturbance", name, getattr(self.disturbance, name))
         for name in ("gate_m", "attitude_rad", "vel_mps", "rate_rad_s"):
-            if getattr(self.obs_noise, name) < 0:
-                raise ConfigError(f"{prefix}.obs_noise.{name}", f"must be >= 0, got {getattr(self.obs_noise, name)}")
+            non_negative(f"{prefix}.obs_noise.{name}", getattr(self.obs_noise, name))
         r = self.randomization
         for name in RandomizationConfig.SCALES:
             _range(f"{prefix}.randomization", name, getattr(r, name))
