@@ -103,7 +103,7 @@ def test_training_curves_are_means_over_each_logging_window(planar, monkeypatch)
     def fake_epoch(self):
         self.epoch += 1
         value = torch.full((self.S,), float(self.epoch)) + torch.arange(self.S) * 100  # run r: epoch + 100 r
-        return {k: value for k in ("reward", "crossed", "missed", "crashes", "gate_distance")}
+        return {k: value for k in ("reward", "crossed", "missed", "crashes", "gate_distance", "policy_loss", "value_loss", "kl")}
 
     monkeypatch.setattr(BatchedPPO, "train_epoch", fake_epoch)
     monkeypatch.setattr(ev, "measure_runs", lambda afs, model, episodes, seed: EpisodeStats(*[torch.zeros(len(afs))] * 4, episodes))
