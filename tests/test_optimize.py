@@ -125,7 +125,7 @@ def test_three_workers_on_one_storage_lose_and_duplicate_nothing(tmp_path):
     assert all(p.returncode == 0 for p in procs), errs
     trials = optuna.load_study(study_name="analytic", storage=f"sqlite:///{tmp_path}/study.db").get_trials()
     complete = [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE]
-    assert 45 <= len(complete) <= 47  # racing workers may overshoot the budget by at most one batch each
+    assert len(complete) == 45  # exactly the budget: slots are claimed in the ledger
     assert len({t.number for t in complete}) == len(complete)
     assert not [t for t in trials if t.state in (optuna.trial.TrialState.RUNNING, optuna.trial.TrialState.WAITING)]
 

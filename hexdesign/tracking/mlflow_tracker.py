@@ -73,6 +73,13 @@ class MlflowTracker:
             self.client.log_metric(self.parent, "best_so_far", float(best_so_far), step=self.steps)
             self.steps += 1
 
+    def abandon_evaluation(self, run_id: str) -> None:
+        """An evaluation cut off before it was judged (retried under another run): KILLED."""
+        self.client.set_terminated(run_id, status="KILLED")
+
+    def is_ended(self, run_id: str) -> bool:
+        return self.client.get_run(run_id).info.status in ("FINISHED", "FAILED")
+
     def finish(self, status: str = "FINISHED", artifacts=()) -> None:
         for p in artifacts:
             if Path(p).exists():

@@ -1,0 +1,35 @@
+"""A hook that parks a worker at a named phase of an evaluation, so a test can `kill -9` it there.
+
+Inactive unless HEXDESIGN_PAUSE_AT is set (``phase`` or ``phase:n``, the n-th arrival at that phase,
+default the first). On arrival the worker writes its pid to HEXDESIGN_PAUSE_FILE and sleeps until it
+is killed. Phases, in the order an evaluation passes them: claim, generation (CMA-ES: before a
+generation's points are written), ask (inside the sampler), created (trial written, evaluation not
+started), mlflow_start, evaluate, telling (outcome durable, nothing told), mlflow_end, tell, told.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+PHASES = ("claim", "generation", "ask", "created", "mlflow_start", "evaluate", "telling", "mlflow_end", "tell", "told")
+_arrivals: dict[str, int] = {}
+
+
+def pause_point(phase: str) -> None:
+    spec = os.environ.get("HEXDESIGN_PAUSE_AT")
+    if not spec:
+        return
+    name, _, nth = spec.partition(":")
+    if name != phase:
+        return
+    _arrivals[phase] = _arrivals.get(phase, 0) + 1
+    if _arrivals[phase] != int(nth or 1):
+        return
+    path = os.environ.get("HEXDESIGN_PAUSE_FILE")
+    if path:
+        with open(path + ".tmp", "w") as f:
+            f.write(f"{os.getpid()} {phase}\n")
+        os.replace(path + ".tmp", path)
+    while True:
+        time.sleep(3600)
