@@ -47,7 +47,7 @@ class PhysicsSetup:
 class BenchConfig(PhysicsSetup):
     """`hexdesign-bench`: throughput tables with a reference measured in the same run."""
 
-    target: str = "sim"  # sim | repair | train | policy | samplers | batch
+    target: str = "sim"  # sim | repair | train | policy | samplers | batch | chaos
     device: str = "cpu"
     sizes: List[int] = field(default_factory=lambda: [4096, 65536, 1048576])
     steps: int = 200
@@ -57,6 +57,12 @@ class BenchConfig(PhysicsSetup):
     train_runs: List[int] = field(default_factory=lambda: [1, 8, 32])  # target=train: runs trained together
     train_epochs: int = 10  # target=train: timed epochs per row
     batch_q: int = 8  # target=batch: designs evaluated together vs one after another
+    chaos_storage: str = "sqlite"  # target=chaos: sqlite (a new file) | postgresql (a throwaway local server) | a database URL
+    chaos_workers: int = 4  # target=chaos: concurrent workers of the study
+    chaos_evaluations: int = 200  # target=chaos: the study's budget (sobol 40 %, gp 20 %, cmaes 40 %)
+    chaos_kills: int = 20  # target=chaos: kill -9 of a worker (half at random instants, half inside named phases)
+    chaos_delay_s: float = 0.3  # target=chaos: seconds per analytic evaluation
+    chaos_heartbeat_s: int = 1  # target=chaos: the workers' heartbeat_s
     seed: int = 0
     task: TaskConfig = field(default_factory=TaskConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)

@@ -1,4 +1,5 @@
-"""hexdesign-bench: print a throughput table and write summary.json (target=sim or target=repair)."""
+"""hexdesign-bench: print a throughput table and write summary.json (target=sim, repair, train, policy, samplers,
+batch) or kill workers of a study and check its storage (target=chaos)."""
 
 from __future__ import annotations
 
@@ -100,16 +101,53 @@ def run_batch(cfg) -> dict:
     return {"target": "batch", "device_name": _device_name(cfg.device), "designs": names, **res}
 
 
+def run_chaos(cfg) -> dict:
+    from contextlib import nullcontext
+
+    from hexdesign.bench.chaos import Chaos
+    from hexdesign.bench.postgres import ThrowawayPostgres
+
+    for name, low in (("chaos_workers", 1), ("chaos_evaluations", 12), ("chaos_kills", 0), ("chaos_heartbeat_s", 1)):
+        if getattr(cfg, name) < low:
+            raise ConfigError(name, f"must be >= {low}, got {getattr(cfg, name)}")
+    if not cfg.chaos_delay_s >= 0:
+        raise ConfigError("chaos_delay_s", f"must be >= 0, got {cfg.chaos_delay_s}")
+    out = run_dir() / "chaos"
+    server = ThrowawayPostgres() if cfg.chaos_storage == "postgresql" else nullcontext()
+    with server as pg:
+        if pg is not None:
+            storage, backend = pg.url, pg.version()
+        elif cfg.chaos_storage == "sqlite":
+            storage, backend = f"sqlite:///{out}/study.db", "SQLite (file)"
+        elif "://" in cfg.chaos_storage:
+            storage, backend = cfg.chaos_storage, cfg.chaos_storage.split("://")[0]
+        else:
+            raise ConfigError("chaos_storage", f"must be sqlite, postgresql or a database URL, got '{cfg.chaos_storage}'")
+        chaos = Chaos(storage, out, cfg.chaos_workers, cfg.chaos_evaluations, cfg.chaos_kills, cfg.seed, cfg.chaos_delay_s,
+                      cfg.chaos_heartbeat_s, log=lambda m: print(m, flush=True))
+        res = chaos.run()
+    print(f"{'storage':>12} {'workers':>8} {'evaluations':>12} {'kills':>6} {'lost':>5} {'repeated':>9} {'orphaned':>9} {'overshoot':>10} {'wall s':>7}")
+    print(f"{backend.split(' (')[0][:12]:>12} {res['workers']:>8} {res['evaluations']:>12} {res['kills']:>6} {res['lost']:>5} "
+          f"{res['repeated']:>9} {res['orphaned']:>9} {res['overshoot']:>10} {res['wall_s']:>7.0f}")
+    res = {"target": "chaos", "device_name": _device_name("cpu"), "storage": backend, **res}
+    res["ok"] = all(res[k] == 0 for k in ("lost", "repeated", "orphaned", "overshoot", "unexpected_exits")) and res["kills"] >= cfg.chaos_kills
+    print("chaos: " + ("all 0: nothing lost, repeated, orphaned or overshot" if res["ok"] else "FAILED (see summary.json)"))
+    return res
+
+
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="bench")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
     cfg = OmegaConf.to_object(dcfg)
-    runners = {"sim": run_sim, "repair": run_repair, "train": run_train, "policy": run_policy, "samplers": run_samplers, "batch": run_batch}
+    runners = {"sim": run_sim, "repair": run_repair, "train": run_train, "policy": run_policy, "samplers": run_samplers, "batch": run_batch,
+               "chaos": run_chaos}
     if cfg.target not in runners:
         raise ConfigError("target", f"must be one of {sorted(runners)}, got '{cfg.target}'")
     summary = runners[cfg.target](cfg)
     path = write_json(run_dir() / "summary.json", summary)
     print(f"wrote {path}")
+    if summary.get("ok") is False:
+        raise SystemExit(1)
 
 
 if __name__ == "__main__":
