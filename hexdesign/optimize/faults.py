@@ -2,7 +2,7 @@
 
 Inactive unless HEXDESIGN_PAUSE_AT is set (``phase`` or ``phase:n``, the n-th arrival at that phase,
 default the first). On arrival the worker writes its pid to HEXDESIGN_PAUSE_FILE and sleeps until it
-is killed. Phases, in the order an evaluation passes them: claim, generation (CMA-ES: before a
+is killed. Phases, in the order an evaluation passes them: claim (slot claimed, nothing drawn), generation (CMA-ES: before a
 generation's points are written), ask (inside the sampler), created (trial written, evaluation not
 started), mlflow_start, evaluate, telling (outcome durable, nothing told), mlflow_end, tell, told.
 """

@@ -65,7 +65,8 @@ def _proc_start(pid: int) -> str:
 
 @dataclass(frozen=True)
 class Owner:
-    """Who holds a slot: host and pid (a dead pid frees its slots at once), process start time
+    """Who holds a slot: host and pid (a dead pid of this host frees its slots at once;
+    another host's slots go free when their lease expires), process start time
     (a reused pid is not the same owner) and a token per runner."""
 
     host: str
@@ -88,14 +89,13 @@ class Owner:
 
 def owner_alive(encoded: str | None, lease: float, grace_s: float, now: float | None = None) -> bool:
     """False when the slot's owner is gone: no owner, a runner of this process that stopped, a pid of
-    this host that exited (or was reused), or a lease not refreshed for grace_s (any host)."""
+    this host that exited (or was reused); on another host, a lease not refreshed for grace_s. A live
+    process of this host keeps its slots however slow it is (its heartbeat may starve under load)."""
     if not encoded:
         return False
     o = Owner.decode(encoded)
-    if (now if now is not None else time.time()) - lease > grace_s:
-        return False
     if o.host != socket.gethostname():
-        return True
+        return (now if now is not None else time.time()) - lease <= grace_s
     if o.pid == os.getpid():
         return o.token in _LIVE_TOKENS
     try:
@@ -213,6 +213,13 @@ class Ledger:
                                            SLOTS.c.state != "done").values(lease=time.time()))
 
     # ------------------------------------------------------------------ write-once values
+    def read_once(self, key: str):
+        with self.engine.connect() as c:
+            got = c.execute(sa.select(ONCE.c.value).where(ONCE.c.study == self.study, ONCE.c.key == key)).scalar()
+        if got is None:
+            raise RuntimeError(f"the ledger of study {self.study} has no '{key}'")
+        return json.loads(got)
+
     def once(self, key: str, make):
         """The value stored under key; the first caller stores make()'s value, everyone reads that one."""
         with self.engine.connect() as c:

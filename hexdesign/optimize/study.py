@@ -281,9 +281,9 @@ class StudyRunner:
                 k += 1
             if k >= min(stage.budget, ready):
                 break
-            pause_point("claim")
             s = self.ledger.insert(stage.name, k)
             if s is not None:
+                pause_point("claim")
                 jobs.append(_Job(stage, s))
             k += 1
         return self._draw(i, jobs)
@@ -379,7 +379,7 @@ class StudyRunner:
         counted = {t.user_attrs["slot"]: t for t in self.counted(stage.name)}
         for j in range(g):
             es.ask()
-            points = self.ledger.once(f"cmaes_gen:{stage.name}:{j}", lambda: None)
+            points = self.ledger.read_once(f"cmaes_gen:{stage.name}:{j}")
             have = [counted[j * pop + m] for m in range(pop)]
             worst = min((t.value for t in have if t.value is not None), default=0.0)
             es.tell([np.array(p) for p in points], [-(t.value if t.value is not None else worst) for t in have])
