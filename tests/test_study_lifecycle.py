@@ -14,6 +14,7 @@ from hexdesign.errors import ConfigError
 from hexdesign.optimize.config import OptimizerConfig, StageConfig
 from hexdesign.optimize.objective import AnalyticObjective, Outcome
 from hexdesign.optimize.study import StudyRunner
+from tests.study_postgres import fresh_database, postgres_url  # noqa: F401
 
 STAGES = [{"name": "sobol", "kind": "sobol", "budget": 4}, {"name": "gp", "kind": "gp", "budget": 3},
           {"name": "cmaes", "kind": "cmaes", "budget": 4, "popsize": 2, "sigma0": 0.2}]
@@ -69,17 +70,19 @@ CASES = [(p, 6) for p in ("claim", "ask", "created", "mlflow_start", "evaluate",
 CASES += [("ask", 2), ("created", 2), ("telling", 2), ("ask", 9), ("evaluate", 9), ("tell", 9), ("generation", 1), ("generation", 3)]
 
 
-@pytest.mark.parametrize("phase,nth", CASES)
-def test_a_worker_killed_in_any_phase_loses_and_repeats_nothing(tmp_path, monkeypatch, capsys, phase, nth):
+@pytest.mark.parametrize("phase,nth,backend", [(p, n, "sqlite") for p, n in CASES] +
+                         [(p, 6, "postgresql") for p in ("ask", "evaluate", "telling", "tell")])
+def test_a_worker_killed_in_any_phase_loses_and_repeats_nothing(tmp_path, monkeypatch, capsys, request, phase, nth, backend):
+    storage = request.getfixturevalue("fresh_database") if backend == "postgresql" else None
     obj = Counting(dim=3)
-    dead = make(tmp_path, objective=obj)
+    dead = make(tmp_path, storage, objective=obj)
     kill_at(monkeypatch, phase, nth)
     with pytest.raises(Killed):
         dead.run()
     before = {t.number: (t.params, t.value) for t in dead.study.get_trials() if t.state == TrialState.COMPLETE}
     monkeypatch.setattr(study_mod, "pause_point", lambda p: None)
     capsys.readouterr()
-    r = make(tmp_path, objective=obj)
+    r = make(tmp_path, storage, objective=obj)
     r.run()  # at once: the dead worker's slots are taken over without waiting for a lease to expire
     line = [x for x in capsys.readouterr().out.splitlines() if x.startswith("resumed study")]
     assert len(line) == 1
@@ -129,11 +132,13 @@ def test_a_design_interrupted_every_time_ends_as_one_counted_failure(tmp_path):
     assert len(failed) == 2 and all("interrupted 5 times" in t.user_attrs["error"] for t in failed)
 
 
-def test_several_workers_stop_exactly_at_the_budgets_without_duplicates(tmp_path):
+@pytest.mark.parametrize("backend", ["sqlite", "postgresql"])
+def test_several_workers_stop_exactly_at_the_budgets_without_duplicates(tmp_path, request, backend):
+    storage = request.getfixturevalue("fresh_database") if backend == "postgresql" else None
     stages = [{"name": "sobol", "kind": "sobol", "budget": 10}, {"name": "rand", "kind": "random", "budget": 9},
               {"name": "cmaes", "kind": "cmaes", "budget": 10, "popsize": 4, "sigma0": 0.2}]
     obj = Counting(dim=3)
-    runners = [make(tmp_path, objective=obj, batch=2, stages=stages) for _ in range(4)]
+    runners = [make(tmp_path, storage, objective=obj, batch=2, stages=stages) for _ in range(4)]
     errors = []
 
     def work(r):

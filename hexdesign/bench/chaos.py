@@ -16,7 +16,7 @@ import subprocess
 import sys
 import time
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -45,7 +45,7 @@ class _Worker:
     proc: subprocess.Popen
     pause_file: Path
     armed: str | None
-    started: float = field(default_factory=time.time)
+    number: int = 0
 
 
 class Chaos:
@@ -94,7 +94,7 @@ class Chaos:
         log = open(self.out / f"worker-{n:03d}.log", "w")
         proc = subprocess.Popen(self._cmd(n), env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
         log.close()
-        return _Worker(index, proc, pause, armed)
+        return _Worker(index, proc, pause, armed, n)
 
     def _kill(self, w: _Worker, how: str) -> None:
         os.killpg(w.proc.pid, signal.SIGKILL)
@@ -133,8 +133,7 @@ class Chaos:
                 elif rc == 0:
                     finished += 1
             if time.time() >= next_random and len(self.kills) + self._armed_count() < self.kills_wanted:
-                live = [k for k, w in enumerate(self.workers) if w.proc.poll() is None and w.armed is None
-                        and time.time() - w.started > 1.0]
+                live = [k for k, w in enumerate(self.workers) if w.proc.poll() is None and w.armed is None and self._in_study(w)]
                 if live:
                     k = live[int(self.rng.integers(len(live)))]
                     self._kill(self.workers[k], "random instant")
@@ -145,6 +144,11 @@ class Chaos:
                 "kills_by_how": dict(Counter(k["how"] for k in self.kills)), "unexpected_exits": len(self.unexpected_exits),
                 "worker_starts": self.spawned, "delay_s": self.delay_s, "heartbeat_s": self.heartbeat_s,
                 "stages": self.stages}
+
+    def _in_study(self, w: _Worker) -> bool:
+        """Past its imports and inside the study loop (its progress bar is out): a kill there is a kill in the study."""
+        log = self.out / f"worker-{w.number:03d}.log"
+        return log.exists() and f"study {STUDY}" in log.read_text(errors="replace")
 
     def _gap(self) -> float:
         return float(self.rng.uniform(1.0, 4.0))

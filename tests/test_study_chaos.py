@@ -1,0 +1,25 @@
+"""The chaos benchmark, short: 4 workers of one study, kill -9 at random instants and inside named
+phases, each restarted; the storage must end with nothing lost, repeated, orphaned or overshot.
+Against SQLite and a real PostgreSQL server."""
+
+import pytest
+
+from hexdesign.bench.chaos import Chaos
+from tests.study_postgres import fresh_database, postgres_url  # noqa: F401
+
+
+def _chaos(storage, out):
+    res = Chaos(storage, out, workers=4, evaluations=24, kills=6, seed=0, delay_s=0.2, heartbeat_s=1, log=lambda m: None).run(timeout_s=500)
+    zeros = {k: res[k] for k in ("lost", "repeated", "orphaned", "overshoot", "unexpected_exits",
+                                 "mlflow_runs_left_running", "complete_without_finished_mlflow_run")}
+    assert zeros == dict.fromkeys(zeros, 0), res
+    assert res["kills"] >= 6 and res["per_stage"] == {"sobol": 10, "gp": 5, "cmaes": 9}, res
+    return res
+
+
+def test_chaos_on_sqlite(tmp_path):
+    _chaos(f"sqlite:///{tmp_path}/study.db", tmp_path)
+
+
+def test_chaos_on_postgresql(tmp_path, fresh_database):
+    _chaos(fresh_database, tmp_path)
