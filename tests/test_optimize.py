@@ -91,9 +91,10 @@ def test_kill_9_then_resume_loses_and_repeats_nothing(tmp_path):
     p.wait()
     done_before = {t.number: (t.params, t.value) for t in study().get_trials(states=(optuna.trial.TrialState.COMPLETE,))}
     assert 10 <= len(done_before) < 44
-    time.sleep(2.5)  # let the killed worker's heartbeat go stale
+    # the same command again at once: a dead pid of this host frees its slots without waiting for a lease
     r = subprocess.run(_optimize_cmd(tmp_path, f"hydra.run.dir={tmp_path}/run2"), capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-3000:]
+    assert len([x for x in r.stdout.splitlines() if "resumed study 'analytic'" in x]) == 1
     trials = study().get_trials()
     complete = [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE]
     for n, (params, value) in done_before.items():  # nothing finished is lost or changed
