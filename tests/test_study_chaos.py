@@ -2,7 +2,6 @@
 phases, each restarted; the storage must end with nothing lost, repeated, orphaned or overshot.
 Against SQLite and a real PostgreSQL server."""
 
-import pytest
 
 from hexdesign.bench.chaos import Chaos
 from tests.study_postgres import fresh_database, postgres_url  # noqa: F401

@@ -132,13 +132,22 @@ def test_a_design_interrupted_every_time_ends_as_one_counted_failure(tmp_path):
     assert len(failed) == 2 and all("interrupted 5 times" in t.user_attrs["error"] for t in failed)
 
 
-@pytest.mark.parametrize("backend", ["sqlite", "postgresql"])
-def test_several_workers_stop_exactly_at_the_budgets_without_duplicates(tmp_path, request, backend):
+class InterruptsSome(Counting):
+    """Every third design's first evaluation is cut off (a cancelled job): retried, never counted."""
+
+    def evaluate(self, xs):
+        out = super().evaluate(xs)
+        return [Outcome(None, interrupted=True) if self.seen.count(tuple(np.round(x, 12))) == 1 and int(x[1] * 1e6) % 3 == 0 else o
+                for x, o in zip(xs, out)]
+
+
+@pytest.mark.parametrize("backend,batch", [("sqlite", 1), ("sqlite", 2), ("postgresql", 1)])
+def test_several_workers_stop_exactly_at_the_budgets_without_duplicates(tmp_path, request, backend, batch):
     storage = request.getfixturevalue("fresh_database") if backend == "postgresql" else None
     stages = [{"name": "sobol", "kind": "sobol", "budget": 10}, {"name": "rand", "kind": "random", "budget": 9},
               {"name": "cmaes", "kind": "cmaes", "budget": 10, "popsize": 4, "sigma0": 0.2}]
-    obj = Counting(dim=3)
-    runners = [make(tmp_path, storage, objective=obj, batch=2, stages=stages) for _ in range(4)]
+    obj = InterruptsSome(dim=3)
+    runners = [make(tmp_path, storage, objective=obj, batch=batch, stages=stages) for _ in range(4)]
     errors = []
 
     def work(r):
@@ -151,8 +160,9 @@ def test_several_workers_stop_exactly_at_the_budgets_without_duplicates(tmp_path
     [t.start() for t in threads]
     [t.join(300) for t in threads]
     assert not errors
-    assert_exact(runners[0], {s["name"]: s["budget"] for s in stages})
-    assert len(obj.seen) == 29 and len(set(obj.seen)) == 29  # every design evaluated exactly once
+    trials = assert_exact(runners[0], {s["name"]: s["budget"] for s in stages})
+    stale = [t for t in trials if t.user_attrs.get("interrupted")]
+    assert stale and len(obj.seen) == 29 + len(stale) and len(set(obj.seen)) == 29  # once each, plus the retries
 
 
 def test_a_resumed_study_keeps_its_stage_budgets_exact(tmp_path, monkeypatch):

@@ -265,7 +265,7 @@ class StudyRunner:
         jobs: list[_Job] = []
         for s in sorted(slots.values(), key=lambda s: s.slot):  # retries first
             if len(jobs) >= self.cfg.batch_size:
-                return jobs
+                break
             if s.state == "done" or s.slot >= ready or self.ledger.alive(s):
                 continue
             if s.state == "telling":
