@@ -2,8 +2,9 @@
 named phase of an evaluation, each restarted at once; then the storage is checked.
 
 Each worker is `python -m hexdesign.apps.optimize experiment=analytic` (sobol -> gp -> cmaes on one
-storage). Half the kills land at a random instant, half inside a named phase: the restarted worker is
-armed with HEXDESIGN_PAUSE_AT (hexdesign.optimize.faults), parks there and is killed there. At the end:
+storage). Half the kills land at a random instant (at random points of the study's progress, so each
+stage gets its share), half inside a named phase: the worker restarted after a random kill is armed
+with HEXDESIGN_PAUSE_AT (hexdesign.optimize.faults), parks there and is killed there. At the end:
 lost (budget slots never evaluated), repeated (one design evaluated twice), orphaned (trials left
 RUNNING or WAITING), overshoot (evaluations beyond a stage's budget): all must be 0.
 """
@@ -50,11 +51,12 @@ class _Worker:
 
 class Chaos:
     def __init__(self, storage: str, out: Path, workers: int, evaluations: int, kills: int, seed: int,
-                 delay_s: float, heartbeat_s: int, tracking: bool = True, log=print):
+                 delay_s: float, heartbeat_s: int, tracking: bool = True, log=print, random_until: float = 0.8):
         self.storage, self.out, self.n_workers, self.kills_wanted = storage, Path(out), workers, kills
         self.stages = chaos_stages(evaluations)
         self.rng = np.random.default_rng(seed)
         self.delay_s, self.heartbeat_s, self.tracking, self.log = delay_s, heartbeat_s, tracking, log
+        self.random_until = random_until  # random kills up to this fraction of the study: later ones leave no time for the phase kill after them
         self.kills: list[dict] = []
         self.unexpected_exits: list[int] = []
         self.spawned = 0
@@ -70,23 +72,24 @@ class Chaos:
             cmd += ["tracking=mlflow", f"tracking.tracking_uri=sqlite:///{self.out}/mlflow.db", f"tracking.artifact_root={self.out}/mlartifacts"]
         return cmd
 
-    def _arm(self) -> str | None:
-        """The phase the next worker parks at: every second kill is a phase kill, the others random."""
-        if len(self.kills) + self._armed_count() >= self.kills_wanted or (len(self.kills) + self._armed_count()) % 2:
+    def _arm(self, after_random: bool) -> str | None:
+        """The phase a restarted worker parks at: the restart after each random kill is armed, so phase
+        kills follow the random ones through the study (every phase once before any twice)."""
+        if not after_random or len(self.kills) + self._armed_count() >= self.kills_wanted:
             return None
         if not self.phases_left:
             self.phases_left = list(PHASES)
         phase = self.phases_left.pop(int(self.rng.integers(len(self.phases_left))))
-        return f"{phase}:{int(self.rng.integers(1, 3))}"
+        return f"{phase}:1"
 
     def _armed_count(self) -> int:
         return sum(w.armed is not None and w.proc.poll() is None and not w.pause_file.exists() for w in self.workers)
 
-    def _spawn(self, index: int) -> _Worker:
+    def _spawn(self, index: int, after_random: bool = False) -> _Worker:
         n = self.spawned
         self.spawned += 1
         pause = self.out / f"pause-{n:03d}"
-        armed = self._arm()
+        armed = self._arm(after_random)
         env = {**os.environ, "HEXDESIGN_PAUSE_FILE": str(pause)}
         env.pop("HEXDESIGN_PAUSE_AT", None)
         if armed:
@@ -97,19 +100,48 @@ class Chaos:
         return _Worker(index, proc, pause, armed, n)
 
     def _kill(self, w: _Worker, how: str) -> None:
+        held = self._held_by(w.proc.pid)
         os.killpg(w.proc.pid, signal.SIGKILL)
         w.proc.wait()
-        self.kills.append({"how": how, "after_s": round(time.time() - self.t0, 2)})
-        self.log(f"kill -9 #{len(self.kills)} ({how}) at {time.time() - self.t0:.1f} s")
+        stage = held[0] if held else "none held"
+        self.kills.append({"how": how, "after_s": round(time.time() - self.t0, 2), "stage": stage})
+        self.log(f"kill -9 #{len(self.kills)} ({how}, slot of stage {stage}) at {time.time() - self.t0:.1f} s")
+
+    def _ledger(self):
+        import sqlalchemy as sa
+
+        if not hasattr(self, "_engine"):
+            self._engine = sa.create_engine(self.storage, **({"connect_args": {"timeout": 120}} if self.storage.startswith("sqlite") else {}))
+        return self._engine
+
+    def _held_by(self, pid: int) -> list[str]:
+        """Stages of the slots the worker holds (claimed or telling) at this instant."""
+        import sqlalchemy as sa
+
+        from hexdesign.optimize.ledger import SLOTS
+
+        with self._ledger().connect() as c:
+            rows = c.execute(sa.select(SLOTS.c.stage, SLOTS.c.owner).where(SLOTS.c.state != "done", SLOTS.c.owner.is_not(None))).fetchall()
+        return [r.stage for r in rows if r.owner.split("|")[1] == str(pid)]
+
+    def _done(self) -> int:
+        import sqlalchemy as sa
+
+        from hexdesign.optimize.ledger import SLOTS
+
+        with self._ledger().connect() as c:
+            return c.execute(sa.select(sa.func.count()).select_from(SLOTS).where(SLOTS.c.state == "done")).scalar()
 
     # ------------------------------------------------------------------ the run
     def run(self, timeout_s: float = 3600) -> dict:
-        self._init_tracking()
+        self._init_study()
         self.t0 = time.time()
         self.workers: list[_Worker] = []
         for i in range(self.n_workers):
             self.workers.append(self._spawn(i))
-        next_random = self.t0 + self._gap()
+        total = sum(st["budget"] for st in self.stages)
+        # random kills at random points of the study's progress (done slots), so every stage gets its share
+        at = sorted(self.rng.uniform(0.02, self.random_until, size=self.kills_wanted - self.kills_wanted // 2) * total)
         finished = 0
         while finished < len(self.workers):
             if time.time() - self.t0 > timeout_s:
@@ -123,6 +155,9 @@ class Chaos:
                 if w.proc.returncode is not None and w.proc.returncode == 0:
                     finished += 1
                     continue
+                if w.armed and w.proc.poll() == 0 and not w.pause_file.exists():
+                    at.insert(0, self._done() + 1)  # it finished before reaching its phase: a random kill instead
+                    w.armed = None
                 if w.pause_file.exists():
                     self._kill(w, "phase " + w.pause_file.read_text().split()[1])
                     self.workers[k] = self._spawn(w.index)
@@ -132,16 +167,17 @@ class Chaos:
                     self.workers[k] = self._spawn(w.index)
                 elif rc == 0:
                     finished += 1
-            if time.time() >= next_random and len(self.kills) + self._armed_count() < self.kills_wanted:
+            if at and self._done() >= at[0]:
                 live = [k for k, w in enumerate(self.workers) if w.proc.poll() is None and w.armed is None and self._in_study(w)]
                 if live:
+                    at.pop(0)
                     k = live[int(self.rng.integers(len(live)))]
                     self._kill(self.workers[k], "random instant")
-                    self.workers[k] = self._spawn(self.workers[k].index)
-                next_random = time.time() + self._gap()
+                    self.workers[k] = self._spawn(self.workers[k].index, after_random=True)
         wall = time.time() - self.t0
         return {**self.check(), "wall_s": round(wall, 1), "workers": self.n_workers, "kills": len(self.kills),
-                "kills_by_how": dict(Counter(k["how"] for k in self.kills)), "unexpected_exits": len(self.unexpected_exits),
+                "kills_by_how": dict(Counter(k["how"] for k in self.kills)),
+                "kills_by_stage": dict(Counter(k["stage"] for k in self.kills)), "unexpected_exits": len(self.unexpected_exits),
                 "worker_starts": self.spawned, "delay_s": self.delay_s, "heartbeat_s": self.heartbeat_s,
                 "stages": self.stages}
 
@@ -150,17 +186,17 @@ class Chaos:
         log = self.out / f"worker-{w.number:03d}.log"
         return log.exists() and f"study {STUDY}" in log.read_text(errors="replace")
 
-    def _gap(self) -> float:
-        return float(self.rng.uniform(1.0, 4.0))
-
-    def _init_tracking(self) -> None:
-        """Create the study and its MLflow experiment and parent run once, before the workers race."""
+    def _init_study(self) -> None:
+        """Create the study, the ledger's tables and the MLflow experiment and parent run once, before the workers race."""
         import optuna
 
         from hexdesign.optimize.config import OptimizerConfig
         from hexdesign.optimize.study import open_study
 
+        from hexdesign.optimize.ledger import META
+
         study = open_study(OptimizerConfig(storage=self.storage, study_name=STUDY))
+        META.create_all(self._ledger())
         if self.tracking:
             from hexdesign.tracking.config import TrackingConfig
             from hexdesign.tracking.mlflow_tracker import MlflowTracker
