@@ -208,7 +208,9 @@ class StudyRunner:
                     report["retry"] += 1
             for t in running:  # trials of a claim that was taken over, or of a finished slot
                 s = slots.get(t.user_attrs.get("slot", -1)) if t.user_attrs.get("stage") == stage.name else None
-                if s is not None and (s.state == "done" or t.user_attrs.get("claim", 0) < s.claims) and self._interrupt(t._trial_id):
+                told = (s.outcome or {}).get("trial_id") if s is not None else None  # being told by whoever took it over
+                if s is not None and t._trial_id != told and (s.state == "done" or t.user_attrs.get("claim", 0) < s.claims) \
+                        and self._interrupt(t._trial_id):
                     report["orphans"] += 1
         return report
 
@@ -223,8 +225,9 @@ class StudyRunner:
     def _close_stale(self, stage: str, s: Slot, running=None) -> int:
         """End FAIL `interrupted` the RUNNING trials of earlier claims of slot s."""
         running = self.trials(states=(TrialState.RUNNING,)) if running is None else running
+        told = (s.outcome or {}).get("trial_id")
         mine = [t for t in running if t.user_attrs.get("stage") == stage and t.user_attrs.get("slot") == s.slot
-                and t.user_attrs.get("claim", 0) < s.claims]
+                and t.user_attrs.get("claim", 0) < s.claims and t._trial_id != told]
         return sum(self._interrupt(t._trial_id) for t in mine)
 
     def _tell_recovered(self, stage: StageConfig, s: Slot) -> int:
