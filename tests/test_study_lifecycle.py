@@ -193,3 +193,25 @@ def test_a_study_written_without_the_ledger_is_refused(tmp_path):
     study.tell(t, 1.0)
     with pytest.raises(ConfigError, match="without the budget ledger"):
         make(tmp_path).run()
+
+
+def test_two_workers_whose_sampler_proposes_the_same_point_keep_it_once(tmp_path, monkeypatch):
+    """Two GPs that found the same acquisition maximum: the second draw of the point is dropped and redrawn."""
+    stages = [{"name": "rand", "kind": "random", "budget": 6}]
+    fixed = iter([[0.25, 0.5, 0.75]] * 2)
+    orig = StudyRunner._suggest
+
+    def suggest(self, trial_id, sampler):  # the first two suggestions of the study are the same point
+        xi = next(fixed, None)
+        if xi is None:
+            return orig(self, trial_id, sampler)
+        for n, v in zip(self.names, xi):
+            self.storage.set_trial_param(trial_id, n, v, self.dists[n])
+        return xi
+
+    monkeypatch.setattr(StudyRunner, "_suggest", suggest)
+    r = make(tmp_path, stages=stages, batch=2)
+    r.run()
+    trials = assert_exact(r, {"rand": 6})
+    dropped = [t for t in trials if t.user_attrs.get("duplicate")]
+    assert len(dropped) == 1 and dropped[0].state == TrialState.FAIL and dropped[0].params == {"x00": 0.25, "x01": 0.5, "x02": 0.75}

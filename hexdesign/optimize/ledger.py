@@ -11,6 +11,8 @@ statement, atomic on SQLite and PostgreSQL alike:
   row holds the owner (host, pid, process start, token), a lease its heartbeat refreshes, the design
   once drawn (so a retry evaluates the same point) and, before the trial is told, the outcome (so a
   worker killed inside ``tell`` or the MLflow logging loses nothing and repeats nothing).
+  A design's digest is unique in the study: two workers whose samplers propose the same point (a GP
+  whose acquisition maximum both found) cannot both keep it.
 - ``hexdesign_once(study, key)``: values written once (CMA-ES start point, each generation's points).
 
 Slot states: ``claimed`` (being drawn or evaluated) -> ``telling`` (outcome durable) -> ``done``.
@@ -18,6 +20,7 @@ Slot states: ``claimed`` (being drawn or evaluated) -> ``telling`` (outcome dura
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import socket
@@ -42,6 +45,8 @@ SLOTS = sa.Table(
     sa.Column("trial_id", sa.Integer),
     sa.Column("design", sa.Text),  # JSON {"xi": [...], "sampler": name}
     sa.Column("outcome", sa.Text),  # JSON of the Outcome, written before the trial is told
+    sa.Column("digest", sa.String(64)),  # of the design: unique, so two slots never hold one design
+    sa.UniqueConstraint("study", "digest", name="hexdesign_slots_unique_design"),
 )
 ONCE = sa.Table(
     "hexdesign_once", META,
@@ -188,9 +193,17 @@ class Ledger:
     def _mine(self, s: Slot, state: str = "claimed"):
         return sa.and_(self._key(s.stage, s.slot), SLOTS.c.claims == s.claims, SLOTS.c.state == state)
 
-    def set_trial(self, s: Slot, trial_id: int, design: dict) -> bool:
-        s.trial_id, s.design = trial_id, design
-        return self._update(self._mine(s), trial_id=trial_id, design=json.dumps(design))
+    def set_trial(self, s: Slot, trial_id: int, design: dict) -> bool | None:
+        """Store the slot's trial and design: True; False when the slot was taken over; None when another
+        slot holds the same design (two samplers proposed one point: the caller draws again)."""
+        digest = hashlib.sha256(json.dumps([float(v) for v in design["xi"]]).encode()).hexdigest()
+        try:
+            ok = self._update(self._mine(s), trial_id=trial_id, design=json.dumps(design), digest=digest)
+        except sa.exc.IntegrityError:
+            return None
+        if ok:
+            s.trial_id, s.design = trial_id, design
+        return ok
 
     def to_telling(self, s: Slot, outcome: dict) -> bool:
         """Make the outcome durable; False when the slot was taken over (this worker was given up)."""

@@ -311,17 +311,35 @@ class StudyRunner:
                 pause_point("ask")
                 attrs.update({k: v for k, v in design.items() if k in ("generation", "index")}, sampler=design["sampler"])
                 job.trial_id = self._create(attrs, design["xi"])
+                stored = self.ledger.set_trial(s, job.trial_id, design)
+                if stored is None:
+                    raise RuntimeError(f"slot {s.slot} of stage {stage.name}: its design {design['xi']} is another slot's")
             else:
-                sampler = optuna_sampler(stage, s.slot, seed=slot_seed(stage.seed, i, s.slot))
-                job.trial_id = self._create({**attrs, "sampler": type(sampler).__name__}, None)
-                design = {"xi": self._suggest(job.trial_id, sampler), "sampler": type(sampler).__name__}
-            job.number = self.storage.get_trial_number_from_id(job.trial_id)
-            job.xi = np.array(design["xi"])
-            if not self.ledger.set_trial(s, job.trial_id, design):
+                job.trial_id, design, stored = self._sample(i, stage, s, attrs)
+            if not stored:
                 self._interrupt(job.trial_id)  # taken over meanwhile (this worker was given up for dead)
                 continue
+            job.number = self.storage.get_trial_number_from_id(job.trial_id)
+            job.xi = np.array(design["xi"])
             out.append(job)
         return out
+
+    def _sample(self, i: int, stage: StageConfig, s: Slot, attrs: dict, tries: int = 5):
+        """The stage sampler's suggestion on a trial of its own; a point another slot already holds (two
+        workers' GPs found the same maximum) is dropped (FAIL `duplicate`) and drawn again, now with
+        the other trial among the sampler's running ones; after `tries`, a uniform random point."""
+        for attempt in range(tries + 1):
+            sampler = optuna_sampler(stage, s.slot, seed=slot_seed(stage.seed, i, s.slot) + attempt)
+            if attempt == tries:
+                sampler = optuna.samplers.RandomSampler(seed=slot_seed(stage.seed, i, s.slot) + attempt)
+            trial_id = self._create({**attrs, "sampler": type(sampler).__name__}, None)
+            design = {"xi": self._suggest(trial_id, sampler), "sampler": type(sampler).__name__}
+            stored = self.ledger.set_trial(s, trial_id, design)
+            if stored is not None:
+                return trial_id, design, stored
+            self.storage.set_trial_user_attr(trial_id, "duplicate", True)
+            self.storage.set_trial_state_values(trial_id, TrialState.FAIL)
+        raise RuntimeError(f"slot {s.slot} of stage {stage.name}: no new design in {tries + 1} draws")
 
     def _create(self, attrs: dict, xi) -> int:
         """One trial, RUNNING, written in one transaction with its tags (and params when known)."""
