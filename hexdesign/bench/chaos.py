@@ -233,6 +233,7 @@ def check_storage(storage: str, study_name: str, stages: list[dict], mlflow_db: 
         "interrupted_trials": len(interrupted),
         "interrupted_by_stage": dict(Counter(t.user_attrs.get("stage", "?") for t in interrupted)),
         "failed_evaluations": sum(t.state == TrialState.FAIL for t in counted),
+        "duplicate_draws_dropped": sum(bool(t.user_attrs.get("duplicate")) for t in trials),
     }
     if mlflow_db is not None:
         from mlflow.tracking import MlflowClient
