@@ -68,11 +68,10 @@ def assert_exact(r, budgets=BUDGETS):
 # (phase, arrival): the arrival number lands the kill in sobol (1-4), gp (5-7) or cmaes (8-11)
 CASES = [(p, 6) for p in ("claim", "ask", "created", "mlflow_start", "evaluate", "telling", "mlflow_end", "tell", "told")]
 CASES += [("generation", 1), ("generation", 3)]
-MORE = [("ask", 2), ("created", 2), ("telling", 2), ("ask", 9), ("evaluate", 9), ("tell", 9)]  # the other stages: slow
+CASES += [("ask", 2), ("created", 2), ("telling", 2), ("ask", 9), ("evaluate", 9), ("tell", 9)]
 
 
 @pytest.mark.parametrize("phase,nth,backend", [(p, n, "sqlite") for p, n in CASES] +
-                         [pytest.param(p, n, "sqlite", marks=pytest.mark.slow) for p, n in MORE] +
                          [(p, 6, "postgresql") for p in ("ask", "evaluate", "telling", "tell")])
 def test_a_worker_killed_in_any_phase_loses_and_repeats_nothing(tmp_path, monkeypatch, capsys, request, phase, nth, backend):
     storage = request.getfixturevalue("fresh_database") if backend == "postgresql" else None
