@@ -107,7 +107,7 @@ class OptimizeConfig(TrainingSetup):
     objective: ObjectiveConfig = field(default_factory=ObjectiveConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     reference_design: Optional[str] = "planar"  # evaluated once with the same protocol, drawn on the plot
-    heartbeat_s: int = 60  # optuna heartbeat; a worker silent for 2x this is taken as dead
+    heartbeat_s: int = 60  # slot lease refresh every heartbeat_s / 2; another host's worker silent for 2x this is taken as dead
     role: str = "study"  # study: run the optimizer; evaluate: one design (design.xi), as a sweeper's launcher job
 
 

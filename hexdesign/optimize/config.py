@@ -29,7 +29,7 @@ class OptimizerConfig:
     stages: List[StageConfig] = field(default_factory=list)
     batch_size: int = 1  # q designs asked and evaluated together
     study_name: str = "hexdesign"
-    storage: str = "sqlite:///outputs/optuna.db"  # any optuna storage URL (SQLite, PostgreSQL, journal file)
+    storage: str = "sqlite:///outputs/optuna.db"  # a database URL (SQLite, PostgreSQL): the budget ledger lives there
 
     def validate(self, prefix: str = "optimizer") -> None:
         if not self.stages:
