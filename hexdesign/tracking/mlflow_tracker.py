@@ -120,6 +120,13 @@ class MlflowTracker:
         self.end_evaluation(rid, outcome, None)
         return rid
 
+    def abandon_evaluation(self, run_id: str) -> None:
+        """An evaluation cut off before it was judged (retried under another run): KILLED."""
+        self.client.set_terminated(run_id, status="KILLED")
+
+    def is_ended(self, run_id: str) -> bool:
+        return self.client.get_run(run_id).info.status in ("FINISHED", "FAILED")
+
     def finish(self, status: str = "FINISHED", artifacts=()) -> None:
         if self.parent is None:
             return

@@ -1,0 +1,246 @@
+"""The chaos benchmark: workers of one study killed with SIGKILL at random instants and at every
+named phase of an evaluation, each restarted at once; then the storage is checked.
+
+Each worker is `python -m hexdesign.apps.optimize experiment=analytic` (sobol -> gp -> cmaes on one
+storage). Half the kills land at a random instant (at random points of the study's progress, so each
+stage gets its share), half inside a named phase: the worker restarted after a random kill is armed
+with HEXDESIGN_PAUSE_AT (hexdesign.optimize.faults), parks there and is killed there. At the end:
+lost (budget slots never evaluated), repeated (one design evaluated twice), orphaned (trials left
+RUNNING or WAITING), overshoot (evaluations beyond a stage's budget): all must be 0.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hexdesign.optimize.faults import PHASES
+
+STUDY = "chaos"
+
+
+def chaos_stages(evaluations: int) -> list[dict]:
+    """sobol 40 %, gp 20 %, cmaes 40 % (populations of 8, 4 below 60 evaluations) of the evaluations."""
+    sobol, gp = round(0.4 * evaluations), round(0.2 * evaluations)
+    return [{"name": "sobol", "kind": "sobol", "budget": sobol, "seed": 0},
+            {"name": "gp", "kind": "gp", "budget": gp, "seed": 0},
+            {"name": "cmaes", "kind": "cmaes", "budget": evaluations - sobol - gp, "popsize": 8 if evaluations >= 60 else 4,
+             "sigma0": 0.2, "seed": 0}]
+
+
+def _stages_override(stages: list[dict]) -> str:
+    return "optimizer.stages=[" + ",".join("{" + ", ".join(f"{k}: {v}" for k, v in s.items()) + "}" for s in stages) + "]"
+
+
+@dataclass
+class _Worker:
+    index: int
+    proc: subprocess.Popen
+    pause_file: Path
+    armed: str | None
+    number: int = 0
+
+
+class Chaos:
+    def __init__(self, storage: str, out: Path, workers: int, evaluations: int, kills: int, seed: int,
+                 delay_s: float, heartbeat_s: int, tracking: bool = True, log=print, random_until: float = 0.8):
+        self.storage, self.out, self.n_workers, self.kills_wanted = storage, Path(out), workers, kills
+        self.stages = chaos_stages(evaluations)
+        self.rng = np.random.default_rng(seed)
+        self.delay_s, self.heartbeat_s, self.tracking, self.log = delay_s, heartbeat_s, tracking, log
+        self.random_until = random_until  # random kills up to this fraction of the study: later ones leave no time for the phase kill after them
+        self.kills: list[dict] = []
+        self.unexpected_exits: list[int] = []
+        self.spawned = 0
+        self.phases_left = [p for p in PHASES]  # every phase is hit once before any twice
+        self.out.mkdir(parents=True, exist_ok=True)
+
+    # ------------------------------------------------------------------ workers
+    def _cmd(self, n: int) -> list[str]:
+        cmd = [sys.executable, "-m", "hexdesign.apps.optimize", "experiment=analytic", f"optimizer.storage={self.storage}",
+               f"optimizer.study_name={STUDY}", f"objective.delay_s={self.delay_s}", f"heartbeat_s={self.heartbeat_s}",
+               _stages_override(self.stages), f"hydra.run.dir={self.out}/runs/{n:03d}"]
+        if self.tracking:
+            cmd += ["tracking=mlflow", f"tracking.tracking_uri=sqlite:///{self.out}/mlflow.db", f"tracking.artifact_root={self.out}/mlartifacts"]
+        return cmd
+
+    def _arm(self, after_random: bool) -> str | None:
+        """The phase a restarted worker parks at: the restart after each random kill is armed, so phase
+        kills follow the random ones through the study (every phase once before any twice)."""
+        if not after_random or len(self.kills) + self._armed_count() >= self.kills_wanted:
+            return None
+        if not self.phases_left:
+            self.phases_left = list(PHASES)
+        phase = self.phases_left.pop(int(self.rng.integers(len(self.phases_left))))
+        return f"{phase}:1"
+
+    def _armed_count(self) -> int:
+        return sum(w.armed is not None and w.proc.poll() is None and not w.pause_file.exists() for w in self.workers)
+
+    def _spawn(self, index: int, after_random: bool = False) -> _Worker:
+        n = self.spawned
+        self.spawned += 1
+        pause = self.out / f"pause-{n:03d}"
+        armed = self._arm(after_random)
+        env = {**os.environ, "HEXDESIGN_PAUSE_FILE": str(pause)}
+        env.pop("HEXDESIGN_PAUSE_AT", None)
+        if armed:
+            env["HEXDESIGN_PAUSE_AT"] = armed
+        log = open(self.out / f"worker-{n:03d}.log", "w")
+        proc = subprocess.Popen(self._cmd(n), env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+        log.close()
+        return _Worker(index, proc, pause, armed, n)
+
+    def _kill(self, w: _Worker, how: str) -> None:
+        held = self._held_by(w.proc.pid)
+        os.killpg(w.proc.pid, signal.SIGKILL)
+        w.proc.wait()
+        stage = held[0] if held else "none held"
+        self.kills.append({"how": how, "after_s": round(time.time() - self.t0, 2), "stage": stage})
+        self.log(f"kill -9 #{len(self.kills)} ({how}, slot of stage {stage}) at {time.time() - self.t0:.1f} s")
+
+    def _ledger(self):
+        import sqlalchemy as sa
+
+        if not hasattr(self, "_engine"):
+            self._engine = sa.create_engine(self.storage, **({"connect_args": {"timeout": 120}} if self.storage.startswith("sqlite") else {}))
+        return self._engine
+
+    def _held_by(self, pid: int) -> list[str]:
+        """Stages of the slots the worker holds (claimed or telling) at this instant."""
+        import sqlalchemy as sa
+
+        from hexdesign.optimize.ledger import SLOTS
+
+        with self._ledger().connect() as c:
+            rows = c.execute(sa.select(SLOTS.c.stage, SLOTS.c.owner).where(SLOTS.c.state != "done", SLOTS.c.owner.is_not(None))).fetchall()
+        return [r.stage for r in rows if r.owner.split("|")[1] == str(pid)]
+
+    def _done(self) -> int:
+        import sqlalchemy as sa
+
+        from hexdesign.optimize.ledger import SLOTS
+
+        with self._ledger().connect() as c:
+            return c.execute(sa.select(sa.func.count()).select_from(SLOTS).where(SLOTS.c.state == "done")).scalar()
+
+    # ------------------------------------------------------------------ the run
+    def run(self, timeout_s: float = 3600) -> dict:
+        self._init_study()
+        self.t0 = time.time()
+        self.workers: list[_Worker] = []
+        for i in range(self.n_workers):
+            self.workers.append(self._spawn(i))
+        total = sum(st["budget"] for st in self.stages)
+        # random kills at random points of the study's progress (done slots), so every stage gets its share
+        at = sorted(self.rng.uniform(0.02, self.random_until, size=self.kills_wanted - self.kills_wanted // 2) * total)
+        finished = 0
+        while finished < len(self.workers):
+            if time.time() - self.t0 > timeout_s:
+                for w in self.workers:
+                    if w.proc.poll() is None:
+                        os.killpg(w.proc.pid, signal.SIGKILL)
+                raise RuntimeError(f"chaos: the study did not finish in {timeout_s} s (logs in {self.out})")
+            time.sleep(0.05)
+            finished = 0
+            for k, w in enumerate(self.workers):
+                if w.proc.returncode is not None and w.proc.returncode == 0:
+                    finished += 1
+                    continue
+                if w.armed and w.proc.poll() == 0 and not w.pause_file.exists():
+                    at.insert(0, self._done() + 1)  # it finished before reaching its phase: a random kill instead
+                    w.armed = None
+                if w.pause_file.exists():
+                    self._kill(w, "phase " + w.pause_file.read_text().split()[1])
+                    self.workers[k] = self._spawn(w.index)
+                elif (rc := w.proc.poll()) is not None and rc != 0:
+                    self.unexpected_exits.append(rc)
+                    self.log(f"worker exited with {rc}: see {self.out}/worker-*.log")
+                    self.workers[k] = self._spawn(w.index)
+                elif rc == 0:
+                    finished += 1
+            if at and self._done() >= at[0]:
+                live = [k for k, w in enumerate(self.workers) if w.proc.poll() is None and w.armed is None and self._in_study(w)]
+                if live:
+                    at.pop(0)
+                    k = live[int(self.rng.integers(len(live)))]
+                    self._kill(self.workers[k], "random instant")
+                    self.workers[k] = self._spawn(self.workers[k].index, after_random=True)
+        wall = time.time() - self.t0
+        return {**self.check(), "wall_s": round(wall, 1), "workers": self.n_workers, "kills": len(self.kills),
+                "kills_by_how": dict(Counter(k["how"] for k in self.kills)),
+                "kills_by_stage": dict(Counter(k["stage"] for k in self.kills)), "unexpected_exits": len(self.unexpected_exits),
+                "worker_starts": self.spawned, "delay_s": self.delay_s, "heartbeat_s": self.heartbeat_s,
+                "stages": self.stages}
+
+    def _in_study(self, w: _Worker) -> bool:
+        """Past its imports and inside the study loop (its progress bar is out): a kill there is a kill in the study."""
+        log = self.out / f"worker-{w.number:03d}.log"
+        return log.exists() and f"study {STUDY}" in log.read_text(errors="replace")
+
+    def _init_study(self) -> None:
+        """Create the study, the ledger's tables and the MLflow experiment and parent run once, before the workers race."""
+        import optuna
+
+        from hexdesign.optimize.config import OptimizerConfig
+        from hexdesign.optimize.study import open_study
+
+        from hexdesign.optimize.ledger import META
+
+        study = open_study(OptimizerConfig(storage=self.storage, study_name=STUDY))
+        META.create_all(self._ledger())
+        if self.tracking:
+            from hexdesign.tracking.config import TrackingConfig
+            from hexdesign.tracking.mlflow_tracker import MlflowTracker
+
+            MlflowTracker(TrackingConfig(tracking_uri=f"sqlite:///{self.out}/mlflow.db", artifact_root=str(self.out / "mlartifacts")),
+                          STUDY, study.user_attrs, study.set_user_attr)
+        del optuna
+
+    # ------------------------------------------------------------------ the verdict
+    def check(self) -> dict:
+        return check_storage(self.storage, STUDY, self.stages, self.out / "mlflow.db" if self.tracking else None)
+
+
+def check_storage(storage: str, study_name: str, stages: list[dict], mlflow_db: Path | None = None) -> dict:
+    """Lost, repeated, orphaned and overshoot of a finished study, from its storage alone."""
+    import optuna
+    from optuna.trial import TrialState
+
+    trials = optuna.load_study(study_name=study_name, storage=storage).get_trials(deepcopy=False)
+    counted = [t for t in trials if t.state == TrialState.COMPLETE or (t.state == TrialState.FAIL and "error" in t.user_attrs)]
+    per_stage = Counter(t.user_attrs.get("stage") for t in counted)
+    budgets = {s["name"]: s["budget"] for s in stages}
+    designs = Counter(tuple(sorted(t.params.items())) for t in counted)
+    cma = Counter((t.user_attrs["generation"], t.user_attrs["index"]) for t in counted if "generation" in t.user_attrs)
+    slots = Counter((t.user_attrs.get("stage"), t.user_attrs.get("slot")) for t in counted)
+    interrupted = [t for t in trials if t.state == TrialState.FAIL and t.user_attrs.get("interrupted")]
+    out = {
+        "evaluations": len(counted),
+        "per_stage": {s: per_stage.get(s, 0) for s in budgets},
+        "lost": sum(max(0, b - per_stage.get(s, 0)) for s, b in budgets.items()),
+        "repeated": sum(n - 1 for n in designs.values()) + sum(n - 1 for n in cma.values()) + sum(n - 1 for n in slots.values()),
+        "orphaned": sum(t.state in (TrialState.RUNNING, TrialState.WAITING) for t in trials),
+        "overshoot": sum(max(0, per_stage.get(s, 0) - b) for s, b in budgets.items()) + sum(n for s, n in per_stage.items() if s not in budgets),
+        "interrupted_trials": len(interrupted),
+        "interrupted_by_stage": dict(Counter(t.user_attrs.get("stage", "?") for t in interrupted)),
+        "failed_evaluations": sum(t.state == TrialState.FAIL for t in counted),
+        "duplicate_draws_dropped": sum(bool(t.user_attrs.get("duplicate")) for t in trials),
+    }
+    if mlflow_db is not None:
+        from mlflow.tracking import MlflowClient
+
+        c = MlflowClient(f"sqlite:///{mlflow_db}")
+        runs = c.search_runs([c.get_experiment_by_name("hexdesign").experiment_id], max_results=50000)
+        finished = {int(r.data.tags["hexdesign.trial"]) for r in runs if r.info.status == "FINISHED" and "hexdesign.trial" in r.data.tags}
+        out["mlflow_runs_left_running"] = sum(r.info.status == "RUNNING" and "hexdesign.trial" in r.data.tags for r in runs)
+        out["complete_without_finished_mlflow_run"] = sum(t.state == TrialState.COMPLETE and t.number not in finished for t in counted)
+    return out
