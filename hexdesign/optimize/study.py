@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, fields
 from datetime import datetime
 
 import cma
@@ -433,7 +433,9 @@ class StudyRunner:
             self._interrupt(job.trial_id)
             self.ledger.release(job.slot)
             return
-        durable = {**asdict(o), "trial_id": job.trial_id, "number": job.number, "run": job.run}
+        # the curves stay out of the ledger row (MLflow has them; a recovered outcome is logged without them)
+        durable = {**{f.name: getattr(o, f.name) for f in fields(o) if f.name != "curves"},
+                   "trial_id": job.trial_id, "number": job.number, "run": job.run}
         durable["artifacts"] = {k: str(v) for k, v in o.artifacts.items()}
         if not self.ledger.to_telling(job.slot, durable):
             if self.tracker and job.run:  # another worker took this slot over; its retry is the one recorded
