@@ -93,8 +93,8 @@ SchedulerType=sched/backfill
 SelectType=select/cons_tres
 SelectTypeParameters=CR_Core
 ReturnToService=2
-# submitit's jobs ignore SIGTERM (they wait for SIGUSR2 to checkpoint): scancel kills them after KillWait
-KillWait=5
+# submitit's jobs ignore SIGTERM (they wait for SIGUSR2 to checkpoint): scancel kills them KillWait s later
+KillWait=2
 MinJobAge=600
 SlurmctldTimeout=30
 SlurmdTimeout=30

@@ -3,13 +3,15 @@
 The sweeper process runs the study (stages, storage, MLflow) exactly as a single-process run does;
 each batch of q suggestions becomes q jobs of the configured Hydra launcher (joblib, submitit local,
 submitit on Slurm), each job evaluating one design (`role=evaluate design.xi=[...]`) and returning
-its outcome.
+its outcome. A job that ended without a result because it was cut off (cancelled, preempted, its node
+lost) is an interrupted outcome, which the study retries; a job whose evaluation raised is a FAIL.
 """
 
 
 import json
 import logging
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 from dataclasses import dataclass
 from typing import Any, List, Optional
@@ -35,6 +37,55 @@ class HexdesignSweeperConf:
 ConfigStore.instance().store(group="hydra/sweeper", name="hexdesign", node=HexdesignSweeperConf, provider="hexdesign")
 
 
+# Job states that mean the job was cut off, not that its evaluation went wrong: Slurm's (as sacct
+# writes them, "CANCELLED by 0" included) and "INTERRUPTED", submitit's local executor's word for a
+# process killed by a signal.
+INTERRUPTED_STATES = frozenset({"CANCELLED", "NODE_FAIL", "PREEMPTED", "BOOT_FAIL", "INTERRUPTED"})
+
+
+@dataclass
+class LostJob:
+    """A launcher job that ended without a result (submitit raised from its `results()`)."""
+
+    job_id: str
+    state: str  # the scheduler's last word on it, e.g. "CANCELLED by 0"
+    raised: bool  # the job ran and its own code raised (submitit's FailedJobError)
+    message: str
+
+    @property
+    def interrupted(self) -> bool:
+        words = self.state.split()
+        return not self.raised and bool(words) and words[0].upper() in INTERRUPTED_STATES
+
+
+@contextmanager
+def lost_jobs_returned():
+    """Within it, a submitit job that left no result returns `[LostJob]` from `results()` instead of raising.
+
+    hydra-submitit-launcher's `launch()` ends with `[j.results()[0] for j in jobs]`: the first job of a
+    batch that was cancelled or preempted raises submitit's UncompletedJobError there, and the results of
+    every other job of the batch would be lost with it. The sweeper calls `launch()` within this context
+    (one thread), so each job gets its own outcome."""
+    try:
+        from submitit.core import core, utils
+    except ImportError:  # no submitit: no submitit launcher either
+        yield
+        return
+    original = core.Job.results
+
+    def results(job):
+        try:
+            return original(job)
+        except utils.UncompletedJobError as e:
+            return [LostJob(str(job.job_id), str(job.state), isinstance(e, utils.FailedJobError), str(e))]
+
+    core.Job.results = results
+    try:
+        yield
+    finally:
+        core.Job.results = original
+
+
 class LauncherObjective:
     """Evaluates a batch of design vectors as jobs of a Hydra launcher."""
 
@@ -53,10 +104,16 @@ class LauncherObjective:
             for job, device in zip(batch, assign_devices(len(batch), list(self.devices), self.jobs_per_device)):
                 job.append(f"sim.device={device}")
         self.sweeper.validate_batch_is_legal(batch)
-        returns = self.sweeper.launcher.launch(batch, initial_job_idx=self.job_idx)
+        with lost_jobs_returned():
+            returns = self.sweeper.launcher.launch(batch, initial_job_idx=self.job_idx)
         self.job_idx += len(batch)
         outcomes = []
         for r in returns:
+            if isinstance(r, LostJob):
+                what = "interrupted, to be retried" if r.interrupted else "failed"
+                log.warning("launcher job %s ended %s without a result: %s", r.job_id, r.state, what)
+                outcomes.append(Outcome(None, interrupted=r.interrupted, error=f"launcher job {r.job_id} ended {r.state}: {r.message}"[:2000]))
+                continue
             if r.status != JobStatus.COMPLETED:
                 outcomes.append(Outcome(None, error=f"job failed: {r._return_value!r}"[:2000]))
                 continue
