@@ -6,6 +6,7 @@
 #   eval "$(sweeps/slurm_local.sh env)"   # SLURM_CONF for sbatch/squeue/sacct/scancel and submitit
 #   sweeps/slurm_local.sh status    # sinfo + squeue
 #   sweeps/slurm_local.sh stop
+#   sweeps/slurm_local.sh install   # only the Debian packages (apt-get), as .ci/run does
 #
 # Everything (generated slurm.conf, keys, spool, logs, the accounting database) lives in one state
 # directory, $HEXDESIGN_SLURM_DIR (default /tmp/hexdesign-slurm); nothing under /etc is touched.
@@ -24,13 +25,14 @@ NODE=${HEXDESIGN_SLURM_NODE:-$(hostname -s)}
 CONF=$STATE/etc/slurm.conf
 MUNGE_SOCKET=$STATE/munge/munge.socket.2
 PACKAGES=(slurm-wlm slurmdbd munge mariadb-server)
+DAEMON_NAMES=(munged mariadbd slurmdbd slurmctld slurmd)  # in start order
 
 say() { echo "slurm_local: $*" >&2; }
 die() { say "error: $*"; exit 1; }
 
-running() {  # running NAME: the daemon whose pid file is $STATE/run/NAME.pid is alive
+running() {  # running NAME: the daemon NAME whose pid is in $STATE/run/NAME.pid is alive (not a reused pid)
     local pidfile=$STATE/run/$1.pid
-    [[ -s $pidfile ]] && kill -0 "$(cat "$pidfile")" 2>/dev/null
+    [[ -s $pidfile ]] && [[ $(cat "/proc/$(cat "$pidfile")/comm" 2>/dev/null) == "$1" ]]
 }
 
 wait_for() {  # wait_for SECONDS WHAT COMMAND...: retry COMMAND every 0.5 s
@@ -169,7 +171,10 @@ node_idle() {
 
 start() {
     install_packages
-    [[ -f $CONF ]] || write_config
+    # a cluster not running is configured afresh (ports, this machine's CPUs and memory); a running one is kept
+    local name any=0
+    for name in "${DAEMON_NAMES[@]}"; do running "$name" && any=1; done
+    ((any)) || write_config
     start_munge
     start_mariadb
     start_slurmdbd
@@ -207,7 +212,7 @@ stop() {
 
 status() {
     local name
-    for name in munged mariadbd slurmdbd slurmctld slurmd; do
+    for name in "${DAEMON_NAMES[@]}"; do
         if running "$name"; then echo "$name: running (pid $(cat "$STATE/run/$name.pid"))"; else echo "$name: stopped"; fi
     done
     running slurmctld || return 3
@@ -216,9 +221,10 @@ status() {
 }
 
 case ${1:-} in
+    install) install_packages ;;
     start) start ;;
     stop) stop ;;
     status) status ;;
     env) echo "export SLURM_CONF=$CONF" ;;
-    *) echo "usage: $0 start|stop|status|env" >&2; exit 2 ;;
+    *) echo "usage: $0 start|stop|status|env|install" >&2; exit 2 ;;
 esac

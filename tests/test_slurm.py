@@ -70,9 +70,16 @@ def _designs(trials, stage):
 
 
 def _sacct(env, name):
-    out = subprocess.run(["sacct", "-X", "-n", "-P", "--name", name, "-S", "2000-01-01", "-o", "JobID,State"],
-                         env=env, capture_output=True, text=True, timeout=60, check=True).stdout
-    return dict(line.split("|", 1) for line in out.splitlines() if line)
+    """JobID -> State of the jobs called name, once accounting has recorded how each ended (the sweeper
+    reads a job's result file as soon as it is written, before slurmctld reports the job's end)."""
+    deadline = time.time() + 90
+    while True:
+        out = subprocess.run(["sacct", "-X", "-n", "-P", "--name", name, "-S", "2000-01-01", "-o", "JobID,State"],
+                             env=env, capture_output=True, text=True, timeout=60, check=True).stdout
+        jobs = dict(line.split("|", 1) for line in out.splitlines() if line)
+        if not any(state in ("PENDING", "RUNNING", "COMPLETING", "REQUEUED") for state in jobs.values()) or time.time() > deadline:
+            return jobs
+        time.sleep(1)
 
 
 def _job_of(job_dir, deadline):
@@ -127,3 +134,6 @@ def test_a_study_on_a_slurm_cluster_retries_a_cancelled_job_and_ends_as_a_local_
         assert _designs(slurm, stage) == _designs(local, stage), stage
     left = [t.number for t in slurm if t.state in (optuna.trial.TrialState.RUNNING, optuna.trial.TrialState.WAITING)]
     assert not left
+    # whatever else the study recorded for the cancelled evaluation is that same design, evaluated since
+    complete = {tuple(sorted(t.params.items())) for t in slurm if t.state == optuna.trial.TrialState.COMPLETE}
+    assert all(tuple(sorted(t.params.items())) in complete for t in slurm if t.state != optuna.trial.TrialState.COMPLETE)
