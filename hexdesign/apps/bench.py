@@ -11,6 +11,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 import hexdesign.config  # noqa: F401
+from hexdesign.threads import apply_cpu_threads
 from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit, write_json
 from hexdesign.design.build import build_airframe
 from hexdesign.errors import ConfigError
@@ -104,6 +105,7 @@ def run_batch(cfg) -> dict:
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
     cfg = OmegaConf.to_object(dcfg)
+    apply_cpu_threads(cfg.sim.cpu_threads)
     runners = {"sim": run_sim, "repair": run_repair, "train": run_train, "policy": run_policy, "samplers": run_samplers, "batch": run_batch}
     if cfg.target not in runners:
         raise ConfigError("target", f"must be one of {sorted(runners)}, got '{cfg.target}'")

@@ -15,6 +15,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from hexdesign.config import PhysicsSetup
+from hexdesign.threads import apply_cpu_threads
 from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit, write_json
 from hexdesign.design.build import build_airframe
 from hexdesign.design.encoding import MirroredEncoding
@@ -101,6 +102,7 @@ def build_designs(cfg: CompareConfig) -> dict:
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
     cfg = OmegaConf.to_object(dcfg.compare)
+    apply_cpu_threads(cfg.sim.cpu_threads)
     out = run_dir()
     built, target_arm = build_designs(cfg)
     airframes = {n: b.airframe for n, b in built.items()}

@@ -11,6 +11,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 import hexdesign.config  # noqa: F401
+from hexdesign.threads import apply_cpu_threads
 from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit, write_json
 from hexdesign.design.build import build_airframe
 from hexdesign.evaluation.halving import AirframeEvaluator
@@ -25,6 +26,7 @@ def device_name(device: str) -> str:
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
     cfg = OmegaConf.to_object(dcfg)
+    apply_cpu_threads(cfg.sim.cpu_threads)
     out = run_dir()
     built = build_airframe(cfg.design, cfg.airframe, repair_seed=cfg.repair_seed)
     evaluator = AirframeEvaluator(cfg.task, cfg.motor, cfg.sim, cfg.ppo, cfg.evaluation)

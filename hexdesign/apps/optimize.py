@@ -12,6 +12,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 import hexdesign.config  # noqa: F401
+from hexdesign.threads import apply_cpu_threads
 from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit, write_json
 from hexdesign.errors import ConfigError
 from hexdesign.optimize.fingerprint import check_same_objective, objective_settings
@@ -143,6 +144,7 @@ def evaluate_one(cfg, out: Path) -> dict:
 @user_errors_exit
 def main(dcfg: DictConfig):
     cfg = OmegaConf.to_object(dcfg)
+    apply_cpu_threads(cfg.sim.cpu_threads)
     if not hasattr(cfg.design, "dim"):
         raise ConfigError("design", f"the optimizer needs an encoding (hex15, quad10), got the fixed design '{cfg.design.name}'")
     if cfg.role == "evaluate":

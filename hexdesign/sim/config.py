@@ -72,3 +72,4 @@ class SimConfig:
     cuda_graph: bool = True  # replay the step as a CUDA graph on GPUs
     fast_math: bool = True  # CUDA approximate math in the step kernel (~10 % faster on an H100; CPU builds are exact)
     block_dim: int = 256  # CUDA threads per block of the step kernel
+    cpu_threads: int = 0  # torch intra-op threads: 0 = the usable cores (affinity, cgroup quota); hexdesign/threads.py

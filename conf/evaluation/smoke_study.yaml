@@ -1,0 +1,14 @@
+# experiment=smoke's protocol (the README's main job, 2 CPU cores): two seeds x 300 epochs on the smoke
+# task, the better one kept (the best trained designs learn, BENCHMARKS.md; with one x 150 all hovered).
+# A group option (not fields of the preset), so `experiment=smoke evaluation=quick` gives quick.
+defaults:
+  - evaluation_schema
+  - _self_
+
+name: smoke_study
+seeds: 2
+epochs: [300]
+keep: [1]
+ranking_episodes: 64
+final_episodes: 256
+log_every: 5

@@ -1,0 +1,102 @@
+"""CPU threads for torch, chosen from what this process may really use.
+
+torch's default intra-op thread count is the machine's core count, which ignores the CPU affinity
+(`taskset`, Slurm's `--cpus-per-task`) and the cgroup CPU quota (containers, `docker --cpus`). With
+more threads than usable cores, OpenMP's barriers wait on descheduled threads and small-tensor
+training slows by an order of magnitude. `sim.cpu_threads: 0` (auto) takes the usable cores;
+a positive value is taken as given. Warp's CPU kernels run serially in the calling thread (warp
+compiles each launch into a plain loop), so warp and torch never run at the same time and torch's
+threads are the only pool to size.
+
+The choice is deterministic for a given machine and settings (never load-dependent), so CPU runs
+stay bitwise reproducible where they ran before.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+from hexdesign.errors import ConfigError
+
+CGROUP_ROOT = Path("/sys/fs/cgroup")
+
+
+def _own_cgroup_v2_dir(root: Path, proc_cgroup: Path) -> Path | None:
+    """The process's cgroup v2 directory (the '0::<path>' line of /proc/self/cgroup)."""
+    try:
+        for line in proc_cgroup.read_text().splitlines():
+            if line.startswith("0::"):
+                return root / line[3:].lstrip("/")
+    except OSError:
+        pass
+    return None
+
+
+def cgroup_cpu_limit(root: Path = CGROUP_ROOT, proc_cgroup: Path = Path("/proc/self/cgroup")) -> float | None:
+    """CPUs allowed by the cgroup quota (cgroup v2 `cpu.max`, or v1 `cpu.cfs_quota_us`), None when unlimited.
+
+    The tightest quota from the process's cgroup up to the root counts (a parent's limit applies too)."""
+    limits = []
+    own = _own_cgroup_v2_dir(root, proc_cgroup)
+    dirs = []
+    if own is not None:
+        d = own
+        while True:
+            dirs.append(d)
+            if d == root or root not in d.parents:
+                break
+            d = d.parent
+    if root not in dirs:
+        dirs.append(root)
+    for d in dirs:  # cgroup v2
+        try:
+            quota, period = (d / "cpu.max").read_text().split()[:2]
+        except (OSError, ValueError):
+            continue
+        if quota != "max" and float(period) > 0:
+            limits.append(float(quota) / float(period))
+    for d in (root / "cpu", root / "cpu,cpuacct"):  # cgroup v1
+        try:
+            quota = float((d / "cpu.cfs_quota_us").read_text())
+            period = float((d / "cpu.cfs_period_us").read_text())
+        except (OSError, ValueError):
+            continue
+        if quota > 0 and period > 0:
+            limits.append(quota / period)
+    return min(limits) if limits else None
+
+
+def usable_cpus(affinity: set | None = None, quota: float | None = None) -> int:
+    """Cores this process may run on: the affinity mask, capped by the cgroup quota (at least 1)."""
+    if affinity is None:
+        affinity = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set(range(os.cpu_count() or 1))
+    n = len(affinity)
+    if quota is not None:
+        n = min(n, max(1, math.floor(quota)))
+    return max(1, n)
+
+
+def choose_threads(requested: int, usable: int | None = None) -> int:
+    """requested 0: the usable cores; requested > 0: exactly that many."""
+    if requested < 0:
+        raise ConfigError("sim.cpu_threads", f"must be 0 (auto: the usable cores) or a positive count, got {requested}")
+    if requested > 0:
+        return requested
+    return usable if usable is not None else usable_cpus(quota=cgroup_cpu_limit())
+
+
+_APPLIED: int | None = None
+
+
+def apply_cpu_threads(requested: int) -> int:
+    """Set torch's intra-op threads once per process (an app's start); returns the count in use."""
+    global _APPLIED
+    import torch
+
+    n = choose_threads(requested)
+    if _APPLIED != n:
+        torch.set_num_threads(n)  # also sizes MKL's and OpenMP's pools
+        _APPLIED = n
+    return n

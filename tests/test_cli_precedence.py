@@ -1,0 +1,63 @@
+"""A group chosen on the command line wins over an experiment preset's choice, for every preset and option."""
+
+from pathlib import Path
+
+from omegaconf import OmegaConf
+
+from hydra import compose, initialize_config_dir
+
+from tests.conftest import CONF, compose_cfg
+
+# fields a preset may set on top of any group choice: where its study is stored (not what is measured)
+NAMING = {"optimizer": {"study_name", "storage"}}
+# group options that are `@package _global_` presets themselves (they also choose task, ppo, sim)
+GLOBAL_OPTIONS = {("evaluation", "smoke")}
+GROUPS = ["design", "task", "motor", "sim", "ppo", "evaluation", "optimizer", "objective", "tracking"]
+EXPERIMENTS = sorted(p.stem for p in (Path(CONF) / "experiment").glob("*.yaml"))
+
+
+def options(group: str) -> list[str]:
+    return sorted(p.stem for p in (Path(CONF) / group).glob("*.yaml"))
+
+
+CASES = [(e, g, o) for e in EXPERIMENTS for g in GROUPS for o in options(g) if (g, o) not in GLOBAL_OPTIONS]
+
+
+def group_of(cfg, group: str) -> dict:
+    node = OmegaConf.to_container(cfg[group], resolve=True)
+    return {k: v for k, v in node.items() if k not in NAMING.get(group, set())}
+
+
+def test_a_group_on_the_command_line_composes_to_that_option_whole():
+    """Every experiment x every option of every group (one Hydra context: ~150 compositions)."""
+    wrong = []
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        alone = {}
+        for experiment, group, option in CASES:
+            extra = ["design.xi=null"] if group == "design" else []
+            if (group, option) not in alone:
+                alone[group, option] = group_of(compose("optimize", [f"{group}={option}", *extra]), group)
+            chosen = group_of(compose("optimize", [f"experiment={experiment}", f"{group}={option}", *extra]), group)
+            if chosen != alone[group, option]:
+                diff = sorted(k for k in set(chosen) | set(alone[group, option]) if chosen.get(k) != alone[group, option].get(k))
+                wrong.append(f"experiment={experiment} {group}={option}: {group}.{diff} differ")
+    assert len(CASES) > 100 and not wrong, "\n".join(wrong)
+
+
+def test_smoke_evaluation_quick_is_quick_not_the_smoke_protocol():
+    cfg = compose_cfg("optimize", ["experiment=smoke", "evaluation=quick"])
+    assert cfg.evaluation.name == "quick" and cfg.evaluation.seeds == 4 and list(cfg.evaluation.epochs) == [1200]
+    assert cfg.task.name == "smoke" and cfg.optimizer.study_name == "smoke"  # the rest of the preset stays
+
+
+def test_the_presets_choose_groups_only():
+    """A preset's body may name its study (and analytic's reference), never set fields of a group."""
+    for e in EXPERIMENTS:
+        body = OmegaConf.load(Path(CONF) / "experiment" / f"{e}.yaml")
+        for key in body:
+            if key == "defaults":
+                continue
+            if key == "reference_design":
+                continue
+            assert key in NAMING, f"experiment/{e}.yaml sets {key}"
+            assert set(body[key]) <= NAMING[key], f"experiment/{e}.yaml sets {key}.{set(body[key]) - NAMING[key]}"
