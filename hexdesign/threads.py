@@ -87,16 +87,10 @@ def choose_threads(requested: int, usable: int | None = None) -> int:
     return usable if usable is not None else usable_cpus(quota=cgroup_cpu_limit())
 
 
-_APPLIED: int | None = None
-
-
 def apply_cpu_threads(requested: int) -> int:
-    """Set torch's intra-op threads once per process (an app's start); returns the count in use."""
-    global _APPLIED
+    """Set torch's intra-op threads (at an app's start, before any work); returns the count in use."""
     import torch
 
     n = choose_threads(requested)
-    if _APPLIED != n:
-        torch.set_num_threads(n)  # also sizes MKL's and OpenMP's pools
-        _APPLIED = n
+    torch.set_num_threads(n)  # also sizes MKL's and OpenMP's pools
     return n

@@ -16,6 +16,7 @@ def run_evaluate(tmp_path, *overrides, timeout=600):
                           capture_output=True, text=True, timeout=timeout)
 
 
+@pytest.mark.timeout(660)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
 def test_evaluate_writes_summary_policy_and_curves(tmp_path):
     r = run_evaluate(tmp_path, "design=franchi", *TINY)
     assert r.returncode == 0, r.stderr[-2000:]
@@ -36,12 +37,14 @@ def test_evaluate_writes_summary_policy_and_curves(tmp_path):
     assert {"epoch", "lr", "reward", "crossed", "missed", "crashes", "gate_distance"} <= set(curves.columns)
 
 
+@pytest.mark.timeout(660)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
 def test_evaluate_rejects_a_bad_protocol_without_writing(tmp_path):
     r = run_evaluate(tmp_path / "o", *TINY, "evaluation.keep=[3,1]")
     assert r.returncode == 2 and "evaluation.keep" in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "o" / "summary.json").exists()
 
 
+@pytest.mark.timeout(960)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
 @pytest.mark.slow
 def test_smoke_evaluation_learns_clearly_better_than_untrained(tmp_path):
     """The acceptance run: evaluation=smoke on 2 CPU cores in under 10 minutes."""
@@ -53,6 +56,7 @@ def test_smoke_evaluation_learns_clearly_better_than_untrained(tmp_path):
     assert s["task_performance"] > s["untrained"]["task_performance"] + 2.0
 
 
+@pytest.mark.timeout(960)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
 def test_a_baseline_sweep_runs_through_the_submitit_local_launcher(tmp_path):
     r = subprocess.run([sys.executable, "-m", "hexdesign.apps.evaluate", "-m", "--config-dir", "sweeps", "+sweep=baselines_local",
                         "design=planar,franchi", f"hydra.sweep.dir={tmp_path}", *TINY],

@@ -18,6 +18,7 @@ def test_jobs_are_pinned_to_distinct_devices_unless_configured():
         assign_devices(2, ["cuda:0", "cuda:0"])
 
 
+@pytest.mark.timeout(660)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
 def test_the_sweeper_pins_each_job_of_a_batch_and_records_its_device(tmp_path):
     r = subprocess.run([sys.executable, "-m", "hexdesign.apps.optimize", "-m", "experiment=analytic", "hydra/sweeper=hexdesign",
                         "hydra/launcher=joblib", "hydra.launcher.n_jobs=3", "optimizer.batch_size=3",

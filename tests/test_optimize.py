@@ -130,6 +130,7 @@ def test_three_workers_on_one_storage_lose_and_duplicate_nothing(tmp_path):
     assert not [t for t in trials if t.state in (optuna.trial.TrialState.RUNNING, optuna.trial.TrialState.WAITING)]
 
 
+@pytest.mark.timeout(660)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
 def test_a_study_sends_its_evaluations_through_the_submitit_local_launcher(tmp_path):
     r = subprocess.run([sys.executable, "-m", "hexdesign.apps.optimize", "-m", "--config-dir", "sweeps", "+sweep=optimize_local",
                         "experiment=analytic", f"optimizer.storage=sqlite:///{tmp_path}/s.db", f"hydra.sweep.dir={tmp_path}/sw",
@@ -167,6 +168,7 @@ def test_airframe_objective_trains_a_batch_in_one_simulation(tmp_path, design_of
     assert all(("policy" in o.artifacts) == o.feasible for o in outs)
 
 
+@pytest.mark.timeout(960)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
 def test_resuming_a_study_under_other_objective_settings_is_refused_and_changes_nothing(tmp_path):
     small = "optimizer.stages=[{name: sobol, kind: sobol, budget: 3}]"
     first = subprocess.run(_optimize_cmd(tmp_path, small, "tracking=none", f"hydra.run.dir={tmp_path}/run1"), capture_output=True, text=True, timeout=300)
