@@ -1,6 +1,7 @@
 # CPU smoke of the whole comparison (minutes): tiny trainings on the smoke task, both figures and tables.
 name: smoke
-optimized: {encoding: hex15, xi: [0.2, 0.5, 0.5, 0.55, 0.5, 0.2, 0.5, 0.5, 0.45, 0.5, 0.2, 0.5, 0.5, 0.5, 0.5], study: null, storage: null, name: optimized}
+# a fixed design vector (no study needed), named as such in every table and figure
+optimized: {encoding: hex15, xi: [0.2, 0.5, 0.5, 0.55, 0.5, 0.2, 0.5, 0.5, 0.45, 0.5, 0.2, 0.5, 0.5, 0.5, 0.5], study: null, storage: null, name: fixed_xi}
 baselines: [planar, franchi]
 match_arm_length: true
 tasks: [smoke, task_b]

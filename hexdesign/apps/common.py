@@ -26,10 +26,17 @@ def write_json(path: Path, data) -> Path:
     """Write via a temporary file and rename, so a reader never sees half a file."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; the file gets the mode open() would give it
     with os.fdopen(fd, "w") as f:
         json.dump(data, f, indent=2, default=_jsonable)
     os.replace(tmp, path)
     return path
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _jsonable(x):

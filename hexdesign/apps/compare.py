@@ -17,6 +17,7 @@ from tqdm import tqdm
 from hexdesign.config import PhysicsSetup
 from hexdesign.threads import apply_cpu_threads
 from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit, write_json
+from hexdesign.apps.written import print_written
 from hexdesign.design.build import build_airframe
 from hexdesign.design.encoding import MirroredEncoding
 from hexdesign.errors import ConfigError
@@ -25,7 +26,8 @@ from hexdesign.evaluation.halving import AirframeEvaluator
 from hexdesign.evaluation.performance import deterministic_policy, record_trajectory
 from hexdesign.rl.config import PPOConfig
 from hexdesign.rl.networks import ActorCritic
-from hexdesign.studies.compare import SensitivityConfig, compare_table, smoothing_table, summary_table, train_all
+from hexdesign.studies.compare import (PCT_NOTE, SensitivityConfig, compare_table, for_display, smoothing_table, summary_table,
+                                       train_all)
 from hexdesign.studies.poses import pose_table
 from hexdesign.tracking.config import TrackingConfig
 from hexdesign.viz.airframe import plot_envelopes, render_airframe
@@ -63,18 +65,24 @@ class CompareConfig(PhysicsSetup):
 ConfigStore.instance().store(name="compare_schema", node=CompareConfig)
 
 
-def optimized_xi(o: OptimizedDesign) -> list:
+def optimized_xi(o: OptimizedDesign) -> tuple[list, str]:
+    """The design vector and where it comes from, in words for the tables and the report."""
     if o.xi is not None:
-        return list(o.xi)
+        return list(o.xi), "a fixed xi given in the configuration (compare.optimized.xi), not a study's result"
     if o.study is None or o.storage is None:
         raise ConfigError("compare.optimized", "give xi, or study and storage of an optimization study")
     import optuna
+    from optuna.trial import TrialState
 
     try:
-        best = optuna.load_study(study_name=o.study, storage=o.storage).best_trial
-    except (KeyError, ValueError) as e:
-        raise ConfigError("compare.optimized.study", f"no finished trial in study '{o.study}' at {o.storage} ({e})") from None
-    return [best.params[k] for k in sorted(best.params)]
+        trials = optuna.load_study(study_name=o.study, storage=o.storage).get_trials(states=(TrialState.COMPLETE,))
+    except KeyError as e:
+        raise ConfigError("compare.optimized.study", f"no study '{o.study}' at {o.storage} ({e})") from None
+    feasible = [t for t in trials if t.user_attrs.get("feasible", True)]  # an infeasible 0 is never the result
+    if not feasible:
+        raise ConfigError("compare.optimized.study", f"study '{o.study}' at {o.storage} has no finished feasible trial")
+    best = max(feasible, key=lambda t: (t.value, -t.number))
+    return [best.params[k] for k in sorted(best.params)], f"the best feasible trial ({best.number}, {best.value:.2f}) of study '{o.study}'"
 
 
 def load(group: str, name: str, overrides=()):
@@ -86,7 +94,7 @@ def build_designs(cfg: CompareConfig) -> dict:
     from hexdesign.design.mass import arm_lengths
 
     enc: MirroredEncoding = load("design", cfg.optimized.encoding)
-    enc.xi = optimized_xi(cfg.optimized)
+    enc.xi, _ = optimized_xi(cfg.optimized)
     opt = build_airframe(enc, cfg.airframe)
     designs = {cfg.optimized.name: opt}
     target = float(np.mean(arm_lengths(opt.airframe.layout, cfg.airframe.cage_size_m)))
@@ -116,11 +124,13 @@ def main(dcfg: DictConfig) -> None:
     summary = summary_table(results)
     results.to_csv(out / "results.csv", index=False)
     summary.to_csv(out / "summary.csv", index=False)
-    md = ["# Comparison " + cfg.name, "", summary.to_markdown(index=False, floatfmt=".2f"), ""]
+    xi, source = optimized_xi(cfg.optimized)
+    md = ["# Comparison " + cfg.name, "", f"Design '{cfg.optimized.name}': {source}.", "", PCT_NOTE, "",
+          for_display(summary).to_markdown(index=False, floatfmt=".2f"), ""]
     smooth = smoothing_table(summary, cfg.variants[0], "smooth") if "smooth" in cfg.variants and len(cfg.variants) > 1 else None
     if smooth is not None and len(smooth):
         smooth.to_csv(out / "smoothing.csv", index=False)
-        md += ["## Action smoothing", "", smooth.to_markdown(index=False, floatfmt=".2f"), ""]
+        md += ["## Action smoothing", "", for_display(smooth).to_markdown(index=False, floatfmt=".2f"), ""]
     (out / "summary.md").write_text("\n".join(md))
     # figures
     figs = out / "figures"
@@ -141,7 +151,8 @@ def main(dcfg: DictConfig) -> None:
     if trajectories:
         plot_trajectories(trajectories, tasks[first_task].gate_size_m, figs / "trajectories")
     poses = {n: pose_table(b.airframe.layout).to_dict(orient="records") for n, b in built.items()}
-    write_json(out / "designs.json", {"optimized_xi": optimized_xi(cfg.optimized), "matched_arm_length_m": target_arm,
+    write_json(out / "designs.json", {"optimized_xi": xi, "optimized_name": cfg.optimized.name, "optimized_source": source,
+                                      "matched_arm_length_m": target_arm,
                                       "mass_kg": {n: a.mass for n, a in airframes.items()}, "poses": poses})
     (out / "compare_config.yaml").write_text(OmegaConf.to_yaml(dcfg))
     run_id = None
@@ -150,7 +161,7 @@ def main(dcfg: DictConfig) -> None:
     write_json(out / "summary.json", {"name": cfg.name, "designs": list(airframes), "tasks": cfg.tasks, "variants": cfg.variants,
                                       "repeats": cfg.repeats, "mlflow_run_id": run_id, "table": summary.to_dict(orient="records")})
     print(summary.to_string(index=False))
-    print(f"wrote {out} (summary.md, results.csv, figures/){'; MLflow run ' + run_id if run_id else ''}")
+    print_written(out, [f"MLflow run {run_id} in {cfg.tracking.tracking_uri}"] if run_id else [])
 
 
 def log_to_mlflow(cfg: CompareConfig, out: Path, trained) -> str:

@@ -13,6 +13,7 @@ from tqdm import tqdm
 import hexdesign.config  # noqa: F401
 from hexdesign.threads import apply_cpu_threads
 from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit, write_json
+from hexdesign.apps.written import print_written
 from hexdesign.design.build import build_airframe
 from hexdesign.evaluation.halving import AirframeEvaluator
 from hexdesign.viz.training import curves_frame, plot_training_curves
@@ -65,7 +66,7 @@ def main(dcfg: DictConfig) -> None:
     print(f"{cfg.design.name} on {cfg.task.name}: task performance {result.task_performance:.2f} "
           f"(untrained {summary['untrained']['task_performance']:.2f}), crossed {result.gates_crossed_mean:.2f}, "
           f"missed {result.gates_missed_mean:.2f}, crash rate {result.crash_rate:.2f}, {result.wall_time_s:.0f} s")
-    print(f"wrote {out / 'summary.json'}")
+    print_written(out)
 
 
 if __name__ == "__main__":

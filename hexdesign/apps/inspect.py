@@ -7,7 +7,9 @@ from omegaconf import DictConfig, OmegaConf
 
 import hexdesign.config  # noqa: F401  (registers the schemas)
 from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit, write_json
+from hexdesign.apps.written import print_written
 from hexdesign.design.build import build_airframe
+from hexdesign.design.hover_diagnosis import hover_reasons
 from hexdesign.design.feasibility import allocation_rank, axis_envelope, is_hover_feasible, thrust_to_weight
 from hexdesign.viz.airframe import plot_envelopes, render_airframe
 
@@ -26,6 +28,7 @@ def inspect_airframe(cfg) -> dict:
         "com_m": af.com.tolist(),
         "inertia_kgm2": af.inertia.tolist(),
         "hover_feasible": is_hover_feasible(af),
+        "hover_infeasible_because": hover_reasons(af),  # empty when it hovers
         "allocation_rank": allocation_rank(af),
         "thrust_to_weight": thrust_to_weight(af),
         "accel_envelope_mps2": axis_envelope(af),
@@ -46,7 +49,9 @@ def main(dcfg: DictConfig) -> None:
         f"{summary['design']}: mass {summary['mass_kg']:.3f} kg, hover feasible {summary['hover_feasible']}, "
         f"envelope +x {env['+x']:.1f} +y {env['+y']:.1f} +z {env['+z']:.1f} m/s^2, repair changed {summary['repair']['changed']}"
     )
-    print(f"wrote {out / 'summary.json'}, {out / 'render.png'}, {out / 'envelope.png'}")
+    for reason in summary["hover_infeasible_because"]:
+        print(f"  not hover feasible: {reason}")
+    print_written(out)
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ from tqdm import tqdm
 import hexdesign.config  # noqa: F401
 from hexdesign.threads import apply_cpu_threads
 from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit, write_json
+from hexdesign.apps.written import print_written
 from hexdesign.errors import ConfigError
 from hexdesign.optimize.fingerprint import check_same_objective, objective_settings
 from hexdesign.optimize.objective import AnalyticObjective
@@ -26,9 +27,9 @@ class SlowAnalytic(AnalyticObjective):
         super().__init__(**kw)
         self.delay_s = delay_s
 
-    def evaluate(self, xs):
+    def evaluate(self, xs, names=None):
         time.sleep(self.delay_s * len(xs))
-        return super().evaluate(xs)
+        return super().evaluate(xs, names)
 
 
 def make_objective(cfg, out: Path):
@@ -62,12 +63,37 @@ def reference_value(cfg, runner: StudyRunner) -> float | None:
     return runner.study.user_attrs[key]
 
 
+def best_feasible(runner: StudyRunner):
+    """The study's best design that can fly: the best completed trial marked feasible, or None.
+
+    An infeasible design scores 0 untrained, which beats any negative feasible score; it is never
+    the study's result while a feasible design exists."""
+    ok = [t for t in runner.trials() if t.user_attrs.get("feasible", True)]
+    return max(ok, key=lambda t: (t.value, -t.number)) if ok else None
+
+
+def _shown(trial) -> str:
+    return "none feasible" if trial is None else f"{trial.value:.2f}"
+
+
+def result_line(best, reference: float | None, reference_design: str | None) -> str:
+    """`best 12.30 (trial 7, feasible) vs reference planar -47.60`: the study's result in one line."""
+    if best is None:
+        head = "no feasible design evaluated"
+    else:
+        head = f"best {best.value:.2f} (trial {best.number}, feasible)"
+    if reference is not None:
+        head += f" vs reference {reference_design} {reference:.2f}"
+    return head
+
+
 def history_frame(runner: StudyRunner) -> pd.DataFrame:
     rows = [{"evaluation": i + 1, "trial": t.number, "stage": t.user_attrs.get("stage"), "sampler": t.user_attrs.get("sampler"),
              "task_performance": t.value, "feasible": t.user_attrs.get("feasible", True)}
             for i, t in enumerate(sorted(runner.trials(), key=lambda t: t.datetime_complete))]
     df = pd.DataFrame(rows, columns=["evaluation", "trial", "stage", "sampler", "task_performance", "feasible"])
-    df["best_so_far"] = df["task_performance"].cummax()
+    # the best feasible design so far (an infeasible design's 0 is not a result); empty before the first
+    df["best_so_far"] = df["task_performance"].where(df["feasible"].astype(bool)).cummax()
     return df
 
 
@@ -83,7 +109,7 @@ def run_study_driver(cfg, objective, dcfg: DictConfig, out: Path) -> dict:
     check_same_objective(runner.study, objective_settings(dcfg), cfg.optimizer.storage)  # before anything is written
     bar = tqdm(total=sum(s.budget for s in cfg.optimizer.stages), desc=f"study {cfg.optimizer.study_name}", unit="eval",
                dynamic_ncols=True, initial=len(runner.trials()))
-    runner.on_result = lambda ev: (bar.update(1), bar.set_postfix(stage=ev.stage, best=f"{runner.best_value() or 0:.2f}"))
+    runner.on_result = lambda ev: (bar.update(1), bar.set_postfix(stage=ev.stage, best=_shown(best_feasible(runner))))
     tracker = None
     if cfg.tracking.enabled:
         from hexdesign.tracking.mlflow_tracker import MlflowTracker
@@ -108,21 +134,23 @@ def run_study_driver(cfg, objective, dcfg: DictConfig, out: Path) -> dict:
             plot_best_so_far(hist, out / "best_so_far.png", reference, cfg.reference_design or "")
         if tracker:
             tracker.finish(status, [out / "history.csv", out / "best_so_far.png"])
-    best = runner.best()
+    best = best_feasible(runner)
     summary = {
         "study": cfg.optimizer.study_name, "storage": cfg.optimizer.storage,
         "mlflow_parent_run_id": tracker.parent if tracker else None,
         "best_xi": runner.xi_of(best).tolist() if best else None,
         "best_task_performance": best.value if best else None, "best_trial": best.number if best else None,
+        "best_is_feasible": best is not None,  # the best is always a feasible design; None when there is none
         "n_evaluations": {s.name: len(runner.counted(s.name)) for s in cfg.optimizer.stages},
         "n_infeasible": int((~hist["feasible"].astype(bool)).sum()) if len(hist) else 0,
         "n_failed": sum(len([t for t in runner.counted(s.name) if t.value is None]) for s in cfg.optimizer.stages),
         "reference": {"design": cfg.reference_design, "task_performance": reference},
     }
     write_json(out / "summary.json", summary)
-    print(f"best task performance {summary['best_task_performance']} at trial {summary['best_trial']}; "
-          f"evaluations {summary['n_evaluations']}, infeasible {summary['n_infeasible']}")
-    print(f"wrote {out / 'summary.json'}, {out / 'history.csv'}, {out / 'best_so_far.png'}")
+    print(f"{result_line(best, reference, cfg.reference_design)}; evaluations {summary['n_evaluations']}, "
+          f"infeasible {summary['n_infeasible']}")
+    print_written(out, [f"study {cfg.optimizer.study_name} in {cfg.optimizer.storage}"]
+                  + ([f"MLflow runs in {cfg.tracking.tracking_uri}"] if tracker else []))
     return summary
 
 

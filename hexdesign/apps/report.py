@@ -12,6 +12,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
 from hexdesign.apps.common import CONF_DIR, run_dir, user_errors_exit
+from hexdesign.apps.written import print_written
 from hexdesign.errors import ConfigError
 from hexdesign.studies.report import build_report
 
@@ -46,7 +47,7 @@ def main(dcfg: DictConfig) -> None:
     else:
         raise ConfigError("compare_dir", "give compare_dir=<hexdesign-compare run> or compare_run=<MLflow run id>")
     page, text = build_report(src, run_dir(), Path(cfg.study_dir) if cfg.study_dir else None, cfg.title)
-    print(f"wrote {page} and {text}")
+    print_written(page.parent)
 
 
 if __name__ == "__main__":

@@ -34,11 +34,11 @@ class AirframeObjective:
     def _build(self, xi):
         return build_airframe(MirroredEncoding(self.encoding.name, self.encoding.pairs, list(map(float, xi))), self.constants, self.repair_seed)
 
-    def _record(self, xi, built, res) -> Outcome:
+    def _record(self, xi, built, res, name: str | None = None) -> Outcome:
         from hexdesign.viz.airframe import plot_envelopes, render_airframe
 
         af = built.airframe
-        out = self.artifacts_dir / f"eval-{abs(hash(tuple(np.round(xi, 9)))) % 10**10:010d}"
+        out = self.artifacts_dir / (name or f"eval-{abs(hash(tuple(np.round(xi, 9)))) % 10**10:010d}")
         out.mkdir(parents=True, exist_ok=True)
         env = axis_envelope(af)
         summary = {**res.summary(), "xi": list(map(float, xi)), "motors": af.layout.to_json(), "mass_kg": af.mass,
@@ -62,7 +62,9 @@ class AirframeObjective:
                   "mass_kg": af.mass, "inertia_kgm2": json.dumps(af.inertia.tolist()), "hover_feasible": res.hover_feasible}
         return Outcome(res.task_performance, res.hover_feasible, metrics, params, artifacts)
 
-    def evaluate(self, xs: list) -> list[Outcome]:
+    def evaluate(self, xs: list, names: list[str] | None = None) -> list[Outcome]:
+        """names: a folder name per design (the study passes `trial-<number>`); without, a hash of xi."""
+        names = list(names) if names is not None else [None] * len(xs)
         built = [guarded(lambda x: Outcome(0.0, params={"built": self._build(x)}), x) for x in xs]
         ok = [i for i, b in enumerate(built) if b.value is not None]
         try:
@@ -72,5 +74,5 @@ class AirframeObjective:
         outcomes = list(built)
         for i, res in zip(ok, results):
             b = built[i].params["built"]
-            outcomes[i] = guarded(lambda x: self._record(x, b, res if res is not None else self.evaluator.evaluate(b.airframe)), xs[i])
+            outcomes[i] = guarded(lambda x: self._record(x, b, res if res is not None else self.evaluator.evaluate(b.airframe), names[i]), xs[i])
         return outcomes

@@ -60,5 +60,5 @@ class AnalyticObjective:
             return Outcome(float("nan"))
         return Outcome(float(10.0 - 10.0 * np.sum((x - self.optimum) ** 2) / self.dim), metrics={"distance": float(np.linalg.norm(x - self.optimum))})
 
-    def evaluate(self, xs: list) -> list[Outcome]:
+    def evaluate(self, xs: list, names: list[str] | None = None) -> list[Outcome]:
         return [guarded(self._one, x) for x in xs]

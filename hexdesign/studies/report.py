@@ -9,46 +9,89 @@ from pathlib import Path
 
 import pandas as pd
 
+from hexdesign.studies.compare import PCT_NOTE, for_display
+
 CSS = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}table{border-collapse:collapse;font-size:13px}
 td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}th{background:#f3f3f3}img{max-width:100%;margin:.5em 0}
-pre{background:#f7f7f7;padding:1em;overflow:auto;font-size:12px}h2{border-bottom:1px solid #ddd}"""
+figcaption{font-size:13px;color:#444}pre{background:#f7f7f7;padding:1em;overflow:auto;font-size:12px}h2{border-bottom:1px solid #ddd}"""
+
+# figure stem (before any _<design>) -> what it shows, for the caption
+CAPTIONS = {
+    "bars": "Task performance per design (bar: mean over the repeated trainings, error bar: standard deviation), one panel per "
+            "training task, evaluation task and PPO variant; above each bar its gap to the best design.",
+    "sensitivity": "Median task performance when one task parameter is scaled up (0 % is the task as trained), one line per "
+                   "design and PPO variant.",
+    "trajectories": "One episode of each design's kept policy on the first task, seen from above, with the gates.",
+    "envelopes": "Largest acceleration at zero torque in each coordinate plane (gravity included); a design that cannot hover "
+                 "has none and is named as such.",
+    "render": "The airframe from three sides: cage, arms, propeller discs (blue CCW, green CW) and thrust directions.",
+    "best_so_far": "Every evaluation of the design study in the order it finished (crosses: designs that cannot hover, scored 0 "
+                   "untrained), the best feasible design so far, the optimizer's stages shaded and the reference design's score.",
+}
+
+
+def caption(stem: str) -> str:
+    kind, _, design = stem.partition("_")
+    text = CAPTIONS.get(stem) or CAPTIONS.get(kind) or stem
+    return f"{text} Design: {design}." if design and stem not in CAPTIONS else text
 
 
 def _img(path: Path) -> str:
     data = base64.b64encode(path.read_bytes()).decode()
-    return f'<figure><img alt="{html.escape(path.stem)}" src="data:image/png;base64,{data}"><figcaption>{html.escape(path.stem)}</figcaption></figure>'
+    return (f'<figure><img alt="{html.escape(caption(path.stem))}" src="data:image/png;base64,{data}">'
+            f"<figcaption><b>{html.escape(path.name)}</b>: {html.escape(caption(path.stem))}</figcaption></figure>")
+
+
+def study_sentence(st: dict) -> str:
+    """`best 12.30 (trial 7, feasible) vs reference planar -47.60`, or why there is no result."""
+    ref = st.get("reference") or {}
+    if st.get("best_task_performance") is None:
+        head = "no feasible design evaluated"
+    else:
+        head = f"best {st['best_task_performance']:.2f} (trial {st['best_trial']}, feasible)"
+    if ref.get("task_performance") is not None:
+        head += f" vs reference {ref['design']} {ref['task_performance']:.2f}"
+    return head
 
 
 def build_report(compare_dir: Path, out_dir: Path, study_dir: Path | None = None, title: str = "hexdesign report") -> tuple[Path, Path]:
-    summary = pd.read_csv(compare_dir / "summary.csv").fillna("")
+    table = pd.read_csv(compare_dir / "summary.csv")
+    table["field"] = table["field"].fillna("")  # "" is the unscaled task (CSV reads it back as missing)
+    summary = for_display(table)
     designs = json.loads((compare_dir / "designs.json").read_text())
     figures = sorted((compare_dir / "figures").glob("*.png"))
     parts = [f"<h1>{html.escape(title)}</h1>"]
     md = [f"# {title}", ""]
     if study_dir is not None and (study_dir / "summary.json").exists():
         st = json.loads((study_dir / "summary.json").read_text())
-        parts += ["<h2>Study</h2>", f"<p>study <b>{html.escape(str(st['study']))}</b>, best task performance "
-                  f"{st['best_task_performance']}, evaluations {html.escape(json.dumps(st['n_evaluations']))}</p>"]
-        md += ["## Study", "", f"best task performance {st['best_task_performance']}, evaluations {st['n_evaluations']}", ""]
+        line = study_sentence(st)
+        parts += ["<h2>Study</h2>", f"<p>study <b>{html.escape(str(st['study']))}</b>: {html.escape(line)}; evaluations "
+                  f"{html.escape(json.dumps(st['n_evaluations']))}, {st.get('n_infeasible', 0)} of them cannot hover</p>"]
+        md += ["## Study", "", f"study {st['study']}: {line}; evaluations {st['n_evaluations']}, {st.get('n_infeasible', 0)} cannot hover", ""]
         if (study_dir / "best_so_far.png").exists():
             parts.append(_img(study_dir / "best_so_far.png"))
-            md.append("![best so far](best_so_far.png)")
-    parts += ["<h2>Comparison</h2>", summary.to_html(index=False, float_format=lambda v: f"{v:.2f}")]
-    md += ["## Comparison", "", summary.to_markdown(index=False, floatfmt=".2f"), ""]
+            md += ["![best so far](best_so_far.png)", "", caption("best_so_far"), ""]
+    name = designs.get("optimized_name", next(iter(designs["poses"])))
+    source = designs.get("optimized_source", "")
+    parts += ["<h2>Comparison</h2>", f"<p>Design <b>{html.escape(name)}</b>: {html.escape(source)}.</p>" if source else "",
+              f"<p>{html.escape(PCT_NOTE)}</p>", summary.to_html(index=False, float_format=lambda v: f"{v:.2f}", na_rep="")]
+    md += ["## Comparison", "", f"Design {name}: {source}." if source else "", "", PCT_NOTE, "",
+           summary.to_markdown(index=False, floatfmt=".2f"), ""]
     if (compare_dir / "smoothing.csv").exists():
-        sm = pd.read_csv(compare_dir / "smoothing.csv")
-        parts += ["<h3>Action smoothing</h3>", sm.to_html(index=False, float_format=lambda v: f"{v:.2f}")]
+        sm = for_display(pd.read_csv(compare_dir / "smoothing.csv"))
+        parts += ["<h3>Action smoothing</h3>", sm.to_html(index=False, float_format=lambda v: f"{v:.2f}", na_rep="")]
         md += ["### Action smoothing", "", sm.to_markdown(index=False, floatfmt=".2f"), ""]
-    name = next(iter(designs["poses"]))
     poses = pd.DataFrame(designs["poses"][name])
-    parts += [f"<h2>Motor poses of the {html.escape(name)} design</h2>", poses.to_html(index=False),
+    parts += [f"<h2>Motor poses of the {html.escape(name)} design</h2>",
+              "<p>r: distance from the centre [m]; φ, θ: azimuth and elevation of the motor position; α: tilt of the thrust "
+              "axis from vertical; γ: its azimuth (all degrees, φ and γ in [0, 360)).</p>", poses.to_html(index=False),
               f"<p>xi = {html.escape(json.dumps([round(v, 4) for v in designs['optimized_xi']]))}; baselines matched to a mean arm length of "
               f"{designs['matched_arm_length_m']:.4f} m</p>"]
     md += [f"## Motor poses of the {name} design", "", poses.to_markdown(index=False), ""]
     parts.append("<h2>Figures</h2>")
     for f in figures:
         parts.append(_img(f))
-        md.append(f"![{f.stem}](figures/{f.name})")
+        md += [f"![{f.stem}](figures/{f.name})", "", f"{f.name}: {caption(f.stem)}", ""]
     cfg = compare_dir / "compare_config.yaml"
     if cfg.exists():
         parts += ["<h2>Configuration</h2>", f"<pre>{html.escape(cfg.read_text())}</pre>"]

@@ -6,14 +6,21 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+from matplotlib.ticker import MaxNLocator
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 import hexdesign.viz  # noqa: F401  (selects the Agg backend)
-from hexdesign.design.feasibility import PLANES, planar_envelope
+from hexdesign.design.feasibility import PLANES, is_hover_feasible, planar_envelope
 from hexdesign.design.mass import arm_segments
 from hexdesign.design.repair import frame_with_z
 
-VIEWS = {"perspective": (25, -60), "top": (90, -90), "front": (0, 0)}
+# view name -> (elevation, azimuth, the axis pointing at the viewer: its ticks would pile up, so it has none)
+VIEWS = {"perspective": (25, -60, None), "top (looking down)": (90, -90, "z"), "front (looking along -x)": (0, 0, "x")}
+MARKS = [Patch(facecolor="0.7", edgecolor="0.3", alpha=0.5, label="cage"), Line2D([], [], color="0.2", lw=2, label="arm"),
+         Patch(facecolor="tab:blue", alpha=0.35, label="propeller disc, CCW"), Patch(facecolor="tab:green", alpha=0.35, label="propeller disc, CW"),
+         Line2D([], [], color="tab:orange", lw=2, label="thrust direction"), Line2D([], [], ls="", marker="$1$", color="k", label="motor number")]
 
 
 def _box_faces(size):
@@ -38,37 +45,55 @@ def draw_airframe(ax, airframe, cage_size_m, propeller_radius_m: float):
     lim = 1.1 * max(0.1, np.abs(lay.positions).max() + propeller_radius_m)
     ax.set(xlim=(-lim, lim), ylim=(-lim, lim), zlim=(-lim, lim), xlabel="x [m]", ylabel="y [m]", zlabel="z [m]")
     ax.set_box_aspect((1, 1, 1))
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(MaxNLocator(4))
 
 
 def render_airframe(airframe, cage_size_m, propeller_radius_m: float, path: Path) -> Path:
-    """Three views; blue disks spin CCW, green CW; orange arrows are thrust directions."""
-    fig = plt.figure(figsize=(13, 4.5))
-    for i, (title, (elev, azim)) in enumerate(VIEWS.items()):
+    """Three views; blue disks spin CCW, green CW; orange arrows are thrust directions (legend below)."""
+    fig = plt.figure(figsize=(12, 4.8))
+    for i, (title, (elev, azim, facing)) in enumerate(VIEWS.items()):
         ax = fig.add_subplot(1, 3, i + 1, projection="3d")
         draw_airframe(ax, airframe, cage_size_m, propeller_radius_m)
         ax.view_init(elev=elev, azim=azim)
+        if facing is not None:
+            getattr(ax, f"set_{facing}ticks")([])
+            getattr(ax, f"set_{facing}label")("")
         ax.set_title(title)
-    fig.suptitle(f"{airframe.name}: {airframe.mass:.3f} kg")
-    fig.tight_layout()
+    hovers = "hovers" if is_hover_feasible(airframe) else "cannot hover (see hexdesign-inspect)"
+    fig.suptitle(f"Airframe {airframe.name}: {airframe.mass:.3f} kg, {hovers}")
+    fig.legend(handles=MARKS, loc="lower center", ncol=len(MARKS), fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
 
 
 def plot_envelopes(airframes: dict, path: Path, n_directions: int = 72) -> Path:
-    """Acceleration-limit projections (x-y, x-z, y-z) of one or more airframes, gravity included."""
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4.3))
+    """Acceleration-limit projections (x-y, x-z, y-z) of one or more airframes, gravity included.
+
+    A design that cannot hover has no envelope: it is named in the legend as such, and a figure of
+    only such designs says so in every panel."""
+    fig, axes = plt.subplots(1, 3, figsize=(12, 4.6))
     names = ["x", "y", "z"]
+    hovers = {label: is_hover_feasible(af) for label, af in airframes.items()}
     for ax, plane in zip(axes, PLANES):
         i, j = PLANES[plane]
-        for label, af in airframes.items():
+        for k, (label, af) in enumerate(airframes.items()):
+            if not hovers[label]:
+                ax.plot([], [], color=f"C{k % 10}", ls=":", label=f"{label}: cannot hover, no envelope")
+                continue
             pts = planar_envelope(af, plane, n_directions)
             closed = np.vstack([pts, pts[:1]])
-            ax.plot(closed[:, 0], closed[:, 1], label=label)
-        ax.plot(0, 0, "k+")
-        ax.set(xlabel=f"a_{names[i]} [m/s²]", ylabel=f"a_{names[j]} [m/s²]", title=f"{plane} projection", aspect="equal")
+            ax.plot(closed[:, 0], closed[:, 1], color=f"C{k % 10}", label=label)
+        ax.plot(0, 0, "k+", label="zero acceleration (hover)")
+        if not any(hovers.values()):
+            ax.text(0.5, 0.5, "cannot hover:\nno thrusts within the motor limits\nbalance weight and torque",
+                    transform=ax.transAxes, ha="center", va="center", color="tab:red")
+        ax.set(xlabel=f"a_{names[i]} [m/s²]", ylabel=f"a_{names[j]} [m/s²]", title=f"{plane} plane", aspect="equal")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
+    axes[0].legend(fontsize=8, loc="upper left")
+    fig.suptitle("Acceleration envelope at zero torque (gravity included), level attitude")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

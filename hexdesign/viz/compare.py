@@ -7,13 +7,16 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
 import hexdesign.viz  # noqa: F401
 
 
-def save(fig, path: Path) -> list[Path]:
+def save(fig, path: Path, tight: bool = True) -> list[Path]:
     """PNG for pages, SVG (vector) for papers."""
-    fig.tight_layout()
+    if tight:
+        fig.tight_layout()
     paths = [path.with_suffix(".png"), path.with_suffix(".svg")]
     fig.savefig(paths[0], dpi=110)
     fig.savefig(paths[1])
@@ -21,33 +24,65 @@ def save(fig, path: Path) -> list[Path]:
     return paths
 
 
+def grid(n: int, ncols: int = 3, panel=(4.0, 3.4)):
+    """n panels in rows of at most `ncols`: about 12 inches wide, readable at A4 width; unused panels hidden."""
+    ncols = max(1, min(ncols, n))
+    nrows = max(1, -(-n // ncols))
+    fig, axes = plt.subplots(nrows, ncols, figsize=(panel[0] * ncols, panel[1] * nrows), squeeze=False)
+    flat = list(axes.ravel())
+    for ax in flat[n:]:
+        ax.set_visible(False)
+    return fig, flat[:n]
+
+
+def gap_label(gap: float, gap_pct: float) -> str:
+    """'best', '-12%' (of a positive best) or '-3.4' (in task-performance units, where a percentage is undefined)."""
+    if gap == 0:
+        return "best"
+    return f"-{gap_pct:.0f}%" if np.isfinite(gap_pct) else f"-{gap:.1f}"
+
+
 def plot_bars(summary: pd.DataFrame, path: Path) -> list[Path]:
     s = summary[summary["field"] == ""]
     panels = list(s.groupby(["variant", "train_task", "eval_task"], sort=False))
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.8), squeeze=False)
-    for ax, ((variant, train, evald), part) in zip(axes[0], panels):
+    fig, axes = grid(len(panels))
+    for ax, ((variant, train, evald), part) in zip(axes, panels):
         x = np.arange(len(part))
         ax.bar(x, part["mean"], yerr=part["std"].fillna(0), capsize=4, color="tab:blue", alpha=0.8)
-        for xi, (m, gap) in enumerate(zip(part["mean"], part["gap_to_best_pct"])):
-            ax.text(xi, m, f"{-gap:.0f}%" if gap else "best", ha="center", va="bottom", fontsize=8)
-        ax.set_xticks(x, part["design"], rotation=30)
-        ax.set(title=f"trained {train}, evaluated {evald}" + (f" ({variant})" if variant != "default" else ""), ylabel="task performance")
-    return save(fig, path)
+        gap_pct = part["gap_to_best_pct"] if "gap_to_best_pct" in part else np.full(len(part), np.nan)
+        gaps = part["gap_to_best"] if "gap_to_best" in part else part["mean"].max() - part["mean"]
+        for xi, (m, gap, pct) in enumerate(zip(part["mean"], gaps, gap_pct)):
+            ax.text(xi, m, gap_label(gap, pct), ha="center", va="bottom", fontsize=8)
+        ax.set_xticks(x, part["design"], rotation=30, ha="right")
+        ax.axhline(0, color="0.5", lw=0.8)
+        ax.set(title=f"trained {train}, evaluated {evald}" + (f"\n(PPO {variant})" if variant != "default" else ""),
+               ylabel="task performance")
+    fig.legend(handles=[Patch(color="tab:blue", alpha=0.8, label="mean over trainings"),
+                        Line2D([], [], color="k", marker="_", ms=10, ls="", label="error bar: ± std"),
+                        Line2D([], [], ls="", marker="$-x$", color="k", label="gap to the best design (% of a positive best, else units)")],
+               loc="lower center", ncol=3, fontsize=8, frameon=False)
+    fig.suptitle("Task performance per design and task (higher is better)")
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    return save(fig, path, tight=False)
 
 
 def plot_sensitivity(summary: pd.DataFrame, path: Path) -> list[Path]:
+    """One line per (design, PPO variant): variants are never joined into one line."""
     s = summary[(summary["train_task"] == summary["eval_task"])]
     fields = [f for f in s["field"].unique() if f]
-    fig, axes = plt.subplots(1, max(len(fields), 1), figsize=(4.2 * max(len(fields), 1), 3.6), squeeze=False)
-    for ax, fld in zip(axes[0], fields):
-        for design, part in s.groupby("design", sort=False):
+    fig, axes = grid(max(len(fields), 1))
+    for ax, fld in zip(axes, fields):
+        for (variant, design), part in s.groupby(["variant", "design"], sort=False):
             base = part[part["field"] == ""]
             pts = pd.concat([base.assign(field=fld), part[part["field"] == fld]]).sort_values("scale")
-            ax.plot(100 * (pts["scale"] - 1), pts["median"], marker="o", label=design)
-        ax.set(xlabel=f"{fld} increase [%]", ylabel="median task performance", title=fld)
+            label = design if variant == "default" else f"{design} (PPO {variant})"
+            ax.plot(100 * (pts["scale"] - 1), pts["median"], marker="o", ls="-" if variant == "default" else "--", label=label)
+        ax.set(xlabel=f"{fld} increase [%]", ylabel="median task performance", title=f"trained and evaluated on {s['train_task'].iloc[0]}: {fld}")
         ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=8)
-    return save(fig, path)
+        ax.legend(fontsize=7)
+    fig.suptitle("Sensitivity to harder tasks: one task parameter scaled up at a time")
+    fig.tight_layout()
+    return save(fig, path, tight=False)
 
 
 def plot_trajectories(trajectories: dict, gate_size: float, path: Path) -> list[Path]:
@@ -58,6 +93,7 @@ def plot_trajectories(trajectories: dict, gate_size: float, path: Path) -> list[
         if i == 0:
             for g in np.unique(np.round(tr["gates"], 6), axis=0):
                 ax.plot([g[0], g[0]], [g[1] - gate_size / 2, g[1] + gate_size / 2], color="0.3", lw=3)
-    ax.set(xlabel="x [m]", ylabel="y [m]", title="one episode per design (top view; gates of the first design in grey)", aspect="equal")
+    ax.plot([], [], color="0.3", lw=3, label="gate (of the first design's episode)")
+    ax.set(xlabel="x [m]", ylabel="y [m]", title="One episode per design of its kept policy, top view", aspect="equal")
     ax.legend(fontsize=8)
     return save(fig, path)

@@ -15,12 +15,16 @@ def plot_best_so_far(history: pd.DataFrame, path: Path, reference: float | None 
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for i, (stage, part) in enumerate(history.groupby("stage", sort=False)):
         ax.axvspan(part["evaluation"].min() - 0.5, part["evaluation"].max() + 0.5, color=colours[i % len(colours)], alpha=0.12, label=stage)
-    ax.scatter(history["evaluation"], history["task_performance"], s=10, color="0.5", label="evaluations")
-    ax.step(history["evaluation"], history["best_so_far"], where="post", lw=2, color="k", label="best so far")
+    feasible = history["feasible"].astype(bool) if "feasible" in history else pd.Series(True, index=history.index)
+    ax.scatter(history["evaluation"][feasible], history["task_performance"][feasible], s=10, color="0.4", label="evaluation")
+    if (~feasible).any():
+        ax.scatter(history["evaluation"][~feasible], history["task_performance"][~feasible], s=18, marker="x", color="tab:red",
+                   label="cannot hover (scores 0, untrained)")
+    ax.step(history["evaluation"], history["best_so_far"], where="post", lw=2, color="k", label="best feasible so far")
     if reference is not None:
-        ax.axhline(reference, ls="--", color="tab:red", label=f"{reference_label} ({reference:.1f})")
-    ax.set(xlabel="evaluations", ylabel="task performance")
-    ax.legend(fontsize=8)
+        ax.axhline(reference, ls="--", color="tab:blue", label=f"reference {reference_label} ({reference:.1f})")
+    ax.set(xlabel="evaluations (in the order they finished)", ylabel="task performance", title="Design study: task performance per evaluation")
+    ax.legend(fontsize=8, title="shaded: optimizer stage", title_fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -31,9 +31,9 @@ def plot_training_curves(curves: dict, stage_ends: list[int], kept_seed, path: P
     for e in stage_ends:
         for a in (ax, ax_gates, ax_lr):
             a.axvline(e, color="0.6", ls="--", lw=0.8)
-    ax.set(ylabel="mean reward per step", title=title)
-    if len(df):
-        ax.legend(fontsize=7, ncol=2)
+    ax.plot([], [], color="0.6", ls="--", lw=0.8, label="end of a halving stage")
+    ax.set(ylabel="mean reward per step", title=f"Training curves: {title}" if title else "Training curves")
+    ax.legend(fontsize=7, ncol=2)
     ax_gates.set(ylabel="gates per episode\n(crossed —, missed --)")
     ax_lr.set(xlabel="epoch", ylabel="learning rate", yscale="log")
     fig.tight_layout()

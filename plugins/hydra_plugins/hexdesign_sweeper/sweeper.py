@@ -43,7 +43,7 @@ class LauncherObjective:
         self.devices, self.jobs_per_device = devices, jobs_per_device
         self.job_idx = 0
 
-    def evaluate(self, xs):
+    def evaluate(self, xs, names=None):  # names: each job has its own numbered run directory already
         from hexdesign.optimize.objective import Outcome
 
         from hexdesign.optimize.devices import assign_devices
