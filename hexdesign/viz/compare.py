@@ -56,7 +56,7 @@ def plot_bars(summary: pd.DataFrame, path: Path) -> list[Path]:
         ax.set_xticks(x, part["design"], rotation=30, ha="right")
         ax.axhline(0, color="0.5", lw=0.8)
         ax.set(title=f"trained {train}, evaluated {evald}" + (f"\n(PPO {variant})" if variant != "default" else ""),
-               ylabel="task performance")
+               xlabel="design", ylabel="task performance")
     fig.legend(handles=[Patch(color="tab:blue", alpha=0.8, label="mean over trainings"),
                         Line2D([], [], color="k", marker="_", ms=10, ls="", label="error bar: ± std"),
                         Line2D([], [], ls="", marker="$-x$", color="k", label="gap to the best design (% of a positive best, else units)")],

@@ -32,7 +32,8 @@ def plot_training_curves(curves: dict, stage_ends: list[int], kept_seed, path: P
         for a in (ax, ax_gates, ax_lr):
             a.axvline(e, color="0.6", ls="--", lw=0.8)
     ax.plot([], [], color="0.6", ls="--", lw=0.8, label="end of a halving stage")
-    ax.set(ylabel="mean reward per step", title=f"Training curves: {title}" if title else "Training curves")
+    ax.set(ylabel="mean reward per step")
+    fig.suptitle(f"Training curves: {title}" if title else "Training curves")
     ax.legend(fontsize=7, ncol=2)
     ax_gates.set(ylabel="gates per episode\n(crossed —, missed --)")
     ax_lr.set(xlabel="epoch", ylabel="learning rate", yscale="log")
