@@ -22,3 +22,33 @@ batch_q: 8                 # target=batch: q designs together vs one after anoth
 seed: 0
 evaluation:                # target=batch: the throughput ratio needs no full training (quick's 300 + 300
   epochs: [50, 50]         # epochs make the sequential side alone ~8 minutes on a GPU)
+
+hydra:
+  help:
+    app_name: hexdesign-bench
+    template: |-
+      hexdesign-bench: Throughput tables against a reference measured in the same run.
+
+      Usage: hexdesign-bench [group=option ...] [field=value ...]
+
+      Groups it uses (group=option):
+        task:       ${hexdesign_options:task}
+        motor:      ${hexdesign_options:motor}
+        sim:        ${hexdesign_options:sim}
+        airframe:   ${hexdesign_options:airframe}
+        ppo:        ${hexdesign_options:ppo}
+        evaluation: ${hexdesign_options:evaluation}
+
+      Main fields:
+        target=sim                 sim (warp vs torch eager), train, repair, samplers, policy, batch
+        device=cpu                 cpu or cuda
+        sizes=[4096,65536]         target=sim: environments; train_runs=[1,8,32]: target=train: runs together
+        batch_q=8                  target=batch: designs in one simulation vs one after another
+
+      Examples:
+        hexdesign-bench target=repair
+        hexdesign-bench target=sim device=cuda 'sizes=[4096,65536,1048576]'
+
+      Writes: summary.json.
+      Every field with its value: hexdesign-bench [overrides] --cfg job. Hydra's own flags: --hydra-help.
+      Files go to the run directory: outputs/<date>/<time>, or hydra.run.dir=<dir>.

@@ -3,3 +3,31 @@ defaults:
   - compare_schema@compare
   - compare: paper
   - _self_
+
+hydra:
+  help:
+    app_name: hexdesign-compare
+    template: |-
+      hexdesign-compare: The optimized airframe against the baselines at matched arm length (the paper's section IV):
+      repeated trainings, cross-task evaluation, sensitivity to harder tasks, action smoothing.
+
+      Usage: hexdesign-compare [group=option ...] [field=value ...]
+
+      Groups it uses (group=option):
+        compare: ${hexdesign_options:compare}
+
+      Main fields:
+        compare=smoke              preset: smoke (CPU, minutes) or paper (GPU)
+        compare.optimized.study=NAME compare.optimized.storage=URL   the study's best feasible design ...
+        compare.optimized.xi=[...]                                   ... or a fixed design vector
+        compare.baselines=[planar,franchi]  compare.tasks=[task_b]  compare.variants=[default,smooth]
+        compare.repeats=8          trainings per design, task and variant
+        compare.sim.device=cuda    every field of the preset sits under compare.
+
+      Examples:
+        hexdesign-compare compare=smoke
+        hexdesign-compare compare=paper compare.optimized.study=paper_task_b
+
+      Writes: summary.md, summary.csv, results.csv, designs.json, figures/ (PNG and SVG), an MLflow run.
+      Every field with its value: hexdesign-compare [overrides] --cfg job. Hydra's own flags: --hydra-help.
+      Files go to the run directory: outputs/<date>/<time>, or hydra.run.dir=<dir>.

@@ -12,3 +12,37 @@ defaults:
 
 repair_seed: 0
 baseline_episodes: 1024   # untrained (zero-action) reference measured in the same run
+
+hydra:
+  help:
+    app_name: hexdesign-evaluate
+    template: |-
+      hexdesign-evaluate: Train PPO controllers for one airframe (several seeds, sequential halving) and measure the
+      task performance of the best learned policy.
+
+      Usage: hexdesign-evaluate [group=option ...] [field=value ...]
+
+      Groups it uses (group=option):
+        design:     ${hexdesign_options:design}
+        airframe:   ${hexdesign_options:airframe}
+        task:       ${hexdesign_options:task}
+        motor:      ${hexdesign_options:motor}
+        sim:        ${hexdesign_options:sim}
+        ppo:        ${hexdesign_options:ppo}
+        evaluation: ${hexdesign_options:evaluation}
+
+      Main fields:
+        evaluation=smoke           protocol: smoke (CPU, minutes), quick (GPU, ~1 min), paper (GPU, the paper's)
+        evaluation.seeds=8 evaluation.epochs=[800,800,3200] evaluation.keep=[6,4,1]   its fields
+        sim.device=cuda            cpu or cuda[:N]
+        sim.cpu_threads=0          torch threads on the CPU: 0 = the cores this process may use
+        ppo.envs_per_seed=8192     parallel environments per training run
+        baseline_episodes=1024     episodes of the untrained policy, measured for comparison
+
+      Examples:
+        hexdesign-evaluate design=planar evaluation=smoke
+        hexdesign-evaluate design=planar task=task_b evaluation=paper sim.device=cuda
+
+      Writes: summary.json, policy.pt, training_curves.png, training_curves.csv.
+      Every field with its value: hexdesign-evaluate [overrides] --cfg job. Hydra's own flags: --hydra-help.
+      Files go to the run directory: outputs/<date>/<time>, or hydra.run.dir=<dir>.

@@ -6,3 +6,26 @@ defaults:
 
 tracking_uri: sqlite:///outputs/mlflow.db
 check_samples: 1000
+
+hydra:
+  help:
+    app_name: hexdesign-export
+    template: |-
+      hexdesign-export: A trained policy as ONNX and dependency-free C99 for the onboard loop, checked against torch.
+
+      Usage: hexdesign-export [group=option ...] [field=value ...]
+
+      Groups it uses (group=option):
+        airframe: ${hexdesign_options:airframe}
+
+      Main fields:
+        run=PATH|RUN_ID            a policy.pt file or the MLflow run id of an evaluated airframe
+        tracking_uri=sqlite:///outputs/mlflow.db
+        check_samples=1000         random observations on which ONNX and C are compared with torch
+
+      Examples:
+        hexdesign-export run=outputs/<run>/policy.pt
+
+      Writes: policy.onnx, policy.h, policy.c, POLICY.md.
+      Every field with its value: hexdesign-export [overrides] --cfg job. Hydra's own flags: --hydra-help.
+      Files go to the run directory: outputs/<date>/<time>, or hydra.run.dir=<dir>.

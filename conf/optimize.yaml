@@ -17,3 +17,41 @@ defaults:
 reference_design: planar
 repair_seed: 0
 heartbeat_s: 60
+
+hydra:
+  help:
+    app_name: hexdesign-optimize
+    template: |-
+      hexdesign-optimize: A persistent, resumable design study (BO then CMA-ES) over a design encoding: each candidate
+      is trained and scored like hexdesign-evaluate; the reference design is scored once; tracked in MLflow.
+
+      Usage: hexdesign-optimize [group=option ...] [field=value ...]
+
+      Groups it uses (group=option):
+        experiment: ${hexdesign_options:experiment}
+        design:     ${hexdesign_options:design}
+        airframe:   ${hexdesign_options:airframe}
+        task:       ${hexdesign_options:task}
+        motor:      ${hexdesign_options:motor}
+        sim:        ${hexdesign_options:sim}
+        ppo:        ${hexdesign_options:ppo}
+        evaluation: ${hexdesign_options:evaluation}
+        optimizer:  ${hexdesign_options:optimizer}
+        objective:  ${hexdesign_options:objective}
+        tracking:   ${hexdesign_options:tracking}
+
+      Main fields:
+        experiment=smoke           a preset of groups (a group given too replaces the preset's choice)
+        optimizer.study_name=NAME optimizer.storage=sqlite:///outputs/NAME.db   where the study lives (rerun: resume)
+        optimizer.batch_size=1     designs evaluated together in one simulation
+        reference_design=planar    scored with the same protocol, printed beside the best
+        tracking=none              without MLflow
+        heartbeat_s=60             a worker silent for twice this is taken as dead; its trials are retried
+
+      Examples:
+        hexdesign-optimize experiment=smoke
+        hexdesign-optimize experiment=paper_task_b evaluation=quick
+
+      Writes: summary.json, history.csv, best_so_far.png, evaluations/, the study in optimizer.storage, MLflow runs.
+      Every field with its value: hexdesign-optimize [overrides] --cfg job. Hydra's own flags: --hydra-help.
+      Files go to the run directory: outputs/<date>/<time>, or hydra.run.dir=<dir>.

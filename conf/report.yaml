@@ -4,3 +4,24 @@ defaults:
   - _self_
 
 title: hexdesign report
+
+hydra:
+  help:
+    app_name: hexdesign-report
+    template: |-
+      hexdesign-report: One self-contained HTML page (and Markdown) of a comparison and, optionally, its study.
+
+      Usage: hexdesign-report [group=option ...] [field=value ...]
+
+      Main fields:
+        compare_dir=DIR            a hexdesign-compare run directory ...
+        compare_run=RUN_ID         ... or the MLflow run id of one (with tracking_uri=sqlite:///outputs/mlflow.db)
+        study_dir=DIR              a hexdesign-optimize run directory: adds the study and its best-so-far curve
+        title="hexdesign report"
+
+      Examples:
+        hexdesign-report compare_dir=outputs/<compare run> study_dir=outputs/<optimize run>
+
+      Writes: report.html, report.md.
+      Every field with its value: hexdesign-report [overrides] --cfg job. Hydra's own flags: --hydra-help.
+      Files go to the run directory: outputs/<date>/<time>, or hydra.run.dir=<dir>.

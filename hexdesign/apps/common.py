@@ -9,6 +9,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+import hexdesign.apps.help  # noqa: F401  (the resolver the apps' --help pages use)
 from hexdesign.errors import ConfigError
 
 # An absolute path: Hydra resolves a relative config_path against the module (not the file) when an

@@ -1,0 +1,32 @@
+"""`--help` of every app: what it does, its groups (and only those, no schemas), main fields, an example."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from omegaconf import OmegaConf
+
+from tests.conftest import CONF
+
+APPS = ["inspect", "evaluate", "optimize", "compare", "report", "fit_motor", "export", "bench"]
+
+
+def used_groups(app: str) -> set[str]:
+    defaults = OmegaConf.load(Path(CONF) / f"{app}.yaml").get("defaults", [])
+    return {next(iter(d)).split("@")[0] for d in defaults if isinstance(d, dict) or OmegaConf.is_dict(d)}
+
+
+@pytest.mark.parametrize("app", APPS)
+def test_help_explains_the_app(app):
+    r = subprocess.run([sys.executable, "-m", f"hexdesign.apps.{app}", "--help"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    page = r.stdout
+    name = f"hexdesign-{app.replace('_', '-')}"
+    assert page.startswith(f"{name}: ") and "Examples:" in page and f"  {name} " in page and "Main fields:" in page
+    assert "_schema" not in page and "powered by Hydra" not in page
+    listed = dict(re.findall(r"^  (\w+):\s+(.+)$", page.split("Groups it uses")[1].split("\n\n")[0], re.M)) if "Groups it uses" in page else {}
+    assert set(listed) == used_groups(app) - {"hydra"}  # every group it uses, no other
+    for group, options in listed.items():
+        assert options.split(", ") == sorted(p.stem for p in (Path(CONF) / group).glob("*.yaml")), group
