@@ -26,8 +26,9 @@ _WP_INIT = False
 def init_warp() -> None:
     global _WP_INIT
     if not _WP_INIT:
-        wp.config.quiet = True
-        wp.init()
+        from hexdesign.quiet import init_warp_quietly
+
+        init_warp_quietly()
         _WP_INIT = True
 
 
