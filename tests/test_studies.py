@@ -11,7 +11,7 @@ import pytest
 
 from hexdesign.design.build import design_layout
 from hexdesign.design.mass import arm_lengths
-from hexdesign.studies.compare import scaled_task, smoothing_table, summary_table
+from hexdesign.studies.compare import for_display, scaled_task, smoothing_table, summary_table
 from hexdesign.sim.config import TaskConfig
 
 
@@ -34,14 +34,33 @@ def test_summary_statistics_against_a_direct_computation():
         assert s.loc[d, "median"] == pytest.approx(np.median(v)) and s.loc[d, "n"] == 5
     best = max(s["mean"])
     assert s.loc["a", "gap_to_best_pct"] == pytest.approx(100 * (best - s.loc["a", "mean"]) / best)
+    assert s.loc["a", "gap_to_best"] == pytest.approx(best - s.loc["a", "mean"])
     assert s["gap_to_best_pct"].min() == 0.0
+
+
+@pytest.mark.parametrize("best", [-47.6, 0.0])
+def test_gaps_to_a_negative_or_zero_best_are_in_units_and_no_percentage(best):
+    df = pd.DataFrame([{"design": d, "variant": "default", "train_task": "t", "eval_task": "t", "field": "", "scale": 1.0, "repeat": 0,
+                        "task_performance": v} for d, v in [("a", best), ("b", best - 20.0)]])
+    s = summary_table(df).set_index("design")
+    assert s.loc["b", "gap_to_best"] == pytest.approx(20.0) and s.loc["a", "gap_to_best"] == 0.0
+    assert s["gap_to_best_pct"].isna().all()  # undefined, never 2450 % or 0
+    shown = for_display(s.reset_index())
+    assert "gap_to_best_pct" not in shown and not shown.isna().all().any()  # no all-NaN column reaches a reader
 
 
 def test_smoothing_table_gives_the_relative_drop():
     s = pd.DataFrame([{"variant": v, "train_task": "t", "eval_task": "t", "field": "", "scale": 1.0, "design": "x", "mean": m}
                       for v, m in [("default", 30.9), ("smooth", 27.8)]])
     t = smoothing_table(s)
-    assert t["drop_pct"].iloc[0] == pytest.approx(100 * (30.9 - 27.8) / 30.9)
+    assert t["drop_pct"].iloc[0] == pytest.approx(100 * (30.9 - 27.8) / 30.9) and t["drop"].iloc[0] == pytest.approx(3.1)
+
+
+def test_smoothing_drop_of_a_zero_score_is_a_difference_and_n_a():
+    s = pd.DataFrame([{"variant": v, "train_task": "t", "eval_task": "t", "field": "", "scale": 1.0, "design": d, "mean": m}
+                      for v, d, m in [("default", "x", 0.0), ("smooth", "x", -2.0), ("default", "y", 10.0), ("smooth", "y", 8.0)]])
+    shown = for_display(smoothing_table(s)).set_index("design")
+    assert shown.loc["x", "drop"] == 2.0 and shown.loc["x", "drop_pct"] == "n/a" and shown.loc["y", "drop_pct"] == "20.0"
 
 
 def test_scaled_tasks_scale_scalars_and_both_ends_of_ranges():
@@ -82,18 +101,24 @@ def test_compare_smoke_runs_and_its_report_opens_with_every_figure(tmp_path):
                        capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stderr[-3000:]
     s = json.loads((tmp_path / "cmp" / "summary.json").read_text())
-    assert s["designs"] == ["optimized", "planar", "franchi"] and s["mlflow_run_id"]
+    assert s["designs"] == ["fixed_xi", "planar", "franchi"] and s["mlflow_run_id"]
+    assert "not a study's result" in json.loads((tmp_path / "cmp" / "designs.json").read_text())["optimized_source"]
     table = pd.read_csv(tmp_path / "cmp" / "summary.csv").fillna("")
     assert {"task_a", "task_b", "smoke"} >= set(table["eval_task"]) and (table["field"] != "").any()
     assert (table.groupby(["variant", "train_task", "eval_task", "field", "scale"]).size() == 3).all()
     figs = {p.name for p in (tmp_path / "cmp" / "figures").iterdir()}
-    assert {"bars.png", "bars.svg", "sensitivity.png", "trajectories.png", "envelopes.png", "render_optimized.png"} <= figs
+    assert {"bars.png", "bars.svg", "sensitivity.png", "trajectories.png", "envelopes.png", "render_fixed_xi.png"} <= figs
+    assert "gap_to_best" in table
+    md = (tmp_path / "cmp" / "summary.md").read_text()
+    assert "nan" not in md.lower() and "fixed xi given in the configuration" in md
     # the report from the MLflow run id, as a user shares it
     r = subprocess.run([sys.executable, "-m", "hexdesign.apps.report", f"compare_run={s['mlflow_run_id']}", f"tracking_uri=sqlite:///{tmp_path}/ml.db",
                         f"hydra.run.dir={tmp_path}/rep"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-3000:]
     page = (tmp_path / "rep" / "report.html").read_text()
     assert page.count("<img") >= len([f for f in figs if f.endswith(".png")]) and "Motor poses" in page
+    assert "<figcaption><b>bars.png</b>: Task performance per design" in page and ">nan<" not in page.lower()
+    assert "360.0" not in page.split("Motor poses")[1].split("</table>")[0]  # angles in [0, 360)
     assert (tmp_path / "rep" / "report.md").exists()
     if CHROMIUM is None:
         pytest.skip("headless Chromium not installed (apt-get install chromium); the page was checked without a browser")
@@ -104,6 +129,16 @@ def test_compare_smoke_runs_and_its_report_opens_with_every_figure(tmp_path):
                           f"--user-data-dir={tmp_path}/chrome", "--virtual-time-budget=10000", "--dump-dom", probe.as_uri()],
                          capture_output=True, text=True, timeout=120).stdout
     assert "<title>ALL_IMAGES_LOADED</title>" in dom
+    # a screenshot of the page as a reader sees it, kept beside the report (and in pytest's tmp dir)
+    shot = tmp_path / "rep" / "report_screenshot.png"
+    subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
+                    "--disable-component-update", "--disable-sync", f"--user-data-dir={tmp_path}/chrome2", "--hide-scrollbars",
+                    "--window-size=1200,3000", f"--screenshot={shot}", (tmp_path / "rep" / "report.html").as_uri()],
+                   capture_output=True, text=True, timeout=120)
+    from PIL import Image
+
+    with Image.open(shot) as im:
+        assert im.size == (1200, 3000) and len(set(im.convert("L").getdata())) > 16  # rendered, not blank
 
 
 def test_the_quadrotor_comparison_matches_the_planar_quadrotor_to_the_optimized_arms():

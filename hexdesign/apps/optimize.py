@@ -93,7 +93,7 @@ def history_frame(runner: StudyRunner) -> pd.DataFrame:
             for i, t in enumerate(sorted(runner.trials(), key=lambda t: t.datetime_complete))]
     df = pd.DataFrame(rows, columns=["evaluation", "trial", "stage", "sampler", "task_performance", "feasible"])
     # the best feasible design so far (an infeasible design's 0 is not a result); empty before the first
-    df["best_so_far"] = df["task_performance"].where(df["feasible"].astype(bool)).cummax()
+    df["best_so_far"] = df["task_performance"].where(df["feasible"].astype(bool)).cummax().ffill()
     return df
 
 

@@ -1,0 +1,94 @@
+"""What the apps tell a user: every file written, modes like any other file, the study's result line
+(best feasible design vs the reference), evaluation folders by trial, why a design cannot hover."""
+
+import json
+import os
+import stat
+import subprocess
+import sys
+from types import SimpleNamespace
+
+import pytest
+
+from hexdesign.apps.common import write_json
+from hexdesign.apps.optimize import best_feasible, history_frame, result_line
+from hexdesign.apps.written import written_files
+from tests.conftest import compose_obj
+
+README_HEX15 = "design.xi=[0.5,0.5,0.5,0.5,0.5,0.2,0.5,0.5,0.6,0.1,0.7,0.3,0.5,0.4,0.9]"
+
+
+def test_summary_json_gets_the_mode_open_would_give(tmp_path):
+    old = os.umask(0o022)
+    try:
+        p = write_json(tmp_path / "summary.json", {"a": 1})
+        (tmp_path / "other.txt").write_text("x")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(p.stat().st_mode) == stat.S_IMODE((tmp_path / "other.txt").stat().st_mode) == 0o644
+
+
+def test_written_files_lists_every_file_and_summarises_deep_folders(tmp_path):
+    for rel in ["summary.json", "figures/bars.png", "evaluations/trial-0001/summary.json", "evaluations/trial-0001/render.png",
+                ".hydra/config.yaml", "inspect.log"]:
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text("x")
+    assert written_files(tmp_path) == ["evaluations/trial-0001/ (2 files)", "figures/bars.png", "summary.json"]
+
+
+def trial(number, value, feasible):
+    return SimpleNamespace(number=number, value=value, user_attrs={"feasible": feasible, "stage": "bo", "sampler": "s"},
+                           datetime_complete=number)
+
+
+def test_the_best_is_feasible_even_when_an_infeasible_zero_scores_higher():
+    runner = SimpleNamespace(trials=lambda: [trial(0, 0.0, False), trial(1, -40.0, True), trial(2, -12.3, True), trial(3, 0.0, False)])
+    best = best_feasible(runner)
+    assert best.number == 2
+    assert result_line(best, -47.6, "planar") == "best -12.30 (trial 2, feasible) vs reference planar -47.60"
+    hist = history_frame(runner)
+    assert hist["best_so_far"].tolist()[1:] == [-40.0, -12.3, -12.3]  # an infeasible 0 never raises the curve
+    none = SimpleNamespace(trials=lambda: [trial(0, 0.0, False)])
+    assert best_feasible(none) is None and result_line(None, -47.6, "planar") == "no feasible design evaluated vs reference planar -47.60"
+
+
+def test_evaluation_folders_take_the_name_the_study_gives(tmp_path):
+    from hexdesign.evaluation.halving import AirframeEvaluator
+    from hexdesign.optimize.airframe_objective import AirframeObjective
+
+    cfg = compose_obj("optimize", ["experiment=smoke"])
+    ev = AirframeEvaluator(cfg.task, cfg.motor, cfg.sim, cfg.ppo, cfg.evaluation)
+    obj = AirframeObjective(cfg.design, cfg.airframe, ev, tmp_path, render=False)
+    xi = [float(v) for v in README_HEX15.split("=[")[1].rstrip("]").split(",")]  # cannot hover: scored without training
+    (o,) = obj.evaluate([xi], names=["trial-0007"])
+    assert not o.feasible and (tmp_path / "trial-0007" / "summary.json").exists()
+    (o,) = obj.evaluate([xi])  # the signature without names still works
+    assert o.value == 0.0
+
+
+def test_inspect_says_why_the_readme_example_cannot_hover_and_lists_its_files(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "hexdesign.apps.inspect", "design=hex15", README_HEX15, f"hydra.run.dir={tmp_path}"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "hover feasible False" in r.stdout and "not hover feasible: " in r.stdout and "below T_min" in r.stdout
+    assert [line.strip() for line in r.stdout.split("wrote")[1].splitlines()[1:]] == ["envelope.png", "render.png", "summary.json"]
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["hover_feasible"] is False and s["hover_infeasible_because"]
+
+
+@pytest.mark.parametrize("name", ["planar", "franchi"])
+def test_a_design_that_hovers_has_no_reasons(design_of, constants, name):
+    from hexdesign.design.build import build_airframe
+    from hexdesign.design.hover_diagnosis import hover_reasons
+
+    assert hover_reasons(build_airframe(design_of(name), constants).airframe) == []
+
+
+def test_weak_motors_are_named_above_their_limit(design_of, constants):
+    from dataclasses import replace
+
+    from hexdesign.design.build import build_airframe
+    from hexdesign.design.hover_diagnosis import hover_reasons
+
+    reasons = hover_reasons(build_airframe(design_of("planar"), replace(constants, k_f=constants.k_f / 100)).airframe)
+    assert any("force z" in r for r in reasons) and any("above T_max" in r for r in reasons)
