@@ -153,7 +153,7 @@ def test_the_quadrotor_comparison_matches_the_planar_quadrotor_to_the_optimized_
                                                                 "compare.optimized.xi=[0.3,0.5,0.5,0.5,0.5,0.3,0.5,0.5,0.5,0.5]",
                                                                 "compare.baselines=[planar_quad]"]).compare)
         built, target = build_designs(cfg)
-    assert list(built) == ["optimized", "planar_quad"]
-    assert built["optimized"].airframe.n_motors == 4 and built["planar_quad"].airframe.n_motors == 4
+    assert list(built) == ["fixed_xi", "planar_quad"]
+    assert built["fixed_xi"].airframe.n_motors == 4 and built["planar_quad"].airframe.n_motors == 4
     quad = built["planar_quad"].airframe
     assert np.mean(arm_lengths(quad.layout, cfg.airframe.cage_size_m)) == pytest.approx(target, rel=1e-6)
