@@ -94,6 +94,7 @@ def test_bars_are_a_grid_with_a_legend_and_gaps_for_negative_bests(tmp_path, cap
     assert len(visible) == 8 and fig.get_size_inches()[0] <= A4_MAX_IN  # 8 panels: 3 x 3, not one row
     labels = [t.get_text() for ax in visible for t in ax.texts]
     assert "best" in labels and not any("%" in t for t in labels)  # negative bests: gaps in units, no percentages
+    assert any(t.startswith("best -") for t in labels)
     assert all(ax.get_ylabel() == "task performance" for ax in visible)
 
 

@@ -160,7 +160,7 @@ def main(dcfg: DictConfig) -> None:
         run_id = log_to_mlflow(cfg, out, trained)
     write_json(out / "summary.json", {"name": cfg.name, "designs": list(airframes), "tasks": cfg.tasks, "variants": cfg.variants,
                                       "repeats": cfg.repeats, "mlflow_run_id": run_id, "table": summary.to_dict(orient="records")})
-    print(summary.to_string(index=False))
+    print(for_display(summary).to_string(index=False))
     print_written(out, [f"MLflow run {run_id} in {cfg.tracking.tracking_uri}"] if run_id else [])
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -13,6 +14,7 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 import hexdesign.viz  # noqa: F401  (selects the Agg backend)
 from hexdesign.design.feasibility import PLANES, is_hover_feasible, planar_envelope
+from hexdesign.design.hover_diagnosis import hover_reasons
 from hexdesign.design.mass import arm_segments
 from hexdesign.design.repair import frame_with_z
 
@@ -46,7 +48,7 @@ def draw_airframe(ax, airframe, cage_size_m, propeller_radius_m: float):
     ax.set(xlim=(-lim, lim), ylim=(-lim, lim), zlim=(-lim, lim), xlabel="x [m]", ylabel="y [m]", zlabel="z [m]")
     ax.set_box_aspect((1, 1, 1))
     for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
-        axis.set_major_locator(MaxNLocator(4))
+        axis.set_major_locator(MaxNLocator(4, prune="both"))  # no ticks at the corners, where two axes meet
 
 
 def render_airframe(airframe, cage_size_m, propeller_radius_m: float, path: Path) -> Path:
@@ -63,7 +65,7 @@ def render_airframe(airframe, cage_size_m, propeller_radius_m: float, path: Path
     hovers = "hovers" if is_hover_feasible(airframe) else "cannot hover (see hexdesign-inspect)"
     fig.suptitle(f"Airframe {airframe.name}: {airframe.mass:.3f} kg, {hovers}")
     fig.legend(handles=MARKS, loc="lower center", ncol=len(MARKS), fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    fig.tight_layout(rect=(0, 0.07, 1, 0.93))
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -88,8 +90,9 @@ def plot_envelopes(airframes: dict, path: Path, n_directions: int = 72) -> Path:
             ax.plot(closed[:, 0], closed[:, 1], color=f"C{k % 10}", label=label)
         ax.plot(0, 0, "k+", label="zero acceleration (hover)")
         if not any(hovers.values()):
-            ax.text(0.5, 0.5, "cannot hover:\nno thrusts within the motor limits\nbalance weight and torque",
-                    transform=ax.transAxes, ha="center", va="center", color="tab:red")
+            why = hover_reasons(next(iter(airframes.values())))[0]
+            ax.text(0.5, 0.62, "cannot hover: " + textwrap.fill(why, 44), transform=ax.transAxes, ha="center", va="center",
+                    color="tab:red", fontsize=8)
         ax.set(xlabel=f"a_{names[i]} [m/s²]", ylabel=f"a_{names[j]} [m/s²]", title=f"{plane} plane", aspect="equal")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8, loc="upper left")

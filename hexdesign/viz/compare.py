@@ -36,10 +36,10 @@ def grid(n: int, ncols: int = 3, panel=(4.0, 3.4)):
 
 
 def gap_label(gap: float, gap_pct: float) -> str:
-    """'best', '-12%' (of a positive best) or '-3.4' (in task-performance units, where a percentage is undefined)."""
+    """'best', '-12%' (of a positive best) or 'best -3.4' (in task-performance units, where a percentage is undefined)."""
     if gap == 0:
         return "best"
-    return f"-{gap_pct:.0f}%" if np.isfinite(gap_pct) else f"-{gap:.1f}"
+    return f"-{gap_pct:.0f}%" if np.isfinite(gap_pct) else f"best -{gap:.1f}"
 
 
 def plot_bars(summary: pd.DataFrame, path: Path) -> list[Path]:
@@ -59,7 +59,7 @@ def plot_bars(summary: pd.DataFrame, path: Path) -> list[Path]:
                xlabel="design", ylabel="task performance")
     fig.legend(handles=[Patch(color="tab:blue", alpha=0.8, label="mean over trainings"),
                         Line2D([], [], color="k", marker="_", ms=10, ls="", label="error bar: ± std"),
-                        Line2D([], [], ls="", marker="$-x$", color="k", label="gap to the best design (% of a positive best, else units)")],
+                        Line2D([], [], ls="", marker="$-x$", color="k", label="text: gap to the best design (-x%: of a positive best; best -x: in task-performance units)")],
                loc="lower center", ncol=3, fontsize=8, frameon=False)
     fig.suptitle("Task performance per design and task (higher is better)")
     fig.tight_layout(rect=(0, 0.05, 1, 1))
