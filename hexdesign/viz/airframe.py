@@ -91,7 +91,7 @@ def plot_envelopes(airframes: dict, path: Path, n_directions: int = 72) -> Path:
         ax.plot(0, 0, "k+", label="zero acceleration (hover)")
         if not any(hovers.values()):
             why = hover_reasons(next(iter(airframes.values())))[0]
-            ax.text(0.5, 0.62, "cannot hover: " + textwrap.fill(why, 44), transform=ax.transAxes, ha="center", va="center",
+            ax.text(0.5, 0.62, "cannot hover: " + textwrap.fill(why, 36), transform=ax.transAxes, ha="center", va="center",
                     color="tab:red", fontsize=8)
         ax.set(xlabel=f"a_{names[i]} [m/s²]", ylabel=f"a_{names[j]} [m/s²]", title=f"{plane} plane", aspect="equal")
         ax.grid(alpha=0.3)
