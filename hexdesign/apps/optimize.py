@@ -139,8 +139,8 @@ def run_study_driver(cfg, objective, dcfg: DictConfig, out: Path) -> dict:
         "study": cfg.optimizer.study_name, "storage": cfg.optimizer.storage,
         "mlflow_parent_run_id": tracker.parent if tracker else None,
         "best_xi": runner.xi_of(best).tolist() if best else None,
+        # the best feasible design (an infeasible one scores 0 untrained and is never the result); None when none
         "best_task_performance": best.value if best else None, "best_trial": best.number if best else None,
-        "best_is_feasible": best is not None,  # the best is always a feasible design; None when there is none
         "n_evaluations": {s.name: len(runner.counted(s.name)) for s in cfg.optimizer.stages},
         "n_infeasible": int((~hist["feasible"].astype(bool)).sum()) if len(hist) else 0,
         "n_failed": sum(len([t for t in runner.counted(s.name) if t.value is None]) for s in cfg.optimizer.stages),
