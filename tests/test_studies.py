@@ -138,7 +138,8 @@ def test_compare_smoke_runs_and_its_report_opens_with_every_figure(tmp_path):
     from PIL import Image
 
     with Image.open(shot) as im:
-        assert im.size[0] == 1200 and len(set(im.convert("L").getdata())) > 16  # rendered, not blank
+        lo, hi = im.convert("L").getextrema()
+        assert im.size[0] == 1200 and hi - lo > 100  # rendered, not blank
 
 
 def test_the_quadrotor_comparison_matches_the_planar_quadrotor_to_the_optimized_arms():
