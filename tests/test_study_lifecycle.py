@@ -30,7 +30,7 @@ class Counting(AnalyticObjective):
         super().__init__(**kw)
         self.seen = []
 
-    def evaluate(self, xs):
+    def evaluate(self, xs, names=None):
         self.seen += [tuple(np.round(x, 12)) for x in xs]
         return super().evaluate(xs)
 
@@ -102,7 +102,7 @@ def test_a_worker_killed_in_any_phase_loses_and_repeats_nothing(tmp_path, monkey
 
 def test_interrupted_outcomes_are_retried_with_the_same_params_not_counted(tmp_path):
     class Flaky(Counting):
-        def evaluate(self, xs):
+        def evaluate(self, xs, names=None):
             out = super().evaluate(xs)
             return [Outcome(None, interrupted=True) if self.seen.count(tuple(np.round(x, 12))) == 1 and i % 2 == 0 else o
                     for i, (x, o) in enumerate(zip(xs, out))]
@@ -123,7 +123,7 @@ def test_interrupted_outcomes_are_retried_with_the_same_params_not_counted(tmp_p
 
 def test_a_design_interrupted_every_time_ends_as_one_counted_failure(tmp_path):
     class Never(Counting):
-        def evaluate(self, xs):
+        def evaluate(self, xs, names=None):
             super().evaluate(xs)
             return [Outcome(None, interrupted=True) for _ in xs]
 
@@ -136,7 +136,7 @@ def test_a_design_interrupted_every_time_ends_as_one_counted_failure(tmp_path):
 class InterruptsSome(Counting):
     """Every third design's first evaluation is cut off (a cancelled job): retried, never counted."""
 
-    def evaluate(self, xs):
+    def evaluate(self, xs, names=None):
         out = super().evaluate(xs)
         return [Outcome(None, interrupted=True) if self.seen.count(tuple(np.round(x, 12))) == 1 and int(x[1] * 1e6) % 3 == 0 else o
                 for x, o in zip(xs, out)]

@@ -20,6 +20,7 @@ from pathlib import Path
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, ListConfig, OmegaConf, open_dict
 
+import hexdesign.apps.help  # noqa: F401  (the resolver the apps' --help pages use)
 from hexdesign.errors import ConfigError, NonFiniteError
 from hexdesign.validation import join, validate_tree
 
@@ -38,10 +39,17 @@ def write_json(path: Path, data) -> Path:
     """Write via a temporary file and rename, so a reader never sees half a file."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; the file gets the mode open() would give it
     with os.fdopen(fd, "w") as f:
         json.dump(data, f, indent=2, default=_jsonable)
     os.replace(tmp, path)
     return path
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _jsonable(x):

@@ -12,6 +12,8 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 import hexdesign.config  # noqa: F401
+from hexdesign.threads import apply_cpu_threads
+from hexdesign.apps.written import print_written
 from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit, write_json
 from hexdesign.errors import ConfigError
 from hexdesign.validation import validate_tree
@@ -27,9 +29,9 @@ class SlowAnalytic(AnalyticObjective):
         super().__init__(**kw)
         self.delay_s = delay_s
 
-    def evaluate(self, xs):
+    def evaluate(self, xs, names=None):
         time.sleep(self.delay_s * len(xs))
-        return super().evaluate(xs)
+        return super().evaluate(xs, names)
 
 
 def make_objective(cfg, out: Path):
@@ -72,12 +74,28 @@ def study_context(cfg) -> dict:
             "ppo": choices.get("ppo", "default"), "objective": cfg.objective.kind}
 
 
+def _shown(trial) -> str:
+    return "none feasible" if trial is None else f"{trial.value:.2f}"
+
+
+def result_line(best, reference: float | None, reference_design: str | None) -> str:
+    """`best 12.30 (trial 7, feasible) vs reference planar -47.60`: the study's result in one line."""
+    if best is None:
+        head = "no feasible design evaluated"
+    else:
+        head = f"best {best.value:.2f} (trial {best.number}, feasible)"
+    if reference is not None:
+        head += f" vs reference {reference_design} {reference:.2f}"
+    return head
+
+
 def history_frame(runner: StudyRunner) -> pd.DataFrame:
     rows = [{"evaluation": i + 1, "trial": t.number, "stage": t.user_attrs.get("stage"), "sampler": t.user_attrs.get("sampler"),
              "task_performance": t.value, "feasible": t.user_attrs.get("feasible", True)}
             for i, t in enumerate(sorted(runner.trials(), key=lambda t: t.datetime_complete))]
     df = pd.DataFrame(rows, columns=["evaluation", "trial", "stage", "sampler", "task_performance", "feasible"])
-    df["best_so_far"] = df["task_performance"].cummax()
+    # the best feasible design so far (an infeasible design's 0 is not a result); empty before the first
+    df["best_so_far"] = df["task_performance"].where(df["feasible"].astype(bool)).cummax().ffill()
     return df
 
 
@@ -95,7 +113,7 @@ def run_study_driver(cfg, objective, dcfg: DictConfig, out: Path) -> dict:
     check_same_objective(runner.study, objective_settings(dcfg), cfg.optimizer.storage)  # before anything is written
     bar = tqdm(total=sum(s.budget for s in cfg.optimizer.stages), desc=f"study {cfg.optimizer.study_name}", unit="eval",
                dynamic_ncols=True, initial=len(runner.trials()))
-    runner.on_result = lambda ev: (bar.update(1), bar.set_postfix(stage=ev.stage, best=f"{runner.best_value() or 0:.2f}"))
+    runner.on_result = lambda ev: (bar.update(1), bar.set_postfix(stage=ev.stage, best=_shown(runner.best())))
     tracker = None
     if cfg.tracking.enabled:
         from hexdesign.tracking.mlflow_tracker import MlflowTracker
@@ -120,11 +138,12 @@ def run_study_driver(cfg, objective, dcfg: DictConfig, out: Path) -> dict:
             plot_best_so_far(hist, out / "best_so_far.png", reference, cfg.reference_design or "")
         if tracker:
             tracker.finish(status, [out / "history.csv", out / "best_so_far.png"])
-    best = runner.best()
+    best = runner.best()  # the best feasible design
     summary = {
         "study": cfg.optimizer.study_name, "storage": cfg.optimizer.storage,
         "mlflow_parent_run_id": tracker.parent if tracker else None,
         "best_xi": runner.xi_of(best).tolist() if best else None,
+        # the best feasible design (an infeasible one scores 0 untrained and is never the result); None when none
         "best_task_performance": best.value if best else None, "best_trial": best.number if best else None,
         "n_evaluations": {s.name: len(runner.counted(s.name)) for s in cfg.optimizer.stages},
         "n_infeasible": int((~hist["feasible"].astype(bool)).sum()) if len(hist) else 0,
@@ -132,9 +151,10 @@ def run_study_driver(cfg, objective, dcfg: DictConfig, out: Path) -> dict:
         "reference": {"design": cfg.reference_design, "task_performance": reference},
     }
     write_json(out / "summary.json", summary)
-    print(f"best task performance {summary['best_task_performance']} at trial {summary['best_trial']}; "
-          f"evaluations {summary['n_evaluations']}, infeasible {summary['n_infeasible']}")
-    print(f"wrote {out / 'summary.json'}, {out / 'history.csv'}, {out / 'best_so_far.png'}")
+    print(f"{result_line(best, reference, cfg.reference_design)}; evaluations {summary['n_evaluations']}, "
+          f"infeasible {summary['n_infeasible']}")
+    print_written(out, [f"study {cfg.optimizer.study_name} in {cfg.optimizer.storage}"]
+                  + ([f"MLflow runs in {cfg.tracking.tracking_uri}"] if tracker else []))
     return summary
 
 
@@ -156,6 +176,7 @@ def evaluate_one(cfg, out: Path) -> dict:
 @user_errors_exit
 def main(dcfg: DictConfig):
     cfg = load_config(dcfg)  # refuses a fixed design, a bad role, a device this machine cannot run, ...
+    apply_cpu_threads(cfg.sim.cpu_threads)
     if cfg.role == "evaluate":
         return evaluate_one(cfg, run_dir())
     out = run_dir()

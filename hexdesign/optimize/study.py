@@ -139,8 +139,14 @@ class StudyRunner:
         broken = [t for t in self.trials(stage, (TrialState.FAIL,)) if "error" in t.user_attrs]
         return sorted(done + broken, key=lambda t: t.number)
 
+    def feasible(self) -> list:
+        """Completed trials of designs that can fly (an infeasible design scores 0 untrained, which
+        beats any negative score of a design that can: it is never the study's best)."""
+        return [t for t in self.trials() if t.user_attrs.get("feasible", True)]
+
     def best(self):
-        ts = self.trials()
+        """The best feasible design so far (None while there is none): the study's result, CMA-ES's start."""
+        ts = self.feasible()
         return max(ts, key=lambda t: (t.value, -t.number)) if ts else None
 
     def best_value(self) -> float | None:
@@ -155,8 +161,8 @@ class StudyRunner:
         if len(mine) < stage.patience:
             return False
         cut = mine[-stage.patience].number
-        before = [t.value for t in self.trials() if t.number < cut]
-        after = [t.value for t in self.trials() if t.number >= cut]
+        before = [t.value for t in self.feasible() if t.number < cut]
+        after = [t.value for t in self.feasible() if t.number >= cut]
         return bool(before) and (not after or max(after) <= max(before))
 
     def xi_of(self, trial) -> np.ndarray:
@@ -418,13 +424,14 @@ class StudyRunner:
             job.run = self.tracker.start_evaluation(job.number, job.stage.name, job.xi) if self.tracker else None
         pause_point("mlflow_start")
         pause_point("evaluate")
-        outcomes = self.objective.evaluate([job.xi for job in jobs])
+        outcomes = self.objective.evaluate([job.xi for job in jobs], names=[f"trial-{job.number:04d}" for job in jobs])
         for job, o in zip(jobs, outcomes):
             self._finish(job, o)
 
     def _best_with(self, o: Outcome) -> float | None:
         prior = self.best_value()
-        return o.value if prior is None else (prior if o.value is None else max(prior, o.value))
+        value = o.value if o.feasible else None  # an infeasible design's 0 is no progress
+        return value if prior is None else (prior if value is None else max(prior, value))
 
     def _finish(self, job: _Job, o: Outcome) -> None:
         if o.interrupted:  # cut off before it was judged: the same design again, by whichever worker comes

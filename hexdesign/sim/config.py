@@ -172,6 +172,8 @@ class SimConfig:
     obs_noise: ObsNoiseConfig = field(default_factory=ObsNoiseConfig)
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
 
+    cpu_threads: int = 0  # torch intra-op threads: 0 = the usable cores (affinity, cgroup quota); hexdesign/threads.py
+
     @property
     def latency_slots(self) -> int:
         """Slots of the per-environment action ring buffer: the largest latency + 1."""
@@ -184,6 +186,7 @@ class SimConfig:
         at_least(f"{prefix}.block_dim", self.block_dim, 1)
         if self.block_dim > 1024 or self.block_dim % 32:
             raise ConfigError(f"{prefix}.block_dim", f"must be a multiple of 32 up to 1024 (CUDA threads per block), got {self.block_dim}")
+        at_least(f"{prefix}.cpu_threads", self.cpu_threads, 0)
         at_least(f"{prefix}.action_latency_steps", self.action_latency_steps, 0)
         for name in ("linear_per_s", "angular_per_s"):
             non_negative(f"{prefix}.damping.{name}", getattr(self.damping, name))
