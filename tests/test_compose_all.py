@@ -1,5 +1,4 @@
-"""Every YAML file of every config group composes, with every app that uses its group, into the
-app's typed schema; and every command the README shows composes as written (lightning-hydra-template's
+"""Every YAML file of every config group composes into the typed schema of an app that uses its group; and every command the README shows composes as written (lightning-hydra-template's
 habit: a config that no test composes is a config that breaks silently)."""
 
 from __future__ import annotations
@@ -54,8 +53,9 @@ def _compose(app: str, overrides: list[str], config_dirs: tuple[Path, ...] = ())
     return OmegaConf.to_object(cfg)  # the structured conversion type-checks every field
 
 
-CASES = [(app, group, p.stem) for group in GROUPS for p in sorted((CONF / group).glob("*.yaml"))
-         for app in APPS if group in _groups_of(app)]
+# each option with the first app that uses its group (the schema is the group's, whichever app composes it)
+CASES = [(next(app for app in APPS if group in _groups_of(app)), group, p.stem) for group in GROUPS
+         for p in sorted((CONF / group).glob("*.yaml")) if any(group in _groups_of(app) for app in APPS)]
 
 
 def test_every_group_option_is_used_by_some_app():

@@ -96,6 +96,7 @@ def _xi(job_dir):
     return next(o for o in yaml.safe_load((job_dir / ".hydra" / "overrides.yaml").read_text()) if o.startswith("design.xi="))
 
 
+@pytest.mark.timeout(900)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
 def test_a_study_on_a_slurm_cluster_retries_a_cancelled_job_and_ends_as_a_local_run(slurm_env, tmp_path):
     reference = subprocess.run(_study(tmp_path, "local", "hydra/launcher=basic"), capture_output=True, text=True, timeout=300)
     assert reference.returncode == 0, reference.stderr[-3000:]

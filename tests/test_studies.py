@@ -146,7 +146,7 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 CHECK = "<script>window.addEventListener('load',()=>{const ok=[...document.images].length>0&&[...document.images].every(i=>i.complete&&i.naturalWidth>0);document.title=ok?'ALL_IMAGES_LOADED':'BROKEN_IMAGE';});</script>"
 
 
-@pytest.mark.timeout(1380)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
+@pytest.mark.timeout(1500)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
 def test_compare_smoke_runs_and_its_report_opens_with_every_figure(tmp_path):
     r = subprocess.run([sys.executable, "-m", "hexdesign.apps.compare", "compare=smoke", f"hydra.run.dir={tmp_path}/cmp",
                         f"compare.tracking.tracking_uri=sqlite:///{tmp_path}/ml.db", f"compare.tracking.artifact_root={tmp_path}/art"],

@@ -90,3 +90,18 @@ def test_curves_go_out_in_few_requests(tracking, monkeypatch):
     t.end_evaluation(rid, out, 1.0)
     n = sum(calls)
     assert n == 8 * 600 * 6 + 600 * 3 + 3 and len(calls) <= math.ceil(n / 1000) + 2
+
+
+def test_workers_logging_the_study_parameters_at_once_all_succeed(tracking):
+    """Every worker of a study logs the parent's parameters; a lost race to log the same value is no error."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    attrs = {}
+    first = MlflowTracker(tracking, "s3", attrs, attrs.__setitem__)
+    workers = [MlflowTracker(tracking, "s3", attrs, attrs.__setitem__) for _ in range(6)]
+    with ThreadPoolExecutor(6) as pool:
+        list(pool.map(lambda t: t.log_params({"stages": "- sobol\n- gp\n", "n": 3}), workers))
+    first.log_params({"stages": "- sobol\n- gp\n"})  # again: nothing to do
+    assert MlflowClient(tracking.tracking_uri).get_run(first.parent).data.params == {"stages": "- sobol\n- gp\n", "n": "3", "study": "s3"}
+    with pytest.raises(Exception):
+        first.log_params({"n": 4})  # another value for a kept parameter is still an error

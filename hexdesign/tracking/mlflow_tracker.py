@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 from mlflow.entities import Metric, Param, RunTag
+from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 
 from hexdesign.tracking import schema
@@ -79,9 +80,19 @@ class MlflowTracker:
 
     # ------------------------------------------------------------------ the study's calls
     def log_params(self, params: dict) -> None:
-        """Parameters of the study's parent run."""
+        """Parameters of the study's parent run. Every worker of a study logs them: MLflow keeps a parameter
+        once, so those already there are skipped, and a worker that loses a race to log the same value
+        (an integrity error of the store) is fine; a different value is an error."""
         t0 = time.perf_counter()
-        self._batch(self.parent, params=params)
+        todo = {k: str(v)[:schema.PARAM_LIMIT] for k, v in params.items()}
+        have = self.client.get_run(self.parent).data.params
+        todo = {k: v for k, v in todo.items() if have.get(k) != v}
+        try:
+            self._batch(self.parent, params=todo)
+        except MlflowException:
+            have = self.client.get_run(self.parent).data.params
+            if any(have.get(k) != v for k, v in todo.items()):
+                raise
         self.tracking_s += time.perf_counter() - t0
 
     def start_evaluation(self, number: int, stage: str, xi, name: str | None = None) -> str:
