@@ -1,6 +1,7 @@
 """Structured-config schemas: the library's own dataclasses, registered in Hydra's ConfigStore.
 
-Each YAML file in conf/<group>/ extends one of these schemas (`defaults: [<name>_schema]`), so
+Each YAML file in conf/<group>/ extends one of these schemas (`defaults: [/schema/<group>/<name>@_here_]`; the
+schemas sit in their own group `schema/`, so no group offers one as an option), so
 Hydra type-checks every override and `OmegaConf.to_object` hands the library plain dataclasses.
 A plugin adds a design encoding, task or motor model by registering its dataclass here (or in its
 own module via `register`) and dropping a YAML file into the group.
@@ -163,18 +164,18 @@ def register(group: str | None, name: str, node) -> None:
 
 
 def register_schemas() -> None:
-    register("design", "encoding_schema", MirroredEncoding)
-    register("design", "baseline_schema", BaselineDesign)
-    register("airframe", "airframe_schema", AirframeConstants)
-    register("task", "task_schema", TaskConfig)
-    register("motor", "motor_schema", MotorConfig)
-    register("sim", "sim_schema", SimConfig)
-    register("ppo", "ppo_schema", PPOConfig)
-    register("evaluation", "evaluation_schema", EvaluationConfig)
-    register("optimizer", "optimizer_schema", OptimizerConfig)
+    register("schema/design", "encoding", MirroredEncoding)
+    register("schema/design", "baseline", BaselineDesign)
+    register("schema/airframe", "airframe", AirframeConstants)
+    register("schema/task", "task", TaskConfig)
+    register("schema/motor", "motor", MotorConfig)
+    register("schema/sim", "sim", SimConfig)
+    register("schema/ppo", "ppo", PPOConfig)
+    register("schema/evaluation", "evaluation", EvaluationConfig)
+    register("schema/optimizer", "optimizer", OptimizerConfig)
     register("optimizer/stage", "stage_schema", StageConfig)
-    register("objective", "objective_schema", ObjectiveConfig)
-    register("tracking", "tracking_schema", TrackingConfig)
+    register("schema/objective", "objective", ObjectiveConfig)
+    register("schema/tracking", "tracking", TrackingConfig)
     register(None, "optimize_schema", OptimizeConfig)
     register(None, "inspect_schema", InspectConfig)
     register(None, "evaluate_schema", EvaluateConfig)

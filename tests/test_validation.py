@@ -24,7 +24,7 @@ from hexdesign.rl.config import PPOConfig
 from hexdesign.sim import devices
 from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
 from hexdesign.sim2real.motor_fit import load_log
-from tests.conftest import CONF, compose_obj
+from tests.conftest import CONF, compose_cfg, compose_obj
 
 ANALYTIC = ["experiment=analytic"]
 
@@ -34,7 +34,7 @@ def refusal(app: str, *overrides: str) -> ConfigError:
     with initialize_config_dir(config_dir=CONF, version_base="1.3"):
         cfg = compose(app, overrides=list(overrides), return_hydra_config=True)
         with pytest.raises(ConfigError) as e:
-            load_config(cfg, cfg.hydra.runtime.choices)
+            load_config(cfg)
     return e.value
 
 
@@ -53,8 +53,6 @@ def refusal(app: str, *overrides: str) -> ConfigError:
     ("inspect", "airframe.cage_size_m=[0.09]", "airframe.cage_size_m", "3 numbers"),
     ("inspect", "design.arm_length_m=100", "design.arm_length_m", "at most 9.95 m"),
     ("inspect", "design.arm_length_m=0.001", "design.arm_length_m", "outside the cage"),
-    ("inspect", "design=baseline_schema", "design", "planar"),
-    ("evaluate", "design=encoding_schema", "design", "hex15"),
     ("optimize", "heartbeat_s=0", "heartbeat_s", "at least 1"),
     ("optimize", "optimizer.storage=foo://", "optimizer.storage", "foo://"),
     ("inspect", "+nosuchkey=1", "nosuchkey", "no such setting"),
@@ -87,7 +85,7 @@ def test_the_shipped_configs_pass_validation():
                     ("inspect", ["design=hex15", f"design.xi=[{','.join(['0.5'] * 15)}]"]), ("inspect", ["design=franchi", "design.arm_length_m=0.01"])]:
         with initialize_config_dir(config_dir=CONF, version_base="1.3"):
             cfg = compose(app, overrides=ov, return_hydra_config=True)
-        load_config(cfg, cfg.hydra.runtime.choices)
+        load_config(cfg)
 
 
 def test_a_cuda_device_without_a_usable_gpu_is_refused_first(monkeypatch):
@@ -221,3 +219,17 @@ def test_motor_logs_are_local_files_only_and_pandas_never_resolves_a_name(tmp_pa
     (tmp_path / "log.csv").write_text(HEADER + "0,0,100,100\n0.01,0,200,101\n0.02,0,200,102\n")
     load_log(str(tmp_path / "log.csv"))
     assert seen and not isinstance(seen[0], str)
+
+
+@pytest.mark.parametrize("app", ["inspect", "evaluate", "optimize"])
+def test_a_design_that_is_not_there_is_refused_with_the_real_designs_only(app):
+    """The schemas live in the group schema/: never offered as a design, never selectable as one."""
+    from hydra.errors import MissingConfigException
+
+    from pathlib import Path
+
+    designs = sorted(p.stem for p in (Path(CONF) / "design").glob("*.yaml"))
+    for bad in ("nosuch", "baseline_schema", "baseline"):
+        with pytest.raises(MissingConfigException) as e:
+            compose_cfg(app, [f"design={bad}"])
+        assert e.value.options == designs

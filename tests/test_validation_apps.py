@@ -31,7 +31,7 @@ def refused_with_one_line(r, field: str, code: int = 2) -> str:
 @pytest.mark.parametrize("app,override,field", [
     ("inspect", "airframe.k_f=nan", "airframe.k_f"),
     ("evaluate", "+nosuchkey=1", "nosuchkey"),
-    ("optimize", "design=baseline_schema", "design"),
+    ("optimize", "design=franchi", "design"),  # a fixed design where the optimizer needs an encoding
 ])
 def test_a_refused_setting_leaves_no_run_folder(tmp_path, app, override, field):
     refused_with_one_line(run_app(app, tmp_path, override), field)

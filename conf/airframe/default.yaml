@@ -1,6 +1,6 @@
 # Airframe constants (DESIGN.md §5). SI units; every value is overridable, e.g. airframe.k_f=2.5e-5.
 defaults:
-  - airframe_schema
+  - /schema/airframe/airframe@_here_
   - _self_
 
 cage_size_m: [0.09, 0.06, 0.09]     # electronics cage box (x, y, z), paper

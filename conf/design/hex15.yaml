@@ -1,6 +1,6 @@
 # The paper's 15-D mirrored hexarotor encoding (DESIGN.md §4). Give the point: design.xi=[...15 values in [0,1]]
 defaults:
-  - encoding_schema
+  - /schema/design/encoding@_here_
   - _self_
 
 name: hex15

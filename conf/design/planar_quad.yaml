@@ -1,6 +1,6 @@
 # Baseline: planar quadrotor in the x configuration (motors at 45, 135, 225, 315 deg).
 defaults:
-  - baseline_schema
+  - /schema/design/baseline@_here_
   - _self_
 
 name: planar_quad

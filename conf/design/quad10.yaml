@@ -1,6 +1,6 @@
 # 10-D mirrored quadrotor encoding: motors 1 (front) and 2 (rear); 4 mirrors 1, 3 mirrors 2.
 defaults:
-  - encoding_schema
+  - /schema/design/encoding@_here_
   - _self_
 
 name: quad10

@@ -1,7 +1,7 @@
 # Baseline: fully actuated, after Shen et al. 2022 (paper's table of baseline motor poses).
 # r_m is the motors' distance from the body origin; arm_length_m (mean arm length) overrides it.
 defaults:
-  - baseline_schema
+  - /schema/design/baseline@_here_
   - _self_
 
 name: shen

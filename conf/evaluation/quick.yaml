@@ -3,7 +3,7 @@
 # begun and a 32-evaluation H100 study scored 0 for all designs but one; at 1,200 epochs 6 of 8 H200 seeds
 # learn task B, and before ~800 epochs learning and hovering seeds rank alike (BENCHMARKS.md).
 defaults:
-  - evaluation_schema
+  - /schema/evaluation/evaluation@_here_
   - _self_
 
 name: quick

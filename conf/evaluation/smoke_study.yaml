@@ -2,7 +2,7 @@
 # task, the better one kept (the best trained designs learn, BENCHMARKS.md; with one x 150 all hovered).
 # A group option (not fields of the preset), so `experiment=smoke evaluation=quick` gives quick.
 defaults:
-  - evaluation_schema
+  - /schema/evaluation/evaluation@_here_
   - _self_
 
 name: smoke_study

@@ -4,7 +4,7 @@
 # (reset_idx). Its max_thrust_rate 1e5 never binds here (|rate| <= 317 rev/s / 0.057 s). Its thrust constant
 # 1.286e-5 N/(rev/s)^2 is an airframe constant: airframe.k_f=1.286e-5 (our default 2.308e-5).
 defaults:
-  - motor_schema
+  - /schema/motor/motor@_here_
   - _self_
 
 kind: first_order

@@ -1,5 +1,5 @@
 defaults:
-  - objective_schema
+  - /schema/objective/objective@_here_
   - _self_
 
 kind: airframe

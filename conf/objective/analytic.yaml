@@ -1,6 +1,6 @@
 # A cheap analytic stand-in for the trained objective, for tests of the optimizer logic alone.
 defaults:
-  - objective_schema
+  - /schema/objective/objective@_here_
   - _self_
 
 kind: analytic

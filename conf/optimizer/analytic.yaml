@@ -1,7 +1,7 @@
 # The stages of experiment=analytic (the optimizer alone, seconds on a CPU): Sobol -> GP -> CMA-ES with
 # small budgets. An optimizer group on the command line replaces it (experiment=analytic optimizer=tpe).
 defaults:
-  - optimizer_schema
+  - /schema/optimizer/optimizer@_here_
   - _self_
 
 batch_size: 1

@@ -1,7 +1,7 @@
 # The paper's two stages (§III-F): BO (scrambled Sobol start, then optuna's GP sampler), then
 # CMA-ES (cma package) from the best point so far. Budgets are the paper's; patience is ours.
 defaults:
-  - optimizer_schema
+  - /schema/optimizer/optimizer@_here_
   - _self_
 
 batch_size: 1

@@ -1,6 +1,6 @@
 # CMA-ES alone, started from the centre of the design space (or the study's best point on resume).
 defaults:
-  - optimizer_schema
+  - /schema/optimizer/optimizer@_here_
   - _self_
 
 batch_size: 1

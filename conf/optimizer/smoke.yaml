@@ -1,7 +1,7 @@
 # The stages of experiment=smoke (the README's main job, 2 CPU cores): 3 Sobol starts and 2 GP
 # suggestions, then 4 CMA-ES. An optimizer group on the command line replaces it.
 defaults:
-  - optimizer_schema
+  - /schema/optimizer/optimizer@_here_
   - _self_
 
 batch_size: 1

@@ -1,6 +1,6 @@
 # One stage: tpe search over the whole budget.
 defaults:
-  - optimizer_schema
+  - /schema/optimizer/optimizer@_here_
   - _self_
 
 batch_size: 1

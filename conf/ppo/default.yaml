@@ -2,7 +2,7 @@
 # normalizer that follows the returns: with DESIGN.md's curriculum (ppo=design) 24 of 24 H100 runs hover
 # on task B, with these 6 of 8 learn (BENCHMARKS.md). Any field: ppo.lr=1e-4, ppo.envs_per_seed=4096, ...
 defaults:
-  - ppo_schema
+  - /schema/ppo/ppo@_here_
   - _self_
 
 envs_per_seed: 8192

@@ -1,7 +1,7 @@
 # The paper's simulator as it most likely was: Aerial Gym (ntnu-arl/aerial_gym_simulator, read at f0d0f05) on
 # Isaac Gym/PhysX. Use with motor=aerial_gym for its motor model. Sources are files of that repository.
 defaults:
-  - sim_schema
+  - /schema/sim/sim@_here_
   - _self_
 
 device: cpu               # cpu or cuda

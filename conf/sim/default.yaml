@@ -1,5 +1,5 @@
 defaults:
-  - sim_schema
+  - /schema/sim/sim@_here_
   - _self_
 
 device: cpu               # cpu or cuda

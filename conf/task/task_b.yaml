@@ -2,7 +2,7 @@
 # Pr a lateral jump of +-U[0.5, 0.7] m and U[-0.1, 0.1] m vertically. +25 % variants are overrides:
 #   task.jump_probability=0.0625   task.jump_lateral_m=[0.625,0.875]   task.jump_vertical_m=[-0.125,0.125]
 defaults:
-  - task_schema
+  - /schema/task/task@_here_
   - _self_
 
 name: task_b

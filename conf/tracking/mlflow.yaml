@@ -1,6 +1,6 @@
 # MLflow: a local SQLite store under outputs/ (open it with: mlflow ui --backend-store-uri sqlite:///outputs/mlflow.db)
 defaults:
-  - tracking_schema
+  - /schema/tracking/tracking@_here_
   - _self_
 
 enabled: true

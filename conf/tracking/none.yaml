@@ -1,5 +1,5 @@
 defaults:
-  - tracking_schema
+  - /schema/tracking/tracking@_here_
   - _self_
 
 enabled: false

@@ -80,22 +80,6 @@ def refuse_unknown_keys(node, prefix: str = "") -> None:
         refuse_unknown_keys(node._get_node(key), path)
 
 
-def refuse_schema_choices(choices) -> None:
-    """`design=baseline_schema`: a schema is what a group's configs extend, not an option of the group."""
-    for group, option in (choices or {}).items():
-        if option and not group.startswith("hydra/") and str(option).endswith("_schema"):
-            options = [o for o in _group_options(group) if not o.endswith("_schema")]
-            raise ConfigError(group, f"'{option}' is the schema that {group} configs extend, not a {group}"
-                                     f"{': choose one of ' + ', '.join(options) if options else ''}")
-
-
-def _group_options(group: str) -> list[str]:
-    from hydra.core.global_hydra import GlobalHydra
-
-    gh = GlobalHydra.instance()
-    return gh.config_loader().get_group_options(group) if gh.is_initialized() else []
-
-
 def device_fields(node, prefix: str = ""):
     """(dotted field, value) of every `device` setting in a tree of dataclasses."""
     if dataclasses.is_dataclass(node) and not isinstance(node, type):
@@ -110,13 +94,13 @@ def device_fields(node, prefix: str = ""):
             yield from device_fields(v, join(prefix, str(k)))
 
 
-def load_config(dcfg: DictConfig, choices=None):
-    """The app's config as dataclasses, refused (ConfigError) before any work: unknown keys, schemas chosen
-    as options, every device it names (can this machine run on it?), then every schema's own validate()."""
+def load_config(dcfg: DictConfig):
+    """The app's config as dataclasses, refused (ConfigError) before any work: unknown keys, every device
+    it names (can this machine run on it?), then every schema's own validate(). (The schemas live in the
+    group schema/, so Hydra itself refuses a schema chosen as a design and never offers one.)"""
     from hexdesign.sim.devices import check_device
 
     refuse_unknown_keys(dcfg)
-    refuse_schema_choices(choices if choices is not None else _hydra_choices())
     node = dcfg
     if "hydra" in dcfg:
         node = dcfg.copy()
@@ -127,12 +111,6 @@ def load_config(dcfg: DictConfig, choices=None):
         check_device(path, device)
     validate_tree(cfg)
     return cfg
-
-
-def _hydra_choices():
-    from hydra.core.hydra_config import HydraConfig
-
-    return HydraConfig.get().runtime.choices if HydraConfig.initialized() else {}
 
 
 # directories of this run's hydra.run.dir that did not exist before Hydra made it (RefuseBadInput records them)
@@ -148,7 +126,7 @@ class RefuseBadInput(Callback):
         run = Path(os.path.abspath(str(OmegaConf.select(config, "hydra.run.dir"))))
         _CREATED_BY_RUN[:] = [p for p in [run, *run.parents] if not p.exists()]
         try:
-            load_config(config, config.hydra.runtime.choices)
+            load_config(config)
         except ConfigError as e:
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)

@@ -36,7 +36,7 @@ class BaselineDesign:
 
     def validate(self, prefix: str = "design") -> None:
         if not self.motors:
-            raise ConfigError(prefix, f"'{self.name}' has no motors (a design config lists them; baseline_schema alone is no design)")
+            raise ConfigError(prefix, f"'{self.name}' has no motors (a design config lists them; the baseline schema alone is no design)")
         positive(f"{prefix}.r_m", self.r_m)
         if self.arm_length_m is not None:
             positive(f"{prefix}.arm_length_m", self.arm_length_m)
