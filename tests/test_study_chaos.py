@@ -8,8 +8,8 @@ from tests.study_postgres import fresh_database, postgres_url  # noqa: F401
 
 
 def _chaos(storage, out):
-    res = Chaos(storage, out, workers=4, evaluations=24, kills=6, seed=0, delay_s=0.2, heartbeat_s=1, log=lambda m: None,
-                random_until=0.6).run(timeout_s=500)
+    res = Chaos(storage, out, workers=4, evaluations=24, kills=6, seed=0, delay_s=0.3, heartbeat_s=1, log=lambda m: None,
+                random_until=0.4).run(timeout_s=500)  # random kills early: a restarted worker needs seconds to reach its phase
     zeros = {k: res[k] for k in ("lost", "repeated", "orphaned", "overshoot", "unexpected_exits",
                                  "mlflow_runs_left_running", "complete_without_finished_mlflow_run")}
     assert zeros == dict.fromkeys(zeros, 0), res
