@@ -7,7 +7,8 @@
 #   1. (boot call 3) bash docs/gpu_session.sh tests        (GPU tests: every simulator option on CUDA against the CPU)
 #   2. carry [".device/mlflow"]: bash docs/gpu_session.sh mlflow    (issue 19: MLflow's client there; then tracking=mlflow works)
 #   3. bash docs/gpu_session.sh calibrate     (issue 20: planar and franchi at quick under each Aerial Gym option; resumable, rerun if cut)
-#   4.. carry [".study"]: bash docs/gpu_session.sh headline  (issue 21: the task B study; resumes across visits)
+#   4.. bash docs/gpu_session.sh headline    (issue 21: the task B study; resumes from the committed docs/results/study/paper_task_b.db,
+#       or a newer .study/paper_task_b.db carried with [".study"]; after the visit copy $OUT/paper_task_b.db to both)
 # The headline study's storage travels: a visit's $OUT/paper_task_b.db goes to .study/ here (git-ignored,
 # copied to docs/results/study/ when committed) and comes back as the next call's carry [".study"].
 set -o pipefail
@@ -43,7 +44,7 @@ print('mlflow ok, run', t.log_evaluation('device check', [0.5], Outcome(1.0)))" 
            mkdir -p /tmp/calib; run timeout 580 python3 docs/diagnostics/calibrate.py --out /tmp/calib --jobs 3 --timeout ${CALIB_TIMEOUT:-520} "$@"
            cp /tmp/calib/calibration.md /tmp/calib/calibration.csv "$OUT/" 2>/dev/null; true ;;
   headline) shift  # issue 21: the paper's task B study at quick, 8 designs trained together, across visits (storage in .study/)
-           mkdir -p outputs; [ -f outputs/paper_task_b.db ] || { [ -f .study/paper_task_b.db ] && cp .study/paper_task_b.db outputs/; }
+           mkdir -p outputs; [ -f outputs/paper_task_b.db ] || cp "$(ls -t .study/paper_task_b.db docs/results/study/paper_task_b.db 2>/dev/null | head -1)" outputs/
            run timeout -s INT ${STUDY_TIMEOUT:-520} python3 -m hexdesign.apps.optimize experiment=paper_task_b evaluation=quick tracking=none \
                optimizer.batch_size=8 heartbeat_s=20 hydra.run.dir=/tmp/o_headline "$@"
            cp outputs/paper_task_b.db "$OUT/"; cp /tmp/o_headline/summary.json /tmp/o_headline/history.csv /tmp/o_headline/best_so_far.png "$OUT/" 2>/dev/null
