@@ -67,7 +67,7 @@ def main(dcfg: DictConfig) -> None:
     (motor_dir / "fitted.yaml").write_text(
         f"# Fitted by hexdesign-fit-motor to {cfg.data} (RMSE {res.rmse_rps:.2f} rev/s; first order: {res.rmse_first_order_rps:.2f}).\n"
         f"# Retrain with: HEXDESIGN_CONFIG_PATH={out / 'conf'} hexdesign-evaluate motor=fitted ...\n"
-        "defaults:\n  - motor_schema\n  - _self_\n\nkind: second_order\n"
+        "defaults:\n  - /schema/motor/motor@_here_\n  - _self_\n\nkind: second_order\n"
         f"wn_rad_s: {res.wn_rad_s:.6g}\nzeta: {res.zeta:.6g}\nrate_limit_rps_per_s: {res.rate_limit_rps_per_s:.6g}\n")
     summary = {**res.__dict__, "series": [list(map(str, l)) for l in log.labels], "samples": int(log.mask.sum()),
                "motor_config": str(motor_dir / "fitted.yaml")}
