@@ -201,6 +201,29 @@ def test_objective_settings_cover_what_is_measured_and_skip_how_it_runs():
     assert objective_settings(compose_cfg("optimize", ["experiment=smoke", "evaluation.epochs=[10]"])) != base
 
 
+def test_a_study_stored_before_a_field_existed_resumes_at_its_default_and_is_refused_off_it():
+    """Fields added later (motor.discretization, sim.damping, ...) default to the behaviour from before they
+    existed: the H100 task B study, stored without them, must resume under the defaults and only there."""
+    from tests.conftest import compose_cfg
+
+    from hexdesign.errors import ConfigError
+    from hexdesign.optimize.fingerprint import ADDED, ATTR, check_same_objective, objective_settings
+
+    now = objective_settings(compose_cfg("optimize", ["experiment=smoke"]))
+    old = {k: v for k, v in now.items() if not k.startswith(ADDED)}
+    assert len(old) < len(now) and any(k.startswith("sim.damping") for k in now) and "motor.discretization" in now
+    study = optuna.create_study()
+    study.set_user_attr(ATTR, old)
+    check_same_objective(study, now, "memory")  # resumes, and completes the stored settings
+    assert study.user_attrs[ATTR] == now
+    study.set_user_attr(ATTR, old)
+    off = objective_settings(compose_cfg("optimize", ["experiment=smoke", "sim.damping.linear_per_s=0.01", "motor.reset=uniform_thrust"]))
+    with pytest.raises(ConfigError) as e:
+        check_same_objective(study, off, "memory")
+    assert e.value.field == "motor.reset" and "sim.damping.linear_per_s" in str(e.value)
+    assert study.user_attrs[ATTR] == old  # a refusal changes nothing
+
+
 @pytest.mark.parametrize("experiment", ["analytic", "smoke", "paper_task_b"])
 @pytest.mark.parametrize("optimizer", ["tpe", "random", "cmaes"])
 def test_an_optimizer_on_the_command_line_replaces_the_presets_stages(experiment, optimizer):

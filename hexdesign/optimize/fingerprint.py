@@ -14,7 +14,12 @@ from omegaconf import DictConfig, OmegaConf
 from hexdesign.errors import ConfigError
 
 ATTR = "objective_settings"
-GROUPS = ("design", "airframe", "task", "motor", "ppo", "evaluation", "objective", "repair_seed", "sim.dt_s", "sim.max_body_rate_rad_s")
+GROUPS = ("design", "airframe", "task", "motor", "ppo", "evaluation", "objective", "repair_seed", "sim.dt_s", "sim.max_body_rate_rad_s",
+          "sim.action_latency_steps", "sim.damping", "sim.drag", "sim.disturbance", "sim.obs_noise", "sim.randomization")
+# Fields added after studies already existed, each with a default that reproduces the behaviour from before it
+# existed: a stored study that lacks one resumes when the field is at that default (and is refused otherwise).
+ADDED = ("motor.discretization", "motor.reset", "sim.action_latency_steps", "sim.damping", "sim.drag", "sim.disturbance",
+         "sim.obs_noise", "sim.randomization")
 # how a run executes or is labelled, not what it measures
 IGNORED = ("design.xi", "objective.delay_s", "evaluation.name", "evaluation.log_every", "ppo.cuda_graph", "ppo.rollout_cuda_graph", "ppo.fused_adam")
 
@@ -37,16 +42,32 @@ def objective_settings(dcfg: DictConfig) -> dict[str, str]:
     return out
 
 
+def _added_defaults() -> dict[str, str]:
+    """The dataclass default of every field under ADDED, flattened as objective_settings stores it."""
+    from hexdesign.sim.config import MotorConfig, SimConfig
+
+    defaults = OmegaConf.create({"motor": OmegaConf.structured(MotorConfig()), "sim": OmegaConf.structured(SimConfig())})
+    out: dict[str, str] = {}
+    for key in ADDED:
+        node = OmegaConf.select(defaults, key)
+        _flatten(OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node, key, out)
+    return out
+
+
 def check_same_objective(study: optuna.Study, settings: dict[str, str], storage: str) -> None:
     """Store the settings on a new study; on a resumed one, raise if any of them changed."""
     stored = study.user_attrs.get(ATTR)
     if stored is None:
         study.set_user_attr(ATTR, settings)
         return
-    changed = [k for k in sorted(set(stored) | set(settings)) if stored.get(k) != settings.get(k)]
+    legacy = _added_defaults()
+    known_before = [k for k in settings if k not in stored and legacy.get(k) == settings[k]]
+    changed = [k for k in sorted(set(stored) | set(settings)) if stored.get(k) != settings.get(k) and k not in known_before]
     if changed:
         shown = "; ".join(f"{k} = {stored.get(k, '(unset)')} there, {settings.get(k, '(unset)')} now" for k in changed[:6])
         more = f" (and {len(changed) - 6} more)" if len(changed) > 6 else ""
         raise ConfigError(changed[0], f"study '{study.study_name}' in {storage} was run with other objective settings: {shown}{more}. "
                                       "Its task performances would not be comparable: use another optimizer.study_name or "
                                       "optimizer.storage, or the study's own settings.")
+    if known_before:  # record the fields' values, so the study's settings are complete from now on
+        study.set_user_attr(ATTR, {**stored, **{k: settings[k] for k in known_before}})
