@@ -5,10 +5,11 @@ from __future__ import annotations
 import json
 import math
 
-import mlflow
 import numpy as np
 import pytest
-from mlflow.tracking import MlflowClient
+
+mlflow = pytest.importorskip("mlflow")  # the GPU image has no MLflow unless docs/device_mlflow.sh's bundle came along
+from mlflow.tracking import MlflowClient  # noqa: E402
 
 from hexdesign.design.poses import MotorAngles, MotorLayout
 from hexdesign.optimize.objective import Outcome
