@@ -1,12 +1,16 @@
-"""CPU threads for torch, chosen from what this process may really use.
+"""CPU threads for torch, chosen so a CPU run neither idles cores nor collapses beside a neighbour.
 
 torch's default intra-op thread count is the machine's core count, which ignores the CPU affinity
-(`taskset`, Slurm's `--cpus-per-task`) and the cgroup CPU quota (containers, `docker --cpus`). With
-more threads than usable cores, OpenMP's barriers wait on descheduled threads and small-tensor
-training slows by an order of magnitude. `sim.cpu_threads: 0` (auto) takes the usable cores;
-a positive value is taken as given. Warp's CPU kernels run serially in the calling thread (warp
-compiles each launch into a plain loop), so warp and torch never run at the same time and torch's
-threads are the only pool to size.
+(`taskset`, Slurm's `--cpus-per-task`) and the cgroup CPU quota (containers, `docker --cpus`); with more
+threads than usable cores, OpenMP's barriers wait on descheduled threads and small-tensor training
+slows by an order of magnitude. And the networks here are small (64-64-64 MLPs over a few thousand
+environments): on a quiet 2-core machine one thread ran the smoke evaluation in 7.9 s, two threads in
+7.1 s (libgomp spinning) or 13.5 s (passive wait), and beside one busy process one thread took 9.5 s,
+two spinning threads 25.9 s (BENCHMARKS.md, "CPU threads"). So `sim.cpu_threads: 0` (auto) is one
+thread per process (scale out with processes: study workers, Slurm jobs); a positive value is taken as
+given, capped at the usable cores (affinity, then cgroup quota), with a log line when capped. Warp's
+CPU kernels run serially in the calling thread (warp compiles each launch into a plain loop), so warp
+and torch never run at the same time and torch's threads are the only pool to size.
 
 The choice is deterministic for a given machine and settings (never load-dependent), so CPU runs
 stay bitwise reproducible where they ran before.
@@ -14,6 +18,7 @@ stay bitwise reproducible where they ran before.
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 from pathlib import Path
@@ -21,6 +26,7 @@ from pathlib import Path
 from hexdesign.errors import ConfigError
 
 CGROUP_ROOT = Path("/sys/fs/cgroup")
+log = logging.getLogger(__name__)
 
 
 def _own_cgroup_v2_dir(root: Path, proc_cgroup: Path) -> Path | None:
@@ -78,13 +84,19 @@ def usable_cpus(affinity: set | None = None, quota: float | None = None) -> int:
     return max(1, n)
 
 
+AUTO_THREADS = 1  # what sim.cpu_threads=0 gives (the module docstring says why)
+
+
 def choose_threads(requested: int, usable: int | None = None) -> int:
-    """requested 0: the usable cores; requested > 0: exactly that many."""
+    """requested 0: AUTO_THREADS; requested > 0: that many, at most the usable cores."""
     if requested < 0:
-        raise ConfigError("sim.cpu_threads", f"must be 0 (auto: the usable cores) or a positive count, got {requested}")
-    if requested > 0:
-        return requested
-    return usable if usable is not None else usable_cpus(quota=cgroup_cpu_limit())
+        raise ConfigError("sim.cpu_threads", f"must be 0 (auto: one thread per process) or a positive count, got {requested}")
+    usable = usable if usable is not None else usable_cpus(quota=cgroup_cpu_limit())
+    if requested == 0:
+        return min(AUTO_THREADS, usable)
+    if requested > usable:
+        log.info("sim.cpu_threads=%d capped at the %d cores this process may use (affinity, cgroup quota)", requested, usable)
+    return min(requested, usable)
 
 
 def apply_cpu_threads(requested: int) -> int:

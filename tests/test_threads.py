@@ -54,15 +54,16 @@ def test_usable_cpus_is_the_affinity_capped_by_the_quota():
 
 
 def test_choose_threads_auto_explicit_and_refused():
-    assert choose_threads(0, usable=3) == 3 and choose_threads(5, usable=3) == 5
+    assert choose_threads(0, usable=3) == 1 and choose_threads(2, usable=3) == 2
+    assert choose_threads(5, usable=3) == 3  # never more threads than usable cores: barriers would wait on descheduled ones
     with pytest.raises(ConfigError, match="sim.cpu_threads"):
         choose_threads(-1)
 
 
 def test_an_app_start_sets_torchs_threads_from_the_affinity():
-    """In a process pinned to one core (taskset), auto gives torch one thread."""
+    """In a process pinned to one core (taskset), even an explicit 4 gives torch one thread."""
     code = ("import os, torch; os.sched_setaffinity(0, {min(os.sched_getaffinity(0))}); "
-            "from hexdesign.threads import apply_cpu_threads; n = apply_cpu_threads(0); "
+            "from hexdesign.threads import apply_cpu_threads; n = apply_cpu_threads(4); "
             "print(n, torch.get_num_threads(), os.environ['OMP_WAIT_POLICY'])")
     env = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS", "OMP_WAIT_POLICY", "GOMP_SPINCOUNT")}
     env["PYTHONPATH"] = f"{ROOT}{os.pathsep}{ROOT / 'plugins'}"

@@ -172,7 +172,7 @@ class SimConfig:
     obs_noise: ObsNoiseConfig = field(default_factory=ObsNoiseConfig)
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
 
-    cpu_threads: int = 0  # torch intra-op threads: 0 = the usable cores (affinity, cgroup quota); hexdesign/threads.py
+    cpu_threads: int = 0  # torch intra-op threads: 0 = one per process, N = N capped at the usable cores; hexdesign/threads.py
 
     @property
     def latency_slots(self) -> int:
