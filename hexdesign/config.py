@@ -1,6 +1,6 @@
 """Structured-config schemas: the library's own dataclasses, registered in Hydra's ConfigStore.
 
-Each YAML file in conf/<group>/ extends one of these schemas (`defaults: [/schema/<group>/<name>@_here_]`; the
+Each YAML file in hexdesign/conf/<group>/ extends one of these schemas (`defaults: [/schema/<group>/<name>@_here_]`; the
 schemas sit in their own group `schema/`, so no group offers one as an option), so
 Hydra type-checks every override and `OmegaConf.to_object` hands the library plain dataclasses.
 A plugin adds a design encoding, task or motor model by registering its dataclass here (or in its

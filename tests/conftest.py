@@ -1,4 +1,5 @@
-"""Shared fixtures: Hydra composition of the real conf/ tree, and small airframes."""
+"""Shared fixtures: Hydra composition of the package's config tree (pkg://hexdesign.conf, as the apps find it),
+and small airframes."""
 
 from __future__ import annotations
 
@@ -6,16 +7,22 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
+from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
+import hexdesign.conf
 import hexdesign.config  # noqa: F401
 
-CONF = str(Path(__file__).resolve().parents[1] / "conf")
+CONF = str(Path(hexdesign.conf.__file__).parent)  # the tree's folder, for listing its files
+
+
+def hydra_configs():
+    """Hydra initialized on the package's config tree, the way the apps' `config_path` names it."""
+    return initialize_config_module(config_module="hexdesign.conf", version_base="1.3")
 
 
 def compose_cfg(config_name: str, overrides=()):
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+    with hydra_configs():
         return compose(config_name, overrides=list(overrides))
 
 

@@ -4,9 +4,9 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
-from hydra import compose, initialize_config_dir
+from hydra import compose
 
-from tests.conftest import CONF, compose_cfg
+from tests.conftest import CONF, compose_cfg, hydra_configs
 
 # fields a preset may set on top of any group choice: where its study is stored (not what is measured)
 NAMING = {"optimizer": {"study_name", "storage"}}
@@ -31,7 +31,7 @@ def group_of(cfg, group: str) -> dict:
 def test_a_group_on_the_command_line_composes_to_that_option_whole():
     """Every experiment x every option of every group (one Hydra context: ~150 compositions)."""
     wrong = []
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+    with hydra_configs():
         alone = {}
         for experiment, group, option in CASES:
             extra = ["design.xi=null"] if group == "design" else []

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from hydra import compose, initialize_config_dir
+from hydra import compose
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
 
@@ -18,12 +18,14 @@ import pkgutil
 
 import hexdesign.apps
 import hexdesign.config  # noqa: F401  (registers the schemas)
+from tests.conftest import CONF as _CONF
+from tests.conftest import hydra_configs
 
 for _app in pkgutil.iter_modules(hexdesign.apps.__path__):  # some apps register their own schema
     importlib.import_module(f"hexdesign.apps.{_app.name}")
 
 ROOT = Path(__file__).resolve().parents[1]
-CONF = ROOT / "conf"
+CONF = Path(_CONF)
 APPS = sorted(p.stem for p in CONF.glob("*.yaml"))
 GROUPS = sorted(p.name for p in CONF.iterdir() if p.is_dir())
 
@@ -48,7 +50,7 @@ def _compose(app: str, overrides: list[str], config_dirs: tuple[Path, ...] = ())
     given = {o.split("=")[0] for o in overrides}
     overrides = [r for r in REQUIRED.get(app, []) if r.split("=")[0] not in given] + overrides
     extra = [f"hydra.searchpath=[{','.join(f'file://{d}' for d in config_dirs)}]"] if config_dirs else []
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+    with hydra_configs():
         cfg = compose(app, overrides=overrides + extra)
     return OmegaConf.to_object(cfg)  # the structured conversion type-checks every field
 
@@ -80,12 +82,21 @@ def _fixed_designs() -> set[str]:
     return {p.stem for p in (CONF / "design").glob("*.yaml") if "pairs" not in p.read_text()}
 
 
+def _code_blocks(text: str) -> list[tuple[str, str]]:
+    """(language, body) of every fenced code block, each fence at the start of its line."""
+    return re.findall(r"^```(\w*)\n(.*?)^```", text, flags=re.S | re.M)
+
+
+README_TEXT = (ROOT / "README.md").read_text()
+
+
 def _readme_commands() -> list[tuple[str, list[str], str]]:
-    """(app, overrides, line) of every `hexdesign-<app> ...` line in the README's code blocks."""
-    text = (ROOT / "README.md").read_text()
+    """(app, overrides, line) of every `hexdesign-<app> ...` line in the README's shell code blocks."""
     out = []
-    for block in re.findall(r"```(?:bash|sh)?\n(.*?)```", text, flags=re.S):
-        for line in block.splitlines():
+    for lang, block in _code_blocks(README_TEXT):
+        if lang not in ("", "bash", "sh"):
+            continue
+        for line in re.sub(r"\\\n\s*", " ", block).splitlines():  # a command continued over lines is one line
             cmd = line.split("  #")[0].split(" # ")[0].strip()
             m = re.match(r"^(?:python -m hexdesign\.apps\.(\w+)|hexdesign-([\w-]+))\s*(.*)$", cmd)
             if not m:
@@ -98,6 +109,18 @@ def _readme_commands() -> list[tuple[str, list[str], str]]:
 README = _readme_commands()
 
 
+@pytest.fixture(scope="module")
+def readme_config_files(tmp_path_factory) -> Path:
+    """A folder holding the config files the README shows (YAML blocks headed `# <path>.yaml`), at their paths."""
+    root = tmp_path_factory.mktemp("readme")
+    for lang, block in _code_blocks(README_TEXT):
+        m = re.match(r"# (\S+\.yaml)\b", block)
+        if lang == "yaml" and m:
+            (root / m.group(1)).parent.mkdir(parents=True, exist_ok=True)
+            (root / m.group(1)).write_text(block)
+    return root
+
+
 def _placeholder(tokens: list[str]) -> bool:
     return any("<" in t or "..." in t for t in tokens)
 
@@ -105,23 +128,32 @@ def _placeholder(tokens: list[str]) -> bool:
 def test_the_readme_shows_commands_that_this_test_composes():
     composable = [c for c in README if not _placeholder(c[1])]
     assert len(composable) >= 15, f"only {len(composable)} README commands found: the README's code blocks changed shape"
+    assert any("--config-dir" in c[1] and "hydra.searchpath" not in c[2] for c in composable)
+    assert any(t.startswith("hydra.searchpath=") for c in composable for t in c[1])
 
 
 @pytest.mark.parametrize("app,tokens,line", README, ids=[c[2].strip()[:80] for c in README])
-def test_every_readme_command_composes(app, tokens, line):
+def test_every_readme_command_composes(app, tokens, line, readme_config_files):
+    """As written, with the config folders it names: the checkout's (sweeps/) or the README's own example files."""
     if _placeholder(tokens):
         pytest.skip("a placeholder for the user's own value (a run id, a design vector)")
     if app not in APPS:
         pytest.skip(f"{app} has no config of its own")
+    in_checkout_or_readme = lambda d: ROOT / d if (ROOT / d).is_dir() else readme_config_files / d  # noqa: E731
     overrides, dirs, it = [], [], iter(tokens)
     for t in it:
         if t == "-m" or t.startswith("--"):
             if t == "--config-dir":
-                dirs.append(ROOT / next(it))
+                dirs.append(in_checkout_or_readme(next(it)))
+            continue
+        if t.startswith("hydra.searchpath="):
+            for entry in t.split("=", 1)[1].strip("[]").split(","):
+                dirs.append(in_checkout_or_readme(entry.removeprefix("file://").removeprefix("$PWD/")))
             continue
         if t.startswith("hydra.") or t.startswith("hydra/"):
             continue  # launcher and sweeper choices need a multirun; their files are composed below
         overrides.append(t)
+    assert all(d.is_dir() for d in dirs), dirs
     assert _compose(app, overrides, tuple(dirs)) is not None
 
 
@@ -133,6 +165,6 @@ def test_every_sweep_preset_composes_with_its_launcher(sweep):
     text = (ROOT / "sweeps" / "sweep" / f"{sweep}.yaml").read_text()
     app = "evaluate" if "baselines" in sweep else "optimize"
     GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+    with hydra_configs():
         cfg = compose(app, overrides=[f"hydra.searchpath=[file://{ROOT / 'sweeps'}]", f"+sweep={sweep}"], return_hydra_config=True)
     assert cfg.hydra.launcher is not None and "_target_" in cfg.hydra.launcher, text[:200]

@@ -273,7 +273,7 @@ def test_rollout_stats_count_gate_events_and_crashes_per_episode_length():
     torch.testing.assert_close(st["reward"], ro.reward.mean((1, 2)))
 
 
-@pytest.mark.parametrize("preset", sorted(p.stem for p in (Path(__file__).parents[1] / "conf" / "ppo").glob("*.yaml")))
+@pytest.mark.parametrize("preset", sorted(p.stem for p in (Path(__file__).parents[1] / "hexdesign" / "conf" / "ppo").glob("*.yaml")))
 def test_every_ppo_preset_composes_and_validates(preset):
     from tests.conftest import compose_obj
 
@@ -286,7 +286,7 @@ def test_every_ppo_preset_composes_and_validates(preset):
 
 
 def test_the_ppo_dataclass_defaults_are_the_default_preset():
-    """Configs mirror the code: PPOConfig() and conf/ppo/default.yaml are the same settings."""
+    """Configs mirror the code: PPOConfig() and hexdesign/conf/ppo/default.yaml are the same settings."""
     from tests.conftest import compose_obj
 
     from hexdesign.rl.config import PPOConfig

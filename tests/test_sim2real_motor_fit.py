@@ -1,4 +1,5 @@
 import json
+import re
 import subprocess
 import sys
 
@@ -49,17 +50,12 @@ def test_fit_motor_app_writes_summary_plot_and_a_motor_config(tmp_path):
     assert (tmp_path / "out" / "fit.png").stat().st_size > 10_000
     yaml = (tmp_path / "out" / "conf" / "motor" / "fitted.yaml").read_text()
     assert "kind: second_order" in yaml and "wn_rad_s" in yaml
-    # the written config composes as a motor option through the search-path plugin
-    from hydra import compose, initialize_config_dir
-    import os
-    os.environ["HEXDESIGN_CONFIG_PATH"] = str(tmp_path / "out" / "conf")
-    try:
-        from tests.conftest import CONF
-        with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-            cfg = compose("evaluate", overrides=["motor=fitted"])
-        assert cfg.motor.kind == "second_order" and abs(cfg.motor.wn_rad_s - s["wn_rad_s"]) < 1e-3 * s["wn_rad_s"]
-    finally:
-        del os.environ["HEXDESIGN_CONFIG_PATH"]
+    # the written config composes as a motor option with its folder on Hydra's search path, as its header says
+    from tests.conftest import compose_cfg
+
+    searchpath = re.search(r"'(hydra\.searchpath=\[file://.*\])'", yaml).group(1)
+    cfg = compose_cfg("evaluate", [searchpath, "motor=fitted"])
+    assert cfg.motor.kind == "second_order" and abs(cfg.motor.wn_rad_s - s["wn_rad_s"]) < 1e-3 * s["wn_rad_s"]
 
 
 @pytest.mark.parametrize("content,needle", [

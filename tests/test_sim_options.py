@@ -1,4 +1,4 @@
-"""The simulator's options (conf/sim, conf/motor): each against the float64 reference, and against an
+"""The simulator's options (hexdesign/conf/sim, hexdesign/conf/motor): each against the float64 reference, and against an
 analytic case where it has one; defaults leave the paper's model untouched (test_sim_reference.py)."""
 
 import math
@@ -303,17 +303,9 @@ def test_bad_options_name_their_field_and_value(planar, field, kw, msg):
 
 @pytest.mark.parametrize("preset", ["aerial_gym", "aerial_gym_disturbance", "aerial_gym_sim2real_noise"])
 def test_aerial_gym_presets_compose_and_fly(planar, preset):
-    import os
+    from tests.conftest import compose_obj
 
-    from hydra import compose, initialize_config_dir
-    from omegaconf import OmegaConf
-
-    from hexdesign.config import register_schemas
-
-    register_schemas()
-    conf = os.path.join(os.path.dirname(__file__), "..", "conf")
-    with initialize_config_dir(config_dir=os.path.abspath(conf), version_base=None):
-        cfg = OmegaConf.to_object(compose("evaluate", overrides=[f"sim={preset}", "motor=aerial_gym", "design=planar"]))
+    cfg = compose_obj("evaluate", [f"sim={preset}", "motor=aerial_gym", "design=planar"])
     assert cfg.sim.max_body_rate_rad_s == 100.0 and cfg.sim.damping == DampingConfig(0.01, 0.01)
     assert cfg.motor.discretization == "discrete_rk4" and cfg.motor.reset == "uniform_thrust" and cfg.motor.tau_up_s == 0.047
     assert (cfg.sim.disturbance.probability == 0.02) == (preset == "aerial_gym_disturbance")

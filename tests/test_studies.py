@@ -195,13 +195,13 @@ def test_compare_smoke_runs_and_its_report_opens_with_every_figure(tmp_path):
 
 
 def test_the_quadrotor_comparison_matches_the_planar_quadrotor_to_the_optimized_arms():
-    from hydra import compose, initialize_config_dir
+    from hydra import compose
     from omegaconf import OmegaConf
 
     from hexdesign.apps.compare import build_designs
-    from tests.conftest import CONF
+    from tests.conftest import hydra_configs
 
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+    with hydra_configs():
         cfg = OmegaConf.to_object(compose("compare", overrides=["compare=smoke", "compare.optimized.encoding=quad10",
                                                                 "compare.optimized.xi=[0.3,0.5,0.5,0.5,0.5,0.3,0.5,0.5,0.5,0.5]",
                                                                 "compare.baselines=[planar_quad]"]).compare)

@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
+from hydra import compose
 
 import hexdesign.apps.compare  # noqa: F401  (registers compare_schema)
 from hexdesign.apps.common import load_config
@@ -24,14 +24,14 @@ from hexdesign.rl.config import PPOConfig
 from hexdesign.sim import devices
 from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
 from hexdesign.sim2real.motor_fit import load_log
-from tests.conftest import CONF, compose_cfg, compose_obj
+from tests.conftest import CONF, compose_cfg, compose_obj, hydra_configs
 
 ANALYTIC = ["experiment=analytic"]
 
 
 def refusal(app: str, *overrides: str) -> ConfigError:
     """The ConfigError load_config raises for the app's config with these overrides (as RefuseBadInput calls it)."""
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+    with hydra_configs():
         cfg = compose(app, overrides=list(overrides), return_hydra_config=True)
         with pytest.raises(ConfigError) as e:
             load_config(cfg)
@@ -83,7 +83,7 @@ def test_every_bad_setting_is_one_error_naming_the_field_and_value(app, override
 def test_the_shipped_configs_pass_validation():
     for app, ov in [("inspect", []), ("evaluate", []), ("optimize", []), ("optimize", ANALYTIC), ("bench", []), ("compare", ["compare=smoke"]),
                     ("inspect", ["design=hex15", f"design.xi=[{','.join(['0.5'] * 15)}]"]), ("inspect", ["design=franchi", "design.arm_length_m=0.01"])]:
-        with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        with hydra_configs():
             cfg = compose(app, overrides=ov, return_hydra_config=True)
         load_config(cfg)
 

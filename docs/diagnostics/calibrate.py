@@ -33,7 +33,7 @@ ROOT = Path(__file__).resolve().parents[2]
 DESIGNS = ("planar", "franchi")
 PAPER = {"planar": 24.3, "franchi": 26.6}  # paper §IV table, task B, no smoothing
 AERIAL_GYM = ["sim=aerial_gym", "motor=aerial_gym"]
-# each Aerial Gym row of issue 20 alone, then the presets (conf/sim/aerial_gym*.yaml, conf/motor/aerial_gym.yaml)
+# each Aerial Gym row of issue 20 alone, then the presets (hexdesign/conf/sim/aerial_gym*.yaml, hexdesign/conf/motor/aerial_gym.yaml)
 SETTINGS = {
     "ours": [],
     "discrete_rk4": ["motor.discretization=discrete_rk4"],
@@ -88,7 +88,7 @@ def run_group(names: list[str], extra: list[str], out: Path) -> None:
     """Train and measure planar and franchi under each setting of a group (settings that differ only in
     airframe constants) together in one simulation; writes each setting's rows."""
     import torch
-    from hydra import compose, initialize_config_dir
+    from hydra import compose, initialize_config_module
     from omegaconf import OmegaConf
 
     from hexdesign.config import register_schemas
@@ -98,7 +98,7 @@ def run_group(names: list[str], extra: list[str], out: Path) -> None:
     register_schemas()
     torch.set_num_threads(1)
     overrides = {n: merged(BASE, SETTINGS[n], extra) for n in names}
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+    with initialize_config_module("hexdesign.conf", version_base="1.3"):
         cfgs = {(n, d): OmegaConf.to_object(compose("evaluate", overrides=overrides[n] + [f"design={d}"])) for n in names for d in DESIGNS}
     c = cfgs[names[0], DESIGNS[0]]
     for k, o in cfgs.items():  # one simulation: everything but the airframe must agree
@@ -160,7 +160,7 @@ def write_table(out: Path) -> Path:
 def warm_kernels(overrides: list[str]) -> None:
     """Compile the step kernels once before the settings' processes start (they share warp's kernel cache)."""
     import numpy as np
-    from hydra import compose, initialize_config_dir
+    from hydra import compose, initialize_config_module
     from omegaconf import OmegaConf
 
     from hexdesign.config import register_schemas
@@ -168,7 +168,7 @@ def warm_kernels(overrides: list[str]) -> None:
     from hexdesign.sim.simulator import Simulator
 
     register_schemas()
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+    with initialize_config_module("hexdesign.conf", version_base="1.3"):
         c = OmegaConf.to_object(compose("evaluate", overrides=overrides + ["design=planar"]))
     sim = Simulator([build_airframe(c.design, c.airframe).airframe], np.zeros(1, dtype=int), c.task, c.motor, c.sim)
     sim.step()

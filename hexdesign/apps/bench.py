@@ -13,7 +13,7 @@ from tqdm import tqdm
 
 import hexdesign.config  # noqa: F401
 from hexdesign.threads import apply_cpu_threads
-from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit, write_json
+from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit, write_json
 from hexdesign.design.build import build_airframe
 from hexdesign.errors import ConfigError
 
@@ -136,7 +136,7 @@ def run_chaos(cfg) -> dict:
     return res
 
 
-@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="bench")
+@hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="bench")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
     cfg = load_config(dcfg)

@@ -24,9 +24,9 @@ import hexdesign.apps.help  # noqa: F401  (the resolver the apps' --help pages u
 from hexdesign.errors import ConfigError, NonFiniteError
 from hexdesign.validation import join, validate_tree
 
-# An absolute path: Hydra resolves a relative config_path against the module (not the file) when an
-# app starts as a console script, and conf/ sits beside the package, not inside it.
-CONF_DIR = str(Path(__file__).resolve().parents[2] / "conf")
+# The config tree ships inside the package (hexdesign/conf), so a checkout, an editable install and a
+# wheel all find it the same way; users add their own directories through Hydra's search path.
+CONFIG_PATH = "pkg://hexdesign.conf"
 
 
 def run_dir() -> Path:

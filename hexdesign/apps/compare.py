@@ -17,7 +17,7 @@ from tqdm import tqdm
 from hexdesign.config import PhysicsSetup
 from hexdesign.threads import apply_cpu_threads
 from hexdesign.apps.written import print_written
-from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit, write_json
+from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit, write_json
 from hexdesign.design.build import build_airframe
 from hexdesign.design.encoding import MirroredEncoding
 from hexdesign.errors import ConfigError
@@ -123,7 +123,7 @@ def build_designs(cfg: CompareConfig) -> dict:
     return designs, target
 
 
-@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="compare")
+@hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="compare")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
     cfg = load_config(dcfg)["compare"]

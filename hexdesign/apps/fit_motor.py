@@ -12,7 +12,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 
 import hexdesign.config  # noqa: F401
 import hexdesign.viz  # noqa: F401
-from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit, write_json
+from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit, write_json
 from hexdesign.design.airframe import AirframeConstants
 from hexdesign.sim.config import MotorConfig
 from hexdesign.sim2real.motor_fit import check_local_file, fit_motor, load_log, simulate
@@ -51,7 +51,7 @@ def plot_fit(log, fitted: MotorConfig, first: MotorConfig, lo, hi, path, n_serie
     plt.close(fig)
 
 
-@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="fit_motor")
+@hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="fit_motor")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
     cfg = load_config(dcfg)
@@ -66,7 +66,7 @@ def main(dcfg: DictConfig) -> None:
     motor_dir.mkdir(parents=True, exist_ok=True)
     (motor_dir / "fitted.yaml").write_text(
         f"# Fitted by hexdesign-fit-motor to {cfg.data} (RMSE {res.rmse_rps:.2f} rev/s; first order: {res.rmse_first_order_rps:.2f}).\n"
-        f"# Retrain with: HEXDESIGN_CONFIG_PATH={out / 'conf'} hexdesign-evaluate motor=fitted ...\n"
+        f"# Retrain with: hexdesign-evaluate 'hydra.searchpath=[file://{out / 'conf'}]' motor=fitted ...\n"
         "defaults:\n  - /schema/motor/motor@_here_\n  - _self_\n\nkind: second_order\n"
         f"wn_rad_s: {res.wn_rad_s:.6g}\nzeta: {res.zeta:.6g}\nrate_limit_rps_per_s: {res.rate_limit_rps_per_s:.6g}\n")
     summary = {**res.__dict__, "series": [list(map(str, l)) for l in log.labels], "samples": int(log.mask.sum()),

@@ -1,14 +1,12 @@
-"""`--help` of every app: its own page (conf/<app>.yaml, hydra.help.template) listing the options of
+"""`--help` of every app: its own page (hexdesign/conf/<app>.yaml, hydra.help.template) listing the options of
 the groups it uses, read from the config search path so a new YAML file (or a user's config
 directory) shows up, and Hydra's structured-config schemas (`*_schema`) never do."""
 
 from __future__ import annotations
 
-from pathlib import Path
+from importlib import resources
 
 from omegaconf import OmegaConf
-
-CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 
 
 def group_options(group: str) -> list[str]:
@@ -22,7 +20,8 @@ def group_options(group: str) -> list[str]:
     except Exception:  # noqa: BLE001 - help must render even where Hydra's loader is not at hand
         names = set()
     if not names:
-        names = {p.stem for p in (CONF_DIR / group).glob("*.yaml")}
+        folder = resources.files("hexdesign.conf").joinpath(group)
+        names = {p.name.removesuffix(".yaml") for p in folder.iterdir() if p.name.endswith(".yaml")} if folder.is_dir() else set()
     return sorted(n for n in names if not n.endswith("_schema"))
 
 

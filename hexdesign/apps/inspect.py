@@ -7,7 +7,7 @@ from omegaconf import DictConfig, OmegaConf
 
 import hexdesign.config  # noqa: F401  (registers the schemas)
 from hexdesign.apps.written import print_written
-from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit, write_json
+from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit, write_json
 from hexdesign.design.build import build_airframe
 from hexdesign.design.hover_diagnosis import hover_reasons
 from hexdesign.design.feasibility import allocation_rank, axis_envelope, is_hover_feasible, thrust_to_weight
@@ -35,7 +35,7 @@ def inspect_airframe(cfg) -> dict:
     }, built
 
 
-@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="inspect")
+@hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="inspect")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
     cfg = load_config(dcfg)

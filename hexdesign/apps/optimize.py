@@ -14,7 +14,7 @@ from tqdm import tqdm
 import hexdesign.config  # noqa: F401
 from hexdesign.threads import apply_cpu_threads
 from hexdesign.apps.written import print_written
-from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit, write_json
+from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit, write_json
 from hexdesign.errors import ConfigError
 from hexdesign.validation import validate_tree
 from hexdesign.optimize.fingerprint import check_same_objective, objective_settings
@@ -172,7 +172,7 @@ def evaluate_one(cfg, out: Path) -> dict:
     return result
 
 
-@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="optimize")
+@hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="optimize")
 @user_errors_exit
 def main(dcfg: DictConfig):
     cfg = load_config(dcfg)  # refuses a fixed design, a bad role, a device this machine cannot run, ...

@@ -1,4 +1,4 @@
-"""Evaluation protocols (conf/evaluation/): sequential halving and the final measurement."""
+"""Evaluation protocols (hexdesign/conf/evaluation/): sequential halving and the final measurement."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Optimizer settings (conf/optimizer/): a list of stages run in order on one persistent study."""
+"""Optimizer settings (hexdesign/conf/optimizer/): a list of stages run in order on one persistent study."""
 
 from __future__ import annotations
 

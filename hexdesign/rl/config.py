@@ -1,5 +1,5 @@
-"""PPO settings (conf/ppo/). Defaults follow the authors' rl_games setup (DESIGN.md §9), except the
-curriculum and the value normalizer's memory (conf/ppo/design.yaml has DESIGN.md's literal values)."""
+"""PPO settings (hexdesign/conf/ppo/). Defaults follow the authors' rl_games setup (DESIGN.md §9), except the
+curriculum and the value normalizer's memory (hexdesign/conf/ppo/design.yaml has DESIGN.md's literal values)."""
 
 from __future__ import annotations
 

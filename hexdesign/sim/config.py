@@ -1,4 +1,4 @@
-"""Simulation, task and motor-model settings (conf/sim, conf/task, conf/motor). SI units, degrees named *_deg."""
+"""Simulation, task and motor-model settings (hexdesign/conf/sim, hexdesign/conf/task, hexdesign/conf/motor). SI units, degrees named *_deg."""
 
 from __future__ import annotations
 

@@ -50,7 +50,7 @@ class EnvState:
 
 @wp.struct
 class SimOptions:
-    """Options beyond the paper's model (conf/sim, conf/motor). Each is a uniform branch that is skipped
+    """Options beyond the paper's model (hexdesign/conf/sim, hexdesign/conf/motor). Each is a uniform branch that is skipped
     when off, so the common path reads and writes nothing more."""
 
     lag: int  # LAG_*: first-order discretisation, used in-kernel only with randomized time constants

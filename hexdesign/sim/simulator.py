@@ -188,7 +188,7 @@ class Simulator:
         self._opt = self._options()
 
     def _options(self) -> "kernels.SimOptions":
-        """The kernels' SimOptions from conf/sim and conf/motor (every option off by default)."""
+        """The kernels' SimOptions from hexdesign/conf/sim and hexdesign/conf/motor (every option off by default)."""
         c, mo, o = self.cfg, self.motor, kernels.SimOptions()
         o.lag = {"exact": kernels.LAG_EXACT, "discrete_euler": kernels.LAG_DISCRETE_EULER, "discrete_rk4": kernels.LAG_DISCRETE_RK4}[mo.discretization]
         o.tau_up, o.tau_down = mo.tau_up_s, mo.tau_down_s

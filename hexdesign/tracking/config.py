@@ -1,4 +1,4 @@
-"""Tracking settings (conf/tracking/); importing this needs no MLflow."""
+"""Tracking settings (hexdesign/conf/tracking/); importing this needs no MLflow."""
 
 from __future__ import annotations
 

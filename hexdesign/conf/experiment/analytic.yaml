@@ -1,5 +1,5 @@
 # @package _global_
-# The optimizer on the analytic objective (seconds on a CPU): Sobol -> GP -> CMA-ES (conf/optimizer/analytic.yaml);
+# The optimizer on the analytic objective (seconds on a CPU): Sobol -> GP -> CMA-ES (hexdesign/conf/optimizer/analytic.yaml);
 # another optimizer group on the command line replaces those stages: experiment=analytic optimizer=tpe.
 defaults:
   - override /objective: analytic

@@ -12,7 +12,7 @@ defaults:
   - optimizer: bo_cmaes
   - objective: airframe
   - tracking: mlflow
-  - experiment: null   # presets in conf/experiment/ (smoke, paper_task_a, paper_task_b, analytic)
+  - experiment: null   # presets in hexdesign/conf/experiment/ (smoke, paper_task_a, paper_task_b, analytic)
 
 reference_design: planar
 repair_seed: 0

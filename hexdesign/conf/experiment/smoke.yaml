@@ -8,7 +8,7 @@ defaults:
   - override /evaluation: smoke_study
   - override /task: smoke
   - override /ppo: smoke_study
-  - override /optimizer: smoke     # its stages (conf/optimizer/smoke.yaml)
+  - override /optimizer: smoke     # its stages (hexdesign/conf/optimizer/smoke.yaml)
 
 optimizer:
   study_name: smoke
