@@ -15,7 +15,8 @@ APPS = ["inspect", "evaluate", "optimize", "compare", "report", "fit_motor", "ex
 
 def used_groups(app: str) -> set[str]:
     defaults = OmegaConf.load(Path(CONF) / f"{app}.yaml").get("defaults", [])
-    return {next(iter(d)).split("@")[0] for d in defaults if isinstance(d, dict) or OmegaConf.is_dict(d)}
+    keys = [next(iter(d)).removeprefix("override ") for d in defaults if isinstance(d, dict) or OmegaConf.is_dict(d)]
+    return {k.split("@")[0].split("/")[0] for k in keys}  # hydra/job_logging: Hydra's own group
 
 
 @pytest.mark.parametrize("app", APPS)

@@ -2,6 +2,7 @@
 interrupted outcomes are retried; several workers stop exactly at the budgets; storages without the
 ledger are refused."""
 
+import logging
 import threading
 
 import numpy as np
@@ -73,7 +74,7 @@ CASES += [("ask", 2), ("created", 2), ("telling", 2), ("ask", 9), ("evaluate", 9
 
 @pytest.mark.parametrize("phase,nth,backend", [(p, n, "sqlite") for p, n in CASES] +
                          [(p, 6, "postgresql") for p in ("ask", "evaluate", "telling", "tell")])
-def test_a_worker_killed_in_any_phase_loses_and_repeats_nothing(tmp_path, monkeypatch, capsys, request, phase, nth, backend):
+def test_a_worker_killed_in_any_phase_loses_and_repeats_nothing(tmp_path, monkeypatch, caplog, request, phase, nth, backend):
     storage = request.getfixturevalue("fresh_database") if backend == "postgresql" else None
     obj = Counting(dim=3)
     dead = make(tmp_path, storage, objective=obj)
@@ -82,10 +83,11 @@ def test_a_worker_killed_in_any_phase_loses_and_repeats_nothing(tmp_path, monkey
         dead.run()
     before = {t.number: (t.params, t.value) for t in dead.study.get_trials() if t.state == TrialState.COMPLETE}
     monkeypatch.setattr(study_mod, "pause_point", lambda p: None)
-    capsys.readouterr()
+    caplog.set_level(logging.INFO, logger=study_mod.__name__)
+    caplog.clear()
     r = make(tmp_path, storage, objective=obj)
     r.run()  # at once: the dead worker's slots are taken over without waiting for a lease to expire
-    line = [x for x in capsys.readouterr().out.splitlines() if x.startswith("resumed study")]
+    line = [x.getMessage() for x in caplog.records if x.getMessage().startswith("resumed study")]
     assert len(line) == 1
     trials = assert_exact(r)
     after = {t.number: (t.params, t.value) for t in trials}

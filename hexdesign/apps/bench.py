@@ -3,6 +3,7 @@ batch) or kill workers of a study and check its storage (target=chaos)."""
 
 from __future__ import annotations
 
+import logging
 import platform
 
 import hydra
@@ -16,6 +17,8 @@ from hexdesign.threads import apply_cpu_threads
 from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit, write_json
 from hexdesign.design.build import build_airframe
 from hexdesign.errors import ConfigError
+
+log = logging.getLogger(__name__)
 
 
 def _device_name(device: str) -> str:
@@ -32,12 +35,12 @@ def run_sim(cfg) -> dict:
     from hexdesign.bench.sim import bench_sim
 
     airframes = [build_airframe(load_design(n), cfg.airframe).airframe for n in cfg.designs]
-    print(f"{'n':>9} {'warp steps/s':>14} {'torch eager':>14} {'ratio':>7} {'GB/s':>8}")
+    log.info(f"{'n':>9} {'warp steps/s':>14} {'torch eager':>14} {'ratio':>7} {'GB/s':>8}")
 
     def show(r):
         eager = f"{r['torch_eager_steps_per_s']:.3e}" if r["torch_eager_steps_per_s"] else "-"
         ratio = f"{r['speedup_vs_eager']:.1f}" if r["speedup_vs_eager"] else "-"
-        print(f"{r['n']:>9} {r['steps_per_s']:>14.3e} {eager:>14} {ratio:>7} {r['effective_GB_per_s']:>8.1f}", flush=True)
+        log.info(f"{r['n']:>9} {r['steps_per_s']:>14.3e} {eager:>14} {ratio:>7} {r['effective_GB_per_s']:>8.1f}")
 
     rows = bench_sim(airframes, cfg.sizes, cfg.steps, cfg.device, cfg.task, cfg.motor, cfg.sim, cfg.eager_max_n, cfg.seed, show)
     return {"target": "sim", "device_name": _device_name(cfg.device), "designs": list(cfg.designs), "results": rows}
@@ -50,7 +53,7 @@ def run_repair(cfg) -> dict:
     enc = load_design("hex15")
     with tqdm(total=cfg.repair_designs, desc="repair", unit="design") as bar:
         res = bench_repair(enc, cfg.airframe, cfg.repair_designs, cfg.seed, progress=bar.update)
-    print(f"repair of {res['n_designs']} random hex15 designs: median {res['median_s']:.3f} s, p95 {res['p95_s']:.3f} s, "
+    log.info(f"repair of {res['n_designs']} random hex15 designs: median {res['median_s']:.3f} s, p95 {res['p95_s']:.3f} s, "
           f"repaired {100 * res['fraction_repaired']:.0f} %, median = {res['median_over_mass_properties']:.0f}x one mass-properties call")
     return {"target": "repair", "device_name": _device_name("cpu"), **res}
 
@@ -60,11 +63,11 @@ def run_train(cfg) -> dict:
 
     af = build_airframe(load_design(cfg.designs[0]), cfg.airframe).airframe
     cfg.sim.device = cfg.device
-    print(f"{'runs':>5} {'env-steps/s':>12} {'rollout s/epoch':>16} {'update s/epoch':>15} {'no graphs':>12} {'ratio':>6}")
+    log.info(f"{'runs':>5} {'env-steps/s':>12} {'rollout s/epoch':>16} {'update s/epoch':>15} {'no graphs':>12} {'ratio':>6}")
 
     def show(r):
         ref = f"{r['no_graphs_env_steps_per_s']:>12.3e} {r['speedup_vs_no_graphs']:>6.2f}" if r["speedup_vs_no_graphs"] else f"{'-':>12} {'-':>6}"
-        print(f"{r['runs']:>5} {r['env_steps_per_s']:>12.3e} {r['rollout_s_per_epoch']:>16.4f} {r['update_s_per_epoch']:>15.4f} {ref}", flush=True)
+        log.info(f"{r['runs']:>5} {r['env_steps_per_s']:>12.3e} {r['rollout_s_per_epoch']:>16.4f} {r['update_s_per_epoch']:>15.4f} {ref}")
 
     rows = bench_train(af, cfg.train_runs, cfg.train_epochs, cfg.task, cfg.motor, cfg.sim, cfg.ppo, show)
     return {"target": "train", "device_name": _device_name(cfg.device), "design": cfg.designs[0], "results": rows}
@@ -74,7 +77,7 @@ def run_policy(cfg) -> dict:
     from hexdesign.bench.policy import bench_policy
 
     res = bench_policy(tuple(cfg.ppo.hidden))
-    print(f"policy {res['hidden']} per call on one core: C {res.get('c_us_per_call', float('nan')):.2f} us, "
+    log.info(f"policy {res['hidden']} per call on one core: C {res.get('c_us_per_call', float('nan')):.2f} us, "
           f"torch {res['torch_us_per_call']:.1f} us, ONNX Runtime {res['onnxruntime_us_per_call']:.1f} us")
     return {"target": "policy", "device_name": _device_name("cpu"), **res}
 
@@ -83,9 +86,9 @@ def run_samplers(cfg) -> dict:
     from hexdesign.bench.samplers import bench_samplers
 
     rows = bench_samplers()
-    print(f"{'trials':>7} {'sampler':>8} {'s/suggestion':>13}")
+    log.info(f"{'trials':>7} {'sampler':>8} {'s/suggestion':>13}")
     for r in rows:
-        print(f"{r['trials']:>7} {r['sampler']:>8} {r['s_per_suggestion']:>13.4f}")
+        log.info(f"{r['trials']:>7} {r['sampler']:>8} {r['s_per_suggestion']:>13.4f}")
     return {"target": "samplers", "device_name": _device_name("cpu"), "dim": 15, "results": rows}
 
 
@@ -97,7 +100,7 @@ def run_batch(cfg) -> dict:
     names = (list(cfg.designs) * cfg.batch_q)[: cfg.batch_q]
     afs = [build_airframe(load_design(n), cfg.airframe).airframe for n in names]
     res = bench_batch(afs, AirframeEvaluator(cfg.task, cfg.motor, cfg.sim, cfg.ppo, cfg.evaluation))
-    print(f"q = {res['q']} designs: together {res['together_s']:.1f} s, one after another {res['sequential_s']:.1f} s "
+    log.info(f"q = {res['q']} designs: together {res['together_s']:.1f} s, one after another {res['sequential_s']:.1f} s "
           f"({res['speedup']:.2f}x; {res['evaluations_per_hour_together']:.0f} vs {res['evaluations_per_hour_sequential']:.0f} evaluations/h)")
     return {"target": "batch", "device_name": _device_name(cfg.device), "designs": names, **res}
 
@@ -125,14 +128,14 @@ def run_chaos(cfg) -> dict:
         else:
             raise ConfigError("chaos_storage", f"must be sqlite, postgresql or a database URL, got '{cfg.chaos_storage}'")
         chaos = Chaos(storage, out, cfg.chaos_workers, cfg.chaos_evaluations, cfg.chaos_kills, cfg.seed, cfg.chaos_delay_s,
-                      cfg.chaos_heartbeat_s, log=lambda m: print(m, flush=True))
+                      cfg.chaos_heartbeat_s, log=log.info)
         res = chaos.run()
-    print(f"{'storage':>12} {'workers':>8} {'evaluations':>12} {'kills':>6} {'lost':>5} {'repeated':>9} {'orphaned':>9} {'overshoot':>10} {'wall s':>7}")
-    print(f"{backend.split(' (')[0][:12]:>12} {res['workers']:>8} {res['evaluations']:>12} {res['kills']:>6} {res['lost']:>5} "
+    log.info(f"{'storage':>12} {'workers':>8} {'evaluations':>12} {'kills':>6} {'lost':>5} {'repeated':>9} {'orphaned':>9} {'overshoot':>10} {'wall s':>7}")
+    log.info(f"{backend.split(' (')[0][:12]:>12} {res['workers']:>8} {res['evaluations']:>12} {res['kills']:>6} {res['lost']:>5} "
           f"{res['repeated']:>9} {res['orphaned']:>9} {res['overshoot']:>10} {res['wall_s']:>7.0f}")
     res = {"target": "chaos", "device_name": _device_name("cpu"), "storage": backend, **res}
     res["ok"] = all(res[k] == 0 for k in ("lost", "repeated", "orphaned", "overshoot", "unexpected_exits")) and res["kills"] >= cfg.chaos_kills
-    print("chaos: " + ("all 0: nothing lost, repeated, orphaned or overshot" if res["ok"] else "FAILED (see summary.json)"))
+    log.info("chaos: " + ("all 0: nothing lost, repeated, orphaned or overshot" if res["ok"] else "FAILED (see summary.json)"))
     return res
 
 

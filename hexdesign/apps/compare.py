@@ -3,6 +3,7 @@ evaluation, sensitivity to task variations, figures; tables to CSV/Markdown, eve
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import List, Optional
@@ -13,6 +14,7 @@ from hydra import compose
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
+from tqdm.contrib.logging import logging_redirect_tqdm
 
 from hexdesign.config import PhysicsSetup
 from hexdesign.threads import apply_cpu_threads
@@ -35,6 +37,8 @@ from hexdesign.studies.poses import pose_table
 from hexdesign.tracking.config import TrackingConfig
 from hexdesign.viz.airframe import plot_envelopes, render_airframe
 from hexdesign.viz.compare import plot_bars, plot_sensitivity, plot_trajectories
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -142,7 +146,7 @@ def main(dcfg: DictConfig) -> None:
     make_evaluator = lambda task, ppo, variant="": AirframeEvaluator(task, cfg.motor, cfg.sim if variant.endswith(RANDOMIZED_SUFFIX) else nominal,
                                                                      ppo or PPOConfig(), cfg.evaluation)
     total = len(variants) * len(tasks) * sum(cfg.evaluation.epochs)
-    with tqdm(total=total, desc=f"compare {cfg.name}", unit="epoch", dynamic_ncols=True) as bar:
+    with tqdm(total=total, desc=f"compare {cfg.name}", unit="epoch", dynamic_ncols=True) as bar, logging_redirect_tqdm():
         trained = train_all(airframes, tasks, variants, make_evaluator, cfg.repeats, progress=lambda tr, st: bar.update(1))
     results = compare_table(trained, tasks, make_evaluator, cfg.measure_episodes, cfg.cross_task, cfg.sensitivity)
     summary = summary_table(results)
@@ -184,7 +188,7 @@ def main(dcfg: DictConfig) -> None:
         run_id = log_to_mlflow(cfg, out, trained)
     write_json(out / "summary.json", {"name": cfg.name, "designs": list(airframes), "tasks": cfg.tasks, "variants": cfg.variants,
                                       "repeats": cfg.repeats, "mlflow_run_id": run_id, "table": summary.to_dict(orient="records")})
-    print(for_display(summary).to_string(index=False))
+    log.info("%s", for_display(summary).to_string(index=False))
     print_written(out, [f"MLflow run {run_id} in {cfg.tracking.tracking_uri}"] if run_id else [])
 
 

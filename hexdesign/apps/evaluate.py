@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import itertools
+import logging
 import time
 
 import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
+from tqdm.contrib.logging import logging_redirect_tqdm
 
 import hexdesign.config  # noqa: F401
 from hexdesign.threads import apply_cpu_threads
@@ -17,6 +19,8 @@ from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors
 from hexdesign.design.build import build_airframe
 from hexdesign.evaluation.halving import AirframeEvaluator
 from hexdesign.viz.training import curves_frame, plot_training_curves
+
+log = logging.getLogger(__name__)
 
 
 def device_name(device: str) -> str:
@@ -37,7 +41,7 @@ def main(dcfg: DictConfig) -> None:
     total = sum(p.epochs)
     t0 = time.perf_counter()
     steps = itertools.count()
-    with tqdm(total=total, desc=f"{cfg.design.name} on {cfg.task.name}", unit="epoch", dynamic_ncols=True) as bar:
+    with tqdm(total=total, desc=f"{cfg.design.name} on {cfg.task.name}", unit="epoch", dynamic_ncols=True) as bar, logging_redirect_tqdm():
 
         def progress(trainer, stats):
             n = next(steps) + 1
@@ -63,7 +67,7 @@ def main(dcfg: DictConfig) -> None:
         ends = list(itertools.accumulate(p.epochs))
         plot_training_curves(result.curves, ends, kept, out / "training_curves.png", f"{cfg.design.name} on {cfg.task.name}")
         curves_frame(result.curves).to_csv(out / "training_curves.csv", index=False)
-    print(f"{cfg.design.name} on {cfg.task.name}: task performance {result.task_performance:.2f} "
+    log.info(f"{cfg.design.name} on {cfg.task.name}: task performance {result.task_performance:.2f} "
           f"(untrained {summary['untrained']['task_performance']:.2f}), crossed {result.gates_crossed_mean:.2f}, "
           f"missed {result.gates_missed_mean:.2f}, crash rate {result.crash_rate:.2f}, {result.wall_time_s:.0f} s")
     print_written(out)

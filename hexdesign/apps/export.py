@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import sys
 from dataclasses import dataclass, field
 from typing import Optional
@@ -18,6 +19,8 @@ from hexdesign.design.airframe import AirframeConstants
 from hexdesign.sim.simulator import OBS_DIM
 from hexdesign.sim2real.export import DeployedPolicy, c_actions, export_c, export_onnx, load_policy_state, write_conventions
 from hexdesign.validation import at_least, positive
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -67,7 +70,7 @@ def main(dcfg: DictConfig) -> None:
                                       "hidden": [w.shape[1] for w in policy.weights[:-1]], "onnx_max_abs_diff": diff,
                                       "c_max_abs_diff": c_diff, "tolerance": cfg.tolerance, "files": [str(p) for p in files]})
     c_note = "C not checked: no C compiler" if c_diff is None else f"max |c - torch| = {c_diff:.1e}"
-    print(f"exported a {OBS_DIM}->{policy.act_dim} policy: {onnx_path.name} (max |onnx - torch| = {diff:.1e}), {h.name}, {c.name} "
+    log.info(f"exported a {OBS_DIM}->{policy.act_dim} policy: {onnx_path.name} (max |onnx - torch| = {diff:.1e}), {h.name}, {c.name} "
           f"({c_note}), POLICY.md; within the tolerance {cfg.tolerance:g}")
     print(f"wrote {out}")
 

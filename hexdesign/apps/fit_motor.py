@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 
 import hydra
@@ -17,6 +18,8 @@ from hexdesign.design.airframe import AirframeConstants
 from hexdesign.sim.config import MotorConfig
 from hexdesign.sim2real.motor_fit import check_local_file, fit_motor, load_log, simulate
 from hexdesign.validation import at_least
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -56,12 +59,12 @@ def plot_fit(log, fitted: MotorConfig, first: MotorConfig, lo, hi, path, n_serie
 def main(dcfg: DictConfig) -> None:
     cfg = load_config(dcfg)
     lo, hi = cfg.airframe.speed_min_rps, cfg.airframe.speed_max_rps
-    log = load_log(cfg.data, speed_max_rps=hi)
-    res = fit_motor(log, lo, hi)
+    flight_log = load_log(cfg.data, speed_max_rps=hi)
+    res = fit_motor(flight_log, lo, hi)
     out = run_dir()
     fitted = res.motor_config()
     first = MotorConfig(kind="first_order", tau_up_s=res.tau_s, tau_down_s=res.tau_s)
-    plot_fit(log, fitted, first, lo, hi, out / "fit.png", cfg.plot_series)
+    plot_fit(flight_log, fitted, first, lo, hi, out / "fit.png", cfg.plot_series)
     motor_dir = out / "conf" / "motor"
     motor_dir.mkdir(parents=True, exist_ok=True)
     (motor_dir / "fitted.yaml").write_text(
@@ -69,10 +72,10 @@ def main(dcfg: DictConfig) -> None:
         f"# Retrain with: hexdesign-evaluate 'hydra.searchpath=[file://{out / 'conf'}]' motor=fitted ...\n"
         "defaults:\n  - /schema/motor/motor@_here_\n  - _self_\n\nkind: second_order\n"
         f"wn_rad_s: {res.wn_rad_s:.6g}\nzeta: {res.zeta:.6g}\nrate_limit_rps_per_s: {res.rate_limit_rps_per_s:.6g}\n")
-    summary = {**res.__dict__, "series": [list(map(str, l)) for l in log.labels], "samples": int(log.mask.sum()),
+    summary = {**res.__dict__, "series": [list(map(str, l)) for l in flight_log.labels], "samples": int(flight_log.mask.sum()),
                "motor_config": str(motor_dir / "fitted.yaml")}
     write_json(out / "summary.json", summary)
-    print(f"wn {res.wn_rad_s:.2f} rad/s, zeta {res.zeta:.3f}, rate limit {res.rate_limit_rps_per_s:.0f} rev/s^2: "
+    log.info(f"wn {res.wn_rad_s:.2f} rad/s, zeta {res.zeta:.3f}, rate limit {res.rate_limit_rps_per_s:.0f} rev/s^2: "
           f"RMSE {res.rmse_rps:.2f} rev/s (first order, tau {res.tau_s * 1000:.1f} ms: {res.rmse_first_order_rps:.2f})")
     print(f"wrote {out / 'summary.json'}, {out / 'fit.png'}, {motor_dir / 'fitted.yaml'}")
 

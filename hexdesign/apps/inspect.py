@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import logging
+
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
@@ -12,6 +14,8 @@ from hexdesign.design.build import build_airframe
 from hexdesign.design.hover_diagnosis import hover_reasons
 from hexdesign.design.feasibility import allocation_rank, axis_envelope, is_hover_feasible, thrust_to_weight
 from hexdesign.viz.airframe import plot_envelopes, render_airframe
+
+log = logging.getLogger(__name__)
 
 
 def inspect_airframe(cfg) -> dict:
@@ -45,12 +49,12 @@ def main(dcfg: DictConfig) -> None:
     render_airframe(built.airframe, cfg.airframe.cage_size_m, cfg.airframe.propeller_radius_m, out / "render.png")
     plot_envelopes({summary["design"]: built.airframe}, out / "envelope.png", cfg.envelope_directions)
     env = summary["accel_envelope_mps2"]
-    print(
+    log.info(
         f"{summary['design']}: mass {summary['mass_kg']:.3f} kg, hover feasible {summary['hover_feasible']}, "
         f"envelope +x {env['+x']:.1f} +y {env['+y']:.1f} +z {env['+z']:.1f} m/s^2, repair changed {summary['repair']['changed']}"
     )
     for reason in summary["hover_infeasible_because"]:
-        print(f"  not hover feasible: {reason}")
+        log.info(f"  not hover feasible: {reason}")
     print_written(out)
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import time
 from pathlib import Path
 
@@ -10,6 +11,7 @@ import pandas as pd
 from hydra import compose
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
+from tqdm.contrib.logging import logging_redirect_tqdm
 
 import hexdesign.config  # noqa: F401
 from hexdesign.threads import apply_cpu_threads
@@ -22,6 +24,8 @@ from hexdesign.optimize.objective import AnalyticObjective
 from hexdesign.optimize.storage import check_storage
 from hexdesign.optimize.study import StudyRunner
 from hexdesign.viz.study import plot_best_so_far
+
+log = logging.getLogger(__name__)
 
 
 class SlowAnalytic(AnalyticObjective):
@@ -125,7 +129,8 @@ def run_study_driver(cfg, objective, dcfg: DictConfig, out: Path) -> dict:
     status, reference = "FAILED", None
     try:
         reference = reference_value(cfg, runner)
-        runner.run()
+        with logging_redirect_tqdm():  # the evaluations' log lines above the bar, not through it
+            runner.run()
         status = "FINISHED"
     except KeyboardInterrupt:
         status = "KILLED"
@@ -151,7 +156,7 @@ def run_study_driver(cfg, objective, dcfg: DictConfig, out: Path) -> dict:
         "reference": {"design": cfg.reference_design, "task_performance": reference},
     }
     write_json(out / "summary.json", summary)
-    print(f"{result_line(best, reference, cfg.reference_design)}; evaluations {summary['n_evaluations']}, "
+    log.info(f"{result_line(best, reference, cfg.reference_design)}; evaluations {summary['n_evaluations']}, "
           f"infeasible {summary['n_infeasible']}")
     print_written(out, [f"study {cfg.optimizer.study_name} in {cfg.optimizer.storage}"]
                   + ([f"MLflow runs in {cfg.tracking.tracking_uri}"] if tracker else []))

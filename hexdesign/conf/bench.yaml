@@ -8,6 +8,7 @@ defaults:
   - ppo: default
   - evaluation: quick
   - _self_
+  - override hydra/job_logging: hexdesign   # the job log holds the run's story (hexdesign/logs.py)
 
 target: sim
 device: cpu

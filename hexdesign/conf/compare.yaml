@@ -3,6 +3,7 @@ defaults:
   - compare_schema@compare
   - compare: paper
   - _self_
+  - override hydra/job_logging: hexdesign   # the job log holds the run's story (hexdesign/logs.py)
 
 hydra:
   callbacks:

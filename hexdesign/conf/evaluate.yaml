@@ -9,6 +9,7 @@ defaults:
   - ppo: default
   - evaluation: paper
   - _self_
+  - override hydra/job_logging: hexdesign   # the job log holds the run's story (hexdesign/logs.py)
 
 repair_seed: 0
 baseline_episodes: 1024   # untrained (zero-action) reference measured in the same run

@@ -3,6 +3,7 @@ defaults:
   - export_schema
   - airframe: default
   - _self_
+  - override hydra/job_logging: hexdesign   # the job log holds the run's story (hexdesign/logs.py)
 
 tracking_uri: sqlite:///outputs/mlflow.db
 check_samples: 1000

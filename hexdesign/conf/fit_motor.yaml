@@ -3,6 +3,7 @@ defaults:
   - fit_motor_schema
   - airframe: default
   - _self_
+  - override hydra/job_logging: hexdesign   # the job log holds the run's story (hexdesign/logs.py)
 
 plot_series: 4
 

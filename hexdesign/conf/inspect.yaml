@@ -4,6 +4,7 @@ defaults:
   - design: planar
   - airframe: default
   - _self_
+  - override hydra/job_logging: hexdesign   # the job log holds the run's story (hexdesign/logs.py)
 
 repair_seed: 0
 envelope_directions: 72

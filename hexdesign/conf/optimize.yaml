@@ -13,6 +13,7 @@ defaults:
   - objective: airframe
   - tracking: mlflow
   - experiment: null   # presets in hexdesign/conf/experiment/ (smoke, paper_task_a, paper_task_b, analytic)
+  - override hydra/job_logging: hexdesign   # the job log holds the run's story (hexdesign/logs.py)
 
 reference_design: planar
 repair_seed: 0

@@ -2,6 +2,7 @@
 defaults:
   - report_schema
   - _self_
+  - override hydra/job_logging: hexdesign   # the job log holds the run's story (hexdesign/logs.py)
 
 title: hexdesign report
 

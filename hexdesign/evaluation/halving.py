@@ -3,6 +3,7 @@ policy, and measure its task performance. This is the objective of the design op
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
 
@@ -19,6 +20,7 @@ from hexdesign.rl.ppo import BatchedPPO
 from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
 from hexdesign.sim.simulator import Simulator
 
+log = logging.getLogger(__name__)
 
 # logged every log_every epochs as means over the epochs since the last point: one epoch's 16-step rollout
 # alone aliases with the episodes, which stay in phase across environments once nothing crashes
@@ -148,6 +150,8 @@ class AirframeEvaluator:
                 mine = [r for r, d in enumerate(run_design) if d == j]
                 survivors += [mine[i] for i in halving_survivors([scores[r] for r in mine], keep)]
             timings["ranking"] += time.perf_counter() - t0
+            log.info("halving stage %d of %d, epoch %d: seeds %s scored %s; %d kept per airframe", stage + 1, len(p.epochs),
+                     trainer.epoch, run_seed, [round(x, 2) for x in scores], keep)
             if stage < len(p.epochs) - 1:
                 run_design, run_seed = [run_design[r] for r in survivors], [run_seed[r] for r in survivors]
                 trainer = trainer.select(survivors, self._sim([airframes[j] for j in run_design], cfg.envs_per_seed, p.first_seed + 100 * (stage + 1), training=True))

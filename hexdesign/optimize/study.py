@@ -18,6 +18,7 @@ the slot ledger (hexdesign.optimize.ledger), one SQL statement per decision:
 
 from __future__ import annotations
 
+import logging
 import time
 import warnings
 from dataclasses import dataclass, fields
@@ -38,6 +39,7 @@ from hexdesign.optimize.faults import pause_point
 from hexdesign.optimize.ledger import Lease, Ledger, Owner, Slot
 from hexdesign.optimize.objective import Outcome
 
+log = logging.getLogger(__name__)
 optuna.logging.set_verbosity(optuna.logging.WARNING)
 # GP/QMC samplers and ask-style trials are supported uses; their notices are noise here
 warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
@@ -176,9 +178,9 @@ class StudyRunner:
             self._check_not_legacy()
             report = self._recover()
             if resumed:
-                print(f"resumed study '{self.cfg.study_name}': {report['done']} evaluations on record, "
-                      f"{report['retry']} interrupted evaluations to retry, {report['told']} results recovered, "
-                      f"{report['orphans']} orphan trials closed", flush=True)
+                log.info("resumed study '%s': %d evaluations on record, %d interrupted evaluations to retry, "
+                         "%d results recovered, %d orphan trials closed", self.cfg.study_name, report["done"],
+                         report["retry"], report["told"], report["orphans"])
             while True:
                 jobs = self._claim()
                 if jobs is None:
@@ -188,6 +190,9 @@ class StudyRunner:
                     continue
                 self._evaluate(jobs)
             self._recover()  # close what a worker that died meanwhile left behind
+        best = self.best()
+        log.info("study '%s': every stage finished; %s", self.cfg.study_name,
+                 "no feasible design" if best is None else f"best {best.value:.4g} (trial {best.number})")
 
     def _check_not_legacy(self) -> None:
         if not self.ledger.has_rows() and any("slot" not in t.user_attrs for t in self.trials(states=(TrialState.COMPLETE, TrialState.FAIL))):
@@ -246,6 +251,7 @@ class StudyRunner:
         job = _Job(stage, t, trial_id=o["trial_id"], number=o["number"], xi=np.array(s.design["xi"]), run=o.get("run"))
         if self.tracker and job.run and not self.tracker.is_ended(job.run):
             self.tracker.end_evaluation(job.run, outcome, self._best_with(outcome))
+        log.info("%s: a dead worker's result, recovered", _named(job))
         self._tell(job, outcome)
         self._close_stale(stage.name, t)
         return 1
@@ -343,6 +349,7 @@ class StudyRunner:
             stored = self.ledger.set_trial(s, trial_id, design)
             if stored is not None:
                 return trial_id, design, stored
+            log.info("slot %d of stage %s: the drawn design is another slot's; drawing again", s.slot, stage.name)
             self.storage.set_trial_user_attr(trial_id, "duplicate", True)
             self.storage.set_trial_state_values(trial_id, TrialState.FAIL)
         raise RuntimeError(f"slot {s.slot} of stage {stage.name}: no new design in {tries + 1} draws")
@@ -421,6 +428,7 @@ class StudyRunner:
             return
         pause_point("created")
         for job in jobs:
+            log.info("%s: evaluating xi=[%s]", _named(job), ",".join(f"{v:.3f}" for v in job.xi))
             job.run = self.tracker.start_evaluation(job.number, job.stage.name, job.xi) if self.tracker else None
         pause_point("mlflow_start")
         pause_point("evaluate")
@@ -435,6 +443,7 @@ class StudyRunner:
 
     def _finish(self, job: _Job, o: Outcome) -> None:
         if o.interrupted:  # cut off before it was judged: the same design again, by whichever worker comes
+            log.warning("%s: interrupted before it was judged (%s); the design will be evaluated again", _named(job), o.error)
             if self.tracker and job.run:
                 self.tracker.abandon_evaluation(job.run)
             self._interrupt(job.trial_id)
@@ -445,6 +454,7 @@ class StudyRunner:
                    "trial_id": job.trial_id, "number": job.number, "run": job.run}
         durable["artifacts"] = {k: str(v) for k, v in o.artifacts.items()}
         if not self.ledger.to_telling(job.slot, durable):
+            log.warning("%s: another worker took this slot over; its evaluation is the one recorded", _named(job))
             if self.tracker and job.run:  # another worker took this slot over; its retry is the one recorded
                 self.tracker.abandon_evaluation(job.run)
             self._interrupt(job.trial_id)
@@ -468,5 +478,17 @@ class StudyRunner:
             pass  # told already (a recovering worker and this one raced): the values are the same
         pause_point("told")
         self.ledger.to_done(job.slot)
+        log.info("%s: %s", _named(job), _result(o))
         if self.on_result:
             self.on_result(Evaluated(job.number, job.stage.name, job.xi, o))
+
+
+def _named(job: _Job) -> str:
+    return f"trial {job.number} ({job.stage.name}, slot {job.slot.slot})"
+
+
+def _result(o: Outcome) -> str:
+    """An evaluation's result in words: its score, or why it has none."""
+    if o.value is None:
+        return f"FAIL: {(o.error or 'no value').splitlines()[0]}"
+    return f"scored {o.value:.4g}" + ("" if o.feasible else " (infeasible: cannot hover, not trained)")
