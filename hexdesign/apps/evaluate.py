@@ -3,27 +3,31 @@
 from __future__ import annotations
 
 import itertools
+import logging
 import time
 
 import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
+from tqdm.contrib.logging import logging_redirect_tqdm
 
 import hexdesign.config  # noqa: F401
 from hexdesign.threads import apply_cpu_threads
 from hexdesign.apps.written import print_written
-from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit, write_json
+from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit, write_json
 from hexdesign.design.build import build_airframe
 from hexdesign.evaluation.halving import AirframeEvaluator
 from hexdesign.viz.training import curves_frame, plot_training_curves
+
+log = logging.getLogger(__name__)
 
 
 def device_name(device: str) -> str:
     return torch.cuda.get_device_name(torch.device(device)) if device.startswith("cuda") else "cpu"
 
 
-@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="evaluate")
+@hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="evaluate")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
     cfg = load_config(dcfg)
@@ -37,7 +41,7 @@ def main(dcfg: DictConfig) -> None:
     total = sum(p.epochs)
     t0 = time.perf_counter()
     steps = itertools.count()
-    with tqdm(total=total, desc=f"{cfg.design.name} on {cfg.task.name}", unit="epoch", dynamic_ncols=True) as bar:
+    with tqdm(total=total, desc=f"{cfg.design.name} on {cfg.task.name}", unit="epoch", dynamic_ncols=True) as bar, logging_redirect_tqdm():
 
         def progress(trainer, stats):
             n = next(steps) + 1
@@ -63,7 +67,7 @@ def main(dcfg: DictConfig) -> None:
         ends = list(itertools.accumulate(p.epochs))
         plot_training_curves(result.curves, ends, kept, out / "training_curves.png", f"{cfg.design.name} on {cfg.task.name}")
         curves_frame(result.curves).to_csv(out / "training_curves.csv", index=False)
-    print(f"{cfg.design.name} on {cfg.task.name}: task performance {result.task_performance:.2f} "
+    log.info(f"{cfg.design.name} on {cfg.task.name}: task performance {result.task_performance:.2f} "
           f"(untrained {summary['untrained']['task_performance']:.2f}), crossed {result.gates_crossed_mean:.2f}, "
           f"missed {result.gates_missed_mean:.2f}, crash rate {result.crash_rate:.2f}, {result.wall_time_s:.0f} s")
     print_written(out)

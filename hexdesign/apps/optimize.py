@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import time
 from pathlib import Path
 
@@ -10,11 +11,12 @@ import pandas as pd
 from hydra import compose
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
+from tqdm.contrib.logging import logging_redirect_tqdm
 
 import hexdesign.config  # noqa: F401
 from hexdesign.threads import apply_cpu_threads
 from hexdesign.apps.written import print_written
-from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit, write_json
+from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit, write_json
 from hexdesign.errors import ConfigError
 from hexdesign.validation import validate_tree
 from hexdesign.optimize.fingerprint import check_same_objective, objective_settings
@@ -22,6 +24,8 @@ from hexdesign.optimize.objective import AnalyticObjective
 from hexdesign.optimize.storage import check_storage
 from hexdesign.optimize.study import StudyRunner
 from hexdesign.viz.study import plot_best_so_far
+
+log = logging.getLogger(__name__)
 
 
 class SlowAnalytic(AnalyticObjective):
@@ -125,7 +129,8 @@ def run_study_driver(cfg, objective, dcfg: DictConfig, out: Path) -> dict:
     status, reference = "FAILED", None
     try:
         reference = reference_value(cfg, runner)
-        runner.run()
+        with logging_redirect_tqdm():  # the evaluations' log lines above the bar, not through it
+            runner.run()
         status = "FINISHED"
     except KeyboardInterrupt:
         status = "KILLED"
@@ -151,7 +156,7 @@ def run_study_driver(cfg, objective, dcfg: DictConfig, out: Path) -> dict:
         "reference": {"design": cfg.reference_design, "task_performance": reference},
     }
     write_json(out / "summary.json", summary)
-    print(f"{result_line(best, reference, cfg.reference_design)}; evaluations {summary['n_evaluations']}, "
+    log.info(f"{result_line(best, reference, cfg.reference_design)}; evaluations {summary['n_evaluations']}, "
           f"infeasible {summary['n_infeasible']}")
     print_written(out, [f"study {cfg.optimizer.study_name} in {cfg.optimizer.storage}"]
                   + ([f"MLflow runs in {cfg.tracking.tracking_uri}"] if tracker else []))
@@ -172,7 +177,7 @@ def evaluate_one(cfg, out: Path) -> dict:
     return result
 
 
-@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="optimize")
+@hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="optimize")
 @user_errors_exit
 def main(dcfg: DictConfig):
     cfg = load_config(dcfg)  # refuses a fixed design, a bad role, a device this machine cannot run, ...
