@@ -16,7 +16,7 @@ from tqdm import tqdm
 
 from hexdesign.config import PhysicsSetup
 from hexdesign.threads import apply_cpu_threads
-from hexdesign.apps.written import print_written
+from hexdesign.files import print_written
 from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit, write_json
 from hexdesign.design.build import build_airframe
 from hexdesign.design.encoding import MirroredEncoding

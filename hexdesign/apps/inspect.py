@@ -3,55 +3,23 @@
 from __future__ import annotations
 
 import hydra
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-import hexdesign.config  # noqa: F401  (registers the schemas)
-from hexdesign.apps.written import print_written
-from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit, write_json
-from hexdesign.design.build import build_airframe
-from hexdesign.design.hover_diagnosis import hover_reasons
-from hexdesign.design.feasibility import allocation_rank, axis_envelope, is_hover_feasible, thrust_to_weight
-from hexdesign.viz.airframe import plot_envelopes, render_airframe
-
-
-def inspect_airframe(cfg) -> dict:
-    """Plain-Python core of the app: cfg is an InspectConfig (dataclass) instance."""
-    built = build_airframe(cfg.design, cfg.airframe, repair_seed=cfg.repair_seed)
-    af = built.airframe
-    return {
-        "design": cfg.design.name,
-        "xi": None if cfg.design.xi is None else list(cfg.design.xi),
-        "motors": af.layout.to_json(),
-        "repair": built.repair.to_json(),
-        "arm_lengths_m": built.arm_lengths.tolist(),
-        "mass_kg": af.mass,
-        "com_m": af.com.tolist(),
-        "inertia_kgm2": af.inertia.tolist(),
-        "hover_feasible": is_hover_feasible(af),
-        "hover_infeasible_because": hover_reasons(af),  # empty when it hovers
-        "allocation_rank": allocation_rank(af),
-        "thrust_to_weight": thrust_to_weight(af),
-        "accel_envelope_mps2": axis_envelope(af),
-    }, built
+from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit
+from hexdesign.files import print_written
+from hexdesign.design.inspection import inspect_airframe
 
 
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="inspect")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
-    cfg = load_config(dcfg)
-    summary, built = inspect_airframe(cfg)
-    out = run_dir()
-    write_json(out / "summary.json", summary)
-    render_airframe(built.airframe, cfg.airframe.cage_size_m, cfg.airframe.propeller_radius_m, out / "render.png")
-    plot_envelopes({summary["design"]: built.airframe}, out / "envelope.png", cfg.envelope_directions)
-    env = summary["accel_envelope_mps2"]
-    print(
-        f"{summary['design']}: mass {summary['mass_kg']:.3f} kg, hover feasible {summary['hover_feasible']}, "
-        f"envelope +x {env['+x']:.1f} +y {env['+y']:.1f} +z {env['+z']:.1f} m/s^2, repair changed {summary['repair']['changed']}"
-    )
-    for reason in summary["hover_infeasible_because"]:
+    s = inspect_airframe(load_config(dcfg), run_dir()).summary
+    env = s["accel_envelope_mps2"]
+    print(f"{s['design']}: mass {s['mass_kg']:.3f} kg, hover feasible {s['hover_feasible']}, "
+          f"envelope +x {env['+x']:.1f} +y {env['+y']:.1f} +z {env['+z']:.1f} m/s^2, repair changed {s['repair']['changed']}")
+    for reason in s["hover_infeasible_because"]:
         print(f"  not hover feasible: {reason}")
-    print_written(out)
+    print_written(run_dir())
 
 
 if __name__ == "__main__":

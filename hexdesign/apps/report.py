@@ -11,7 +11,7 @@ import hydra
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
-from hexdesign.apps.written import print_written
+from hexdesign.files import print_written
 from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit
 from hexdesign.errors import ConfigError
 from hexdesign.studies.report import build_report

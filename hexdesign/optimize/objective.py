@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import math
+import time
 import traceback
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -24,6 +25,19 @@ class Outcome:
     # preempted worker): the study retries the design instead of recording a FAIL.
     interrupted: bool = False
 
+    def to_dict(self) -> dict:
+        """The outcome as JSON-ready data: outcome.json, a launcher job's return value, the ledger's durable
+        row. The curves stay out (MLflow holds them); artifacts become path strings."""
+        d = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "curves"}
+        d["artifacts"] = {k: str(v) for k, v in self.artifacts.items()}
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Outcome":
+        """Back from `to_dict` (keys it does not know, such as the ledger's trial id, are left aside)."""
+        known = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in d.items() if k in known})
+
 
 def guarded(fn, xi) -> Outcome:
     """Run one evaluation; an exception or a non-finite value becomes a failed Outcome."""
@@ -41,13 +55,15 @@ class AnalyticObjective:
     """A cheap stand-in for tests of the optimizer logic alone.
 
     value = 10 - 10 * ||xi - optimum||^2 / dim; designs with xi[0] < infeasible_below are
-    'infeasible' (value 0, never 'trained'); xi[0] > nan_above returns NaN (a broken evaluation)."""
+    'infeasible' (value 0, never 'trained'); xi[0] > nan_above returns NaN (a broken evaluation);
+    each evaluation takes delay_s seconds (the fault tests' stand-in for a training)."""
 
     dim: int = 15
     optimum: float = 0.7
     infeasible_below: float = 0.05
     nan_above: float = 2.0  # > 1: never
     raise_above: float = 2.0  # > 1: never
+    delay_s: float = 0.0
     trained: int = 0  # how many feasible designs were 'trained'
 
     def _one(self, xi) -> Outcome:
@@ -62,4 +78,5 @@ class AnalyticObjective:
         return Outcome(float(10.0 - 10.0 * np.sum((x - self.optimum) ** 2) / self.dim), metrics={"distance": float(np.linalg.norm(x - self.optimum))})
 
     def evaluate(self, xs: list, names: list[str] | None = None) -> list[Outcome]:
+        time.sleep(self.delay_s * len(xs))
         return [guarded(self._one, x) for x in xs]

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from datetime import datetime
 
 import cma
@@ -242,7 +242,7 @@ class StudyRunner:
         if t is None:
             return 0
         o = s.outcome
-        outcome = Outcome(o["value"], o["feasible"], o.get("metrics", {}), o.get("params", {}), o.get("artifacts", {}), o.get("error"))
+        outcome = Outcome.from_dict(o)
         job = _Job(stage, t, trial_id=o["trial_id"], number=o["number"], xi=np.array(s.design["xi"]), run=o.get("run"))
         if self.tracker and job.run and not self.tracker.is_ended(job.run):
             self.tracker.end_evaluation(job.run, outcome, self._best_with(outcome))
@@ -441,9 +441,7 @@ class StudyRunner:
             self.ledger.release(job.slot)
             return
         # the curves stay out of the ledger row (MLflow has them; a recovered outcome is logged without them)
-        durable = {**{f.name: getattr(o, f.name) for f in fields(o) if f.name != "curves"},
-                   "trial_id": job.trial_id, "number": job.number, "run": job.run}
-        durable["artifacts"] = {k: str(v) for k, v in o.artifacts.items()}
+        durable = {**o.to_dict(), "trial_id": job.trial_id, "number": job.number, "run": job.run}
         if not self.ledger.to_telling(job.slot, durable):
             if self.tracker and job.run:  # another worker took this slot over; its retry is the one recorded
                 self.tracker.abandon_evaluation(job.run)

@@ -51,3 +51,10 @@ def _usability_problem(device: str) -> str | None:
     except Exception as e:  # noqa: BLE001 - any failure to start on the device is the user's device setting
         return f"'{device}' cannot run here ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})"
     return None
+
+
+def device_name(device: str) -> str:
+    """The GPU's model for a CUDA device ("NVIDIA H100 80GB HBM3"), "cpu" otherwise: what a result was measured on."""
+    import torch
+
+    return torch.cuda.get_device_name(torch.device(device)) if device.startswith("cuda") else "cpu"

@@ -117,8 +117,7 @@ class LauncherObjective:
             if r.status != JobStatus.COMPLETED:
                 outcomes.append(Outcome(None, error=f"job failed: {r._return_value!r}"[:2000]))
                 continue
-            d = r.return_value
-            outcomes.append(Outcome(d["value"], d["feasible"], d.get("metrics", {}), d.get("params", {}), d.get("artifacts", {}), d.get("error")))
+            outcomes.append(Outcome.from_dict(r.return_value))
         return outcomes
 
 
@@ -143,7 +142,8 @@ class HexdesignSweeper(Sweeper):
             sys.exit(2)
 
     def _sweep(self, arguments: List[str]) -> Any:
-        from hexdesign.apps.optimize import run_study_driver
+        from hexdesign.files import print_written
+        from hexdesign.optimize.run import run_study
 
         assert self.config is not None
         job_cfg = self.config.copy()
@@ -158,6 +158,9 @@ class HexdesignSweeper(Sweeper):
             assign_devices(cfg.optimizer.batch_size, list(self.devices), self.jobs_per_device)  # refuse a bad layout before any job
         objective = LauncherObjective(self, list(arguments), cfg.design.dim, self.devices, self.jobs_per_device)
         out = Path(self.config.hydra.sweep.dir)
-        summary = run_study_driver(cfg, objective, job_cfg, out)
+        result = run_study(cfg, out, objective, job_cfg)
+        print(result.line)
+        print_written(out, result.elsewhere)
+        summary = result.summary
         log.info("study %s: %s", cfg.optimizer.study_name, json.dumps({k: summary[k] for k in ("best_task_performance", "n_evaluations")}))
         return summary

@@ -1,8 +1,35 @@
-"""The last lines of every app: each file it wrote, so a user knows where to look."""
+"""Result files: JSON written whole or not at all, and the list of what a run wrote (the last lines of every app)."""
 
 from __future__ import annotations
 
+import json
+import os
+import tempfile
 from pathlib import Path
+
+
+def write_json(path: Path, data) -> Path:
+    """Write via a temporary file and rename, so a reader never sees half a file."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; the file gets the mode open() would give it
+    with os.fdopen(fd, "w") as f:
+        json.dump(data, f, indent=2, default=_jsonable)
+    os.replace(tmp, path)
+    return path
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _jsonable(x):
+    if hasattr(x, "tolist"):
+        return x.tolist()
+    raise TypeError(f"not JSON serializable: {type(x).__name__}")
+
 
 # Hydra's own bookkeeping in every run directory, not the app's output
 HYDRA_FILES = {".hydra"}

@@ -1,0 +1,78 @@
+"""`hexdesign-evaluate`'s core: train and measure one airframe, write its summary, policy and curves."""
+
+from __future__ import annotations
+
+import itertools
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from tqdm import tqdm
+
+from hexdesign.design.build import build_airframe
+from hexdesign.evaluation.halving import AirframeEvaluator, EvaluationResult
+from hexdesign.files import write_json
+from hexdesign.sim.devices import device_name
+
+
+@dataclass
+class AirframeEvaluation:
+    result: EvaluationResult  # the kept policy's measurement
+    summary: dict  # what summary.json holds: the result, the untrained baseline, the setting
+    files: list[Path]
+
+    def line(self) -> str:
+        """The evaluation in one line, as the app prints it."""
+        r, untrained = self.result, self.summary["untrained"]["task_performance"]
+        return (f"{self.summary['design']} on {self.summary['task']}: task performance {r.task_performance:.2f} "
+                f"(untrained {untrained:.2f}), crossed {r.gates_crossed_mean:.2f}, missed {r.gates_missed_mean:.2f}, "
+                f"crash rate {r.crash_rate:.2f}, {r.wall_time_s:.0f} s")
+
+
+def progress_bar(bar: tqdm, horizon: int):
+    """The per-epoch callback that drives a progress bar: runs, reward, gates and throughput every 5 epochs."""
+    t0 = time.perf_counter()
+    steps = itertools.count()
+
+    def progress(trainer, stats):
+        n = next(steps) + 1
+        env_steps = n * trainer.S * trainer.E * horizon
+        bar.update(1)
+        if n % 5 == 0:  # one device-to-host copy for the three numbers
+            reward, crossed, missed = torch.stack([stats[k].mean() for k in ("reward", "crossed", "missed")]).tolist()
+            bar.set_postfix(runs=trainer.S, reward=f"{reward:.2f}", crossed=f"{crossed:.1f}", missed=f"{missed:.1f}",
+                            steps_per_s=f"{env_steps / (time.perf_counter() - t0):.2e}")
+
+    return progress
+
+
+def evaluate_airframe(cfg, out: Path) -> AirframeEvaluation:
+    """cfg: an EvaluateConfig. Writes summary.json, and with a trained policy policy.pt and training_curves.png/csv."""
+    from hexdesign.viz.training import curves_frame, plot_training_curves
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    built = build_airframe(cfg.design, cfg.airframe, repair_seed=cfg.repair_seed)
+    evaluator = AirframeEvaluator(cfg.task, cfg.motor, cfg.sim, cfg.ppo, cfg.evaluation)
+    p = cfg.evaluation
+    untrained = evaluator.measure(built.airframe, None, 1, cfg.baseline_episodes, seed=7)
+    title = f"{cfg.design.name} on {cfg.task.name}"
+    with tqdm(total=sum(p.epochs), desc=title, unit="epoch", dynamic_ncols=True) as bar:  # epochs summed over stages
+        result = evaluator.evaluate(built.airframe, progress_bar(bar, cfg.ppo.horizon))
+    summary = {
+        "design": cfg.design.name, "task": cfg.task.name, "evaluation": p.name, "device": device_name(cfg.sim.device),
+        **result.summary(),
+        "untrained": {"task_performance": float(untrained.task_performance[0]), "gates_crossed_mean": float(untrained.gates_crossed[0]),
+                      "episodes": untrained.episodes},
+        "mass_kg": built.airframe.mass,
+    }
+    files = [write_json(out / "summary.json", summary)]
+    if result.policy is not None:
+        torch.save(result.policy, out / "policy.pt")
+        kept = next(s["seed"] for s in result.seeds if s["kept"])
+        ends = list(itertools.accumulate(p.epochs))
+        plot_training_curves(result.curves, ends, kept, out / "training_curves.png", title)
+        curves_frame(result.curves).to_csv(out / "training_curves.csv", index=False)
+        files += [out / "policy.pt", out / "training_curves.png", out / "training_curves.csv"]
+    return AirframeEvaluation(result, summary, files)

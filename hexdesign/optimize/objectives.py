@@ -1,0 +1,32 @@
+"""What `objective.kind` builds: the study's objective from the optimize config, one registry entry per kind."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from hexdesign.optimize.objective import AnalyticObjective
+from hexdesign.registry import Registry
+
+# kind -> builder(cfg: OptimizeConfig, out: the run directory) -> an objective (`evaluate(xs, names)`)
+OBJECTIVES: Registry = Registry("objective kind")
+
+
+@OBJECTIVES.register("airframe")
+def airframe_objective(cfg, out: Path):
+    """Train and measure each design; its files go to out/evaluations/trial-<number>."""
+    from hexdesign.evaluation.halving import AirframeEvaluator
+    from hexdesign.optimize.airframe_objective import AirframeObjective
+
+    ev = AirframeEvaluator(cfg.task, cfg.motor, cfg.sim, cfg.ppo, cfg.evaluation)
+    return AirframeObjective(cfg.design, cfg.airframe, ev, Path(out) / "evaluations", cfg.repair_seed)
+
+
+@OBJECTIVES.register("analytic")
+def analytic_objective(cfg, out: Path) -> AnalyticObjective:
+    o = cfg.objective
+    return AnalyticObjective(dim=cfg.design.dim, optimum=o.optimum, infeasible_below=o.infeasible_below, nan_above=o.nan_above,
+                             raise_above=o.raise_above, delay_s=o.delay_s)
+
+
+def make_objective(cfg, out: Path):
+    return OBJECTIVES.get(cfg.objective.kind, "objective.kind")(cfg, out)

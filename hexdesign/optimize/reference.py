@@ -1,0 +1,20 @@
+"""The study's reference design (`reference_design=planar`), scored once with the study's own protocol."""
+
+from __future__ import annotations
+
+
+def reference_value(cfg, study) -> float | None:
+    """Task performance of cfg.reference_design, evaluated once per study and kept in its user attributes;
+    None without a reference or on an objective that trains nothing."""
+    if cfg.reference_design is None or cfg.objective.kind != "airframe":
+        return None
+    key = f"reference:{cfg.reference_design}"
+    if key not in study.user_attrs:
+        from hexdesign.design.build import build_airframe
+        from hexdesign.evaluation.halving import AirframeEvaluator
+        from hexdesign.options import load_option
+
+        af = build_airframe(load_option("design", cfg.reference_design), cfg.airframe).airframe
+        res = AirframeEvaluator(cfg.task, cfg.motor, cfg.sim, cfg.ppo, cfg.evaluation).evaluate(af)
+        study.set_user_attr(key, res.task_performance)
+    return study.user_attrs[key]

@@ -1,0 +1,125 @@
+"""`hexdesign-optimize`'s core: run (or resume) a design study and write what it found.
+
+`run_study` drives a StudyRunner with the config's objective (or the one given: the sweeper's launcher
+jobs), tracked in MLflow, and writes summary.json, history.csv and best_so_far.png; `evaluate_design`
+is one design of a study evaluated alone (role=evaluate, a launcher job), written as outcome.json.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from hexdesign.files import write_json
+from hexdesign.optimize.fingerprint import check_same_objective, objective_settings
+from hexdesign.optimize.history import history_frame, result_line, shown
+from hexdesign.optimize.objective import Outcome
+from hexdesign.optimize.objectives import make_objective
+from hexdesign.optimize.reference import reference_value
+from hexdesign.optimize.storage import check_storage
+from hexdesign.optimize.study import StudyRunner
+from hexdesign.validation import validate_tree
+
+
+@dataclass
+class StudyResult:
+    summary: dict  # what summary.json holds: the best feasible design, evaluations per stage, the reference
+    line: str  # the result in one line: best vs reference, evaluations, infeasible
+    files: list[Path]
+    elsewhere: list[str]  # what was written outside the run directory: the study's storage, MLflow
+
+
+def study_context(cfg) -> dict:
+    """What every MLflow run of the study carries, so a filter on the task or protocol finds its trials."""
+    from hydra.core.hydra_config import HydraConfig
+
+    choices = HydraConfig.get().runtime.choices if HydraConfig.initialized() else {}
+    return {"encoding": cfg.design.name, "task": cfg.task.name, "evaluation": cfg.evaluation.name,
+            "ppo": choices.get("ppo", "default"), "objective": cfg.objective.kind}
+
+
+def _prepare_storages(cfg) -> None:
+    """Refuse a damaged or unreachable storage before the study is opened (or anything written); make SQLite folders."""
+    check_storage(cfg.optimizer.storage, "optimizer.storage")
+    if cfg.tracking.enabled:
+        check_storage(cfg.tracking.tracking_uri, "tracking.tracking_uri", database_only=True)
+    for url in (cfg.optimizer.storage, cfg.tracking.tracking_uri if cfg.tracking.enabled else ""):
+        if url.startswith("sqlite:///"):
+            Path(url.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
+
+
+def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) -> StudyResult:
+    """cfg: an OptimizeConfig; objective: what evaluates the designs (default: the one objective.kind builds);
+    dcfg: the composed config it came from (stored in MLflow, fingerprinted; default: cfg's own fields)."""
+    validate_tree(cfg)  # again here: the sweeper builds cfg itself (its jobs check their own devices)
+    dcfg = OmegaConf.structured(cfg) if dcfg is None else dcfg
+    out = Path(out)
+    _prepare_storages(cfg)
+    out.mkdir(parents=True, exist_ok=True)
+    objective = make_objective(cfg, out) if objective is None else objective
+    runner = StudyRunner(objective, cfg.optimizer, cfg.design.dim, heartbeat_s=cfg.heartbeat_s)
+    check_same_objective(runner.study, objective_settings(dcfg), cfg.optimizer.storage)  # before anything is written
+    bar = tqdm(total=sum(s.budget for s in cfg.optimizer.stages), desc=f"study {cfg.optimizer.study_name}", unit="eval",
+               dynamic_ncols=True, initial=len(runner.trials()))
+    runner.on_result = lambda ev: (bar.update(1), bar.set_postfix(stage=ev.stage, best=shown(runner.best())))
+    tracker = None
+    if cfg.tracking.enabled:
+        from hexdesign.tracking.mlflow_tracker import MlflowTracker
+
+        tracker = MlflowTracker(cfg.tracking, cfg.optimizer.study_name, runner.study.user_attrs, runner.study.set_user_attr,
+                                context=study_context(cfg), config_yaml=OmegaConf.to_yaml(dcfg, resolve=True))
+        tracker.log_params({"stages": OmegaConf.to_yaml(dcfg.optimizer.stages)})
+        runner.tracker = tracker
+    status, reference = "FAILED", None
+    files = [out / "history.csv"]
+    try:
+        reference = reference_value(cfg, runner.study)
+        runner.run()
+        status = "FINISHED"
+    except KeyboardInterrupt:
+        status = "KILLED"
+        raise
+    finally:
+        bar.close()
+        hist = history_frame(runner)
+        hist.to_csv(out / "history.csv", index=False)
+        if len(hist):
+            from hexdesign.viz.study import plot_best_so_far
+
+            files.append(plot_best_so_far(hist, out / "best_so_far.png", reference, cfg.reference_design or ""))
+        if tracker:
+            tracker.finish(status, [out / "history.csv", out / "best_so_far.png"])
+    best = runner.best()  # the best feasible design
+    summary = {
+        "study": cfg.optimizer.study_name, "storage": cfg.optimizer.storage,
+        "mlflow_parent_run_id": tracker.parent if tracker else None,
+        "best_xi": runner.xi_of(best).tolist() if best else None,
+        # the best feasible design (an infeasible one scores 0 untrained and is never the result); None when none
+        "best_task_performance": best.value if best else None, "best_trial": best.number if best else None,
+        "n_evaluations": {s.name: len(runner.counted(s.name)) for s in cfg.optimizer.stages},
+        "n_infeasible": int((~hist["feasible"].astype(bool)).sum()) if len(hist) else 0,
+        "n_failed": sum(len([t for t in runner.counted(s.name) if t.value is None]) for s in cfg.optimizer.stages),
+        "reference": {"design": cfg.reference_design, "task_performance": reference},
+    }
+    files.insert(0, write_json(out / "summary.json", summary))
+    line = (f"{result_line(best, reference, cfg.reference_design)}; evaluations {summary['n_evaluations']}, "
+            f"infeasible {summary['n_infeasible']}")
+    elsewhere = [f"study {cfg.optimizer.study_name} in {cfg.optimizer.storage}"] + ([f"MLflow runs in {cfg.tracking.tracking_uri}"] if tracker else [])
+    return StudyResult(summary, line, files, elsewhere)
+
+
+def evaluate_design(cfg, out: Path) -> Outcome:
+    """role=evaluate: design.xi alone, as a launcher job of the sweeper; its outcome also goes to out/outcome.json."""
+    from hexdesign.sim.devices import device_name
+
+    out = Path(out)
+    o = make_objective(cfg, out).evaluate([cfg.design.validate_xi(cfg.design.xi)])[0]
+    device = cfg.sim.device
+    if device.startswith("cuda"):
+        device = f"{device} ({device_name(device)})"
+    o.params = {**o.params, "device": device}
+    write_json(out / "outcome.json", o.to_dict())
+    return o
