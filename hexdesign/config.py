@@ -23,6 +23,7 @@ from hexdesign.design.baselines import BaselineDesign
 from hexdesign.design.encoding import MirroredEncoding
 from hexdesign.evaluation.config import EvaluationConfig
 from hexdesign.optimize.config import OptimizerConfig, StageConfig
+from hexdesign.optimize.objectives import OBJECTIVES
 from hexdesign.tracking.config import TrackingConfig
 from hexdesign.rl.config import PPOConfig
 from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
@@ -57,7 +58,7 @@ class PhysicsSetup:
 class BenchConfig(PhysicsSetup):
     """`hexdesign-bench`: throughput tables with a reference measured in the same run."""
 
-    target: str = "sim"  # sim | repair | train | policy | samplers | batch | chaos
+    target: str = "sim"  # a name in hexdesign.bench.run.BENCH_TARGETS: sim | repair | train | policy | samplers | batch | chaos
     device: str = "cpu"
     sizes: List[int] = field(default_factory=lambda: [4096, 65536, 1048576])
     steps: int = 200
@@ -79,7 +80,9 @@ class BenchConfig(PhysicsSetup):
     evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
 
     def validate(self, prefix: str = "") -> None:
-        one_of(join(prefix, "target"), self.target, BENCH_TARGETS)
+        from hexdesign.bench.run import BENCH_TARGETS
+
+        BENCH_TARGETS.check(join(prefix, "target"), self.target)
         check_device(join(prefix, "device"), self.device, usable=False)
         for name in ("sizes", "train_runs"):
             for i, n in enumerate(getattr(self, name)):
@@ -90,9 +93,6 @@ class BenchConfig(PhysicsSetup):
         at_least(join(prefix, "seed"), self.seed, 0)
         if not self.designs:
             raise ConfigError(join(prefix, "designs"), "needs at least one design")
-
-
-BENCH_TARGETS = ("sim", "repair", "train", "policy", "samplers", "batch")
 
 
 @dataclass
@@ -127,7 +127,7 @@ class EvaluateConfig(TrainingSetup):
 class ObjectiveConfig:
     """What the study maximises: `airframe` (train and measure) or `analytic` (tests of the optimizer)."""
 
-    kind: str = "airframe"
+    kind: str = "airframe"  # a name in hexdesign.optimize.objectives.OBJECTIVES
     optimum: float = 0.7  # analytic: location of the maximum (every coordinate)
     infeasible_below: float = 0.05  # analytic: xi[0] below this is 'infeasible'
     nan_above: float = 2.0  # analytic: xi[0] above this returns NaN (a broken evaluation)
@@ -135,7 +135,7 @@ class ObjectiveConfig:
     delay_s: float = 0.0  # analytic: seconds per evaluation (fault tests)
 
     def validate(self, prefix: str = "objective") -> None:
-        one_of(f"{prefix}.kind", self.kind, ("airframe", "analytic"))
+        OBJECTIVES.check(f"{prefix}.kind", self.kind)
         non_negative(f"{prefix}.delay_s", self.delay_s)
 
 
@@ -164,6 +164,11 @@ def register(group: str | None, name: str, node) -> None:
 
 
 def register_schemas() -> None:
+    """Every schema, in one place: the groups' (schema/<group>/<name>, extended by the option files) and the apps'."""
+    from hexdesign.sim2real.config import ExportConfig, FitMotorConfig
+    from hexdesign.studies.compare_config import CompareConfig
+    from hexdesign.studies.report_run import ReportConfig
+
     register("schema/design", "encoding", MirroredEncoding)
     register("schema/design", "baseline", BaselineDesign)
     register("schema/airframe", "airframe", AirframeConstants)
@@ -180,6 +185,10 @@ def register_schemas() -> None:
     register(None, "inspect_schema", InspectConfig)
     register(None, "evaluate_schema", EvaluateConfig)
     register(None, "bench_schema", BenchConfig)
+    register(None, "compare_schema", CompareConfig)
+    register(None, "export_schema", ExportConfig)
+    register(None, "fit_motor_schema", FitMotorConfig)
+    register(None, "report_schema", ReportConfig)
 
 
 register_schemas()

@@ -9,5 +9,9 @@ class ConfigError(ValueError):
         super().__init__(f"{field}: {message}")
 
 
-class NonFiniteError(RuntimeError):
+class RunFailedError(RuntimeError):
+    """A valid run that failed on its own terms (the apps: one line, exit code 1, no result files)."""
+
+
+class NonFiniteError(RunFailedError):
     """An evaluation whose states, losses or weights went NaN or infinite: a failure, never a score."""

@@ -10,7 +10,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from hexdesign.apps.common import write_json
+from hexdesign.files import write_json
 from hexdesign.optimize.history import history_frame, result_line
 from hexdesign.optimize.study import StudyRunner
 from hexdesign.files import written_files

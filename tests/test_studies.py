@@ -198,7 +198,7 @@ def test_the_quadrotor_comparison_matches_the_planar_quadrotor_to_the_optimized_
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
-    from hexdesign.apps.compare import build_designs
+    from hexdesign.studies.compare_designs import build_designs
     from tests.conftest import CONF
 
     with initialize_config_dir(config_dir=CONF, version_base="1.3"):

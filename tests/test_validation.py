@@ -14,7 +14,7 @@ import torch
 from hydra import compose, initialize_config_dir
 
 import hexdesign.apps.compare  # noqa: F401  (registers compare_schema)
-from hexdesign.apps.common import load_config
+from hexdesign.checked_config import checked_config as load_config
 from hexdesign.design.build import build_airframe
 from hexdesign.errors import ConfigError, NonFiniteError
 from hexdesign.evaluation.config import EvaluationConfig

@@ -17,7 +17,7 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
 import hexdesign.apps.help  # noqa: F401  (the resolver the apps' --help pages use)
-from hexdesign.errors import ConfigError, NonFiniteError
+from hexdesign.errors import ConfigError, RunFailedError
 
 from hexdesign.files import write_json  # noqa: F401  (the apps' import of it)
 from hexdesign.options import CONF_DIR  # noqa: F401  (the apps' config_path)
@@ -80,7 +80,7 @@ def user_errors_exit(fn):
             print(f"error: {e}", file=sys.stderr)
             remove_hydra_files(_current_run_dir())
             sys.exit(2)
-        except NonFiniteError as e:  # the run was valid but failed: its log stays, no result is written
+        except RunFailedError as e:  # the run was valid but failed (non-finite, an export beyond its tolerance): its log stays, no result is written
             print(f"error: {e}", file=sys.stderr)
             sys.exit(1)
 

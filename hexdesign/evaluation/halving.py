@@ -13,7 +13,7 @@ from hexdesign.design.airframe import Airframe
 from hexdesign.design.feasibility import is_hover_feasible
 from hexdesign.errors import NonFiniteError
 from hexdesign.evaluation.config import EvaluationConfig
-from hexdesign.evaluation.performance import EpisodeStats, deterministic_policy, run_episodes
+from hexdesign.evaluation.performance import EpisodeStats, deterministic_policy, record_trajectory, run_episodes
 from hexdesign.rl.config import PPOConfig
 from hexdesign.rl.ppo import BatchedPPO
 from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
@@ -89,6 +89,10 @@ class AirframeEvaluator:
 
     def measure(self, af: Airframe, model, runs: int, episodes: int, seed: int) -> EpisodeStats:
         return self.measure_runs([af] * runs, model, episodes, seed)
+
+    def trajectory(self, af: Airframe, model, seed: int) -> dict:
+        """One episode of `af` (nominal) flown by the deterministic policy of a one-run model, recorded for plots."""
+        return record_trajectory(self._sim([af], 1, seed=seed, training=False), deterministic_policy(model, self.ppo.obs_clip))
 
     def evaluate(self, af: Airframe, progress=None) -> EvaluationResult:
         return self.evaluate_many([af], progress)[0]

@@ -1,0 +1,53 @@
+"""`hexdesign-compare`'s settings (conf/compare/): what is compared, how often, on which tasks."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import List, Optional
+
+from hexdesign.config import PhysicsSetup
+from hexdesign.errors import ConfigError
+from hexdesign.evaluation.config import EvaluationConfig
+from hexdesign.optimize.storage import check_storage_url
+from hexdesign.studies.compare import SensitivityConfig
+from hexdesign.tracking.config import TrackingConfig
+from hexdesign.validation import at_least
+
+
+@dataclass
+class OptimizedDesign:
+    """The design to compare: a point of an encoding, or the best trial of a stored study."""
+
+    encoding: str = "hex15"
+    xi: Optional[List[float]] = None
+    study: Optional[str] = None
+    storage: Optional[str] = None
+    name: str = "optimized"
+
+
+@dataclass
+class CompareConfig(PhysicsSetup):
+    name: str = "compare"
+    optimized: OptimizedDesign = field(default_factory=OptimizedDesign)
+    baselines: List[str] = field(default_factory=lambda: ["planar", "franchi", "shen", "rajappa"])
+    match_arm_length: bool = True  # baselines at the optimized design's mean arm length (the paper's matching)
+    tasks: List[str] = field(default_factory=lambda: ["task_b"])
+    variants: List[str] = field(default_factory=lambda: ["default"])  # ppo configs, e.g. [default, smooth]; <ppo>+dr trains with sim.randomization
+    ppo_overrides: List[str] = field(default_factory=list)  # applied to every variant, e.g. [envs_per_seed=512]
+    repeats: int = 8
+    cross_task: bool = True
+    measure_episodes: int = 4096  # episodes per policy for cross-task and sensitivity evaluations
+    sensitivity: SensitivityConfig = field(default_factory=SensitivityConfig)
+    evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+
+    def validate(self, prefix: str = "compare") -> None:
+        for name in ("repeats", "measure_episodes"):
+            at_least(f"{prefix}.{name}", getattr(self, name), 1)
+        for name in ("tasks", "variants"):
+            if not getattr(self, name):
+                raise ConfigError(f"{prefix}.{name}", "needs at least one entry")
+        if self.optimized.xi is None and (self.optimized.study is None or self.optimized.storage is None):
+            raise ConfigError(f"{prefix}.optimized", "give xi, or study and storage of an optimization study")
+        if self.optimized.storage is not None:
+            check_storage_url(self.optimized.storage, f"{prefix}.optimized.storage")

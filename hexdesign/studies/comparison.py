@@ -1,0 +1,106 @@
+"""`hexdesign-compare`'s core: train every design on every task and variant, measure them across tasks and
+task variations, write the tables, figures and designs, and log the comparison to MLflow."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import pandas as pd
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from hexdesign.errors import ConfigError
+from hexdesign.evaluation.halving import AirframeEvaluator
+from hexdesign.files import write_json
+from hexdesign.options import load_option
+from hexdesign.rl.config import PPOConfig
+from hexdesign.rl.networks import ActorCritic
+from hexdesign.sim.config import RandomizationConfig
+from hexdesign.studies.compare import (AIRFRAME_FIELDS, PCT_NOTE, RANDOMIZED_SUFFIX, compare_table, for_display, smoothing_table,
+                                       summary_table, train_all)
+from hexdesign.studies.compare_config import CompareConfig
+from hexdesign.studies.compare_designs import build_designs, optimized_xi
+from hexdesign.studies.poses import pose_table
+
+
+@dataclass
+class Comparison:
+    summary: pd.DataFrame  # one row per design, task, variant (and task variation): the comparison's table
+    results: pd.DataFrame  # one row per trained policy and measurement
+    mlflow_run_id: str | None
+
+
+def check_choices(cfg: CompareConfig) -> None:
+    """Refuse, before any training, variants asking for randomization that is off and unknown sensitivity fields."""
+    if any(n.endswith(RANDOMIZED_SUFFIX) for n in cfg.variants) and not cfg.sim.randomization.enabled:
+        raise ConfigError("compare.variants", f"{cfg.variants} asks for training with domain randomization ({RANDOMIZED_SUFFIX}) but sim.randomization is off")
+    bad = [f for f in cfg.sensitivity.airframe_fields if f not in AIRFRAME_FIELDS]
+    if bad:
+        raise ConfigError("compare.sensitivity.airframe_fields", f"{bad} are not among {list(AIRFRAME_FIELDS)}")
+
+
+def write_figures(cfg: CompareConfig, out: Path, airframes: dict, summary: pd.DataFrame, trained, tasks: dict, make_evaluator) -> None:
+    """figures/: renders, envelopes, bars, sensitivity, and the first task's trajectories of each design's first policy."""
+    from hexdesign.viz.airframe import plot_envelopes, render_airframe
+    from hexdesign.viz.compare import plot_bars, plot_sensitivity, plot_trajectories
+
+    figs = out / "figures"
+    figs.mkdir(exist_ok=True)
+    for n, af in airframes.items():
+        render_airframe(af, cfg.airframe.cage_size_m, cfg.airframe.propeller_radius_m, figs / f"render_{n}.png")
+    plot_envelopes(airframes, figs / "envelopes.png", 48)
+    plot_bars(summary, figs / "bars")
+    if cfg.sensitivity.enabled and (summary["field"] != "").any():
+        plot_sensitivity(summary, figs / "sensitivity")
+    first_task = cfg.tasks[0]
+    trajectories = {}
+    for t in trained:
+        if t.repeat == 0 and t.variant == cfg.variants[0] and t.train_task == first_task and t.policy is not None:
+            model = ActorCritic.from_states([t.policy]).to(cfg.sim.device)
+            trajectories[t.design] = make_evaluator(tasks[first_task], None).trajectory(t.airframe, model, seed=3)
+    if trajectories:
+        plot_trajectories(trajectories, tasks[first_task].gate_size_m, figs / "trajectories")
+
+
+def run_comparison(cfg: CompareConfig, out: Path, dcfg: DictConfig | None = None) -> Comparison:
+    """cfg: a CompareConfig; dcfg: the composed config, kept as compare_config.yaml (default: cfg's fields)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    built, target_arm = build_designs(cfg)
+    airframes = {n: b.airframe for n, b in built.items()}
+    tasks = {n: load_option("task", n) for n in cfg.tasks}
+    variants = {n: load_option("ppo", n.removesuffix(RANDOMIZED_SUFFIX), cfg.ppo_overrides) for n in cfg.variants}
+    check_choices(cfg)
+    nominal = replace(cfg.sim, randomization=RandomizationConfig())  # variants without +dr train the nominal airframe
+    make_evaluator = lambda task, ppo, variant="": AirframeEvaluator(task, cfg.motor, cfg.sim if variant.endswith(RANDOMIZED_SUFFIX) else nominal,
+                                                                     ppo or PPOConfig(), cfg.evaluation)
+    total = len(variants) * len(tasks) * sum(cfg.evaluation.epochs)
+    with tqdm(total=total, desc=f"compare {cfg.name}", unit="epoch", dynamic_ncols=True) as bar:
+        trained = train_all(airframes, tasks, variants, make_evaluator, cfg.repeats, progress=lambda tr, st: bar.update(1))
+    results = compare_table(trained, tasks, make_evaluator, cfg.measure_episodes, cfg.cross_task, cfg.sensitivity)
+    summary = summary_table(results)
+    results.to_csv(out / "results.csv", index=False)
+    summary.to_csv(out / "summary.csv", index=False)
+    xi, source = optimized_xi(cfg.optimized)
+    md = ["# Comparison " + cfg.name, "", f"Design '{cfg.optimized.name}': {source}.", "", PCT_NOTE, "",
+          for_display(summary).to_markdown(index=False, floatfmt=".2f"), ""]
+    smooth = smoothing_table(summary, cfg.variants[0], "smooth") if "smooth" in cfg.variants and len(cfg.variants) > 1 else None
+    if smooth is not None and len(smooth):
+        smooth.to_csv(out / "smoothing.csv", index=False)
+        md += ["## Action smoothing", "", for_display(smooth).to_markdown(index=False, floatfmt=".2f"), ""]
+    (out / "summary.md").write_text("\n".join(md))
+    write_figures(cfg, out, airframes, summary, trained, tasks, make_evaluator)
+    poses = {n: pose_table(b.airframe.layout).to_dict(orient="records") for n, b in built.items()}
+    write_json(out / "designs.json", {"optimized_xi": xi, "optimized_name": cfg.optimized.name, "optimized_source": source,
+                                      "matched_arm_length_m": target_arm,
+                                      "mass_kg": {n: a.mass for n, a in airframes.items()}, "poses": poses})
+    (out / "compare_config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.structured(cfg) if dcfg is None else dcfg))
+    run_id = None
+    if cfg.tracking.enabled:
+        from hexdesign.tracking.comparison import log_comparison
+
+        run_id = log_comparison(cfg.tracking, cfg.name, out, trained)
+    write_json(out / "summary.json", {"name": cfg.name, "designs": list(airframes), "tasks": cfg.tasks, "variants": cfg.variants,
+                                      "repeats": cfg.repeats, "mlflow_run_id": run_id, "table": summary.to_dict(orient="records")})
+    return Comparison(summary, results, run_id)
