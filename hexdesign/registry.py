@@ -25,7 +25,7 @@ class Registry(Generic[T]):
         """`registry.register("name", entry)`, or `@registry.register("name")` on a class or function."""
         if entry is None:
             return lambda e: self.register(name, e)
-        if name in self._entries and self._entries[name] is not entry:
+        if name in self._entries and _definition(self._entries[name]) != _definition(entry):
             raise ValueError(f"{self.what} '{name}' is registered already ({self._entries[name]!r})")
         self._entries[name] = entry
         return entry
@@ -43,3 +43,10 @@ class Registry(Generic[T]):
 
     def __contains__(self, name: str) -> bool:
         return name in self._entries
+
+
+def _definition(entry) -> str:
+    """Where an entry (a class, a function, or an instance of a class) is defined. Hydra's plugin scan runs a
+    plugin's modules once more, so the same definition may be registered twice: that is no conflict."""
+    named = entry if hasattr(entry, "__qualname__") else type(entry)
+    return f"{named.__module__}.{named.__qualname__}"

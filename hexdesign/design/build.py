@@ -10,12 +10,12 @@ from scipy.optimize import brentq
 
 from hexdesign.design.airframe import Airframe, AirframeConstants
 from hexdesign.design.baselines import BaselineDesign
-from hexdesign.design.encoding import MirroredEncoding
+from hexdesign.design.encoding import DesignEncoding
 from hexdesign.design.mass import arm_lengths, mass_properties
 from hexdesign.design.repair import RepairResult, repair
 from hexdesign.errors import ConfigError
 
-DesignSpec = Union[MirroredEncoding, BaselineDesign]
+DesignSpec = Union[DesignEncoding, BaselineDesign]
 
 
 @dataclass(frozen=True)
@@ -57,7 +57,7 @@ def radius_for_mean_arm_length(design: BaselineDesign, target_m: float, cage_siz
 def check_design(design: DesignSpec, constants: AirframeConstants, needs_xi: bool = True) -> None:
     """Refuse, before any work, a design that cannot be built: an encoding without its design vector, a
     baseline whose requested arm length cannot be reached. Cheap: no repair, no mass properties."""
-    if isinstance(design, MirroredEncoding):
+    if isinstance(design, DesignEncoding):
         if needs_xi or design.xi is not None:
             design.validate_xi(design.xi)
     elif design.arm_length_m is not None:

@@ -1,11 +1,12 @@
-"""The mirrored design encoding: xi in [0,1]^(5m) -> 2m motor poses symmetric to the xz-plane.
-
-One implementation serves the 15-D hexarotor (m = 3) and the 10-D quadrotor (m = 2): the number
-of mirrored pairs is the length of `pairs`.
+"""Design encodings: a design vector xi in [0,1]^dim -> motor poses. `DesignEncoding` is what the study,
+the checks and the objective rely on; the mirrored encoding (xi in [0,1]^(5m) -> 2m motor poses symmetric
+to the xz-plane) is the paper's, serving the 15-D hexarotor (m = 3) and the 10-D quadrotor (m = 2): the
+number of mirrored pairs is the length of `pairs`. A plugin's encoding subclasses DesignEncoding.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import List, Optional
 
@@ -45,8 +46,39 @@ class MotorBounds:
         return np.array(lo), np.array(hi)
 
 
+class DesignEncoding:
+    """A design space. Subclasses are dataclasses with `name` and `xi` fields (xi None until a design is
+    chosen) that give `dim` and decode xi in `layout`."""
+
+    name: str
+    xi: Optional[List[float]]
+
+    @property
+    def dim(self) -> int:
+        raise NotImplementedError
+
+    def layout(self, xi=None) -> MotorLayout:
+        """The motor poses of xi (default: self.xi)."""
+        raise NotImplementedError
+
+    def validate_xi(self, xi) -> np.ndarray:
+        if xi is None:
+            raise ConfigError("design.xi", f"the encoding '{self.name}' needs a design vector of {self.dim} values in [0,1]")
+        x = np.asarray(xi, dtype=float)
+        if x.shape != (self.dim,):
+            raise ConfigError("design.xi", f"expected {self.dim} values for '{self.name}', got {x.size}")
+        bad = np.flatnonzero(~np.isfinite(x) | (x < 0.0) | (x > 1.0))
+        if bad.size:
+            raise ConfigError("design.xi", f"xi[{bad[0]}] = {x[bad[0]]} is outside [0, 1]")
+        return x
+
+    def with_xi(self, xi) -> "DesignEncoding":
+        """The same encoding at design vector xi."""
+        return dataclasses.replace(self, xi=list(map(float, xi)))
+
+
 @dataclass
-class MirroredEncoding:
+class MirroredEncoding(DesignEncoding):
     """A design space: motors 1..m are encoded, motor 2m+1-k mirrors motor k."""
 
     name: str = "hex15"
@@ -68,17 +100,6 @@ class MirroredEncoding:
     def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = zip(*(b.lows_highs() for b in self.pairs))
         return np.concatenate(lo), np.concatenate(hi)
-
-    def validate_xi(self, xi) -> np.ndarray:
-        if xi is None:
-            raise ConfigError("design.xi", f"the encoding '{self.name}' needs a design vector of {self.dim} values in [0,1]")
-        x = np.asarray(xi, dtype=float)
-        if x.shape != (self.dim,):
-            raise ConfigError("design.xi", f"expected {self.dim} values for '{self.name}', got {x.size}")
-        bad = np.flatnonzero(~np.isfinite(x) | (x < 0.0) | (x > 1.0))
-        if bad.size:
-            raise ConfigError("design.xi", f"xi[{bad[0]}] = {x[bad[0]]} is outside [0, 1]")
-        return x
 
     def decode_angles(self, xi) -> list[MotorAngles]:
         x = self.validate_xi(xi)

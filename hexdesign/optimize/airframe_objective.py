@@ -12,7 +12,7 @@ import torch
 
 from hexdesign.design.airframe import AirframeConstants
 from hexdesign.design.build import build_airframe
-from hexdesign.design.encoding import MirroredEncoding
+from hexdesign.design.encoding import DesignEncoding
 from hexdesign.design.feasibility import axis_envelope
 from hexdesign.evaluation.halving import AirframeEvaluator
 from hexdesign.optimize.objective import Outcome, guarded
@@ -20,7 +20,7 @@ from hexdesign.optimize.objective import Outcome, guarded
 
 @dataclass
 class AirframeObjective:
-    encoding: MirroredEncoding
+    encoding: DesignEncoding
     constants: AirframeConstants
     evaluator: AirframeEvaluator
     artifacts_dir: Path
@@ -32,7 +32,7 @@ class AirframeObjective:
         return self.encoding.dim
 
     def _build(self, xi):
-        return build_airframe(MirroredEncoding(self.encoding.name, self.encoding.pairs, list(map(float, xi))), self.constants, self.repair_seed)
+        return build_airframe(self.encoding.with_xi(xi), self.constants, self.repair_seed)
 
     def _record(self, xi, built, res, name: str | None = None) -> Outcome:
         from hexdesign.viz.airframe import plot_envelopes, render_airframe

@@ -6,10 +6,10 @@ from dataclasses import dataclass, field
 from typing import List
 
 from hexdesign.errors import ConfigError
+from hexdesign.optimize.stages import STAGE_KINDS
 from hexdesign.optimize.storage import check_storage_url
 from hexdesign.validation import at_least, in_range
 
-KINDS = ("sobol", "random", "tpe", "gp", "cmaes")
 
 
 @dataclass
@@ -17,7 +17,7 @@ class StageConfig:
     """One optimizer stage. `kind` picks the algorithm; the stage's trials carry `name`."""
 
     name: str = "bo"
-    kind: str = "gp"  # sobol | random | tpe | gp (optuna) | cmaes (the cma package)
+    kind: str = "gp"  # a name in hexdesign.optimize.stages.STAGE_KINDS: sobol | random | tpe | gp (optuna) | cmaes (the cma package)
     budget: int = 750  # evaluations in this stage at most
     patience: int = 0  # stop after this many evaluations without a new best (0: never)
     n_startup: int = 0  # gp/tpe: the first n points of the stage come from a scrambled Sobol sequence
@@ -26,8 +26,7 @@ class StageConfig:
     seed: int = 0
 
     def validate(self, prefix: str = "optimizer.stages[0]") -> None:
-        if self.kind not in KINDS:
-            raise ConfigError(f"{prefix}.kind", f"must be one of {list(KINDS)}, got '{self.kind}'")
+        STAGE_KINDS.check(f"{prefix}.kind", self.kind)
         for name in ("budget", "patience", "n_startup", "popsize", "seed"):
             at_least(f"{prefix}.{name}", getattr(self, name), 0)
         if self.kind == "cmaes":

@@ -37,6 +37,7 @@ from hexdesign.optimize.config import OptimizerConfig, StageConfig
 from hexdesign.optimize.faults import pause_point
 from hexdesign.optimize.ledger import Lease, Ledger, Owner, Slot
 from hexdesign.optimize.objective import Outcome
+from hexdesign.optimize.stages import STAGE_KINDS, sobol_sampler
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
 # GP/QMC samplers and ask-style trials are supported uses; their notices are noise here
@@ -74,14 +75,10 @@ def slot_seed(stage_seed: int, stage_index: int, slot: int = -1) -> int:
 
 
 def optuna_sampler(stage: StageConfig, n_done: int, seed: int | None = None) -> optuna.samplers.BaseSampler:
+    """The sampler of the stage's kind (hexdesign.optimize.stages) for its slot n_done."""
     seed = stage.seed + n_done if seed is None else seed
-    if stage.kind == "sobol" or (stage.kind in ("gp", "tpe") and n_done < stage.n_startup):
-        return optuna.samplers.QMCSampler(qmc_type="sobol", scramble=True, seed=stage.seed)
-    if stage.kind == "random":
-        return optuna.samplers.RandomSampler(seed=seed)
-    if stage.kind == "tpe":
-        return optuna.samplers.TPESampler(seed=seed, n_startup_trials=0)
-    return optuna.samplers.GPSampler(seed=seed, n_startup_trials=0)
+    kind = STAGE_KINDS.get(stage.kind)
+    return sobol_sampler(stage) if kind.sobol_slot(stage, n_done) else kind.sampler(stage, seed)
 
 
 def sobol_point(dim: int, seed: int, k: int) -> list[float]:
@@ -311,7 +308,7 @@ class StudyRunner:
             design = s.design
             if design is None and stage.kind == "cmaes":
                 design = self._cma_design(stage, s.slot)
-            elif design is None and (stage.kind == "sobol" or (stage.kind in ("gp", "tpe") and s.slot < stage.n_startup)):
+            elif design is None and STAGE_KINDS.get(stage.kind).sobol_slot(stage, s.slot):
                 design = {"xi": sobol_point(self.dim, stage.seed + i, s.slot), "sampler": "QMCSampler"}
             if design is not None:
                 pause_point("ask")

@@ -1,0 +1,43 @@
+"""An extension outside the package (tests/fixtures/extension, as README "Extending" walks through): a new
+design encoding, task and optimizer stage, each a class and a YAML file, used by a study without any
+change to hexdesign/."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import optuna
+import pytest
+
+EXTENSION = Path(__file__).parent / "fixtures" / "extension"
+TINY = ["evaluation=smoke", "evaluation.seeds=1", "evaluation.epochs=[2]", "evaluation.keep=[1]", "evaluation.ranking_episodes=8",
+        "evaluation.final_episodes=16", "ppo.envs_per_seed=32", "ppo.minibatch_size=128", "ppo.hidden=[16,16]"]
+
+
+@pytest.mark.timeout(660)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
+def test_a_plugin_adds_an_encoding_a_task_and_a_stage_that_a_study_uses(tmp_path):
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(EXTENSION), os.environ.get("PYTHONPATH", "")])}
+    storage = f"sqlite:///{tmp_path}/study.db"
+    r = subprocess.run([sys.executable, "-m", "hexdesign.apps.optimize", "design=spoke6", "task=slalom", "optimizer=halton",
+                        "tracking=none", "reference_design=null", f"optimizer.storage={storage}", "optimizer.study_name=ext",
+                        f"hydra.run.dir={tmp_path}/run", *TINY], capture_output=True, text=True, env=env, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    s = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert s["n_evaluations"] == {"halton": 2, "bo": 1} and len(s["best_xi"]) == 6 and s["n_failed"] == 0
+    trials = optuna.load_study(study_name="ext", storage=storage).get_trials()
+    halton = [t for t in trials if t.user_attrs["stage"] == "halton"]
+    assert [t.user_attrs["sampler"] for t in halton] == ["QMCSampler"] * 2 and all(t.state.name == "COMPLETE" for t in halton)
+    evaluated = json.loads(next((tmp_path / "run" / "evaluations").glob("trial-*/summary.json")).read_text())
+    assert len(evaluated["motors"]) == 6 and len(evaluated["xi"]) == 6
+    config = (tmp_path / "run" / ".hydra" / "config.yaml").read_text()
+    assert "swing_m: 0.4" in config and "kind: halton" in config
+
+
+@pytest.mark.timeout(300)
+def test_without_the_plugin_its_names_are_refused_with_the_choices(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "hexdesign.apps.optimize", "experiment=analytic",
+                        "optimizer.stages=[{name: h, kind: halton, budget: 2}]", f"hydra.run.dir={tmp_path}/run"],
+                       capture_output=True, text=True, timeout=240)
+    assert r.returncode == 2 and "optimizer.stages[0].kind: must be one of ['sobol', 'random', 'tpe', 'gp', 'cmaes'], got 'halton'" in r.stderr
