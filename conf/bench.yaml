@@ -9,23 +9,6 @@ defaults:
   - evaluation: quick
   - _self_
 
-target: sim
-device: cpu
-sizes: [4096, 65536, 1048576]
-steps: 200                 # timed steps per size (after warm-up)
-eager_max_n: 1048576       # skip the torch-eager side above this size
-designs: [planar, franchi, shen, rajappa]  # environments are split evenly over these airframes
-repair_designs: 50         # target=repair: random hex15 designs
-train_runs: [1, 8, 32]     # target=train: runs (seeds) trained together, ppo.envs_per_seed each
-train_epochs: 10
-batch_q: 8                 # target=batch: q designs together vs one after another (evaluation=quick, shortened below)
-chaos_storage: sqlite      # target=chaos: sqlite | postgresql (a throwaway server on 127.0.0.1) | a database URL
-chaos_workers: 4
-chaos_evaluations: 200     # sobol 40 %, gp 20 %, cmaes 40 %
-chaos_kills: 20            # kill -9 of a worker: half at random instants, half parked inside a named phase
-chaos_delay_s: 0.3
-chaos_heartbeat_s: 1
-seed: 0
 evaluation:                # target=batch: the throughput ratio needs no full training (quick's 1,200
   epochs: [100]            # epochs make the sequential side alone ~30 minutes on a GPU)
   keep: [1]

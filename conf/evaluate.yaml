@@ -10,9 +10,6 @@ defaults:
   - evaluation: paper
   - _self_
 
-repair_seed: 0
-baseline_episodes: 1024   # untrained (zero-action) reference measured in the same run
-
 hydra:
   callbacks:
     refuse_bad_input:  # checks the config before Hydra creates the run folder (hexdesign/apps/common.py)

@@ -4,8 +4,6 @@ defaults:
   - airframe: default
   - _self_
 
-plot_series: 4
-
 hydra:
   callbacks:
     refuse_bad_input:  # checks the config before Hydra creates the run folder (hexdesign/apps/common.py)

@@ -14,10 +14,6 @@ defaults:
   - tracking: mlflow
   - experiment: null   # presets in conf/experiment/ (smoke, paper_task_a, paper_task_b, analytic)
 
-reference_design: planar
-repair_seed: 0
-heartbeat_s: 60
-
 hydra:
   callbacks:
     refuse_bad_input:  # checks the config before Hydra creates the run folder (hexdesign/apps/common.py)

@@ -3,8 +3,6 @@ defaults:
   - report_schema
   - _self_
 
-title: hexdesign report
-
 hydra:
   callbacks:
     refuse_bad_input:  # checks the config before Hydra creates the run folder (hexdesign/apps/common.py)

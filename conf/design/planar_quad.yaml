@@ -4,8 +4,6 @@ defaults:
   - _self_
 
 name: planar_quad
-r_m: 0.14
-arm_length_m: null
 motors:
   - {phi_deg: 45, theta_deg: 0, alpha_deg: 0, gamma_deg: 180}
   - {phi_deg: 135, theta_deg: 0, alpha_deg: 0, gamma_deg: 180}

@@ -4,7 +4,6 @@ defaults:
   - _self_
 
 name: quad10
-xi: null
 pairs:
   - {r_m: [0.119, 0.25], theta_deg: [-72, 72], phi_deg: [0, 90], alpha_deg: [-90, 90], gamma_deg: [0, 360]}
   - {r_m: [0.119, 0.25], theta_deg: [-72, 72], phi_deg: [90, 180], alpha_deg: [-60, 60], gamma_deg: [0, 360]}

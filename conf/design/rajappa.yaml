@@ -5,8 +5,6 @@ defaults:
   - _self_
 
 name: rajappa
-r_m: 0.14
-arm_length_m: null
 motors:
   - {phi_deg: 30, theta_deg: 0, alpha_deg: 17, gamma_deg: 67}
   - {phi_deg: 90, theta_deg: 0, alpha_deg: 17, gamma_deg: 307}

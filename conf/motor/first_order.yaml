@@ -4,5 +4,3 @@ defaults:
   - _self_
 
 kind: first_order
-tau_up_s: 0.047
-tau_down_s: 0.047

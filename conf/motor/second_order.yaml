@@ -5,6 +5,3 @@ defaults:
   - _self_
 
 kind: second_order
-wn_rad_s: 40.0
-zeta: 0.9
-rate_limit_rps_per_s: 6000.0

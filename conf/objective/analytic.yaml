@@ -4,8 +4,3 @@ defaults:
   - _self_
 
 kind: analytic
-optimum: 0.7
-infeasible_below: 0.05
-nan_above: 2.0
-raise_above: 2.0
-delay_s: 0.0

@@ -4,9 +4,6 @@ defaults:
   - /schema/optimizer/optimizer@_here_
   - _self_
 
-batch_size: 1
-study_name: hexdesign
-storage: sqlite:///outputs/optuna.db
 stages:
   - {name: sobol, kind: sobol, budget: 8, patience: 0, seed: 0}
   - {name: bo, kind: gp, budget: 12, patience: 0, seed: 0}

@@ -4,9 +4,6 @@ defaults:
   - /schema/optimizer/optimizer@_here_
   - _self_
 
-batch_size: 1
-study_name: hexdesign
-storage: sqlite:///outputs/optuna.db
 stages:
   - {name: bo, kind: gp, budget: 750, patience: 150, n_startup: 32, seed: 0}
   - {name: cmaes, kind: cmaes, budget: 250, patience: 100, sigma0: 0.25, popsize: 0, seed: 0}

@@ -3,8 +3,5 @@ defaults:
   - /schema/optimizer/optimizer@_here_
   - _self_
 
-batch_size: 1
-study_name: hexdesign
-storage: sqlite:///outputs/optuna.db
 stages:
   - {name: random, kind: random, budget: 1000, patience: 0, n_startup: 0, seed: 0}

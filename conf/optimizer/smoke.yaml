@@ -4,9 +4,6 @@ defaults:
   - /schema/optimizer/optimizer@_here_
   - _self_
 
-batch_size: 1
-study_name: hexdesign
-storage: sqlite:///outputs/optuna.db
 stages:
   - {name: bo, kind: gp, budget: 5, patience: 0, n_startup: 3, seed: 0}
   - {name: cmaes, kind: cmaes, budget: 4, patience: 0, sigma0: 0.25, popsize: 4, seed: 0}

@@ -5,4 +5,3 @@ defaults:
 
 smooth_temporal_coef: 0.5
 smooth_spatial_coef: 0.5
-smooth_spatial_sigma: 0.05

@@ -60,13 +60,13 @@ class MassOverride:
 class AirframeConstants:
     """Physical constants shared by all designs (DESIGN.md §5). SI units."""
 
-    cage_size_m: List[float] = field(default_factory=lambda: [0.09, 0.06, 0.09])
-    cage_mass_kg: float = 0.324
-    motor_mass_kg: float = 0.013
-    arm_density_kg_per_m: float = 0.023
-    propeller_diameter_m: float = 0.075
+    cage_size_m: List[float] = field(default_factory=lambda: [0.09, 0.06, 0.09])  # electronics cage box (x, y, z), paper
+    cage_mass_kg: float = 0.324  # cage + battery + electronics, solid-box inertia
+    motor_mass_kg: float = 0.013  # motor + propeller + duct, point mass
+    arm_density_kg_per_m: float = 0.023  # arms: thin rods, cage surface -> motor
+    propeller_diameter_m: float = 0.075  # HQProp Duct-T75
     propeller_margin_m: float = 0.001  # added to the propeller radius in the repair cylinders
-    airflow_length_factor: float = 4.0  # airflow cylinder length = factor * propeller radius
+    airflow_length_factor: float = 4.0  # airflow cylinder length = factor * propeller radius (2 diameters)
     k_f: float = 2.308e-5  # thrust N / (rev/s)^2
     c_q: float = 0.01  # spin drag torque = c_q * thrust (m)
     speed_min_rps: float = 83.0
