@@ -11,9 +11,6 @@ defaults:
   - _self_
   - override hydra/job_logging: hexdesign   # the job log holds the run's story (hexdesign/logs.py)
 
-repair_seed: 0
-baseline_episodes: 1024   # untrained (zero-action) reference measured in the same run
-
 hydra:
   callbacks:
     refuse_bad_input:  # checks the config before Hydra creates the run folder (hexdesign/apps/common.py)

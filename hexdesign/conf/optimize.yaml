@@ -15,10 +15,6 @@ defaults:
   - experiment: null   # presets in hexdesign/conf/experiment/ (smoke, paper_task_a, paper_task_b, analytic)
   - override hydra/job_logging: hexdesign   # the job log holds the run's story (hexdesign/logs.py)
 
-reference_design: planar
-repair_seed: 0
-heartbeat_s: 60
-
 hydra:
   callbacks:
     refuse_bad_input:  # checks the config before Hydra creates the run folder (hexdesign/apps/common.py)

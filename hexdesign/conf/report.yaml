@@ -4,8 +4,6 @@ defaults:
   - _self_
   - override hydra/job_logging: hexdesign   # the job log holds the run's story (hexdesign/logs.py)
 
-title: hexdesign report
-
 hydra:
   callbacks:
     refuse_bad_input:  # checks the config before Hydra creates the run folder (hexdesign/apps/common.py)

@@ -21,7 +21,7 @@ from __future__ import annotations
 import logging
 import time
 import warnings
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from datetime import datetime
 
 import cma
@@ -38,6 +38,7 @@ from hexdesign.optimize.config import OptimizerConfig, StageConfig
 from hexdesign.optimize.faults import pause_point
 from hexdesign.optimize.ledger import Lease, Ledger, Owner, Slot
 from hexdesign.optimize.objective import Outcome
+from hexdesign.optimize.stages import STAGE_KINDS, sobol_sampler
 
 log = logging.getLogger(__name__)
 optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -76,14 +77,10 @@ def slot_seed(stage_seed: int, stage_index: int, slot: int = -1) -> int:
 
 
 def optuna_sampler(stage: StageConfig, n_done: int, seed: int | None = None) -> optuna.samplers.BaseSampler:
+    """The sampler of the stage's kind (hexdesign.optimize.stages) for its slot n_done."""
     seed = stage.seed + n_done if seed is None else seed
-    if stage.kind == "sobol" or (stage.kind in ("gp", "tpe") and n_done < stage.n_startup):
-        return optuna.samplers.QMCSampler(qmc_type="sobol", scramble=True, seed=stage.seed)
-    if stage.kind == "random":
-        return optuna.samplers.RandomSampler(seed=seed)
-    if stage.kind == "tpe":
-        return optuna.samplers.TPESampler(seed=seed, n_startup_trials=0)
-    return optuna.samplers.GPSampler(seed=seed, n_startup_trials=0)
+    kind = STAGE_KINDS.get(stage.kind)
+    return sobol_sampler(stage) if kind.sobol_slot(stage, n_done) else kind.sampler(stage, seed)
 
 
 def sobol_point(dim: int, seed: int, k: int) -> list[float]:
@@ -247,7 +244,7 @@ class StudyRunner:
         if t is None:
             return 0
         o = s.outcome
-        outcome = Outcome(o["value"], o["feasible"], o.get("metrics", {}), o.get("params", {}), o.get("artifacts", {}), o.get("error"))
+        outcome = Outcome.from_dict(o)
         job = _Job(stage, t, trial_id=o["trial_id"], number=o["number"], xi=np.array(s.design["xi"]), run=o.get("run"))
         if self.tracker and job.run and not self.tracker.is_ended(job.run):
             self.tracker.end_evaluation(job.run, outcome, self._best_with(outcome))
@@ -317,7 +314,7 @@ class StudyRunner:
             design = s.design
             if design is None and stage.kind == "cmaes":
                 design = self._cma_design(stage, s.slot)
-            elif design is None and (stage.kind == "sobol" or (stage.kind in ("gp", "tpe") and s.slot < stage.n_startup)):
+            elif design is None and STAGE_KINDS.get(stage.kind).sobol_slot(stage, s.slot):
                 design = {"xi": sobol_point(self.dim, stage.seed + i, s.slot), "sampler": "QMCSampler"}
             if design is not None:
                 pause_point("ask")
@@ -450,9 +447,7 @@ class StudyRunner:
             self.ledger.release(job.slot)
             return
         # the curves stay out of the ledger row (MLflow has them; a recovered outcome is logged without them)
-        durable = {**{f.name: getattr(o, f.name) for f in fields(o) if f.name != "curves"},
-                   "trial_id": job.trial_id, "number": job.number, "run": job.run}
-        durable["artifacts"] = {k: str(v) for k, v in o.artifacts.items()}
+        durable = {**o.to_dict(), "trial_id": job.trial_id, "number": job.number, "run": job.run}
         if not self.ledger.to_telling(job.slot, durable):
             log.warning("%s: another worker took this slot over; its evaluation is the one recorded", _named(job))
             if self.tracker and job.run:  # another worker took this slot over; its retry is the one recorded
