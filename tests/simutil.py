@@ -9,10 +9,6 @@ from hexdesign.design.poses import MotorLayout
 from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
 from hexdesign.sim.simulator import Simulator
 
-STATE = ["design_id", "pos", "quat", "vel", "omega", "speed", "speed_rate", "gate", "gate_prev", "d_best", "steps", "crossed", "missed",
-         "dr_scale", "latency", "act_buf", "act_head"]
-
-
 def random_airframe(rng, n_motors=6, name="rand") -> Airframe:
     """Tilted motors, an off-centre mass and a full (off-diagonal) inertia tensor."""
     ang = rng.uniform(0, 2 * np.pi, n_motors)
@@ -32,9 +28,12 @@ def make_sim(airframes, n_per_design, task=None, motor=None, sim=None, seed=0):
 
 
 def snapshot(sim) -> dict:
+    """The simulator's state record (hexdesign.sim.state.STATE_FIELDS) in float64 / int64 NumPy, rng_state left out."""
     out = {}
-    for k in STATE:
-        t = getattr(sim, k).detach().cpu()
+    for k, t in sim.state_record().items():
+        if k == "rng_state":
+            continue
+        t = t.detach().cpu()
         out[k] = t.long().numpy() if k == "design_id" else t.numpy().astype(np.float64 if t.is_floating_point() else np.int64)
     return out
 

@@ -201,6 +201,22 @@ def test_objective_settings_cover_what_is_measured_and_skip_how_it_runs():
     assert objective_settings(compose_cfg("optimize", ["experiment=smoke", "evaluation.epochs=[10]"])) != base
 
 
+def test_a_study_stored_before_the_reward_weights_existed_resumes_and_a_changed_weight_is_refused():
+    """task.reward.* joined the objective settings later: a study stored without them ran with the defaults."""
+    from tests.conftest import compose_cfg
+
+    from hexdesign.errors import ConfigError
+    from hexdesign.optimize.fingerprint import ATTR, check_same_objective, objective_settings
+
+    now = objective_settings(compose_cfg("optimize", ["experiment=smoke"]))
+    assert "task.reward.gates" in now
+    study = optuna.create_study()
+    study.set_user_attr(ATTR, {k: v for k, v in now.items() if not k.startswith("task.reward.")})
+    check_same_objective(study, now, "memory")
+    with pytest.raises(ConfigError, match="task.reward.gates"):
+        check_same_objective(study, objective_settings(compose_cfg("optimize", ["experiment=smoke", "task.reward.gates=5"])), "memory")
+
+
 @pytest.mark.parametrize("experiment", ["analytic", "smoke", "paper_task_b"])
 @pytest.mark.parametrize("optimizer", ["tpe", "random", "cmaes"])
 def test_an_optimizer_on_the_command_line_replaces_the_presets_stages(experiment, optimizer):

@@ -41,8 +41,7 @@ def time_warp(sim: Simulator, steps: int) -> float:
 def time_torch_eager(sim: Simulator, steps: int) -> float:
     """The array reference over float32 torch tensors on the same device, same airframes."""
     dev = sim.device
-    state = {k: getattr(sim, k).clone() for k in ["pos", "quat", "vel", "omega", "speed", "speed_rate", "gate", "gate_prev", "d_best", "steps", "crossed", "missed",
-                                                 "dr_scale", "latency", "act_buf", "act_head"]}
+    state = {k: v.clone() for k, v in sim.state_record().items() if k != "rng_state"}
     state["design_id"] = sim.design_id.long()
     params = dict(sim.params)
     actions = torch.rand(sim.num_envs, sim.num_motors, device=dev) * 2 - 1

@@ -19,6 +19,15 @@ GROUPS = ("design", "airframe", "task", "motor", "ppo", "evaluation", "objective
 IGNORED = ("design.xi", "objective.delay_s", "evaluation.name", "evaluation.log_every", "ppo.cuda_graph", "ppo.rollout_cuda_graph", "ppo.fused_adam")
 
 
+def _added_later() -> dict[str, str]:
+    """Fields added after studies were stored, with their defaults: a study stored without them ran with these."""
+    from dataclasses import asdict
+
+    from hexdesign.sim.config import RewardConfig
+
+    return {f"task.reward.{k}": json.dumps(v, sort_keys=True) for k, v in asdict(RewardConfig()).items()}
+
+
 def _flatten(value, prefix: str, out: dict) -> None:
     if isinstance(value, dict):
         for k, v in value.items():
@@ -43,6 +52,7 @@ def check_same_objective(study: optuna.Study, settings: dict[str, str], storage:
     if stored is None:
         study.set_user_attr(ATTR, settings)
         return
+    stored = {**_added_later(), **stored}
     changed = [k for k in sorted(set(stored) | set(settings)) if stored.get(k) != settings.get(k)]
     if changed:
         shown = "; ".join(f"{k} = {stored.get(k, '(unset)')} there, {settings.get(k, '(unset)')} now" for k in changed[:6])

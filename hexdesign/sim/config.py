@@ -14,6 +14,36 @@ EPISODE_MAX_S = 600.0
 
 
 @dataclass
+class RewardConfig:
+    """The reward's weights and margins (paper §III-E; DESIGN.md §8 reads its terms), per step:
+
+    progress * R_pos - path * max(|R_pos| P_path, 0) (1 - c) - no_progress * max(d - d_best - no_progress_margin_m, 0)
+    - body_rate * max(|w| - body_rate_free_rad_s, 0) - tilt * max(alpha_z - tilt_free_deg, 0) - heading * alpha_y
+    - crash * (C_dist + C_orient) max(c, task.c_crash_min) + gates * (crossed - 10 missed),
+
+    R_pos = (|p_prev - s| - |p - s|)(1 - c). A non-finite state scores -crash max(c, c_crash_min). The warp
+    kernel and the float64 reference (hexdesign.sim.reference) both read these."""
+
+    progress: float = 1.0
+    path: float = 2.0
+    no_progress: float = 2.0
+    no_progress_margin_m: float = 0.5
+    body_rate: float = 2.0
+    body_rate_free_rad_s: float = 10.0
+    tilt: float = 2.0
+    tilt_free_deg: float = 90.0
+    heading: float = 0.01
+    crash: float = 100.0
+    gates: float = 10.0  # the miss weight of 10 inside the gate term is the task performance's own (DESIGN.md §8)
+
+    def validate(self, prefix: str = "task.reward") -> None:
+        for name in ("progress", "path", "no_progress", "no_progress_margin_m", "body_rate", "body_rate_free_rad_s", "tilt", "heading",
+                     "crash", "gates"):
+            finite(f"{prefix}.{name}", getattr(self, name))
+        in_range(f"{prefix}.tilt_free_deg", self.tilt_free_deg, 0.0, 180.0)
+
+
+@dataclass
 class TaskConfig:
     """A distribution of gate sequences. Each new gate = previous + (spacing, dy, dz) with
     dy ~ U(lateral_m), dz ~ U(vertical_m), plus, with probability jump_probability, a jump of
@@ -36,6 +66,7 @@ class TaskConfig:
     init_rate_deg_s: float = 11.46  # each body rate ~ U[-w, w]
     crash_tilt_deg: float = 135.0  # body z more than this from world up ends the episode
     c_crash_min: float = 1.0  # crash penalty weight is max(c, c_crash_min); 0 is the paper's literal formula
+    reward: RewardConfig = field(default_factory=RewardConfig)
 
     def validate(self, prefix: str = "task") -> None:
         for name in ("lateral_m", "vertical_m", "jump_lateral_m", "jump_vertical_m", "init_x_m", "init_y_m", "init_z_m"):
@@ -49,6 +80,7 @@ class TaskConfig:
         for name in ("init_yaw_deg", "init_speed_mps", "init_rate_deg_s", "c_crash_min"):
             non_negative(f"{prefix}.{name}", getattr(self, name))
         in_range(f"{prefix}.crash_tilt_deg", self.crash_tilt_deg, 0.0, 180.0, low_open=True)
+        self.reward.validate(f"{prefix}.reward")
 
 
 MOTOR_DISCRETIZATIONS = ("exact", "discrete_euler", "discrete_rk4")

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import warp as wp
 
+from hexdesign.sim.state import N_DR_SCALES, OBS_DIM, OUTPUT_FIELDS, STATE_FIELDS, make_struct
+
 # No gradients are taken through the simulator.
 wp.set_module_options({"enable_backward": False})
 
@@ -20,32 +22,56 @@ MOTOR_SECOND_ORDER = 1
 LAG_EXACT = 0
 LAG_DISCRETE_EULER = 1
 LAG_DISCRETE_RK4 = 2
-N_DR_SCALES = 5  # mass, inertia, k_f, c_q, motor time constants
-
 vec5 = wp.types.vector(length=N_DR_SCALES, dtype=float)
+
+EnvState = make_struct("EnvState", STATE_FIELDS, "Per-environment state, one array per field (hexdesign.sim.state.STATE_FIELDS).")
+StepOutputs = make_struct("StepOutputs", OUTPUT_FIELDS, "What a step writes for the trainer (hexdesign.sim.state.OUTPUT_FIELDS).")
 
 
 @wp.struct
-class EnvState:
-    """Per-environment state, one array per field (structure of arrays)."""
+class Airframes:
+    """Per-design airframe parameters (D designs, M motors); each environment reads its own through design_id."""
 
-    pos: wp.array(dtype=wp.vec3)
-    quat: wp.array(dtype=wp.quat)
-    vel: wp.array(dtype=wp.vec3)
-    omega: wp.array(dtype=wp.vec3)
-    speed: wp.array2d(dtype=float)  # (M, N)
-    speed_rate: wp.array2d(dtype=float)  # (M, N)
-    gate: wp.array(dtype=wp.vec3)
-    gate_prev: wp.array(dtype=wp.vec3)
-    d_best: wp.array(dtype=float)
-    steps: wp.array(dtype=wp.int32)
-    crossed: wp.array(dtype=wp.int32)
-    missed: wp.array(dtype=wp.int32)
-    rng_state: wp.array(dtype=wp.uint32)
-    dr_scale: wp.array2d(dtype=float)  # (5, N) this episode's domain-randomization scales
-    latency: wp.array(dtype=wp.int32)  # this episode's action latency in steps
-    act_buf: wp.array2d(dtype=float)  # (slots * M, N) ring buffer of past actions (slots = 1 without latency)
-    act_head: wp.array(dtype=wp.int32)  # slot of the newest action
+    design_id: wp.array(dtype=wp.int32)  # (N,)
+    motor_pos: wp.array2d(dtype=wp.vec3)  # relative to the centre of mass, body frame
+    motor_axis: wp.array2d(dtype=wp.vec3)
+    motor_spin: wp.array2d(dtype=float)
+    mass: wp.array(dtype=float)
+    inertia: wp.array(dtype=wp.mat33)
+    inertia_inv: wp.array(dtype=wp.mat33)
+    k_f: wp.array(dtype=float)
+    c_q: wp.array(dtype=float)
+    n_min: wp.array(dtype=float)
+    n_max: wp.array(dtype=float)
+
+
+@wp.struct
+class MotorParams:
+    """The shared rotor-speed model (conf/motor)."""
+
+    kind: int  # MOTOR_*
+    decay_up: float  # exp(-dt / tau_up) or its discretisation: the first-order step, computed once on the host
+    decay_down: float
+    wn: float
+    zeta: float
+    rate_limit: float
+
+
+@wp.struct
+class RewardWeights:
+    """The reward's weights and free margins (task.reward, hexdesign.sim.config.RewardConfig)."""
+
+    progress: float
+    path: float
+    no_progress: float
+    no_progress_margin: float
+    body_rate: float
+    body_rate_free: float
+    tilt: float
+    tilt_free: float
+    heading: float
+    crash: float
+    gates: float
 
 
 @wp.struct
@@ -53,6 +79,8 @@ class SimOptions:
     """Options beyond the paper's model (conf/sim, conf/motor). Each is a uniform branch that is skipped
     when off, so the common path reads and writes nothing more."""
 
+    dt: float  # physics and control step
+    max_rate: float  # body-rate magnitude clamp
     lag: int  # LAG_*: first-order discretisation, used in-kernel only with randomized time constants
     tau_up: float
     tau_down: float
@@ -106,6 +134,18 @@ class GateSampler:
     jlat_hi: float
     jver_lo: float
     jver_hi: float
+
+
+@wp.struct
+class TaskParams:
+    """The task's gates, episode, crash rules and initial-state ranges (conf/task)."""
+
+    gate_half: float
+    episode_steps: int
+    crash_tilt_cos: float
+    c_crash_min: float
+    gates: GateSampler
+    init: InitRanges
 
 
 @wp.func
@@ -242,53 +282,18 @@ def observe_with(s: wp.vec3, p: wp.vec3, q: wp.quat, v: wp.vec3, w: wp.vec3, opt
 def _make_step_kernel(n_motors: int, fast_math: bool):
     @wp.kernel(module="unique", module_options={"enable_backward": False, "fast_math": fast_math})
     def step_kernel(
-        # per-design airframe parameters (D designs, M motors)
-        design_id: wp.array(dtype=wp.int32),
-        motor_pos: wp.array2d(dtype=wp.vec3),  # relative to the centre of mass, body frame
-        motor_axis: wp.array2d(dtype=wp.vec3),
-        motor_spin: wp.array2d(dtype=float),
-        mass: wp.array(dtype=float),
-        inertia: wp.array(dtype=wp.mat33),
-        inertia_inv: wp.array(dtype=wp.mat33),
-        k_f: wp.array(dtype=float),
-        c_q: wp.array(dtype=float),
-        n_min: wp.array(dtype=float),
-        n_max: wp.array(dtype=float),
-        # motor model (shared)
-        motor_kind: int,
-        decay_up: float,  # exp(-dt / tau_up): the exact first-order step, computed once on the host
-        decay_down: float,
-        wn: float,
-        zeta: float,
-        rate_limit: float,
-        # simulation and task constants
-        dt: float,
-        max_rate: float,
-        episode_steps: int,
-        gate_half: float,
-        gates: GateSampler,
-        init: InitRanges,
+        af: Airframes,
+        motor: MotorParams,
+        task: TaskParams,
+        weights: RewardWeights,
         opt: SimOptions,
-        crash_tilt_cos: float,
-        c_crash_min: float,
         curriculum: wp.array(dtype=float),  # [c], a device scalar so CUDA graphs stay valid as c changes
-        # inputs
-        actions: wp.array2d(dtype=float),
-        # state (read and written)
-        st: EnvState,
-        # outputs
-        obs: wp.array2d(dtype=float),
-        final_obs: wp.array2d(dtype=float),
-        reward: wp.array(dtype=float),
-        terminated: wp.array(dtype=wp.uint8),
-        truncated: wp.array(dtype=wp.uint8),
-        gate_event: wp.array(dtype=float),  # instantaneous task performance: crossed - 10 missed this step
-        ep_crossed: wp.array(dtype=float),  # set when an episode ends: its counters
-        ep_missed: wp.array(dtype=float),
-        disturbance: wp.array2d(dtype=float),  # (6, N) body-frame force and torque pushed this step (written when on)
+        actions: wp.array2d(dtype=float),  # (M, N)
+        st: EnvState,  # read and written
+        out: StepOutputs,
     ):
         i = wp.tid()
-        d = design_id[i]
+        d = af.design_id[i]
         c = curriculum[0]
             # per-environment arrays with a motor or observation index are stored (K, N): coalesced loads
 
@@ -299,23 +304,23 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
         s = st.gate[i]
 
         # --- this episode's airframe: nominal, or scaled by domain randomization
-        m_d = mass[d]
-        J = inertia[d]
-        Ji = inertia_inv[d]
-        kf = k_f[d]
-        cq = c_q[d]
-        dec_up = decay_up
-        dec_down = decay_down
-        wn_d = wn
+        m_d = af.mass[d]
+        J = af.inertia[d]
+        Ji = af.inertia_inv[d]
+        kf = af.k_f[d]
+        cq = af.c_q[d]
+        dec_up = motor.decay_up
+        dec_down = motor.decay_down
+        wn_d = motor.wn
         if opt.dr_scales != 0:
             m_d = m_d * st.dr_scale[0, i]
             J = J * st.dr_scale[1, i]
             Ji = Ji / st.dr_scale[1, i]
             kf = kf * st.dr_scale[2, i]
             cq = cq * st.dr_scale[3, i]
-            dec_up = lag_decay(dt, opt.tau_up * st.dr_scale[4, i], opt.lag)
-            dec_down = lag_decay(dt, opt.tau_down * st.dr_scale[4, i], opt.lag)
-            wn_d = wn / st.dr_scale[4, i]  # the second-order model's time scale 1/wn scales alike
+            dec_up = lag_decay(opt.dt, opt.tau_up * st.dr_scale[4, i], opt.lag)
+            dec_down = lag_decay(opt.dt, opt.tau_down * st.dr_scale[4, i], opt.lag)
+            wn_d = motor.wn / st.dr_scale[4, i]  # the second-order model's time scale 1/wn scales alike
         # action latency: write this action at head + 1 of the ring buffer, apply the one of `latency` steps ago
         slot_new = 0
         slot_old = 0
@@ -327,8 +332,8 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
         # --- motors and wrench (body frame, about the centre of mass)
         force = wp.vec3(0.0)
         torque = wp.vec3(0.0)
-        lo = n_min[d]
-        hi = n_max[d]
+        lo = af.n_min[d]
+        hi = af.n_max[d]
         for k in range(wp.static(n_motors)):  # unrolled: the motor count is a compile-time constant
             a = wp.clamp(actions[k, i], -1.0, 1.0)
             if opt.latency_slots > 1:
@@ -336,26 +341,26 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
                 a = st.act_buf[slot_old * n_motors + k, i]
             cmd = lo + 0.5 * (a + 1.0) * (hi - lo)
             n = st.speed[k, i]
-            if motor_kind == MOTOR_FIRST_ORDER:
+            if motor.kind == MOTOR_FIRST_ORDER:
                 decay = dec_down
                 if cmd > n:
                     decay = dec_up
                 n = cmd + (n - cmd) * decay
             else:
                 nd = st.speed_rate[k, i]
-                ndd = wn_d * wn_d * (cmd - n) - 2.0 * zeta * wn_d * nd
-                nd = wp.clamp(nd + dt * ndd, -rate_limit, rate_limit)
-                n = n + dt * nd
+                ndd = wn_d * wn_d * (cmd - n) - 2.0 * motor.zeta * wn_d * nd
+                nd = wp.clamp(nd + opt.dt * ndd, -motor.rate_limit, motor.rate_limit)
+                n = n + opt.dt * nd
                 if n < lo or n > hi:
                     nd = 0.0
                 st.speed_rate[k, i] = nd
             n = wp.clamp(n, lo, hi)
             st.speed[k, i] = n
             thrust = kf * n * n
-            u = motor_axis[d, k]
+            u = af.motor_axis[d, k]
             f = thrust * u
             force = force + f
-            torque = torque + wp.cross(motor_pos[d, k], f) - (motor_spin[d, k] * cq * thrust) * u
+            torque = torque + wp.cross(af.motor_pos[d, k], f) - (af.motor_spin[d, k] * cq * thrust) * u
 
         # --- drag along the body axes and random pushes (body frame)
         if opt.drag != 0:
@@ -373,25 +378,25 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
             force = force + push_f
             torque = torque + push_t
             for j in range(3):
-                disturbance[j, i] = push_f[j]
-                disturbance[3 + j, i] = push_t[j]
+                out.disturbance[j, i] = push_f[j]
+                out.disturbance[3 + j, i] = push_t[j]
 
         # --- rigid body: midpoint rule for the body rates (the gyroscopic term makes explicit Euler
         # gain energy), semi-implicit Euler for translation, exact rotation for the new body rate;
         # PhysX-style damping of both velocities after the step's forces, before the rate clamp
-        w_half = w + (0.5 * dt) * (Ji * (torque - wp.cross(w, J * w)))
-        w = w + dt * (Ji * (torque - wp.cross(w_half, J * w_half)))
+        w_half = w + (0.5 * opt.dt) * (Ji * (torque - wp.cross(w, J * w)))
+        w = w + opt.dt * (Ji * (torque - wp.cross(w_half, J * w_half)))
         if opt.ang_damp != 1.0:
             w = w * opt.ang_damp
         rate = wp.length(w)
-        if rate > max_rate:
-            w = w * (max_rate / rate)
+        if rate > opt.max_rate:
+            w = w * (opt.max_rate / rate)
         acc = wp.quat_rotate(q, force) / m_d + wp.vec3(0.0, 0.0, -9.81)
-        v = v + dt * acc
+        v = v + opt.dt * acc
         if opt.lin_damp != 1.0:
             v = v * opt.lin_damp
-        p = p0 + dt * v
-        q = quat_rotate_exp(q, w, dt)
+        p = p0 + opt.dt * v
+        q = quat_rotate_exp(q, w, opt.dt)
 
         # --- gates: plane x = s.x crossed this step, inside or outside the square
         ev_cross = 0.0
@@ -403,12 +408,12 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
         if p0[0] < s[0] and p[0] >= s[0]:
             t = (s[0] - p0[0]) / (p[0] - p0[0])
             hit = p0 + t * (p - p0)
-            if wp.abs(hit[1] - s[1]) <= gate_half and wp.abs(hit[2] - s[2]) <= gate_half:
+            if wp.abs(hit[1] - s[1]) <= task.gate_half and wp.abs(hit[2] - s[2]) <= task.gate_half:
                 ev_cross = 1.0
             else:
                 ev_miss = 1.0
             s_prev = s
-            offset, rng = sample_gate_offset(st.rng_state[i], gates)
+            offset, rng = sample_gate_offset(st.rng_state[i], task.gates)
             s = s + offset
             st.rng_state[i] = rng
             d_prev = wp.length(p0 - s)
@@ -430,6 +435,7 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
             fr = wp.clamp((p[0] - s_prev[0]) / span, 0.0, 1.0)
         cy = s_prev[1] + fr * (s[1] - s_prev[1])
         cz = s_prev[2] + fr * (s[2] - s_prev[2])
+        gate_half = task.gate_half
         dy = wp.max(wp.abs(p[1] - cy) - gate_half, 0.0)
         dz = wp.max(wp.abs(p[2] - cz) - gate_half, 0.0)
         in_x = p[0] >= x_lo and p[0] <= x_hi
@@ -456,7 +462,7 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
         alpha_y = wp.acos(cos_y)
 
         crash_dist = dist > best + 0.5 + 2.0 * c
-        crash_tilt = cos_z < crash_tilt_cos
+        crash_tilt = cos_z < task.crash_tilt_cos
         finite = wp.isfinite(p) and wp.isfinite(v) and wp.isfinite(w) and wp.isfinite(q)
         n_crash = 0.0
         if crash_dist or not finite:
@@ -464,40 +470,40 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
         if crash_tilt:
             n_crash = n_crash + 1.0
 
-        r = r_pos
-        r = r - 2.0 * wp.max(wp.abs(r_pos) * p_path, 0.0) * (1.0 - c)
-        r = r - 2.0 * wp.max(dist - best - 0.5, 0.0)
-        r = r - 2.0 * wp.max(wp.length(w) - 10.0, 0.0)
-        r = r - 2.0 * wp.max(alpha_z - 0.5 * wp.pi, 0.0) - 0.01 * alpha_y
-        r = r - 100.0 * n_crash * wp.max(c, c_crash_min)
-        inst = ev_cross - 10.0 * ev_miss
-        r = r + 10.0 * inst
+        r = weights.progress * r_pos
+        r = r - weights.path * wp.max(wp.abs(r_pos) * p_path, 0.0) * (1.0 - c)
+        r = r - weights.no_progress * wp.max(dist - best - weights.no_progress_margin, 0.0)
+        r = r - weights.body_rate * wp.max(wp.length(w) - weights.body_rate_free, 0.0)
+        r = r - weights.tilt * wp.max(alpha_z - weights.tilt_free, 0.0) - weights.heading * alpha_y
+        r = r - weights.crash * n_crash * wp.max(c, task.c_crash_min)
+        inst = ev_cross - 10.0 * ev_miss  # task performance (paper §III-D), not a weight
+        r = r + weights.gates * inst
         if not finite:
-            r = -100.0 * wp.max(c, c_crash_min)
+            r = -weights.crash * wp.max(c, task.c_crash_min)
 
         step_no = st.steps[i] + 1
         term = n_crash > 0.0
-        trunc = (not term) and step_no >= episode_steps
+        trunc = (not term) and step_no >= task.episode_steps
 
-        reward[i] = r
-        gate_event[i] = inst
-        terminated[i] = wp.uint8(0)
-        truncated[i] = wp.uint8(0)
+        out.reward[i] = r
+        out.gate_event[i] = inst
+        out.terminated[i] = wp.uint8(0)
+        out.truncated[i] = wp.uint8(0)
         if term:
-            terminated[i] = wp.uint8(1)
+            out.terminated[i] = wp.uint8(1)
         if trunc:
-            truncated[i] = wp.uint8(1)
+            out.truncated[i] = wp.uint8(1)
 
         # observation of the post-step state (kept in final_obs for bootstrapping when the episode ends)
         o = observe_with(s, p, q, v, w, opt, st, i)
 
         if term or trunc:
-            for j in range(15):
-                final_obs[j, i] = o[j]
-            ep_crossed[i] = float(n_cross)
-            ep_missed[i] = float(n_miss)
+            for j in range(OBS_DIM):
+                out.final_obs[j, i] = o[j]
+            out.ep_crossed[i] = float(n_cross)
+            out.ep_missed[i] = float(n_miss)
             # --- auto-reset: the paper's initial-state ranges; the first gate is at the world origin
-            p, q, v, w, rng = initial_state(st.rng_state[i], init)
+            p, q, v, w, rng = initial_state(st.rng_state[i], task.init)
             st.rng_state[i] = start_motors(st, i, lo, hi, opt, rng, wp.static(n_motors))
             s = wp.vec3(0.0, 0.0, 0.0)
             s_prev = p
@@ -507,8 +513,8 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
             n_miss = 0
             o = observe_with(s, p, q, v, w, opt, st, i)
 
-        for j in range(15):
-            obs[j, i] = o[j]
+        for j in range(OBS_DIM):
+            out.obs[j, i] = o[j]
         # gates and counters change only at a gate event or a reset: store them only then (less traffic)
         store_motion(st, i, p, q, v, w, step_no)
         if ev_cross + ev_miss > 0.0 or term or trunc:
@@ -532,26 +538,17 @@ def step_kernel_for(n_motors: int, fast_math: bool = False):
 
 
 @wp.kernel
-def reset_kernel(
-    seed: int,
-    design_id: wp.array(dtype=wp.int32),
-    n_min: wp.array(dtype=float),
-    n_max: wp.array(dtype=float),
-    init: InitRanges,
-    opt: SimOptions,
-    st: EnvState,
-    obs: wp.array2d(dtype=float),
-):
+def reset_kernel(seed: int, af: Airframes, task: TaskParams, opt: SimOptions, st: EnvState, out: StepOutputs):
     """Start every environment's first episode; seeds each environment's own random stream."""
     i = wp.tid()
-    p, q, v, w, rng = initial_state(wp.rand_init(seed, i), init)
-    d = design_id[i]
-    st.rng_state[i] = start_motors(st, i, n_min[d], n_max[d], opt, rng, st.speed.shape[0])
+    p, q, v, w, rng = initial_state(wp.rand_init(seed, i), task.init)
+    d = af.design_id[i]
+    st.rng_state[i] = start_motors(st, i, af.n_min[d], af.n_max[d], opt, rng, st.speed.shape[0])
     s = wp.vec3(0.0, 0.0, 0.0)
     store_episode_state(st, i, p, q, v, w, s, p, wp.length(p - s), 0, 0, 0)
     o = observe_with(s, p, q, v, w, opt, st, i)
-    for j in range(15):
-        obs[j, i] = o[j]
+    for j in range(OBS_DIM):
+        out.obs[j, i] = o[j]
 
 
 @wp.kernel

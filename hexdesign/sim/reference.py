@@ -241,11 +241,14 @@ def step(state: dict, params: dict, actions, task: TaskConfig, motor: MotorConfi
     crash_tilt = cos_z < math.cos(math.radians(task.crash_tilt_deg))
     n_crash = xp.astype(crash_dist, p.dtype) + xp.astype(crash_tilt, p.dtype)
     crash_w = max(c, task.c_crash_min)
-    inst = ev_cross - 10.0 * ev_miss
-    r = (r_pos - 2.0 * xp.maximum(xp.abs(r_pos) * p_path, 0.0) * (1.0 - c) - 2.0 * xp.maximum(dist - best - 0.5, 0.0)
-         - 2.0 * xp.maximum(_norm(xp, w) - 10.0, 0.0) - 2.0 * xp.maximum(alpha_z - 0.5 * math.pi, 0.0) - 0.01 * alpha_y
-         - 100.0 * n_crash * crash_w + 10.0 * inst)
-    r = xp.where(finite, r, -100.0 * crash_w)
+    inst = ev_cross - 10.0 * ev_miss  # task performance (paper §III-D), not a weight
+    rw = task.reward
+    r = (rw.progress * r_pos - rw.path * xp.maximum(xp.abs(r_pos) * p_path, 0.0) * (1.0 - c)
+         - rw.no_progress * xp.maximum(dist - best - rw.no_progress_margin_m, 0.0)
+         - rw.body_rate * xp.maximum(_norm(xp, w) - rw.body_rate_free_rad_s, 0.0)
+         - rw.tilt * xp.maximum(alpha_z - math.radians(rw.tilt_free_deg), 0.0) - rw.heading * alpha_y
+         - rw.crash * n_crash * crash_w + rw.gates * inst)
+    r = xp.where(finite, r, -rw.crash * crash_w)
 
     steps = state["steps"] + 1
     term = n_crash > 0

@@ -18,8 +18,9 @@ from hexdesign.design.airframe import Airframe
 from hexdesign.sim import kernels
 from hexdesign.sim.config import MotorConfig, RandomizationConfig, SimConfig, TaskConfig
 from hexdesign.sim.motor_model import lag_decay
+from hexdesign.sim.state import INPUT_FIELDS, OBS_DIM, OUTPUT_FIELDS, STATE_FIELDS, allocate, fill_struct
 
-OBS_DIM = 15
+__all__ = ["OBS_DIM", "AirframeBatch", "Simulator", "init_warp"]
 
 _WP_INIT = False
 
@@ -104,92 +105,71 @@ class Simulator:
         self.reset(seed)
 
     # ------------------------------------------------------------------ buffers
-    def _t(self, *shape, dtype=torch.float32):
-        return torch.zeros(*shape, dtype=dtype, device=self.device)
-
     def _alloc(self) -> None:
-        n, m, b = self.num_envs, self.num_motors, self.batch
-        dev = self.device
+        """Every buffer from the field tables (hexdesign.sim.state), exposed as attributes of shape (N, ...)."""
+        n, m, b, dev = self.num_envs, self.num_motors, self.batch, self.device
         f32 = lambda x: torch.as_tensor(np.ascontiguousarray(x), dtype=torch.float32, device=dev)
         self.params = {
             "motor_pos": f32(b.motor_pos), "motor_axis": f32(b.motor_axis), "motor_spin": f32(b.motor_spin),
             "mass": f32(b.mass), "inertia": f32(b.inertia), "inertia_inv": f32(np.linalg.inv(b.inertia)),
             "k_f": f32(b.k_f), "c_q": f32(b.c_q), "n_min": f32(b.n_min), "n_max": f32(b.n_max),
         }
-        # state (structure of arrays)
-        self.pos, self.vel, self.omega = self._t(n, 3), self._t(n, 3), self._t(n, 3)
-        self.quat = self._t(n, 4)  # x, y, z, w
-        # (K, N) storage for per-motor and per-observation fields (coalesced in the kernel), exposed as (N, K) views
-        self._speed, self._speed_rate = self._t(m, n), self._t(m, n)
-        self.speed, self.speed_rate = self._speed.T, self._speed_rate.T
-        self.gate, self.gate_prev = self._t(n, 3), self._t(n, 3)
-        self.d_best = self._t(n)
-        self.steps = self._t(n, dtype=torch.int32)
-        self.crossed = self._t(n, dtype=torch.int32)
-        self.missed = self._t(n, dtype=torch.int32)
-        self.rng_state = self._t(n, dtype=torch.int32)  # viewed as uint32 by warp
-        # per-episode options (read by the kernel only when on): domain-randomization scales (mass, inertia,
-        # k_f, c_q, motor tau), action latency and its ring buffer of past actions, exposed as (N, ...) views
         self.latency_slots = self.cfg.latency_slots
-        self._dr_scale = torch.ones(kernels.N_DR_SCALES, n, device=dev)
-        self.dr_scale = self._dr_scale.T
-        self.latency = self._t(n, dtype=torch.int32)
-        self._act_buf = self._t(self.latency_slots * m, n)
-        self.act_buf = self._act_buf.T.reshape(n, self.latency_slots, m)
-        self.act_head = self._t(n, dtype=torch.int32)
-        # exchange buffers
-        self._actions = self._t(m, n)
-        self._obs, self._final_obs = self._t(OBS_DIM, n), self._t(OBS_DIM, n)
-        self.actions, self.obs, self.final_obs = self._actions.T, self._obs.T, self._final_obs.T
-        self.reward = self._t(n)
-        self.terminated = self._t(n, dtype=torch.uint8)
-        self.truncated = self._t(n, dtype=torch.uint8)
-        self.gate_event = self._t(n)
-        self.ep_crossed, self.ep_missed = self._t(n), self._t(n)
-        self._disturbance = self._t(6, n)  # body-frame force and torque pushed in the last step (sim.disturbance)
-        self.disturbance = self._disturbance.T
-        self.curriculum = self._t(1)
-        self._wp = {k: self._view(v, k) for k, v in self._buffers().items()}
+        sizes = {"motors": m, "slots": self.latency_slots}
+        self._buffers = allocate(STATE_FIELDS + OUTPUT_FIELDS + INPUT_FIELDS, n, sizes, dev)
+        for name, buf in self._buffers.items():
+            setattr(self, name, buf.view)
+        self.curriculum = torch.zeros(1, device=dev)
+        self._curriculum_wp = wp.from_torch(self.curriculum)
         self._structs()
 
-    def _buffers(self) -> dict:
-        names = ["pos", "quat", "vel", "omega", "speed", "speed_rate", "gate", "gate_prev", "d_best", "steps", "crossed",
-                 "missed", "rng_state", "actions", "obs", "final_obs", "reward", "terminated", "truncated", "gate_event",
-                 "ep_crossed", "ep_missed", "curriculum", "design_id", "dr_scale", "latency", "act_buf", "act_head", "disturbance"]
-        transposed = {"speed", "speed_rate", "actions", "obs", "final_obs", "dr_scale", "act_buf", "disturbance"}
-        return {**{k: getattr(self, "_" + k if k in transposed else k) for k in names}, **self.params}
-
-    _VEC = {"pos": wp.vec3, "vel": wp.vec3, "omega": wp.vec3, "gate": wp.vec3, "gate_prev": wp.vec3, "quat": wp.quat,
-            "motor_pos": wp.vec3, "motor_axis": wp.vec3, "inertia": wp.mat33, "inertia_inv": wp.mat33}
-
-    def _view(self, t: torch.Tensor, name: str):
-        if name == "rng_state":
-            return wp.array(ptr=t.data_ptr(), dtype=wp.uint32, shape=t.shape, device=self.wp_device)
-        return wp.from_torch(t, dtype=self._VEC.get(name))
+    def state_record(self) -> dict[str, torch.Tensor]:
+        """The per-environment state (STATE_FIELDS), (N, ...) views of the live buffers, with design_id:
+        what hexdesign.sim.reference.step takes and returns."""
+        return {"design_id": self.design_id, **{f.name: getattr(self, f.name) for f in STATE_FIELDS}}
 
     # ------------------------------------------------------------------ launches
-    STATE = ["pos", "quat", "vel", "omega", "speed", "speed_rate", "gate", "gate_prev", "d_best", "steps", "crossed", "missed", "rng_state",
-             "dr_scale", "latency", "act_buf", "act_head"]
-
     def _structs(self) -> None:
-        """The warp structs the kernels take: state arrays, initial-state ranges, the gate sampler."""
-        t = self.task
-        self._state = kernels.EnvState()
-        for name in self.STATE:
-            setattr(self._state, name, self._wp[name])
-        self._init = kernels.InitRanges()
-        self._init.lo = wp.vec3(t.init_x_m[0], t.init_y_m[0], t.init_z_m[0])
-        self._init.hi = wp.vec3(t.init_x_m[1], t.init_y_m[1], t.init_z_m[1])
-        self._init.yaw, self._init.vel, self._init.rate = math.radians(t.init_yaw_deg), t.init_speed_mps, math.radians(t.init_rate_deg_s)
-        g = self._gates = kernels.GateSampler()
+        """The warp structs the kernels take, built from the buffers and the configs."""
+        t, mo, c = self.task, self.motor, self.cfg
+        self._state = fill_struct(kernels.EnvState(), self._buffers, STATE_FIELDS)
+        self._out = fill_struct(kernels.StepOutputs(), self._buffers, OUTPUT_FIELDS)
+        af = self._airframes = kernels.Airframes()
+        af.design_id = wp.from_torch(self.design_id)
+        vec = {"motor_pos": wp.vec3, "motor_axis": wp.vec3, "inertia": wp.mat33, "inertia_inv": wp.mat33}
+        for name, v in self.params.items():
+            setattr(af, name, wp.from_torch(v, dtype=vec.get(name)))
+        mp = self._motor = kernels.MotorParams()
+        mp.kind = kernels.MOTOR_FIRST_ORDER if mo.kind == "first_order" else kernels.MOTOR_SECOND_ORDER
+        mp.decay_up, mp.decay_down = lag_decay(c.dt_s, mo.tau_up_s, mo.discretization), lag_decay(c.dt_s, mo.tau_down_s, mo.discretization)
+        mp.wn, mp.zeta, mp.rate_limit = mo.wn_rad_s, mo.zeta, mo.rate_limit_rps_per_s
+        init = kernels.InitRanges()
+        init.lo = wp.vec3(t.init_x_m[0], t.init_y_m[0], t.init_z_m[0])
+        init.hi = wp.vec3(t.init_x_m[1], t.init_y_m[1], t.init_z_m[1])
+        init.yaw, init.vel, init.rate = math.radians(t.init_yaw_deg), t.init_speed_mps, math.radians(t.init_rate_deg_s)
+        g = kernels.GateSampler()
         g.spacing, g.jump_p = t.gate_spacing_m, t.jump_probability
         (g.lat_lo, g.lat_hi), (g.ver_lo, g.ver_hi) = t.lateral_m, t.vertical_m
         (g.jlat_lo, g.jlat_hi), (g.jver_lo, g.jver_hi) = t.jump_lateral_m, t.jump_vertical_m
+        tp = self._task_params = kernels.TaskParams()
+        tp.gate_half, tp.episode_steps = 0.5 * t.gate_size_m, self.episode_steps
+        tp.crash_tilt_cos, tp.c_crash_min = math.cos(math.radians(t.crash_tilt_deg)), t.c_crash_min
+        tp.gates, tp.init = g, init
+        self._weights = self._reward_weights()
         self._opt = self._options()
+
+    def _reward_weights(self) -> "kernels.RewardWeights":
+        r, w = self.task.reward, kernels.RewardWeights()
+        w.progress, w.path, w.heading, w.crash, w.gates = r.progress, r.path, r.heading, r.crash, r.gates
+        w.no_progress, w.no_progress_margin = r.no_progress, r.no_progress_margin_m
+        w.body_rate, w.body_rate_free = r.body_rate, r.body_rate_free_rad_s
+        w.tilt, w.tilt_free = r.tilt, math.radians(r.tilt_free_deg)
+        return w
 
     def _options(self) -> "kernels.SimOptions":
         """The kernels' SimOptions from conf/sim and conf/motor (every option off by default)."""
         c, mo, o = self.cfg, self.motor, kernels.SimOptions()
+        o.dt, o.max_rate = c.dt_s, c.max_body_rate_rad_s
         o.lag = {"exact": kernels.LAG_EXACT, "discrete_euler": kernels.LAG_DISCRETE_EULER, "discrete_rk4": kernels.LAG_DISCRETE_RK4}[mo.discretization]
         o.tau_up, o.tau_down = mo.tau_up_s, mo.tau_down_s
         o.reset_uniform_thrust = int(mo.reset == "uniform_thrust")
@@ -213,9 +193,8 @@ class Simulator:
         return o
 
     def reset(self, seed: int = 0) -> torch.Tensor:
-        w = self._wp
         wp.launch(kernels.reset_kernel, dim=self.num_envs, device=self.wp_device,
-                  inputs=[int(seed), w["design_id"], w["n_min"], w["n_max"], self._init, self._opt, self._state, w["obs"]])
+                  inputs=[int(seed), self._airframes, self._task_params, self._opt, self._state, self._out])
         return self.obs
 
     def stagger_episodes(self, seed: int = 0) -> None:
@@ -228,26 +207,14 @@ class Simulator:
     def sample_gate_offsets(self, n: int, seed: int = 0) -> torch.Tensor:
         """n draws of next-gate offsets from this task's distribution (the kernel's own sampler)."""
         out = torch.zeros(n, 3, device=self.device)
-        wp.launch(kernels.gate_offsets_kernel, dim=n, inputs=[int(seed), self._gates, wp.from_torch(out, dtype=wp.vec3)],
+        wp.launch(kernels.gate_offsets_kernel, dim=n, inputs=[int(seed), self._task_params.gates, wp.from_torch(out, dtype=wp.vec3)],
                   device=self.wp_device)
         return out
 
-    def _step_inputs(self) -> list:
-        w, t, mo = self._wp, self.task, self.motor
-        return [
-            w["design_id"], w["motor_pos"], w["motor_axis"], w["motor_spin"], w["mass"], w["inertia"], w["inertia_inv"],
-            w["k_f"], w["c_q"], w["n_min"], w["n_max"],
-            kernels.MOTOR_FIRST_ORDER if mo.kind == "first_order" else kernels.MOTOR_SECOND_ORDER,
-            lag_decay(self.cfg.dt_s, mo.tau_up_s, mo.discretization), lag_decay(self.cfg.dt_s, mo.tau_down_s, mo.discretization),
-            mo.wn_rad_s, mo.zeta, mo.rate_limit_rps_per_s,
-            self.cfg.dt_s, self.cfg.max_body_rate_rad_s, self.episode_steps, 0.5 * t.gate_size_m, self._gates, self._init, self._opt,
-            math.cos(math.radians(t.crash_tilt_deg)), t.c_crash_min, w["curriculum"], w["actions"], self._state, w["obs"], w["final_obs"], w["reward"], w["terminated"], w["truncated"], w["gate_event"],
-            w["ep_crossed"], w["ep_missed"], w["disturbance"],
-        ]
-
     def _launch_step(self, stream=None) -> None:
-        wp.launch(self._step_kernel, dim=self.num_envs, inputs=self._step_inputs(), device=self.wp_device, block_dim=self.cfg.block_dim,
-                  stream=stream)
+        inputs = [self._airframes, self._motor, self._task_params, self._weights, self._opt, self._curriculum_wp,
+                  self._buffers["actions"].warp, self._state, self._out]
+        wp.launch(self._step_kernel, dim=self.num_envs, inputs=inputs, device=self.wp_device, block_dim=self.cfg.block_dim, stream=stream)
 
     def step(self, actions: torch.Tensor | None = None) -> None:
         """Advance every environment one control step. Pass actions, or write them into `self.actions`.
