@@ -29,7 +29,7 @@ def test_graphed_update_equals_eager_update(design_of, constants, fused_adam):
         perms = torch.stack([torch.stack([torch.randperm(n, generator=gen) for _ in range(3)]) for _ in range(4)]).cuda()
         for tr in trainers:
             tr.update(ro, perms)
-    assert trainers[1]._graph is not None
+    assert trainers[1]._update.graph is not None
     for pe, pg in zip(trainers[0].model.parameters(), trainers[1].model.parameters()):
         np.testing.assert_allclose(pg.detach().cpu().numpy(), pe.detach().cpu().numpy(), rtol=1e-4, atol=1e-5)
     np.testing.assert_allclose(trainers[1].lr.cpu().numpy(), trainers[0].lr.cpu().numpy(), rtol=1e-5)
@@ -74,5 +74,5 @@ def test_graphed_rollout_equals_eager_rollout_across_updates(design_of, constant
         perms = torch.stack([torch.stack([torch.randperm(128 * 8, device="cuda") for _ in range(2)]) for _ in range(2)])
         for tr, ro in zip(trainers, ros):
             tr.update(ro, perms)
-    assert trainers[1]._rollout_graph is not None and trainers[0]._rollout_graph is None
+    assert trainers[1]._rollout.graph is not None and trainers[0]._rollout.graph is None
     torch.testing.assert_close(trainers[1].model.value_norm.mean, trainers[0].model.value_norm.mean, rtol=1e-4, atol=1e-5)

@@ -345,7 +345,7 @@ def test_a_rollout_capture_that_fails_warns_and_runs_the_steps_eagerly(planar, m
     pretending to capture: the second rollout warns, then every rollout matches a trainer that never tried."""
     cfg = tiny_cfg()
     tried, plain = tiny_trainer(planar, [3, 4], cfg), tiny_trainer(planar, [3, 4], cfg)
-    tried.use_rollout_graph = True
+    tried._rollout.enabled = True
 
     class FailingCapture:
         def __init__(self, graph):
@@ -368,7 +368,7 @@ def test_a_rollout_capture_that_fails_warns_and_runs_the_steps_eagerly(planar, m
         b = plain.rollout()
         torch.testing.assert_close(a.actions, b.actions)
         torch.testing.assert_close(a.reward, b.reward)
-    assert not tried.use_rollout_graph and tried._rollout_graph is None
+    assert not tried._rollout.enabled and tried._rollout.graph is None
 
 
 def test_minibatch_orders_are_permutations_drawn_from_each_runs_own_generator(planar):
@@ -380,3 +380,65 @@ def test_minibatch_orders_are_permutations_drawn_from_each_runs_own_generator(pl
     torch.testing.assert_close(pb[:, 1], pa[:, 0])  # the run's order does not depend on its batch
     assert (pb.sort(-1).values == torch.arange(n)).all()  # every pass of every run visits each sample once
     assert not torch.equal(pb[0, 0], pb[1, 0]) and not torch.equal(pb[0, 0], pb[0, 2])  # passes and runs differ
+
+
+def test_graphed_call_warms_up_captures_once_then_replays(monkeypatch):
+    """The one capture wrapper of both phases, on the CPU with a stand-in graph: call 1 eager, call 2 runs the
+    function inside the capture and replays it, later calls only replay and return the captured outputs."""
+    from hexdesign.rl.graphed import GraphedCall
+
+    replays, runs = [], []
+
+    class FakeGraph:
+        def replay(self):
+            replays.append(1)
+
+    class Capture:
+        def __init__(self, graph):
+            pass
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+    monkeypatch.setattr(torch.cuda, "CUDAGraph", FakeGraph)
+    monkeypatch.setattr(torch.cuda, "graph", Capture)
+    fn = lambda: runs.append(1) or torch.tensor([float(len(runs))])
+    graphed = GraphedCall(fn, enabled=True, device=torch.device("cpu"), name="update")
+    outs = [graphed() for _ in range(5)]
+    assert len(runs) == 2 and len(replays) == 4 and graphed.graph is not None
+    assert outs[0].item() == 1.0 and all(o is outs[1] for o in outs[1:])
+    plain = GraphedCall(fn, enabled=False, device=torch.device("cpu"), name="update")
+    [plain() for _ in range(3)]
+    assert len(runs) == 5 and plain.graph is None
+
+
+def test_a_trainer_rebuilt_from_its_state_continues_exactly(planar):
+    """state_dict -> from_state (a checkpoint's round trip, through torch.save) in a new simulation: the updates
+    after it give bitwise the weights, Adam moments, learning rates and minibatch orders of an uninterrupted trainer."""
+    import io
+
+    cfg = tiny_cfg(kl_schedule="epoch")
+    gen = torch.Generator().manual_seed(2)
+    ros = [synthetic_rollout(2, cfg.envs_per_seed, cfg.horizon, 6, gen) for _ in range(3)]
+    straight, first = tiny_trainer(planar, [4, 9], cfg), tiny_trainer(planar, [4, 9], cfg)
+    for ro in ros:
+        straight.update(ro)
+    first.update(ros[0])
+    first.epoch = 1
+    buf = io.BytesIO()
+    torch.save(first.state_dict(), buf)
+    buf.seek(0)
+    from hexdesign.rl.ppo import BatchedPPO
+
+    resumed = BatchedPPO.from_state(torch.load(buf, weights_only=True), tiny_trainer(planar, [0, 0], cfg).sim, cfg)
+    assert resumed.seeds == [4, 9] and resumed.epoch == 1
+    for ro in ros[1:]:
+        resumed.update(ro)
+    for a, b in zip(straight.model.state_dict().values(), resumed.model.state_dict().values()):
+        assert torch.equal(a, b)
+    for k, v in straight.optim.state[straight.flat.param].items():
+        assert torch.equal(v, resumed.optim.state[resumed.flat.param][k]), k
+    assert torch.equal(straight.lr, resumed.lr) and torch.equal(straight._permutations(), resumed._permutations())

@@ -1,5 +1,11 @@
 """PPO for S independent runs trained together in one simulation (CleanRL-style, top to bottom).
 
+One epoch, in the order this file reads: `rollout` (T control steps of the policy in the simulation,
+then GAE over the denormalized values, the value normalizer's update and the normalized targets),
+`update` (each run's minibatch orders, `update_epochs` passes of minibatch steps: loss, gradients,
+per-run clipping, Adam, KL-adaptive learning rate; then the observation normalizer's update).
+On CUDA each phase is one `GraphedCall` (hexdesign.rl.graphed): captured once, replayed after.
+
 Environments are partitioned run-major: run r owns envs [r E, (r+1) E). Every per-run quantity
 (weights, Adam moments, normalizers, learning rate, minibatch order) is separate, so a run in
 the batch learns exactly as it would alone. GAE is torchrl's functional estimator; the loss is
@@ -10,7 +16,6 @@ and against ClipPPOLoss itself).
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
 
 import torch
@@ -18,6 +23,7 @@ from torchrl.objectives.value.functional import generalized_advantage_estimate
 
 from hexdesign.rl.config import PPOConfig
 from hexdesign.rl.flat_params import FlatParameters
+from hexdesign.rl.graphed import GraphedCall
 from hexdesign.rl.networks import ActorCritic
 from hexdesign.rl.timing import PhaseTimer
 from hexdesign.sim.simulator import OBS_DIM, Simulator
@@ -91,47 +97,56 @@ class BatchedPPO:
                         p[r] = q[0]
         self.model = model.to(self.device)
         self.flat = FlatParameters(list(self.model.parameters()), self.S)  # after .to(): it re-points the parameters
-        self.use_graph = cfg.cuda_graph and self.device.type == "cuda"
-        self.optim = torch.optim.Adam([self.flat.param], lr=1.0, eps=1e-8, capturable=self.use_graph, fused=cfg.fused_adam or None)
+        cuda = self.device.type == "cuda"
+        self.optim = torch.optim.Adam([self.flat.param], lr=1.0, eps=1e-8, capturable=cfg.cuda_graph and cuda, fused=cfg.fused_adam or None)
         self._before_step = torch.empty_like(self.flat.data)
         self.lr = torch.full((self.S,), cfg.lr, device=self.device)
         self._rows = torch.arange(self.S, device=self.device)[:, None]
-        self._graph = None  # the captured update (every minibatch step of its passes)
-        self._graph_stats = None  # its output: each step's STATS
-        self._inputs = None  # the update's static inputs: sampled fields, log-std, minibatch orders
-        self._columns = None  # each field's columns in the sampled tensor
-        self._updates = 0
-        self._rollout_buffers = None  # allocated on the first rollout, reused (static inputs and outputs of its graph)
-        self._rollout_graph = None
-        self._rollout_out = None  # the captured rollout's outputs (static tensors, rewritten by each replay)
-        self._rollouts = 0
-        self.use_rollout_graph = cfg.rollout_cuda_graph and self.device.type == "cuda"
         self.epoch = first_epoch
         self.generators = [torch.Generator(device=self.device).manual_seed(1000 + s) for s in self.seeds]
         self.timer = PhaseTimer(self.device)  # seconds in rollout and update (self.timer.collect())
+        # the rollout's buffers: static inputs and outputs of its graph, reused by every rollout
+        S, E, T, M = self.S, self.E, cfg.horizon, self.M
+        f = lambda *shape, dtype=torch.float32: torch.empty(S, E, T, *shape, dtype=dtype, device=self.device)
+        self._ro = dict(raw=f(OBS_DIM), obs_n=f(OBS_DIM), final=f(OBS_DIM), acts=f(M), mus=f(M), rew=f(), gate=f(),
+                        term=f(dtype=torch.bool), done=f(dtype=torch.bool), noise=torch.empty(S, T, E, M, device=self.device))
+        self._mb = None  # the update's static inputs (samples, log-std, orders), allocated by the first update
+        self._rollout = GraphedCall(self._collect, cfg.rollout_cuda_graph and cuda, self.device, "rollout")
+        self._update = GraphedCall(self._passes, cfg.cuda_graph and cuda, self.device, "update", warmup_on_side_stream=True)
 
-    # ------------------------------------------------------------------ acting
+    def train_epoch(self) -> dict:
+        t0 = self.timer.mark()
+        ro = self.rollout()
+        t1 = self.timer.mark()
+        stats = self.update(ro)
+        self.timer.add("rollout", t0, t1)
+        self.timer.add("update", t1, self.timer.mark())
+        stats.update(rollout_stats(ro, self.sim.episode_steps))
+        self.epoch += 1
+        return stats
+
+    # ------------------------------------------------------------------ rollout
+    @torch.no_grad()
+    def rollout(self) -> Rollout:
+        """One epoch's transitions. Its tensors are the trainer's buffers: valid until the next rollout."""
+        self.sim.set_curriculum(self.cfg.curriculum(self.epoch))
+        for r, g in enumerate(self.generators):  # one draw per run and epoch (on the CPU the same numbers as T draws)
+            self._ro["noise"][r].normal_(generator=g)
+        return self._rollout()
+
     def _obs(self) -> torch.Tensor:
         return self.sim.obs.reshape(self.S, self.E, OBS_DIM)
 
-    def _buffers(self) -> dict:
-        if self._rollout_buffers is None:
-            S, E, T, M = self.S, self.E, self.cfg.horizon, self.M
-            f = lambda *shape, dtype=torch.float32: torch.empty(S, E, T, *shape, dtype=dtype, device=self.device)
-            self._rollout_buffers = dict(
-                raw=f(OBS_DIM), obs_n=f(OBS_DIM), final=f(OBS_DIM), acts=f(M), mus=f(M), rew=f(), gate=f(),
-                term=f(dtype=torch.bool), done=f(dtype=torch.bool), noise=torch.empty(S, T, E, M, device=self.device),
-            )
-        return self._rollout_buffers
-
-    def _control_steps(self, b: dict) -> None:
-        """The rollout's T control steps: act on the normalized observation, step the simulation, record."""
-        m, clip, S, E = self.model, self.cfg.obs_clip, self.S, self.E
+    def _collect(self) -> Rollout:
+        """The T control steps (act on the normalized observation, step the simulation, record), then what the
+        update needs from them: GAE over the denormalized values, the value normalizer's update, normalized
+        targets, the behaviour policy's log-probabilities."""
+        cfg, m, S, E, T, b = self.cfg, self.model, self.S, self.E, self.cfg.horizon, self._ro
         std = m.log_std.exp()
-        for t in range(self.cfg.horizon):
+        for t in range(T):
             o = self._obs()
             b["raw"][:, :, t] = o
-            obs_n = m.normalized_obs(o, clip)
+            obs_n = m.normalized_obs(o, cfg.obs_clip)
             b["obs_n"][:, :, t] = obs_n  # what the policy saw: normalized once, reused by the update
             mu = m.actor(obs_n)
             a = mu + std * b["noise"][:, t]
@@ -142,16 +157,9 @@ class BatchedPPO:
             b["term"][:, :, t] = self.sim.terminated.reshape(S, E).bool()
             b["done"][:, :, t] = self.sim.done.reshape(S, E)
             b["final"][:, :, t] = self.sim.final_obs.reshape(S, E, OBS_DIM)
-
-    def _collect(self, b: dict) -> Rollout:
-        """The T control steps, then what the update needs from them: GAE over the denormalized values,
-        the value normalizer's update, normalized targets, the behaviour policy's log-probabilities."""
-        cfg, m, S, E, T = self.cfg, self.model, self.S, self.E, self.cfg.horizon
-        self._control_steps(b)
         raw, obs_n, final, acts, mus, rew, gate, term, done = (b[k] for k in ("raw", "obs_n", "final", "acts", "mus", "rew", "gate", "term", "done"))
-        last = self._obs()
-        # the observation after each transition: the next one, or the terminal one where an episode ended
-        nxt = torch.cat([raw[:, :, 1:], last[:, :, None]], dim=2)
+        # GAE: the observation after each transition is the next one, or the terminal one where an episode ended
+        nxt = torch.cat([raw[:, :, 1:], self._obs()[:, :, None]], dim=2)
         nxt = torch.where(done[..., None], final, nxt)
         nxt_n = m.normalized_obs(nxt.reshape(S, E * T, OBS_DIM), cfg.obs_clip).reshape(S, E, T, OBS_DIM)
         value_n = m.critic(obs_n.reshape(S, E * T, OBS_DIM)).reshape(S, E, T)
@@ -163,6 +171,7 @@ class BatchedPPO:
             done[..., None], term[..., None], time_dim=-2,
         )
         adv, ret = adv[..., 0], ret[..., 0]
+        # the value normalizer learns this epoch's returns; the critic's targets are in its new units
         if cfg.normalize_value:
             m.update_value_norm(ret.reshape(S, -1, 1), cfg.value_norm_ema, cfg.value_norm_preserve)
             norm = lambda v: m.value_norm.normalize(v.reshape(S, -1, 1)).reshape(S, E, T)
@@ -173,42 +182,74 @@ class BatchedPPO:
         return Rollout(obs_n, nxt_n if self._caps else None, acts, logp, mus, m.log_std.detach()[:, :, None].clone(), value_n, adv, ret,
                        rew, raw, gate, term)
 
-    def _run_collect(self, b: dict) -> Rollout:
-        """Eager on CPU and for the first rollout; on CUDA then captured once and replayed (one launch per
-        epoch instead of ~40 per control step and ~150 for GAE and the targets). A capture that fails
-        falls back to eager rollouts."""
-        self._rollouts += 1
-        if self._rollout_graph is not None:
-            self._rollout_graph.replay()
-            return self._rollout_out
-        if not self.use_rollout_graph or self._rollouts == 1:
-            return self._collect(b)
-        g = torch.cuda.CUDAGraph()
-        try:
-            with torch.cuda.graph(g):
-                out = self._collect(b)
-        except RuntimeError as e:  # e.g. a warp or driver version that cannot join torch's capture
-            warnings.warn(f"rollout CUDA-graph capture failed, running the rollout eagerly: {e}")
-            self.use_rollout_graph = False
-            return self._collect(b)
-        self._rollout_graph, self._rollout_out = g, out
-        g.replay()  # a capture records without running
-        return out
-
-    @torch.no_grad()
-    def rollout(self) -> Rollout:
-        """One epoch's transitions. Its tensors are the trainer's buffers: valid until the next rollout."""
-        self.sim.set_curriculum(self.cfg.curriculum(self.epoch))
-        b = self._buffers()
-        for r, g in enumerate(self.generators):  # one draw per run and epoch (on the CPU the same numbers as T draws)
-            b["noise"][r].normal_(generator=g)
-        return self._run_collect(b)
-
     @property
     def _caps(self) -> bool:
         return self.cfg.smooth_temporal_coef > 0 or self.cfg.smooth_spatial_coef > 0
 
-    # ------------------------------------------------------------------ learning
+    # ------------------------------------------------------------------ update
+    def update(self, ro: Rollout, perms: torch.Tensor | None = None) -> dict:
+        """update_epochs passes of minibatch SGD, then the observation normalizer learns the rollout's
+        observations. perms (update_epochs, S, E*T) fixes the sample order."""
+        self._minibatch_inputs(ro)
+        self._mb["perms"].copy_(perms if perms is not None else self._permutations())
+        stats = self._update()
+        self.model.obs_norm.update(ro.raw_obs.reshape(self.S, -1, OBS_DIM))
+        return dict(zip(STATS, stats.mean(0)))
+
+    def _minibatch_inputs(self, ro: Rollout) -> None:
+        """Copy what the minibatches sample into one (S, n, D) tensor (one gather per minibatch instead of
+        one per field), with the advantages normalized per run; the buffers persist (a graph's static inputs)."""
+        S, n, M = self.S, self.E * self.cfg.horizon, self.M
+        adv = ro.advantage.reshape(S, n)
+        fields = {
+            "obs": ro.obs.reshape(S, n, OBS_DIM), "actions": ro.actions.reshape(S, n, M), "mu": ro.mu.reshape(S, n, M),
+            "log_prob": ro.log_prob.reshape(S, n, 1), "value": ro.value.reshape(S, n, 1), "returns": ro.returns.reshape(S, n, 1),
+            "advantage": ((adv - adv.mean(1, keepdim=True)) / (adv.std(1, keepdim=True) + 1e-8))[..., None],
+        }
+        if ro.next_obs is not None:
+            fields["next_obs"] = ro.next_obs.reshape(S, n, OBS_DIM)
+        if self._mb is None:
+            columns, start = {}, 0
+            for k, v in fields.items():  # width-1 fields become (S, B) views of the gathered minibatch
+                columns[k] = start if v.shape[-1] == 1 else slice(start, start + v.shape[-1])
+                start += v.shape[-1]
+            self._mb = {"columns": columns, "samples": torch.empty(S, n, start, device=self.device),
+                        "log_std": torch.empty(S, 1, M, device=self.device),
+                        "perms": torch.empty(self.cfg.update_epochs, S, n, dtype=torch.long, device=self.device)}
+        torch.cat(list(fields.values()), -1, out=self._mb["samples"])
+        self._mb["log_std"].copy_(ro.log_std.reshape(S, 1, M))
+
+    def _permutations(self) -> torch.Tensor:
+        """Each run's minibatch order for all update_epochs passes, (K, S, n): the argsort of uniform keys
+        drawn from the run's own generator (float64: ties are rarer than one in a million permutations).
+        One draw per run and one batched sort instead of K randperm calls per run."""
+        K, n = self.cfg.update_epochs, self.E * self.cfg.horizon
+        keys = torch.empty(self.S, K, n, dtype=torch.float64, device=self.device)
+        for r, g in enumerate(self.generators):
+            keys[r].uniform_(generator=g)
+        return keys.argsort(-1).transpose(0, 1)
+
+    def _passes(self) -> torch.Tensor:
+        """The update_epochs passes of minibatch steps over the inputs; the STATS of every step (steps, 3, S).
+        One minibatch step: gather, loss, gradients, per-run clipping, Adam, learning-rate adaptation."""
+        cfg, n, mb = self.cfg, self.E * self.cfg.horizon, self._mb
+        stats = []
+        for perm in mb["perms"]:
+            first = len(stats)
+            for start in range(0, n, cfg.minibatch_size):
+                samples = mb["samples"][self._rows, perm[:, start:start + cfg.minibatch_size]]
+                batch = {k: samples[..., c] for k, c in mb["columns"].items()}
+                batch["log_std"] = mb["log_std"]
+                loss, st = self.loss(batch)
+                self.flat.set_grads(torch.autograd.grad(loss.sum(), self.flat.params))  # one copy, no accumulation per parameter
+                self._clip_and_step()
+                if cfg.kl_schedule == "minibatch":
+                    self._adapt_lr(st["kl"])
+                stats.append(torch.stack([st[k] for k in STATS]))
+            if cfg.kl_schedule == "epoch":
+                self._adapt_lr(torch.stack(stats[first:]).mean(0)[STATS.index("kl")])
+        return torch.stack(stats)
+
     def loss(self, mb: dict) -> tuple[torch.Tensor, dict]:
         """Per-run PPO loss on a minibatch of shape (S, B, ...); returns (loss (S,), stats)."""
         cfg, m = self.cfg, self.model
@@ -251,105 +292,7 @@ class BatchedPPO:
         lr = torch.where(kl > 2 * c.kl_target, (self.lr / 1.5).clamp(min=c.lr_min), self.lr)
         self.lr.copy_(torch.where(kl < 0.5 * c.kl_target, (lr * 1.5).clamp(max=c.lr_max), lr))  # in place: graph-safe
 
-    def _fill_inputs(self, ro: Rollout) -> None:
-        """Copy what the minibatches sample into one (S, n, D) tensor (one gather per minibatch instead of
-        one per field), with the advantages normalized per run; the buffers persist (a graph's static inputs)."""
-        S, n, M = self.S, self.E * self.cfg.horizon, self.M
-        adv = ro.advantage.reshape(S, n)
-        fields = {
-            "obs": ro.obs.reshape(S, n, OBS_DIM), "actions": ro.actions.reshape(S, n, M), "mu": ro.mu.reshape(S, n, M),
-            "log_prob": ro.log_prob.reshape(S, n, 1), "value": ro.value.reshape(S, n, 1), "returns": ro.returns.reshape(S, n, 1),
-            "advantage": ((adv - adv.mean(1, keepdim=True)) / (adv.std(1, keepdim=True) + 1e-8))[..., None],
-        }
-        if ro.next_obs is not None:
-            fields["next_obs"] = ro.next_obs.reshape(S, n, OBS_DIM)
-        if self._inputs is None:
-            self._columns, start = {}, 0
-            for k, v in fields.items():  # width-1 fields become (S, B) views of the gathered minibatch
-                self._columns[k] = start if v.shape[-1] == 1 else slice(start, start + v.shape[-1])
-                start += v.shape[-1]
-            self._inputs = {"samples": torch.empty(S, n, start, device=self.device), "log_std": torch.empty(S, 1, M, device=self.device),
-                            "perms": torch.empty(self.cfg.update_epochs, S, n, dtype=torch.long, device=self.device)}
-        torch.cat(list(fields.values()), -1, out=self._inputs["samples"])
-        self._inputs["log_std"].copy_(ro.log_std.reshape(S, 1, M))
-
-    def _permutations(self) -> torch.Tensor:
-        """Each run's minibatch order for all update_epochs passes, (K, S, n): the argsort of uniform keys
-        drawn from the run's own generator (float64: ties are rarer than one in a million permutations).
-        One draw per run and one batched sort instead of K randperm calls per run."""
-        K, n = self.cfg.update_epochs, self.E * self.cfg.horizon
-        keys = torch.empty(self.S, K, n, dtype=torch.float64, device=self.device)
-        for r, g in enumerate(self.generators):
-            keys[r].uniform_(generator=g)
-        return keys.argsort(-1).transpose(0, 1)
-
-    def _step(self, idx: torch.Tensor) -> torch.Tensor:
-        """One minibatch step (gather, loss, backward, per-run clipping, Adam, learning-rate adaptation);
-        returns the STATS stacked (3, S)."""
-        samples = self._inputs["samples"][self._rows, idx]
-        mb = {k: samples[..., c] for k, c in self._columns.items()}
-        mb["log_std"] = self._inputs["log_std"]
-        loss, st = self.loss(mb)
-        self.flat.set_grads(torch.autograd.grad(loss.sum(), self.flat.params))  # one copy, no accumulation per parameter
-        self._clip_and_step()
-        if self.cfg.kl_schedule == "minibatch":
-            self._adapt_lr(st["kl"])
-        return torch.stack([st[k] for k in STATS])
-
-    def _passes(self) -> torch.Tensor:
-        """The update_epochs passes of minibatch steps over the inputs; the STATS of every step (steps, 3, S)."""
-        cfg, n = self.cfg, self.E * self.cfg.horizon
-        stats = []
-        for perm in self._inputs["perms"]:
-            first = len(stats)
-            for start in range(0, n, cfg.minibatch_size):
-                stats.append(self._step(perm[:, start:start + cfg.minibatch_size]))
-            if cfg.kl_schedule == "epoch":
-                self._adapt_lr(torch.stack(stats[first:]).mean(0)[STATS.index("kl")])
-        return torch.stack(stats)
-
-    def _run_passes(self) -> torch.Tensor:
-        """Eager on CPU; on CUDA the first update runs eagerly on a side stream (warm-up: Adam's state, cuBLAS
-        workspaces), the second is captured whole (every minibatch step, one graph) and then replayed."""
-        if not self.use_graph:
-            return self._passes()
-        if self._graph is not None:
-            self._graph.replay()
-            return self._graph_stats.clone()
-        if self._updates == 0:
-            side = torch.cuda.Stream(self.device)
-            side.wait_stream(torch.cuda.current_stream(self.device))
-            with torch.cuda.stream(side):
-                stats = self._passes()
-            torch.cuda.current_stream(self.device).wait_stream(side)
-            return stats
-        g = torch.cuda.CUDAGraph()
-        with torch.cuda.graph(g):
-            self._graph_stats = self._passes()
-        self._graph = g
-        g.replay()  # a capture records without running
-        return self._graph_stats.clone()
-
-    def update(self, ro: Rollout, perms: torch.Tensor | None = None) -> dict:
-        """update_epochs passes of minibatch SGD. perms (update_epochs, S, E*T) fixes the sample order."""
-        self._fill_inputs(ro)
-        self._inputs["perms"].copy_(perms if perms is not None else self._permutations())
-        stats = self._run_passes()
-        self._updates += 1
-        self.model.obs_norm.update(ro.raw_obs.reshape(self.S, -1, OBS_DIM))
-        return dict(zip(STATS, stats.mean(0)))
-
-    def train_epoch(self) -> dict:
-        t0 = self.timer.mark()
-        ro = self.rollout()
-        t1 = self.timer.mark()
-        stats = self.update(ro)
-        self.timer.add("rollout", t0, t1)
-        self.timer.add("update", t1, self.timer.mark())
-        stats.update(rollout_stats(ro, self.sim.episode_steps))
-        self.epoch += 1
-        return stats
-
+    # ------------------------------------------------------------------ runs: health, subsets, checkpoints
     def nonfinite_runs(self) -> torch.Tensor:
         """(S,) True where a run's weights or normalizer statistics hold a NaN or an infinity. One reduction per
         tensor and no host sync: the caller reads it once per halving stage, not per step."""
@@ -367,4 +310,24 @@ class BatchedPPO:
             new.optim.state[new.flat.param] = {k: (v[idx].clone() if v.dim() > 0 and v.shape[0] == self.S else v.clone()) for k, v in st.items()}
         new.lr = self.lr[idx].clone()
         new.generators = [self.generators[r] for r in runs]
+        return new
+
+    def state_dict(self) -> dict:
+        """What training continues from, as plain tensors and numbers (torch.load(weights_only=True)): the runs'
+        seeds and epoch, weights and normalizers, Adam's moments, learning rates and random generators."""
+        st = self.optim.state.get(self.flat.param, {})
+        return {"seeds": list(self.seeds), "epoch": self.epoch, "model": {k: v.detach().clone() for k, v in self.model.state_dict().items()},
+                "adam": {k: v.clone() for k, v in st.items()}, "lr": self.lr.clone(), "generators": [g.get_state() for g in self.generators]}
+
+    @staticmethod
+    def from_state(state: dict, sim: Simulator, cfg: PPOConfig) -> "BatchedPPO":
+        """A trainer that continues exactly where the one that wrote `state` (state_dict) was, in `sim`."""
+        model = ActorCritic(len(state["seeds"]), OBS_DIM, sim.num_motors, list(cfg.hidden), cfg.init_log_std)
+        model.load_state_dict(state["model"])
+        new = BatchedPPO(sim, state["seeds"], cfg, model, first_epoch=state["epoch"])
+        if state["adam"]:  # torch's own loader puts each moment (and, where Adam needs it, the step count) on the device
+            new.optim.load_state_dict({"state": {0: state["adam"]}, "param_groups": new.optim.state_dict()["param_groups"]})
+        new.lr = state["lr"].to(new.device).clone()
+        for g, s in zip(new.generators, state["generators"]):
+            g.set_state(s)
         return new
