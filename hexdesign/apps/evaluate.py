@@ -48,7 +48,7 @@ def main(dcfg: DictConfig) -> None:
                 bar.set_postfix(runs=trainer.S, reward=f"{reward:.2f}", crossed=f"{crossed:.1f}", missed=f"{missed:.1f}",
                                 steps_per_s=f"{env_steps / (time.perf_counter() - t0):.2e}")
 
-        result = evaluator.evaluate(built.airframe, progress)
+        result = evaluator.evaluate(built.airframe, progress, checkpoint=out / "checkpoint.pt")  # the same run folder resumes
     summary = {
         "design": cfg.design.name, "task": cfg.task.name, "evaluation": p.name, "device": device_name(cfg.sim.device),
         **result.summary(),

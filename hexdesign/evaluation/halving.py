@@ -3,8 +3,10 @@ policy, and measure its task performance. This is the objective of the design op
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -12,6 +14,8 @@ import torch
 from hexdesign.design.airframe import Airframe
 from hexdesign.design.feasibility import is_hover_feasible
 from hexdesign.errors import NonFiniteError
+from hexdesign.evaluation import checkpoint as checkpoints
+from hexdesign.evaluation.checkpoint import fingerprint
 from hexdesign.evaluation.config import EvaluationConfig
 from hexdesign.evaluation.performance import EpisodeStats, deterministic_policy, run_episodes
 from hexdesign.rl.config import PPOConfig
@@ -19,6 +23,7 @@ from hexdesign.rl.ppo import BatchedPPO
 from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
 from hexdesign.sim.simulator import Simulator
 
+log = logging.getLogger(__name__)
 
 # logged every log_every epochs as means over the epochs since the last point: one epoch's 16-step rollout
 # alone aliases with the episodes, which stay in phase across environments once nothing crashes
@@ -90,13 +95,21 @@ class AirframeEvaluator:
     def measure(self, af: Airframe, model, runs: int, episodes: int, seed: int) -> EpisodeStats:
         return self.measure_runs([af] * runs, model, episodes, seed)
 
-    def evaluate(self, af: Airframe, progress=None) -> EvaluationResult:
-        return self.evaluate_many([af], progress)[0]
+    def evaluate(self, af: Airframe, progress=None, checkpoint: Path | None = None) -> EvaluationResult:
+        return self.evaluate_many([af], progress, checkpoint=checkpoint)[0]
 
-    def evaluate_many(self, airframes: list[Airframe], progress=None, seed_offsets: list[int] | None = None) -> list[EvaluationResult]:
+    def _stage_sim(self, airframes: list, run_design: list[int], stage: int) -> Simulator:
+        """The training simulation of a halving stage: its own seed, so a resumed stage starts as the original did."""
+        return self._sim([airframes[j] for j in run_design], self.ppo.envs_per_seed, self.protocol.first_seed + 100 * stage, training=True)
+
+    def evaluate_many(self, airframes: list[Airframe], progress=None, seed_offsets: list[int] | None = None,
+                      checkpoint: Path | None = None) -> list[EvaluationResult]:
         """Sequential halving for several airframes at once: all their runs train in one simulation,
         and each airframe keeps its own best runs at every stage. seed_offsets[j] shifts airframe j's
-        seeds (repeated trainings of one design are entries with different offsets)."""
+        seeds (repeated trainings of one design are entries with different offsets).
+
+        checkpoint: a file written at every stage boundary (hexdesign.evaluation.checkpoint); when it holds
+        this evaluation's last boundary, the evaluation continues from there (bitwise the same result on the CPU)."""
         t_start = time.perf_counter()
         results: list[EvaluationResult | None] = [None] * len(airframes)
         feasible = []
@@ -114,9 +127,27 @@ class AirframeEvaluator:
         records = {(j, s): {"seed": s, "epochs": 0, "task_performance": [], "kept": False} for j, s in zip(run_design, run_seed)}
         curves = {(j, s): [] for j, s in records}
         env_steps = {j: 0 for j in feasible}
-        trainer = BatchedPPO(self._sim([airframes[j] for j in run_design], cfg.envs_per_seed, p.first_seed, training=True), run_seed, cfg)
         timings = {"training": 0.0, "rollout": 0.0, "update": 0.0, "ranking": 0.0, "final": 0.0}
-        for stage, (epochs, keep) in enumerate(zip(p.epochs, p.keep)):
+        n_stages = len(p.epochs)
+        fp = fingerprint(self.task, self.motor, self.sim_cfg, cfg, p, airframes, offsets)
+        saved = checkpoints.load(checkpoint, fp)
+        if saved is None:
+            first_stage, survivors = 0, []
+            trainer = BatchedPPO(self._stage_sim(airframes, run_design, 0), run_seed, cfg)
+        else:
+            first_stage, run_design, run_seed, survivors = saved["next_stage"], saved["run_design"], saved["run_seed"], saved["survivors"]
+            records = {(j, s): r for j, s, r in saved["records"]}
+            curves = {(j, s): c for j, s, c in saved["curves"]}
+            env_steps, timings = dict(saved["env_steps"]), dict(saved["timings"])
+            t_start -= saved["elapsed_s"]
+            sim = self._stage_sim(airframes, run_design, first_stage) if first_stage < n_stages else None
+            trainer = BatchedPPO.from_state(saved["trainer"], sim, cfg) if sim is not None else None
+            if sim is None:  # killed after the last stage: only the final measurement is left
+                model = BatchedPPO.model_from_state(saved["trainer"], airframes[feasible[0]].n_motors, cfg).to(self.sim_cfg.device)
+                best_model = model.select(torch.as_tensor(survivors, device=model.log_std.device))
+            log.info("resuming the evaluation from %s: stage %d of %d, epoch %d", checkpoint, first_stage + 1, n_stages, saved["trainer"]["epoch"])
+        for stage in range(first_stage, n_stages):
+            epochs, keep = p.epochs[stage], p.keep[stage]
             t0 = time.perf_counter()
             window, n_window = 0.0, 0  # curve fields summed since the last logged point (on the device)
             sums = torch.zeros(len(LOSS_FIELDS) + len(STATE_FIELDS), trainer.S, device=trainer.device)
@@ -148,19 +179,26 @@ class AirframeEvaluator:
                 mine = [r for r, d in enumerate(run_design) if d == j]
                 survivors += [mine[i] for i in halving_survivors([scores[r] for r in mine], keep)]
             timings["ranking"] += time.perf_counter() - t0
-            if stage < len(p.epochs) - 1:
+            if stage < n_stages - 1:
                 run_design, run_seed = [run_design[r] for r in survivors], [run_seed[r] for r in survivors]
-                trainer = trainer.select(survivors, self._sim([airframes[j] for j in run_design], cfg.envs_per_seed, p.first_seed + 100 * (stage + 1), training=True))
+                trainer = trainer.select(survivors, self._stage_sim(airframes, run_design, stage + 1))
+            else:
+                best_model = trainer.model.select(torch.as_tensor(survivors, device=trainer.device))
+            if checkpoint is not None:
+                checkpoints.save(checkpoint, {
+                    "fingerprint": fp, "next_stage": stage + 1, "run_design": run_design, "run_seed": run_seed, "survivors": survivors,
+                    "records": [[j, s, r] for (j, s), r in records.items()], "curves": [[j, s, c] for (j, s), c in curves.items()],
+                    "env_steps": env_steps, "timings": timings, "elapsed_s": time.perf_counter() - t_start, "trainer": trainer.state_dict()})
         best_runs = survivors  # one per airframe after the last stage (keep[-1] == 1), in design order
+        device = best_model.log_std.device
         t0 = time.perf_counter()
-        best_model = trainer.model.select(torch.as_tensor(best_runs, device=trainer.device))
         final = self.measure_runs([airframes[run_design[r]] for r in best_runs], best_model, p.final_episodes, seed=99_999)
         timings["final"] = time.perf_counter() - t0
         wall = time.perf_counter() - t_start
         for i, r in enumerate(best_runs):
             j, s = run_design[r], run_seed[r]
             records[(j, s)]["kept"] = True
-            one = best_model.select(torch.as_tensor([i], device=trainer.device))
+            one = best_model.select(torch.as_tensor([i], device=device))
             results[j] = EvaluationResult(
                 task_performance=float(final.task_performance[i]), gates_crossed_mean=float(final.gates_crossed[i]),
                 gates_missed_mean=float(final.gates_missed[i]), crash_rate=float(final.crash_rate[i]), hover_feasible=True,

@@ -320,10 +320,16 @@ class BatchedPPO:
                 "adam": {k: v.clone() for k, v in st.items()}, "lr": self.lr.clone(), "generators": [g.get_state() for g in self.generators]}
 
     @staticmethod
+    def model_from_state(state: dict, n_motors: int, cfg: PPOConfig) -> ActorCritic:
+        """The runs' model (weights and normalizers) of a state_dict."""
+        model = ActorCritic(len(state["seeds"]), OBS_DIM, n_motors, list(cfg.hidden), cfg.init_log_std)
+        model.load_state_dict(state["model"])
+        return model
+
+    @staticmethod
     def from_state(state: dict, sim: Simulator, cfg: PPOConfig) -> "BatchedPPO":
         """A trainer that continues exactly where the one that wrote `state` (state_dict) was, in `sim`."""
-        model = ActorCritic(len(state["seeds"]), OBS_DIM, sim.num_motors, list(cfg.hidden), cfg.init_log_std)
-        model.load_state_dict(state["model"])
+        model = BatchedPPO.model_from_state(state, sim.num_motors, cfg)
         new = BatchedPPO(sim, state["seeds"], cfg, model, first_epoch=state["epoch"])
         if state["adam"]:  # torch's own loader puts each moment (and, where Adam needs it, the step count) on the device
             new.optim.load_state_dict({"state": {0: state["adam"]}, "param_groups": new.optim.state_dict()["param_groups"]})

@@ -1,0 +1,184 @@
+"""Resumable evaluations: a run stopped anywhere and started again with the same checkpoint file ends
+with bitwise the result of one that was never interrupted (CPU), in process and as a SIGKILLed app."""
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+import torch
+
+from hexdesign.design.build import build_airframe
+from hexdesign.evaluation.config import EvaluationConfig
+from hexdesign.evaluation.halving import AirframeEvaluator
+from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
+from tests.rlutil import tiny_cfg
+
+PROTOCOL = EvaluationConfig(name="tiny", seeds=3, epochs=[3, 2, 2], keep=[2, 1, 1], ranking_episodes=16, final_episodes=32, log_every=1)
+RUN_ONLY = ("wall_time_s", "timings_s")  # seconds differ between any two runs, resumed or not
+
+
+class Stop(Exception):
+    pass
+
+
+def comparable(res) -> dict:
+    """Everything an evaluation reports but its wall times: scores, per-seed records, curves, the kept policy."""
+    out = {k: v for k, v in res.__dict__.items() if k not in (*RUN_ONLY, "policy")}
+    out["policy"] = None if res.policy is None else {k: v.tolist() if torch.is_tensor(v) else v for k, v in res.policy.items()}
+    return out
+
+
+@pytest.fixture
+def evaluator():
+    return AirframeEvaluator(TaskConfig(gate_size_m=1.5, jump_probability=0.0), MotorConfig(), SimConfig(),
+                             tiny_cfg(envs_per_seed=32, minibatch_size=64, curriculum_start=2, curriculum_length=4), PROTOCOL)
+
+
+@pytest.fixture
+def airframes(design_of, constants):
+    return [build_airframe(design_of(n), constants).airframe for n in ("planar", "franchi")]
+
+
+def stop_after(epochs: int):
+    seen = []
+
+    def progress(trainer, stats):
+        seen.append(1)
+        if len(seen) == epochs:
+            raise Stop
+
+    return progress
+
+
+def test_an_evaluation_stopped_in_every_stage_resumes_to_the_same_result(evaluator, airframes, tmp_path, monkeypatch):
+    """Two airframes trained together, three stages; stopped within each stage, in the final measurement and
+    once resumed twice: every continuation equals the straight run, and trains only what the last boundary left."""
+    straight = [comparable(r) for r in evaluator.evaluate_many(airframes, checkpoint=tmp_path / "straight.pt")]
+    assert all(r["hover_feasible"] for r in straight) and sorted(len(s["task_performance"]) for s in straight[0]["seeds"]) == [1, 2, 3]
+    assert straight == [comparable(r) for r in evaluator.evaluate_many(airframes)]  # a checkpoint changes nothing
+    # epochs each interrupted run trained before it stopped -> epochs left for the run that finishes
+    # (stages of 3, 2, 2 epochs; a stop inside a stage loses that stage's epochs so far)
+    for stops, left in (([1], 7), ([4], 4), ([6], 2), ([7], 2), ([2, 4, 3], 2)):
+        ckpt = tmp_path / f"stop{'-'.join(map(str, stops))}.pt"
+        for epochs in stops:
+            with pytest.raises(Stop):
+                evaluator.evaluate_many(airframes, progress=stop_after(epochs), checkpoint=ckpt)
+        counted = []
+        resumed = evaluator.evaluate_many(airframes, progress=lambda tr, st: counted.append(1), checkpoint=ckpt)
+        assert [comparable(r) for r in resumed] == straight, stops
+        assert len(counted) == left, stops
+    measure = evaluator.measure_runs
+
+    def fails_in_the_final_measurement(afs, model, episodes, seed):
+        if seed == 99_999:
+            raise Stop
+        return measure(afs, model, episodes, seed)
+
+    monkeypatch.setattr(evaluator, "measure_runs", fails_in_the_final_measurement)
+    with pytest.raises(Stop):
+        evaluator.evaluate_many(airframes, checkpoint=tmp_path / "final.pt")
+    monkeypatch.undo()
+    counted = []
+    resumed = evaluator.evaluate_many(airframes, progress=lambda tr, st: counted.append(1), checkpoint=tmp_path / "final.pt")
+    assert [comparable(r) for r in resumed] == straight and counted == []
+
+
+def test_a_checkpoint_of_another_evaluation_is_ignored_and_replaced(evaluator, airframes, tmp_path, caplog):
+    ckpt = tmp_path / "c.pt"
+    with pytest.raises(Stop):
+        evaluator.evaluate_many(airframes, progress=stop_after(4), checkpoint=ckpt)
+    other = AirframeEvaluator(evaluator.task, evaluator.motor, evaluator.sim_cfg, replace(evaluator.ppo, lr=1e-3), evaluator.protocol)
+    fresh = [comparable(r) for r in other.evaluate_many(airframes)]
+    with caplog.at_level("WARNING"):
+        assert [comparable(r) for r in other.evaluate_many(airframes, checkpoint=ckpt)] == fresh
+    assert "checkpoint of another evaluation" in caplog.text
+    with pytest.raises(Stop):  # the file now belongs to `other`: the first evaluation ignores it in turn
+        evaluator.evaluate_many(airframes[:1], progress=stop_after(1), checkpoint=ckpt)
+
+
+def test_a_checkpoint_is_written_whole_or_not_at_all(tmp_path, monkeypatch):
+    """A failure while writing leaves the previous checkpoint and no temporary file."""
+    from hexdesign.evaluation import checkpoint
+
+    path = tmp_path / "c.pt"
+    checkpoint.save(path, {"fingerprint": "a", "x": torch.ones(3)})
+
+    def broken(obj, f):
+        f.write(b"half a file")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(torch, "save", broken)
+    with pytest.raises(OSError):
+        checkpoint.save(path, {"fingerprint": "a", "x": torch.zeros(3)})
+    monkeypatch.undo()
+    assert torch.equal(checkpoint.load(path, "a")["x"], torch.ones(3)) and sorted(p.name for p in tmp_path.iterdir()) == ["c.pt"]
+    path.write_bytes(b"not a checkpoint")
+    assert checkpoint.load(path, "a") is None
+
+
+# ---------------------------------------------------------------------------------------------- the app, SIGKILLed
+TINY_APP = ["design=planar", "evaluation=smoke", "evaluation.seeds=3", "evaluation.epochs=[4,3,3]", "evaluation.keep=[2,1,1]",
+            "evaluation.ranking_episodes=16", "evaluation.final_episodes=32", "evaluation.log_every=1", "baseline_episodes=8",
+            "ppo.envs_per_seed=64", "ppo.minibatch_size=256", "ppo.hidden=[16,16]"]
+
+
+def _evaluate_cmd(out: Path) -> list[str]:
+    return [sys.executable, "-m", "hexdesign.apps.evaluate", f"hydra.run.dir={out}", *TINY_APP]
+
+
+def _env() -> dict:
+    root = str(Path(__file__).resolve().parents[1])
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([root, os.path.join(root, "plugins"), os.environ.get("PYTHONPATH", "")])}
+
+
+def _summary(out: Path) -> dict:
+    s = json.loads((out / "summary.json").read_text())
+    return {k: v for k, v in s.items() if k not in RUN_ONLY}
+
+
+def _killed_then_resumed(out: Path, kill_after_s: float) -> tuple[dict, bool]:
+    p = subprocess.Popen(_evaluate_cmd(out), env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        p.wait(timeout=kill_after_s)
+        killed = False
+    except subprocess.TimeoutExpired:
+        p.send_signal(signal.SIGKILL)
+        p.wait()
+        killed = True
+    r = subprocess.run(_evaluate_cmd(out), env=_env(), capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return _summary(out), killed and (out / "checkpoint.pt").exists()
+
+
+def _straight(tmp_path: Path) -> tuple[dict, float]:
+    t0 = time.perf_counter()
+    r = subprocess.run(_evaluate_cmd(tmp_path / "straight"), env=_env(), capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return _summary(tmp_path / "straight"), time.perf_counter() - t0
+
+
+@pytest.mark.timeout(1300)
+def test_the_app_killed_at_a_random_instant_resumes_to_the_same_summary(tmp_path):
+    straight, seconds = _straight(tmp_path)
+    summary, _ = _killed_then_resumed(tmp_path / "killed", random.Random().uniform(0.3, 0.9) * seconds)
+    assert summary == straight
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(3000)
+def test_the_app_killed_at_many_random_instants_resumes_to_the_same_summary(tmp_path):
+    straight, seconds = _straight(tmp_path)
+    rng = random.Random()
+    resumed_from_a_checkpoint = 0
+    for k in range(6):
+        summary, had = _killed_then_resumed(tmp_path / f"killed{k}", rng.uniform(0.05, 1.0) * seconds)
+        assert summary == straight, k
+        resumed_from_a_checkpoint += had
+    assert resumed_from_a_checkpoint >= 2  # the kills fell after a boundary often enough to test the resume
