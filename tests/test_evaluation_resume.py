@@ -182,3 +182,42 @@ def test_the_app_killed_at_many_random_instants_resumes_to_the_same_summary(tmp_
         assert summary == straight, k
         resumed_from_a_checkpoint += had
     assert resumed_from_a_checkpoint >= 2  # the kills fell after a boundary often enough to test the resume
+
+
+# ---------------------------------------------------------------------------------------------- studies
+class Killed(BaseException):
+    """Stands for SIGKILL inside a study's evaluation: not an Exception, so nothing catches it on the way out."""
+
+
+def test_a_retried_study_batch_resumes_from_its_checkpoint_and_removes_it_once_recorded(tmp_path, design_of, constants, monkeypatch):
+    from hexdesign.optimize.airframe_objective import AirframeObjective
+    from hexdesign.rl.ppo import BatchedPPO
+
+    ev = AirframeEvaluator(TaskConfig(gate_size_m=1.5, jump_probability=0.0), MotorConfig(), SimConfig(),
+                           tiny_cfg(envs_per_seed=16, minibatch_size=32), replace(PROTOCOL, seeds=2, epochs=[2, 2, 1], keep=[2, 1, 1]))
+    planar = [0.5] * 15  # hex15's encoding of a design that hovers
+    rng = torch.Generator().manual_seed(0)
+    xs = [planar, (0.4 + 0.2 * torch.rand(15, generator=rng)).tolist()]
+    make = lambda folder: AirframeObjective(design_of("hex15"), constants, ev, tmp_path / folder, render=False, checkpoint_dir=tmp_path / "ckpt")
+    straight = make("straight").evaluate(xs, names=["trial-0000", "trial-0001"])
+    epochs, train_epoch = [], BatchedPPO.train_epoch
+
+    def dies_in_the_second_stage(self):
+        epochs.append(self.epoch)
+        if len(epochs) == 3:
+            raise Killed
+        return train_epoch(self)
+
+    monkeypatch.setattr(BatchedPPO, "train_epoch", dies_in_the_second_stage)
+    with pytest.raises(Killed):
+        make("first").evaluate(xs, names=["trial-0002", "trial-0003"])
+    assert len(list((tmp_path / "ckpt").glob("batch-*.pt"))) == 1
+    epochs.clear()
+    monkeypatch.setattr(BatchedPPO, "train_epoch", lambda self: epochs.append(self.epoch) or train_epoch(self))
+    retried = make("retry").evaluate(xs, names=["trial-0004", "trial-0005"])  # the study's retry: new trial numbers
+    assert epochs == [2, 3, 4]  # the first stage (epochs 0, 1) was not trained again
+    assert [o.value for o in retried] == [o.value for o in straight] and any(o.feasible for o in straight)
+    for a, b in zip(straight, retried):
+        assert {k: v for k, v in a.metrics.items() if k != "wall_time_s"} == {k: v for k, v in b.metrics.items() if k != "wall_time_s"}
+        assert a.curves == b.curves
+    assert not list((tmp_path / "ckpt").glob("*.pt"))  # recorded: the checkpoint is gone

@@ -120,6 +120,24 @@ def test_airframe_sensitivity_measures_every_variant_on_the_same_scaled_airframe
     assert measured == [[1.25 * af.mass], [1.25 * af.mass]]  # each variant's policy on the same scaled airframe
 
 
+def test_each_batch_of_a_comparison_keeps_its_own_checkpoint(tmp_path, design_of, constants):
+    from hexdesign.design.build import build_airframe
+    from hexdesign.evaluation.halving import EvaluationResult
+
+    af = build_airframe(design_of("planar"), constants).airframe
+    files = []
+
+    class FakeEvaluator:
+        def evaluate_many(self, afs, progress=None, seed_offsets=None, checkpoint=None):
+            files.append(checkpoint)
+            return [EvaluationResult(task_performance=1.0, policy=None) for _ in afs]
+
+    train_all({"planar": af}, {"task_a": TaskConfig(), "task_b": TaskConfig()}, {"default": None, "default+dr": None},
+              lambda task, ppo, variant=None: FakeEvaluator(), repeats=2, checkpoint_dir=tmp_path)
+    assert [f.name for f in files] == ["default-task_a.pt", "default-task_b.pt", "default+dr-task_a.pt", "default+dr-task_b.pt"]
+    assert all(f.parent == tmp_path for f in files)
+
+
 def test_each_figure_draws_from_a_tiny_fixture(tmp_path, design_of, constants):
     from hexdesign.design.build import build_airframe
     from hexdesign.viz.airframe import plot_envelopes, render_airframe

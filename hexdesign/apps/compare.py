@@ -143,7 +143,8 @@ def main(dcfg: DictConfig) -> None:
                                                                      ppo or PPOConfig(), cfg.evaluation)
     total = len(variants) * len(tasks) * sum(cfg.evaluation.epochs)
     with tqdm(total=total, desc=f"compare {cfg.name}", unit="epoch", dynamic_ncols=True) as bar:
-        trained = train_all(airframes, tasks, variants, make_evaluator, cfg.repeats, progress=lambda tr, st: bar.update(1))
+        trained = train_all(airframes, tasks, variants, make_evaluator, cfg.repeats, progress=lambda tr, st: bar.update(1),
+                            checkpoint_dir=out / "checkpoints")  # the same hydra.run.dir resumes a killed comparison
     results = compare_table(trained, tasks, make_evaluator, cfg.measure_episodes, cfg.cross_task, cfg.sensitivity)
     summary = summary_table(results)
     results.to_csv(out / "results.csv", index=False)

@@ -45,8 +45,21 @@ def make_objective(cfg, out: Path):
         from hexdesign.optimize.airframe_objective import AirframeObjective
 
         ev = AirframeEvaluator(cfg.task, cfg.motor, cfg.sim, cfg.ppo, cfg.evaluation)
-        return AirframeObjective(cfg.design, cfg.airframe, ev, out / "evaluations", cfg.repair_seed)
+        return AirframeObjective(cfg.design, cfg.airframe, ev, out / "evaluations", cfg.repair_seed,
+                                 checkpoint_dir=checkpoint_dir(cfg.optimizer, out))
     raise ConfigError("objective.kind", f"must be 'airframe' or 'analytic', got '{o.kind}'")
+
+
+def checkpoint_dir(opt, out: Path) -> Path:
+    """Where the study's evaluations keep their halving checkpoints: beside a SQLite storage, which every run
+    of the study shares (the next run of the same command finds them); else in this run's folder."""
+    from sqlalchemy.engine import make_url
+
+    url = make_url(opt.storage)
+    if url.get_backend_name() == "sqlite" and url.database not in (None, "", ":memory:"):
+        db = Path(url.database)
+        return db.parent / f"{db.stem}-checkpoints" / opt.study_name
+    return out / "evaluations" / "checkpoints"
 
 
 def reference_value(cfg, runner: StudyRunner) -> float | None:
@@ -60,7 +73,9 @@ def reference_value(cfg, runner: StudyRunner) -> float | None:
 
         design = OmegaConf.to_object(compose(config_name="inspect", overrides=[f"design={cfg.reference_design}"])).design
         af = build_airframe(design, cfg.airframe).airframe
-        res = AirframeEvaluator(cfg.task, cfg.motor, cfg.sim, cfg.ppo, cfg.evaluation).evaluate(af)
+        ckpt = checkpoint_dir(cfg.optimizer, run_dir()) / f"reference-{cfg.reference_design}.pt"
+        res = AirframeEvaluator(cfg.task, cfg.motor, cfg.sim, cfg.ppo, cfg.evaluation).evaluate(af, checkpoint=ckpt)
+        ckpt.unlink(missing_ok=True)
         runner.study.set_user_attr(key, res.task_performance)
     return runner.study.user_attrs[key]
 

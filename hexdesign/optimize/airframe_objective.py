@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +27,9 @@ class AirframeObjective:
     artifacts_dir: Path
     repair_seed: int = 0
     render: bool = True
+    # where each batch keeps its halving checkpoint until its outcomes are recorded: a retried slot's batch (the
+    # same designs in the same order) continues from its last stage boundary (hexdesign.evaluation.checkpoint)
+    checkpoint_dir: Path | None = None
 
     @property
     def dim(self) -> int:
@@ -69,12 +73,20 @@ class AirframeObjective:
         names = list(names) if names is not None else [None] * len(xs)
         built = [guarded(lambda x: Outcome(0.0, params={"built": self._build(x)}), x) for x in xs]
         ok = [i for i, b in enumerate(built) if b.value is not None]
+        ckpt = None if self.checkpoint_dir is None or not ok else Path(self.checkpoint_dir) / f"batch-{batch_key([xs[i] for i in ok])}.pt"
         try:
-            results = self.evaluator.evaluate_many([built[i].params["built"].airframe for i in ok])
+            results = self.evaluator.evaluate_many([built[i].params["built"].airframe for i in ok], **({"checkpoint": ckpt} if ckpt else {}))
         except Exception:  # noqa: BLE001 - the batch failed together: evaluate one by one to isolate the culprit
             results = [None] * len(ok)
         outcomes = list(built)
         for i, res in zip(ok, results):
             b = built[i].params["built"]
             outcomes[i] = guarded(lambda x: self._record(x, b, res if res is not None else self.evaluator.evaluate(b.airframe), names[i]), xs[i])
+        if ckpt is not None:
+            ckpt.unlink(missing_ok=True)  # recorded: the study makes the outcomes durable from here
         return outcomes
+
+
+def batch_key(xs: list) -> str:
+    """A name for a batch of designs (in order), the same for a retry of it."""
+    return hashlib.sha256(json.dumps([[float(v) for v in x] for x in xs]).encode()).hexdigest()[:20]

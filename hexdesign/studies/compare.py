@@ -4,6 +4,7 @@ evaluation of the trained policies, and their sensitivity to scaled task paramet
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import List
 
 import numpy as np
@@ -54,8 +55,11 @@ class Trained:
     result: object
 
 
-def train_all(designs: dict, tasks: dict, variants: dict, make_evaluator, repeats: int, progress=None) -> list[Trained]:
-    """Every design x variant x training task, `repeats` times; repeats and designs train together."""
+def train_all(designs: dict, tasks: dict, variants: dict, make_evaluator, repeats: int, progress=None,
+              checkpoint_dir: Path | None = None) -> list[Trained]:
+    """Every design x variant x training task, `repeats` times; repeats and designs train together.
+    checkpoint_dir: each (variant, task) batch keeps its halving checkpoint there, so a comparison run again
+    after a kill continues every batch from its last stage boundary (hexdesign.evaluation.checkpoint)."""
     out = []
     names = list(designs)
     for vname in variants:
@@ -63,7 +67,8 @@ def train_all(designs: dict, tasks: dict, variants: dict, make_evaluator, repeat
             ev = make_evaluator(task, variants[vname], vname)
             afs = [designs[n] for n in names for _ in range(repeats)]
             offsets = [1000 * r for _ in names for r in range(repeats)]
-            results = ev.evaluate_many(afs, progress, seed_offsets=offsets)
+            resume = {} if checkpoint_dir is None else {"checkpoint": Path(checkpoint_dir) / f"{vname}-{tname}.pt"}
+            results = ev.evaluate_many(afs, progress, seed_offsets=offsets, **resume)
             for k, res in enumerate(results):
                 n, r = names[k // repeats], k % repeats
                 out.append(Trained(n, vname, tname, r, designs[n], res.policy, res))
