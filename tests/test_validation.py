@@ -62,6 +62,8 @@ def refusal(app: str, *overrides: str) -> ConfigError:
     ("evaluate", "motor.tau_up_s=0", "motor.tau_up_s", "positive"),
     ("evaluate", "task.episode_s=1e9", "task.episode_s", "(0, 600]"),
     ("evaluate", "task.crash_tilt_deg=nan", "task.crash_tilt_deg", "finite"),
+    ("evaluate", "task.reward.crash=inf", "task.reward.crash", "finite"),
+    ("evaluate", "task.reward.tilt_free_deg=200", "task.reward.tilt_free_deg", "[0, 180]"),
     ("evaluate", "ppo.gamma=1.5", "ppo.gamma", "(0, 1]"),
     ("evaluate", "sim.max_body_rate_rad_s=-1", "sim.max_body_rate_rad_s", "positive"),
     ("optimize", "optimizer.stages.0.budget=-1", "optimizer.stages[0].budget", "at least 0"),
