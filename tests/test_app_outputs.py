@@ -95,3 +95,14 @@ def test_weak_motors_are_named_above_their_limit(design_of, constants):
 
     reasons = hover_reasons(build_airframe(design_of("planar"), replace(constants, k_f=constants.k_f / 100)).airframe)
     assert any("force z" in r for r in reasons) and any("above T_max" in r for r in reasons)
+
+
+def test_a_study_keeps_its_evaluation_checkpoints_beside_its_sqlite_storage(tmp_path):
+    """Every run of a study shares its storage: the checkpoints live beside it (one folder per study name);
+    a storage without a file (PostgreSQL) keeps them in the run folder."""
+    from hexdesign.apps.optimize import checkpoint_dir, make_objective
+
+    cfg = compose_obj("optimize", ["experiment=smoke", f"optimizer.storage=sqlite:///{tmp_path}/db/smoke.db", "optimizer.study_name=s1"])
+    assert make_objective(cfg, tmp_path / "run").checkpoint_dir == tmp_path / "db" / "smoke-checkpoints" / "s1"
+    pg = compose_obj("optimize", ["experiment=smoke", "optimizer.storage=postgresql+psycopg://u@h/db"])
+    assert checkpoint_dir(pg.optimizer, tmp_path / "run") == tmp_path / "run" / "evaluations" / "checkpoints"

@@ -221,3 +221,40 @@ def test_a_retried_study_batch_resumes_from_its_checkpoint_and_removes_it_once_r
         assert {k: v for k, v in a.metrics.items() if k != "wall_time_s"} == {k: v for k, v in b.metrics.items() if k != "wall_time_s"}
         assert a.curves == b.curves
     assert not list((tmp_path / "ckpt").glob("*.pt"))  # recorded: the checkpoint is gone
+
+
+STUDY = ["experiment=smoke", "tracking=none", "optimizer.stages=[{name: s, kind: sobol, budget: 2}]", "reference_design=null",
+         "evaluation.seeds=2", "evaluation.epochs=[6,6]", "evaluation.keep=[1,1]", "evaluation.ranking_episodes=8",
+         "evaluation.final_episodes=16", "ppo.envs_per_seed=64", "ppo.minibatch_size=256", "heartbeat_s=1"]
+
+
+def _study_cmd(folder: Path, run: str) -> list[str]:
+    return [sys.executable, "-m", "hexdesign.apps.optimize", *STUDY, f"optimizer.storage=sqlite:///{folder}/smoke.db",
+            f"hydra.run.dir={folder}/{run}"]
+
+
+def _values_by_slot(folder: Path) -> dict:
+    import optuna
+
+    trials = optuna.load_study(study_name="smoke", storage=f"sqlite:///{folder}/smoke.db").get_trials()
+    return {t.user_attrs["slot"]: t.value for t in trials if t.state == optuna.trial.TrialState.COMPLETE}
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(2000)
+def test_a_study_killed_after_a_stage_boundary_retries_the_slot_from_its_checkpoint(tmp_path):
+    straight = subprocess.run(_study_cmd(tmp_path / "straight", "run"), env=_env(), capture_output=True, text=True, timeout=600)
+    assert straight.returncode == 0, straight.stderr[-3000:]
+    folder = tmp_path / "killed"
+    p = subprocess.Popen(_study_cmd(folder, "run1"), env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 500
+    while not list((folder / "smoke-checkpoints" / "smoke").glob("batch-*.pt")) and time.time() < deadline and p.poll() is None:
+        time.sleep(0.05)
+    assert p.poll() is None, "the study ended before its first stage boundary"
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    again = subprocess.run(_study_cmd(folder, "run2"), env=_env(), capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert "resuming the evaluation from" in (folder / "run2" / "optimize.log").read_text() + again.stderr
+    assert _values_by_slot(folder) == _values_by_slot(tmp_path / "straight") and len(_values_by_slot(folder)) == 2
+    assert not list((folder / "smoke-checkpoints" / "smoke").glob("*.pt"))
