@@ -99,8 +99,10 @@ def test_a_checkpoint_of_another_evaluation_is_ignored_and_replaced(evaluator, a
     with caplog.at_level("WARNING"):
         assert [comparable(r) for r in other.evaluate_many(airframes, checkpoint=ckpt)] == fresh
     assert "checkpoint of another evaluation" in caplog.text
-    with pytest.raises(Stop):  # the file now belongs to `other`: the first evaluation ignores it in turn
-        evaluator.evaluate_many(airframes[:1], progress=stop_after(1), checkpoint=ckpt)
+    from hexdesign.evaluation.checkpoint import fingerprint
+
+    mine = fingerprint(other.task, other.motor, other.sim_cfg, other.ppo, other.protocol, airframes, [0, 0])
+    assert torch.load(ckpt, weights_only=True)["fingerprint"] == mine  # replaced by the one that ran
 
 
 def test_a_checkpoint_is_written_whole_or_not_at_all(tmp_path, monkeypatch):

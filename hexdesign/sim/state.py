@@ -3,8 +3,8 @@
 One table of fields (name, shape per environment, element type) yields everything that used to be
 written out by hand in several places: the torch buffers (`allocate`), their zero-copy warp views,
 the warp structs the kernels take (`EnvState` for the state, `StepOutputs` for what a step writes),
-and the state record that tests, the benchmark's eager reference and checkpoints read
-(`Simulator.state_record()`).
+and the state record that the float64 reference, the tests' snapshots and the benchmark's eager
+side read (`Simulator.state_record()`).
 
 Layout rule (structure of arrays, coalesced in the kernel): a field whose element is a warp vector
 (vec3, quat) is stored (N, len) and viewed as a 1-D array of vectors; a scalar field is (N,); a field
