@@ -5,6 +5,8 @@ integration (quaternion, world velocity, body rates, full inertia with the gyros
 crossing and missing, crash checks, reward terms, observations and auto-reset. State is stored
 structure-of-arrays (one array per field) so the kernel streams memory at full bandwidth.
 Each environment reads its airframe through `design_id`, so one launch holds many designs.
+The kernels take named structs (built by hexdesign.sim.simulator from the configs), and the state
+and output structs come from the field tables of hexdesign.sim.state.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ MOTOR_SECOND_ORDER = 1
 LAG_EXACT = 0
 LAG_DISCRETE_EULER = 1
 LAG_DISCRETE_RK4 = 2
+
 vec5 = wp.types.vector(length=N_DR_SCALES, dtype=float)
 
 EnvState = make_struct("EnvState", STATE_FIELDS, "Per-environment state, one array per field (hexdesign.sim.state.STATE_FIELDS).")
@@ -295,7 +298,7 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
         i = wp.tid()
         d = af.design_id[i]
         c = curriculum[0]
-            # per-environment arrays with a motor or observation index are stored (K, N): coalesced loads
+        # per-environment arrays with a motor or observation index are stored (K, N): coalesced loads
 
         p0 = st.pos[i]
         q = st.quat[i]
