@@ -260,3 +260,23 @@ def test_a_study_killed_after_a_stage_boundary_retries_the_slot_from_its_checkpo
     assert "resuming the evaluation from" in (folder / "run2" / "optimize.log").read_text() + again.stderr
     assert _values_by_slot(folder) == _values_by_slot(tmp_path / "straight") and len(_values_by_slot(folder)) == 2
     assert not list((folder / "smoke-checkpoints" / "smoke").glob("*.pt"))
+
+
+@pytest.mark.gpu
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_a_cuda_evaluation_resumes_to_the_same_result(evaluator, airframes, tmp_path):
+    """On CUDA (graphed rollouts and updates, captured anew after the resume) the continuation matches the
+    straight run to float tolerance: the checkpoint's Adam step count, moments and generators land on the GPU."""
+    import numpy as np
+
+    cuda = AirframeEvaluator(evaluator.task, evaluator.motor, replace(evaluator.sim_cfg, device="cuda"), evaluator.ppo, evaluator.protocol)
+    straight = cuda.evaluate_many(airframes)
+    with pytest.raises(Stop):
+        cuda.evaluate_many(airframes, progress=stop_after(4), checkpoint=tmp_path / "c.pt")
+    resumed = cuda.evaluate_many(airframes, checkpoint=tmp_path / "c.pt")
+    for a, b in zip(straight, resumed):
+        assert [s["seed"] for s in a.seeds if s["kept"]] == [s["seed"] for s in b.seeds if s["kept"]]
+        np.testing.assert_allclose(b.task_performance, a.task_performance, rtol=1e-4, atol=1e-4)
+        for seed, curve in a.curves.items():
+            for pa, pb in zip(curve, b.curves[seed]):
+                np.testing.assert_allclose([pb[k] for k in ("reward", "lr")], [pa[k] for k in ("reward", "lr")], rtol=1e-3, atol=1e-4)
