@@ -19,7 +19,7 @@ GROUPS = ("design", "airframe", "task", "motor", "ppo", "evaluation", "objective
 # Fields added after studies already existed, each with a default that reproduces the behaviour from before it
 # existed: a stored study that lacks one resumes when the field is at that default (and is refused otherwise).
 ADDED = ("motor.discretization", "motor.reset", "sim.action_latency_steps", "sim.damping", "sim.drag", "sim.disturbance",
-         "sim.obs_noise", "sim.randomization")
+         "sim.obs_noise", "sim.randomization", "task.reward")
 # how a run executes or is labelled, not what it measures
 IGNORED = ("design.xi", "objective.delay_s", "evaluation.name", "evaluation.log_every", "ppo.cuda_graph", "ppo.rollout_cuda_graph", "ppo.fused_adam")
 
@@ -44,9 +44,10 @@ def objective_settings(dcfg: DictConfig) -> dict[str, str]:
 
 def _added_defaults() -> dict[str, str]:
     """The dataclass default of every field under ADDED, flattened as objective_settings stores it."""
-    from hexdesign.sim.config import MotorConfig, SimConfig
+    from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
 
-    defaults = OmegaConf.create({"motor": OmegaConf.structured(MotorConfig()), "sim": OmegaConf.structured(SimConfig())})
+    defaults = OmegaConf.create({"motor": OmegaConf.structured(MotorConfig()), "sim": OmegaConf.structured(SimConfig()),
+                                 "task": OmegaConf.structured(TaskConfig())})
     out: dict[str, str] = {}
     for key in ADDED:
         node = OmegaConf.select(defaults, key)

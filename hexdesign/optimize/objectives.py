@@ -18,7 +18,20 @@ def airframe_objective(cfg, out: Path):
     from hexdesign.optimize.airframe_objective import AirframeObjective
 
     ev = AirframeEvaluator(cfg.task, cfg.motor, cfg.sim, cfg.ppo, cfg.evaluation)
-    return AirframeObjective(cfg.design, cfg.airframe, ev, Path(out) / "evaluations", cfg.repair_seed)
+    return AirframeObjective(cfg.design, cfg.airframe, ev, Path(out) / "evaluations", cfg.repair_seed,
+                             checkpoint_dir=checkpoint_dir(cfg.optimizer, Path(out)))
+
+
+def checkpoint_dir(opt, out: Path) -> Path:
+    """Where the study's evaluations keep their halving checkpoints: beside a SQLite storage, which every run
+    of the study shares (the next run of the same command finds them); else in this run's folder."""
+    from sqlalchemy.engine import make_url
+
+    url = make_url(opt.storage)
+    if url.get_backend_name() == "sqlite" and url.database not in (None, "", ":memory:"):
+        db = Path(url.database)
+        return db.parent / f"{db.stem}-checkpoints" / opt.study_name
+    return Path(out) / "evaluations" / "checkpoints"
 
 
 @OBJECTIVES.register("analytic")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 
-def reference_value(cfg, study) -> float | None:
+def reference_value(cfg, study, out) -> float | None:
     """Task performance of cfg.reference_design, evaluated once per study and kept in its user attributes;
     None without a reference or on an objective that trains nothing."""
     if cfg.reference_design is None or cfg.objective.kind != "airframe":
@@ -12,9 +12,12 @@ def reference_value(cfg, study) -> float | None:
     if key not in study.user_attrs:
         from hexdesign.design.build import build_airframe
         from hexdesign.evaluation.halving import AirframeEvaluator
+        from hexdesign.optimize.objectives import checkpoint_dir
         from hexdesign.options import load_option
 
         af = build_airframe(load_option("design", cfg.reference_design), cfg.airframe).airframe
-        res = AirframeEvaluator(cfg.task, cfg.motor, cfg.sim, cfg.ppo, cfg.evaluation).evaluate(af)
+        ckpt = checkpoint_dir(cfg.optimizer, out) / f"reference-{cfg.reference_design}.pt"  # a killed run resumes it
+        res = AirframeEvaluator(cfg.task, cfg.motor, cfg.sim, cfg.ppo, cfg.evaluation).evaluate(af, checkpoint=ckpt)
+        ckpt.unlink(missing_ok=True)
         study.set_user_attr(key, res.task_performance)
     return study.user_attrs[key]

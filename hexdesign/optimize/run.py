@@ -76,7 +76,7 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
     status, reference = "FAILED", None
     files = [out / "history.csv"]
     try:
-        reference = reference_value(cfg, runner.study)
+        reference = reference_value(cfg, runner.study, out)
         runner.run()
         status = "FINISHED"
     except KeyboardInterrupt:
