@@ -35,9 +35,9 @@ class Counting(AnalyticObjective):
         return super().evaluate(xs)
 
 
-def make(tmp_path, storage=None, objective=None, batch=1, stages=STAGES, name="s"):
+def make(tmp_path, storage=None, objective=None, batch=1, stages=STAGES, name="s", feasible_only=True):
     cfg = OptimizerConfig(stages=[StageConfig(**s) for s in stages], storage=storage or f"sqlite:///{tmp_path}/o.db",
-                          study_name=name, batch_size=batch)
+                          study_name=name, batch_size=batch, feasible_only=feasible_only)
     return StudyRunner(objective or Counting(dim=3), cfg, 3, heartbeat_s=1)
 
 
@@ -194,9 +194,10 @@ def test_a_study_written_without_the_ledger_is_refused(tmp_path):
         make(tmp_path).run()
 
 
-def test_two_workers_whose_sampler_proposes_the_same_point_keep_it_once(tmp_path, monkeypatch):
+@pytest.mark.parametrize("kind,feasible_only", [("random", False), ("tpe", True)])
+def test_two_workers_whose_sampler_proposes_the_same_point_keep_it_once(tmp_path, monkeypatch, kind, feasible_only):
     """Two GPs that found the same acquisition maximum: the second draw of the point is dropped and redrawn."""
-    stages = [{"name": "rand", "kind": "random", "budget": 6}]
+    stages = [{"name": "rand", "kind": kind, "budget": 6}]
     fixed = iter([[0.25, 0.5, 0.75]] * 2)
     orig = StudyRunner._suggest
 
@@ -209,7 +210,7 @@ def test_two_workers_whose_sampler_proposes_the_same_point_keep_it_once(tmp_path
         return xi
 
     monkeypatch.setattr(StudyRunner, "_suggest", suggest)
-    r = make(tmp_path, stages=stages, batch=2)
+    r = make(tmp_path, stages=stages, batch=2, feasible_only=feasible_only)
     r.run()
     trials = assert_exact(r, {"rand": 6})
     dropped = [t for t in trials if t.user_attrs.get("duplicate")]

@@ -149,10 +149,13 @@ def run_study_driver(cfg, objective, dcfg: DictConfig, out: Path) -> dict:
         "n_infeasible": int((~hist["feasible"].astype(bool)).sum()) if len(hist) else 0,
         "n_failed": sum(len([t for t in runner.counted(s.name) if t.value is None]) for s in cfg.optimizer.stages),
         "reference": {"design": cfg.reference_design, "task_performance": reference},
+        **runner.search_report(),  # feasible_only's rejected draws (never in a budget)
     }
     write_json(out / "summary.json", summary)
+    if tracker and tracker.parent:
+        tracker.client.log_metric(tracker.parent, "n_rejected", float(sum(summary["n_rejected"].values())))
     print(f"{result_line(best, reference, cfg.reference_design)}; evaluations {summary['n_evaluations']}, "
-          f"infeasible {summary['n_infeasible']}")
+          f"infeasible {summary['n_infeasible']}, rejected before evaluation {sum(summary['n_rejected'].values())}")
     print_written(out, [f"study {cfg.optimizer.study_name} in {cfg.optimizer.storage}"]
                   + ([f"MLflow runs in {cfg.tracking.tracking_uri}"] if tracker else []))
     return summary

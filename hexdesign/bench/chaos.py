@@ -216,7 +216,9 @@ def check_storage(storage: str, study_name: str, stages: list[dict], mlflow_db: 
     from optuna.trial import TrialState
 
     trials = optuna.load_study(study_name=study_name, storage=storage).get_trials(deepcopy=False)
-    counted = [t for t in trials if t.state == TrialState.COMPLETE or (t.state == TrialState.FAIL and "error" in t.user_attrs)]
+    # rejected: feasible_only's draws that cannot hover, told to the samplers, never evaluated or counted
+    counted = [t for t in trials if (t.state in (TrialState.COMPLETE, TrialState.PRUNED) and not t.user_attrs.get("rejected"))
+               or (t.state == TrialState.FAIL and "error" in t.user_attrs)]
     per_stage = Counter(t.user_attrs.get("stage") for t in counted)
     budgets = {s["name"]: s["budget"] for s in stages}
     designs = Counter(tuple(sorted(t.params.items())) for t in counted)
@@ -234,6 +236,7 @@ def check_storage(storage: str, study_name: str, stages: list[dict], mlflow_db: 
         "interrupted_by_stage": dict(Counter(t.user_attrs.get("stage", "?") for t in interrupted)),
         "failed_evaluations": sum(t.state == TrialState.FAIL for t in counted),
         "duplicate_draws_dropped": sum(bool(t.user_attrs.get("duplicate")) for t in trials),
+        "rejected_draws_told": sum(bool(t.user_attrs.get("rejected")) for t in trials),
     }
     if mlflow_db is not None:
         from mlflow.tracking import MlflowClient

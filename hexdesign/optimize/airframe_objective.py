@@ -13,7 +13,7 @@ import torch
 from hexdesign.design.airframe import AirframeConstants
 from hexdesign.design.build import build_airframe
 from hexdesign.design.encoding import MirroredEncoding
-from hexdesign.design.feasibility import axis_envelope
+from hexdesign.design.feasibility import axis_envelope, is_hover_feasible
 from hexdesign.evaluation.halving import AirframeEvaluator
 from hexdesign.optimize.objective import Outcome, guarded
 
@@ -31,8 +31,24 @@ class AirframeObjective:
     def dim(self) -> int:
         return self.encoding.dim
 
+    def __post_init__(self):
+        self._built: dict[tuple, object] = {}  # the designs checked for hover, to be evaluated next (built once)
+
     def _build(self, xi):
-        return build_airframe(MirroredEncoding(self.encoding.name, self.encoding.pairs, list(map(float, xi))), self.constants, self.repair_seed)
+        key = tuple(map(float, xi))
+        if key in self._built:
+            return self._built.pop(key)
+        return build_airframe(MirroredEncoding(self.encoding.name, self.encoding.pairs, list(key)), self.constants, self.repair_seed)
+
+    def feasible_design(self, xi) -> bool:
+        """Hover after repair (the LP, milliseconds after the repair): optimizer.feasible_only's check.
+        A design that passes is kept built for its evaluation."""
+        built = self._build(xi)
+        ok = is_hover_feasible(built.airframe)
+        if ok:
+            self._built = dict(list(self._built.items())[-63:])  # a bounded cache: a claimed batch at most
+            self._built[tuple(map(float, xi))] = built
+        return ok
 
     def _record(self, xi, built, res, name: str | None = None) -> Outcome:
         from hexdesign.viz.airframe import plot_envelopes, render_airframe

@@ -10,6 +10,7 @@ from hexdesign.optimize.storage import check_storage_url
 from hexdesign.validation import at_least, in_range
 
 KINDS = ("sobol", "random", "tpe", "gp", "cmaes")
+PRUNERS = ("none", "successive_halving", "hyperband")
 
 
 @dataclass
@@ -24,12 +25,20 @@ class StageConfig:
     sigma0: float = 0.25  # cmaes: initial step size in xi-space
     popsize: int = 0  # cmaes: population per generation (0: cma's default 4 + 3 ln d)
     seed: int = 0
+    # multi-fidelity across designs: at each halving boundary of the evaluation an optuna pruner stops the
+    # weakest designs of the batch (none | successive_halving | hyperband); reduction_factor is its eta
+    pruner: str = "none"
+    reduction_factor: int = 2
+    budget_epochs: int = 0  # no design starts once the stage's finished ones trained this many run-epochs (0: no limit)
 
     def validate(self, prefix: str = "optimizer.stages[0]") -> None:
         if self.kind not in KINDS:
             raise ConfigError(f"{prefix}.kind", f"must be one of {list(KINDS)}, got '{self.kind}'")
-        for name in ("budget", "patience", "n_startup", "popsize", "seed"):
+        for name in ("budget", "patience", "n_startup", "popsize", "seed", "budget_epochs"):
             at_least(f"{prefix}.{name}", getattr(self, name), 0)
+        if self.pruner not in PRUNERS:
+            raise ConfigError(f"{prefix}.pruner", f"must be one of {list(PRUNERS)}, got '{self.pruner}'")
+        at_least(f"{prefix}.reduction_factor", self.reduction_factor, 2)
         if self.kind == "cmaes":
             in_range(f"{prefix}.sigma0", self.sigma0, 0.0, 1.0, low_open=True)
         if self.kind == "cmaes" and self.popsize == 1:
@@ -42,6 +51,9 @@ class OptimizerConfig:
     batch_size: int = 1  # q designs asked and evaluated together
     study_name: str = "hexdesign"
     storage: str = "sqlite:///outputs/optuna.db"  # a database URL (SQLite, PostgreSQL): the budget ledger lives there
+    # every stage proposes only designs that pass the hover check after repair (rejected draws cost no budget)
+    feasible_only: bool = True
+    max_rejections: int = 1000  # feasible_only: draws per design before the study stops with an error
 
     def validate(self, prefix: str = "optimizer") -> None:
         if not self.stages:
@@ -52,6 +64,7 @@ class OptimizerConfig:
         for i, s in enumerate(self.stages):
             s.validate(f"{prefix}.stages[{i}]")
         at_least(f"{prefix}.batch_size", self.batch_size, 1)
+        at_least(f"{prefix}.max_rejections", self.max_rejections, 1)
         if not self.study_name.strip():
             raise ConfigError(f"{prefix}.study_name", "must not be empty")
         check_storage_url(self.storage, f"{prefix}.storage")

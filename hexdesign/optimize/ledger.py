@@ -14,6 +14,8 @@ statement, atomic on SQLite and PostgreSQL alike:
   A design's digest is unique in the study: two workers whose samplers propose the same point (a GP
   whose acquisition maximum both found) cannot both keep it.
 - ``hexdesign_once(study, key)``: values written once (CMA-ES start point, each generation's points).
+- ``hexdesign_counters(study, key)``: counters advanced by compare-and-swap (the next Sobol index of a
+  stage that rejects infeasible points: concurrent workers never draw one index twice).
 
 Slot states: ``claimed`` (being drawn or evaluated) -> ``telling`` (outcome durable) -> ``done``.
 """
@@ -53,6 +55,13 @@ ONCE = sa.Table(
     sa.Column("study", sa.String(512), primary_key=True),
     sa.Column("key", sa.String(256), primary_key=True),
     sa.Column("value", sa.Text, nullable=False),
+)
+
+COUNTERS = sa.Table(
+    "hexdesign_counters", META,
+    sa.Column("study", sa.String(512), primary_key=True),
+    sa.Column("key", sa.String(256), primary_key=True),
+    sa.Column("value", sa.Integer, nullable=False),
 )
 
 _LIVE_TOKENS: set[str] = set()  # owners alive in this process (a runner that raised is not)
@@ -246,6 +255,23 @@ class Ledger:
             pass
         with self.engine.connect() as c:
             return json.loads(c.execute(sa.select(ONCE.c.value).where(ONCE.c.study == self.study, ONCE.c.key == key)).scalar())
+
+    # ------------------------------------------------------------------ counters
+    def next_index(self, key: str) -> int:
+        """The counter's value, advanced by one in the same compare-and-swap: each caller gets its own index."""
+        where = sa.and_(COUNTERS.c.study == self.study, COUNTERS.c.key == key)
+        while True:
+            with self.engine.connect() as c:
+                got = c.execute(sa.select(COUNTERS.c.value).where(where)).scalar()
+            try:
+                with self.engine.begin() as c:
+                    if got is None:
+                        c.execute(COUNTERS.insert().values(study=self.study, key=key, value=1))
+                        return 0
+                    if c.execute(COUNTERS.update().where(where, COUNTERS.c.value == got).values(value=got + 1)).rowcount == 1:
+                        return got
+            except sa.exc.IntegrityError:
+                pass  # another worker inserted the row first: read it again
 
     def has_rows(self) -> bool:
         with self.engine.connect() as c:

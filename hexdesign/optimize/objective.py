@@ -61,5 +61,9 @@ class AnalyticObjective:
             return Outcome(float("nan"))
         return Outcome(float(10.0 - 10.0 * np.sum((x - self.optimum) ** 2) / self.dim), metrics={"distance": float(np.linalg.norm(x - self.optimum))})
 
+    def feasible_design(self, xi) -> bool:
+        """The hover check's stand-in (optimizer.feasible_only proposes only designs passing it)."""
+        return bool(np.asarray(xi, float)[0] >= self.infeasible_below)
+
     def evaluate(self, xs: list, names: list[str] | None = None) -> list[Outcome]:
         return [guarded(self._one, x) for x in xs]

@@ -14,6 +14,16 @@ the slot ledger (hexdesign.optimize.ledger), one SQL statement per decision:
   gone; any host: lease expired) is taken over by one worker: a drawn design is retried with the
   same params, a durable outcome is told, the dead worker's RUNNING trials end FAIL `interrupted`;
 - an evaluation cut off before it was judged (Outcome.interrupted) is retried the same way.
+
+With optimizer.feasible_only (the default) every design is checked for hover (after repair, in
+milliseconds) where its slot's design is drawn, and only one that passes is stored and evaluated:
+Random by rejection from the slot's own generator, Sobol by rejection with the index taken from a
+per-stage counter of the ledger (compare-and-swap: no index is drawn twice), GP and TPE by telling
+each rejected point as a COMPLETE trial marked `rejected` with the constraint `hover` = 1 (optuna's
+constrained GP and c-TPE then avoid the region; every told trial carries `hover`), CMA-ES by drawing
+an infeasible candidate again inside the generation's one computation (as pycma's ask_and_eval does).
+Rejected draws are counted on the slot (its design's `rejected_before`), in the summary and in MLflow,
+never in a budget; rejected trials are never counted, best or told to CMA-ES.
 """
 
 from __future__ import annotations
@@ -84,6 +94,9 @@ def optuna_sampler(stage: StageConfig, n_done: int, seed: int | None = None) -> 
     return optuna.samplers.GPSampler(seed=seed, n_startup_trials=0)
 
 
+CONSTRAINT = "constraints:hover"  # optuna's constraint key (Trial.set_constraint): <= 0 feasible
+
+
 def sobol_point(dim: int, seed: int, k: int) -> list[float]:
     """Point k of the scrambled Sobol sequence of `seed` (the same k gives the same point everywhere;
     optuna's QMCSampler draws the same sequence, but takes k from a count that races)."""
@@ -112,10 +125,18 @@ class _Job:
 
 
 class StudyRunner:
-    def __init__(self, objective, cfg: OptimizerConfig, dim: int, tracker=None, on_result=None, heartbeat_s: int = 60):
+    def __init__(self, objective, cfg: OptimizerConfig, dim: int, tracker=None, on_result=None, heartbeat_s: int = 60,
+                 feasible=None):
+        """feasible: xi -> bool, the hover check of feasible_only (default: the objective's `feasible_design`)."""
         cfg.validate()
         if not heartbeat_s > 0:
             raise ConfigError("heartbeat_s", f"must be > 0 seconds, got {heartbeat_s}")
+        self.feasible_design = feasible if feasible is not None else getattr(objective, "feasible_design", None)
+        if cfg.feasible_only:
+            if self.feasible_design is None:
+                raise ConfigError("optimizer.feasible_only", f"{type(objective).__name__} has no hover check to propose feasible "
+                                                             "designs with; set optimizer.feasible_only=false")
+            self._probe(cfg, dim)
         self.objective, self.cfg, self.dim = objective, cfg, dim
         self.names = param_names(dim)
         self.dists = {n: FloatDistribution(0.0, 1.0) for n in self.names}
@@ -127,11 +148,39 @@ class StudyRunner:
         self.owner = Owner.me()
         self.ledger = Ledger(getattr(self.storage, "_backend", self.storage).engine, f"{self.study._study_id}:{cfg.study_name}", self.owner, grace_s=2.0 * heartbeat_s)
         self.poll_s = min(1.0, heartbeat_s / 4)
+        # a study keeps the feasible_only it was started with (its trials' constraints must agree)
+        started = self.ledger.once("feasible_only", lambda: bool(cfg.feasible_only) and not self.ledger.has_rows())
+        if started != cfg.feasible_only:
+            print(f"study '{cfg.study_name}' was started with optimizer.feasible_only={str(started).lower()}: it goes on so", flush=True)
+        self.feasible_only = started
 
+    def _probe(self, cfg: OptimizerConfig, dim: int) -> None:
+        """Refuse, before anything is written, a design space where max_rejections draws find no design that hovers."""
+        rng = np.random.default_rng(0)
+        if not any(self.feasible_design(rng.random(dim)) for _ in range(cfg.max_rejections)):
+            raise ConfigError("optimizer.feasible_only", f"none of {cfg.max_rejections} random designs passes the hover check: "
+                                                         "this design space cannot hover; set optimizer.feasible_only=false "
+                                                         "to evaluate them anyway, or raise optimizer.max_rejections")
+
+    def _passes(self, xi) -> bool:
+        """The hover check, leaving numpy's global generator as it found it (CMA-ES draws from it);
+        a design that fails to build passes, so that its evaluation records the error."""
+        state = np.random.get_state()
+        try:
+            return bool(self.feasible_design(np.asarray(xi, float)))
+        except Exception:  # noqa: BLE001 - reported by the evaluation
+            return True
+        finally:
+            np.random.set_state(state)
+
+    def _too_many_rejections(self, stage: StageConfig) -> ConfigError:
+        return ConfigError("optimizer.max_rejections", f"stage '{stage.name}' ({stage.kind}) drew {self.cfg.max_rejections} designs "
+                                                       "in a row that cannot hover; raise optimizer.max_rejections, widen the "
+                                                       "stage (cmaes: sigma0) or set optimizer.feasible_only=false")
     # ------------------------------------------------------------------ bookkeeping
     def trials(self, stage: str | None = None, states=(TrialState.COMPLETE,)) -> list:
         ts = self.study.get_trials(deepcopy=False, states=states)
-        return [t for t in ts if stage is None or t.user_attrs.get("stage") == stage]
+        return [t for t in ts if (stage is None or t.user_attrs.get("stage") == stage) and not t.user_attrs.get("rejected")]
 
     def counted(self, stage: str) -> list:
         """Evaluations that count against a stage's budget: completed ones and broken ones."""
@@ -164,6 +213,12 @@ class StudyRunner:
         before = [t.value for t in self.feasible() if t.number < cut]
         after = [t.value for t in self.feasible() if t.number >= cut]
         return bool(before) and (not after or max(after) <= max(before))
+
+    def search_report(self) -> dict:
+        """Per stage: the draws rejected as unable to hover (never in a budget)."""
+        slots = {st.name: self.ledger.slots(st.name).values() for st in self.cfg.stages}
+        return {"feasible_only": self.feasible_only,
+                "n_rejected": {n: sum(int((s.design or {}).get("rejected_before", 0)) for s in v if s.state == "done") for n, v in slots.items()}}
 
     def xi_of(self, trial) -> np.ndarray:
         return np.array([trial.params[n] for n in self.names])
@@ -312,10 +367,13 @@ class StudyRunner:
             if design is None and stage.kind == "cmaes":
                 design = self._cma_design(stage, s.slot)
             elif design is None and (stage.kind == "sobol" or (stage.kind in ("gp", "tpe") and s.slot < stage.n_startup)):
-                design = {"xi": sobol_point(self.dim, stage.seed + i, s.slot), "sampler": "QMCSampler"}
+                design = self._sobol_design(i, stage) if self.feasible_only else \
+                    {"xi": sobol_point(self.dim, stage.seed + i, s.slot), "sampler": "QMCSampler"}
+            elif design is None and stage.kind == "random" and self.feasible_only:
+                design = self._random_design(i, stage, s.slot)
             if design is not None:
                 pause_point("ask")
-                attrs.update({k: v for k, v in design.items() if k in ("generation", "index")}, sampler=design["sampler"])
+                attrs.update({k: v for k, v in design.items() if k in ("generation", "index", "rejected_before")}, sampler=design["sampler"])
                 job.trial_id = self._create(attrs, design["xi"])
                 stored = self.ledger.set_trial(s, job.trial_id, design)
                 if stored is None:
@@ -330,22 +388,72 @@ class StudyRunner:
             out.append(job)
         return out
 
+    def _sobol_design(self, i: int, stage: StageConfig) -> dict:
+        """The next Sobol points of the stage's counter until one hovers (each index drawn once, by one worker)."""
+        for rejected in range(self.cfg.max_rejections):
+            k = self.ledger.next_index(f"sobol:{stage.name}")
+            xi = sobol_point(self.dim, stage.seed + i, k)
+            if self._passes(xi):
+                return {"xi": xi, "sampler": "QMCSampler", "sobol_index": k, "rejected_before": rejected}
+        raise self._too_many_rejections(stage)
+
+    def _random_design(self, i: int, stage: StageConfig, slot: int) -> dict:
+        """Uniform points of the slot's own generator until one hovers (a retry of the slot draws the same)."""
+        rng = np.random.default_rng(slot_seed(stage.seed, i, slot))
+        for rejected in range(self.cfg.max_rejections):
+            xi = rng.random(self.dim).tolist()
+            if self._passes(xi):
+                return {"xi": xi, "sampler": "RandomSampler", "rejected_before": rejected}
+        raise self._too_many_rejections(stage)
+
     def _sample(self, i: int, stage: StageConfig, s: Slot, attrs: dict, tries: int = 5):
         """The stage sampler's suggestion on a trial of its own; a point another slot already holds (two
         workers' GPs found the same maximum) is dropped (FAIL `duplicate`) and drawn again, now with
-        the other trial among the sampler's running ones; after `tries`, a uniform random point."""
-        for attempt in range(tries + 1):
-            sampler = optuna_sampler(stage, s.slot, seed=slot_seed(stage.seed, i, s.slot) + attempt)
-            if attempt == tries:
-                sampler = optuna.samplers.RandomSampler(seed=slot_seed(stage.seed, i, s.slot) + attempt)
-            trial_id = self._create({**attrs, "sampler": type(sampler).__name__}, None)
-            design = {"xi": self._suggest(trial_id, sampler), "sampler": type(sampler).__name__}
+        the other trial among the sampler's running ones; after `tries`, a uniform random point.
+        feasible_only: a point that cannot hover is told as a rejected trial and the sampler asked again."""
+        if self.feasible_only:
+            self._check_constrained()
+        attempt = rejected = 0
+        for duplicates in range(tries + 1):
+            while True:
+                sampler = optuna_sampler(stage, s.slot, seed=slot_seed(stage.seed, i, s.slot) + attempt)
+                if duplicates == tries:
+                    sampler = optuna.samplers.RandomSampler(seed=slot_seed(stage.seed, i, s.slot) + attempt)
+                attempt += 1
+                trial_id = self._create({**attrs, "sampler": type(sampler).__name__}, None)
+                design = {"xi": self._suggest(trial_id, sampler), "sampler": type(sampler).__name__}
+                if not self.feasible_only:
+                    break
+                if self._passes(design["xi"]):
+                    design["rejected_before"] = rejected
+                    self.storage.set_trial_user_attr(trial_id, "rejected_before", rejected)
+                    break
+                self._reject(trial_id)
+                rejected += 1
+                if rejected >= self.cfg.max_rejections:
+                    raise self._too_many_rejections(stage)
             stored = self.ledger.set_trial(s, trial_id, design)
             if stored is not None:
                 return trial_id, design, stored
             self.storage.set_trial_user_attr(trial_id, "duplicate", True)
             self.storage.set_trial_state_values(trial_id, TrialState.FAIL)
         raise RuntimeError(f"slot {s.slot} of stage {stage.name}: no new design in {tries + 1} draws")
+
+    def _check_constrained(self) -> None:
+        """optuna's constrained samplers need the constraint on every completed trial."""
+        missing = [t.number for t in self.study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)) if CONSTRAINT not in t.system_attrs]
+        if missing:
+            raise ConfigError("optimizer.feasible_only", f"study '{self.cfg.study_name}' has completed trials without the hover "
+                                                         f"constraint (trial {missing[0]}, ...); resume it with optimizer.feasible_only=false")
+
+    def _reject(self, trial_id: int) -> None:
+        """A suggestion that cannot hover, told to the samplers as COMPLETE, infeasible (constraint 1), with
+        the worst feasible value so far (no cliff of zeros for the GP's model of the objective)."""
+        values = [t.value for t in self.feasible()]
+        self.storage.set_trial_user_attr(trial_id, "rejected", True)
+        self.storage.set_trial_user_attr(trial_id, "feasible", False)
+        self.storage.set_trial_system_attr(trial_id, CONSTRAINT, 1.0)
+        self.storage.set_trial_state_values(trial_id, TrialState.COMPLETE, [min(values) if values else 0.0])
 
     def _create(self, attrs: dict, xi) -> int:
         """One trial, RUNNING, written in one transaction with its tags (and params when known)."""
@@ -407,13 +515,36 @@ class StudyRunner:
         for j in range(g):
             es.ask()
             points = self.ledger.read_once(f"cmaes_gen:{stage.name}:{j}")
+            if isinstance(points, dict):  # feasible_only: the candidates drawn again, in the same order
+                for _ in range(points["redrawn"]):
+                    es.ask(1)
+                points = points["points"]
             have = [counted[j * pop + m] for m in range(pop)]
             worst = min((t.value for t in have if t.value is not None), default=0.0)
             es.tell([np.array(p) for p in points], [-(t.value if t.value is not None else worst) for t in have])
         X = es.ask()
         pause_point("generation")
-        points = self.ledger.once(f"cmaes_gen:{stage.name}:{g}", lambda: [np.clip(x, 0.0, 1.0).tolist() for x in X])
-        return {"xi": points[k], "sampler": "cma", "generation": g, "index": k}
+        if not self.feasible_only:
+            points = self.ledger.once(f"cmaes_gen:{stage.name}:{g}", lambda: [np.clip(x, 0.0, 1.0).tolist() for x in X])
+            return {"xi": points[k], "sampler": "cma", "generation": g, "index": k}
+        gen = self.ledger.once(f"cmaes_gen:{stage.name}:{g}", lambda: self._cma_feasible(stage, es, X))
+        return {"xi": gen["points"][k], "sampler": "cma", "generation": g, "index": k, "rejected_before": gen["rejected"][k]}
+
+    def _cma_feasible(self, stage: StageConfig, es, X) -> dict:
+        """The generation with each candidate that cannot hover drawn again from the same distribution
+        (es.ask(1), as pycma's ask_and_eval resamples): deterministic, and replayed by its count."""
+        points, rejected, redrawn = [], [], 0
+        for x in X:
+            n = 0
+            while not self._passes(np.clip(x, 0.0, 1.0)):
+                n += 1
+                if n >= self.cfg.max_rejections:
+                    raise self._too_many_rejections(stage)
+                x = es.ask(1)[0]
+            redrawn += n
+            points.append(np.clip(x, 0.0, 1.0).tolist())
+            rejected.append(n)
+        return {"points": points, "rejected": rejected, "redrawn": redrawn}
 
     # ------------------------------------------------------------------ evaluation
     def _evaluate(self, jobs: list[_Job]) -> None:
@@ -440,6 +571,8 @@ class StudyRunner:
             self._interrupt(job.trial_id)
             self.ledger.release(job.slot)
             return
+        if self.feasible_only and job.slot.design is not None:  # the draws this design cost, for MLflow and the summary
+            o.metrics["rejected_before"] = int(job.slot.design.get("rejected_before", 0))
         # the curves stay out of the ledger row (MLflow has them; a recovered outcome is logged without them)
         durable = {**{f.name: getattr(o, f.name) for f in fields(o) if f.name != "curves"},
                    "trial_id": job.trial_id, "number": job.number, "run": job.run}
@@ -459,6 +592,8 @@ class StudyRunner:
         try:
             for k, v in {"feasible": o.feasible, **({"error": o.error[:2000]} if o.error else {})}.items():
                 self.storage.set_trial_user_attr(job.trial_id, k, v)
+            if self.feasible_only:
+                self.storage.set_trial_system_attr(job.trial_id, CONSTRAINT, 0.0 if o.feasible else 1.0)
             pause_point("tell")
             if o.value is None:
                 self.storage.set_trial_state_values(job.trial_id, TrialState.FAIL)
