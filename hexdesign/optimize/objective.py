@@ -23,6 +23,9 @@ class Outcome:
     # True when the evaluation was cut off before it could be judged (a cancelled launcher job, a
     # preempted worker): the study retries the design instead of recording a FAIL.
     interrupted: bool = False
+    # True when an optuna pruner stopped the design at a halving boundary (multi-fidelity across designs):
+    # value is the intermediate task performance the pruner saw, and the trial ends PRUNED with it
+    pruned: bool = False
 
 
 def guarded(fn, xi) -> Outcome:
@@ -67,3 +70,60 @@ class AnalyticObjective:
 
     def evaluate(self, xs: list, names: list[str] | None = None) -> list[Outcome]:
         return [guarded(self._one, x) for x in xs]
+
+
+@dataclass
+class FidelityAnalytic(AnalyticObjective):
+    """The analytic objective measured the way a design is trained: `seeds` runs of `epochs[i]` more epochs
+    per halving stage (run-epochs = GPU-epochs), and at e of the E epochs in all a value that is biased
+    and noisier the earlier it is read, converging to the true one:
+
+        value(x, e) = true(x) - bias * (1 - e/E) * (1 + sin(2 pi w.x)) + noise * (0.25 + 0.75 (1 - e/E)) * eps
+
+    (w fixed by noise_seed; eps a standard normal draw fixed by x, e and noise_seed: a value is a
+    function of the design and the fidelity, so repeated and resumed studies read the same values).
+    At each boundary but the last, rungs[j](epochs, value) -> True stops design j (an optuna pruner)."""
+
+    epochs: tuple = (100, 100, 200)
+    seeds: int = 2
+    noise: float = 0.5
+    bias: float = 2.0
+    noise_seed: int = 0
+
+    def true_value(self, x) -> float:
+        return float(10.0 - 10.0 * np.sum((np.asarray(x, float) - self.optimum) ** 2) / self.dim)
+
+    def value_at(self, x, e: int) -> float:
+        x = np.asarray(x, float)
+        late = 1.0 - e / sum(self.epochs)
+        w = np.random.default_rng([self.noise_seed, 7]).normal(size=self.dim)
+        bits = [int(v) for v in np.round(x * 2**40)]
+        eps = np.random.default_rng([self.noise_seed, int(e), *bits]).normal()
+        return float(self.true_value(x) - self.bias * late * (1.0 + np.sin(2 * np.pi * w @ x)) + self.noise * (0.25 + 0.75 * late) * eps)
+
+    def rung_steps(self) -> list[int]:
+        """Epochs each run has trained at the halving boundaries (where rungs are reported)."""
+        return [int(v) for v in np.cumsum(self.epochs)[:-1]]
+
+    def final_step(self) -> int:
+        return int(sum(self.epochs))
+
+    def evaluate(self, xs: list, names: list[str] | None = None, rungs: list | None = None) -> list[Outcome]:
+        out: list[Outcome | None] = [None] * len(xs)
+        alive = []
+        for j, x in enumerate(xs):
+            if np.asarray(x, float)[0] < self.infeasible_below:
+                out[j] = Outcome(0.0, feasible=False, metrics={"run_epochs": 0})
+            else:
+                alive.append(j)
+                self.trained += 1
+        for step in self.rung_steps():  # every design of the batch at one boundary, in batch order
+            for j in list(alive):
+                v = self.value_at(xs[j], step)
+                if rungs is not None and rungs[j](step, v):
+                    out[j] = Outcome(v, pruned=True, metrics={"run_epochs": self.seeds * step, "true_value": self.true_value(xs[j])})
+                    alive.remove(j)
+        for j in alive:
+            out[j] = Outcome(self.value_at(xs[j], self.final_step()),
+                             metrics={"run_epochs": self.seeds * self.final_step(), "true_value": self.true_value(xs[j])})
+        return out

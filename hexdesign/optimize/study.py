@@ -47,6 +47,7 @@ from hexdesign.optimize.config import OptimizerConfig, StageConfig
 from hexdesign.optimize.faults import pause_point
 from hexdesign.optimize.ledger import Lease, Ledger, Owner, Slot
 from hexdesign.optimize.objective import Outcome
+from hexdesign.optimize.rungs import check_rungs, make_pruner, rung_study
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
 # GP/QMC samplers and ask-style trials are supported uses; their notices are noise here
@@ -97,6 +98,11 @@ def optuna_sampler(stage: StageConfig, n_done: int, seed: int | None = None) -> 
 CONSTRAINT = "constraints:hover"  # optuna's constraint key (Trial.set_constraint): <= 0 feasible
 
 
+def run_epochs(s: Slot) -> int:
+    """Run-epochs a finished slot's evaluation trained (0 when its objective does not say)."""
+    return int(((s.outcome or {}).get("metrics") or {}).get("run_epochs", 0))
+
+
 def sobol_point(dim: int, seed: int, k: int) -> list[float]:
     """Point k of the scrambled Sobol sequence of `seed` (the same k gives the same point everywhere;
     optuna's QMCSampler draws the same sequence, but takes k from a count that races)."""
@@ -137,6 +143,14 @@ class StudyRunner:
                 raise ConfigError("optimizer.feasible_only", f"{type(objective).__name__} has no hover check to propose feasible "
                                                              "designs with; set optimizer.feasible_only=false")
             self._probe(cfg, dim)
+        self.pruners = {}
+        for i, st in enumerate(cfg.stages):
+            if st.pruner != "none":
+                if not hasattr(objective, "rung_steps"):
+                    raise ConfigError(f"optimizer.stages[{i}].pruner", f"{type(objective).__name__} cannot stop a design at a "
+                                                                       "halving boundary; set pruner=none")
+                check_rungs(st, objective.rung_steps(), objective.final_step(), f"optimizer.stages[{i}]")
+                self.pruners[st.name] = make_pruner(st, objective.rung_steps(), objective.final_step())
         self.objective, self.cfg, self.dim = objective, cfg, dim
         self.names = param_names(dim)
         self.dists = {n: FloatDistribution(0.0, 1.0) for n in self.names}
@@ -183,8 +197,8 @@ class StudyRunner:
         return [t for t in ts if (stage is None or t.user_attrs.get("stage") == stage) and not t.user_attrs.get("rejected")]
 
     def counted(self, stage: str) -> list:
-        """Evaluations that count against a stage's budget: completed ones and broken ones."""
-        done = self.trials(stage)
+        """Evaluations that count against a stage's budget: completed, pruned and broken ones."""
+        done = self.trials(stage, (TrialState.COMPLETE, TrialState.PRUNED))
         broken = [t for t in self.trials(stage, (TrialState.FAIL,)) if "error" in t.user_attrs]
         return sorted(done + broken, key=lambda t: t.number)
 
@@ -215,10 +229,17 @@ class StudyRunner:
         return bool(before) and (not after or max(after) <= max(before))
 
     def search_report(self) -> dict:
-        """Per stage: the draws rejected as unable to hover (never in a budget)."""
+        """Per stage: the draws rejected as unable to hover (never in a budget), the designs a pruner stopped,
+        the run-epochs trained (GPU-epochs: epochs summed over every run of every design)."""
         slots = {st.name: self.ledger.slots(st.name).values() for st in self.cfg.stages}
         return {"feasible_only": self.feasible_only,
-                "n_rejected": {n: sum(int((s.design or {}).get("rejected_before", 0)) for s in v if s.state == "done") for n, v in slots.items()}}
+                "n_rejected": {n: sum(int((s.design or {}).get("rejected_before", 0)) for s in v if s.state == "done") for n, v in slots.items()},
+                "n_pruned": {st.name: len(self.trials(st.name, (TrialState.PRUNED,))) for st in self.cfg.stages},
+                "run_epochs": {n: sum(run_epochs(s) for s in v if s.state == "done") for n, v in slots.items()}}
+
+    def spent(self, stage: StageConfig, slots: dict[int, Slot]) -> bool:
+        """True when the stage's finished evaluations trained its budget_epochs: no new design starts."""
+        return stage.budget_epochs > 0 and sum(run_epochs(s) for s in slots.values() if s.state == "done") >= stage.budget_epochs
 
     def xi_of(self, trial) -> np.ndarray:
         return np.array([trial.params[n] for n in self.names])
@@ -297,7 +318,8 @@ class StudyRunner:
         if t is None:
             return 0
         o = s.outcome
-        outcome = Outcome(o["value"], o["feasible"], o.get("metrics", {}), o.get("params", {}), o.get("artifacts", {}), o.get("error"))
+        outcome = Outcome(o["value"], o["feasible"], o.get("metrics", {}), o.get("params", {}), o.get("artifacts", {}), o.get("error"),
+                          pruned=bool(o.get("pruned", False)))
         job = _Job(stage, t, trial_id=o["trial_id"], number=o["number"], xi=np.array(s.design["xi"]), run=o.get("run"))
         if self.tracker and job.run and not self.tracker.is_ended(job.run):
             self.tracker.end_evaluation(job.run, outcome, self._best_with(outcome))
@@ -312,7 +334,7 @@ class StudyRunner:
         earlier_finished = True
         for i, stage in enumerate(self.cfg.stages):
             slots = self.ledger.slots(stage.name)
-            stalled = self.stalled(stage)
+            stalled = self.stalled(stage) or self.spent(stage, slots)
             done = sum(s.state == "done" for s in slots.values())
             if done >= stage.budget or (stalled and all(s.state == "done" for s in slots.values())):
                 continue
@@ -555,13 +577,31 @@ class StudyRunner:
             job.run = self.tracker.start_evaluation(job.number, job.stage.name, job.xi) if self.tracker else None
         pause_point("mlflow_start")
         pause_point("evaluate")
-        outcomes = self.objective.evaluate([job.xi for job in jobs], names=[f"trial-{job.number:04d}" for job in jobs])
+        xs, names = [job.xi for job in jobs], [f"trial-{job.number:04d}" for job in jobs]
+        pruner = self.pruners.get(jobs[0].stage.name)
+        if pruner is None:
+            outcomes = self.objective.evaluate(xs, names=names)
+        else:
+            outcomes = self.objective.evaluate(xs, names=names, rungs=[self._rung_reporter(job, pruner) for job in jobs])
         for job, o in zip(jobs, outcomes):
             self._finish(job, o)
 
+    def _rung_reporter(self, job: _Job, pruner):
+        """report(step, value) -> True when the pruner stops the design: the value is the trial's
+        intermediate value at `step` (epochs each run trained) before the pruner reads the study."""
+        def report(step: int, value: float) -> bool:
+            pause_point("rung")
+            try:
+                self.storage.set_trial_intermediate_value(job.trial_id, int(step), float(value))
+            except optuna.exceptions.UpdateFinishedTrialError:
+                return True  # taken over meanwhile (this worker was given up for dead): its result is not kept
+            return bool(pruner.prune(rung_study(self.study, pruner), self.storage.get_trial(job.trial_id)))
+
+        return report
+
     def _best_with(self, o: Outcome) -> float | None:
         prior = self.best_value()
-        value = o.value if o.feasible else None  # an infeasible design's 0 is no progress
+        value = o.value if o.feasible and not o.pruned else None  # an infeasible design's 0, a pruned one's rung value: no result
         return value if prior is None else (prior if value is None else max(prior, value))
 
     def _finish(self, job: _Job, o: Outcome) -> None:
@@ -597,6 +637,8 @@ class StudyRunner:
             pause_point("tell")
             if o.value is None:
                 self.storage.set_trial_state_values(job.trial_id, TrialState.FAIL)
+            elif o.pruned:  # stopped at a boundary: PRUNED with the intermediate value the pruner saw
+                self.storage.set_trial_state_values(job.trial_id, TrialState.PRUNED, [o.value])
             else:
                 self.storage.set_trial_state_values(job.trial_id, TrialState.COMPLETE, [o.value])
         except optuna.exceptions.UpdateFinishedTrialError:

@@ -1,0 +1,138 @@
+"""Multi-fidelity across designs: an optuna pruner stops designs at the evaluation's halving boundaries.
+A pruned design is PRUNED in the storage with the value the pruner saw; batched evaluation takes the
+decisions one design at a time takes; a study killed anywhere (inside a rung report too) and resumed
+takes the decisions of an uninterrupted one; GPU-epoch budgets stop a stage."""
+
+import numpy as np
+import pytest
+from optuna.trial import TrialState
+
+import hexdesign.optimize.study as study_mod
+from hexdesign.errors import ConfigError
+from hexdesign.optimize.config import OptimizerConfig, StageConfig
+from hexdesign.optimize.objective import FidelityAnalytic
+from hexdesign.optimize.study import StudyRunner
+
+
+class Killed(BaseException):
+    pass
+
+
+class Seen(FidelityAnalytic):
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.seen = []
+
+    def evaluate(self, xs, names=None, rungs=None):
+        self.seen += [tuple(np.round(x, 12)) for x in xs]
+        return super().evaluate(xs, names, rungs)
+
+
+def objective():
+    return Seen(dim=3, epochs=(100, 100, 200), seeds=2, noise=0.5, bias=2.0, infeasible_below=0.3)
+
+
+def stages(pruner="successive_halving", budget=14, budget_epochs=0, kind="random"):
+    return [{"name": "s", "kind": kind, "budget": budget, "pruner": pruner, "reduction_factor": 2, "budget_epochs": budget_epochs}]
+
+
+def make(path, batch=1, st=None, obj=None):
+    cfg = OptimizerConfig(stages=[StageConfig(**s) for s in (st or stages())], storage=f"sqlite:///{path}/o.db", study_name="mf",
+                          batch_size=batch)
+    return StudyRunner(obj or objective(), cfg, 3, heartbeat_s=1)
+
+
+def decisions(r):
+    """Per slot: its design, final state, value and the rung values the pruner recorded."""
+    out = {}
+    for t in r.counted("s"):
+        rungs = {k: v for k, v in t.system_attrs.items() if k.startswith("completed_rung_")}
+        out[t.user_attrs["slot"]] = (tuple(t.params.values()), t.state, t.value, dict(t.intermediate_values), rungs)
+    return out
+
+
+def test_a_pruned_design_is_pruned_in_the_storage_with_the_value_the_pruner_saw(tmp_path):
+    obj = objective()
+    r = make(tmp_path, obj=obj)
+    r.run()
+    counted = r.counted("s")
+    pruned = [t for t in counted if t.state == TrialState.PRUNED]
+    complete = [t for t in counted if t.state == TrialState.COMPLETE]
+    assert len(counted) == 14 and pruned and complete
+    for t in pruned:
+        step = max(t.intermediate_values)
+        assert step in obj.rung_steps() and t.value == t.intermediate_values[step]
+        assert t.system_attrs[f"completed_rung_{obj.rung_steps().index(step)}"] == t.value  # what the pruner compared
+        assert t.value == obj.value_at(np.array(list(t.params.values())), step)
+    for t in complete:  # went on through every boundary and was measured at full fidelity
+        assert sorted(t.intermediate_values) == obj.rung_steps()
+    assert r.best().state == TrialState.COMPLETE
+    report = r.search_report()
+    assert report["n_pruned"] == {"s": len(pruned)}
+    per_trial = {t.number: 2 * (max(t.intermediate_values) if t.state == TrialState.PRUNED else 400) for t in counted}
+    assert report["run_epochs"] == {"s": sum(per_trial.values())}
+
+
+@pytest.mark.parametrize("pruner", ["successive_halving", "hyperband"])
+def test_batched_multi_fidelity_takes_the_decisions_of_one_design_at_a_time(tmp_path, pruner):
+    runs = {}
+    for batch in (1, 4, 5):
+        (tmp_path / str(batch)).mkdir()
+        r = make(tmp_path / str(batch), batch=batch, st=stages(pruner))
+        r.run()
+        runs[batch] = decisions(r)
+    assert runs[1] == runs[4] == runs[5]
+    assert any(d[1] == TrialState.PRUNED for d in runs[1].values())
+
+
+@pytest.mark.parametrize("phase,nth", [("rung", 7), ("rung", 12), ("evaluate", 6), ("telling", 9), ("told", 4)])
+def test_a_resumed_study_resumes_its_rungs(tmp_path, monkeypatch, phase, nth):
+    (tmp_path / "whole").mkdir()
+    whole = make(tmp_path / "whole")
+    whole.run()
+    arrivals = {"n": 0}
+
+    def hook(p):
+        if p == phase:
+            arrivals["n"] += 1
+            if arrivals["n"] == nth:
+                raise Killed(p)
+
+    monkeypatch.setattr(study_mod, "pause_point", hook)
+    obj = objective()
+    with pytest.raises(Killed):
+        make(tmp_path, obj=obj).run()
+    monkeypatch.setattr(study_mod, "pause_point", lambda p: None)
+    r = make(tmp_path, obj=obj)
+    r.run()
+    assert decisions(r) == decisions(whole)
+    assert not [t for t in r.study.get_trials(deepcopy=False) if t.state == TrialState.RUNNING]
+
+
+def test_a_gpu_epoch_budget_stops_the_stage(tmp_path):
+    r = make(tmp_path, st=stages(budget=50, budget_epochs=2000))
+    r.run()
+    slots = r.ledger.slots("s")
+    spent = r.search_report()["run_epochs"]["s"]
+    assert spent >= 2000 and len(r.counted("s")) < 50
+    # no design started once the finished ones had trained the budget: without the last, it was short
+    last = max(r.counted("s"), key=lambda t: t.number)
+    assert spent - study_mod.run_epochs(slots[last.user_attrs["slot"]]) < 2000
+
+
+def test_pruned_designs_reach_the_samplers_as_pruned(tmp_path):
+    st = [{"name": "s", "kind": "tpe", "budget": 10, "n_startup": 4, "pruner": "successive_halving"}]
+    r = make(tmp_path, st=st)
+    r.run()
+    assert len(r.counted("s")) == 10 and r.trials("s", (TrialState.PRUNED,))
+
+
+def test_boundaries_that_are_not_the_pruners_rungs_are_refused(tmp_path):
+    with pytest.raises(ConfigError) as e:
+        make(tmp_path, st=[{**stages()[0], "reduction_factor": 3}])
+    assert e.value.field == "optimizer.stages[0].reduction_factor"
+    with pytest.raises(ConfigError) as e:
+        make(tmp_path, obj=Seen(dim=3, epochs=(400,)))
+    assert e.value.field == "optimizer.stages[0].pruner"
+    with pytest.raises(ConfigError, match="must be one of"):
+        make(tmp_path, st=[{**stages()[0], "pruner": "median"}])
