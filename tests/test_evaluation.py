@@ -179,3 +179,34 @@ def test_a_bad_protocol_names_its_field(field, kw):
 
     with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
         EvaluationConfig(**kw).validate()
+
+
+def test_a_design_stopped_at_a_boundary_stops_training_and_reports_its_best_run(design_of, constants, monkeypatch, training_seeds):
+    """Multi-fidelity across designs: stop(j, epochs, score) at the boundary drops all of design j's runs."""
+    planar = build_airframe(design_of("planar"), constants).airframe
+    franchi = build_airframe(design_of("franchi"), constants).airframe
+    cfg = tiny_cfg(envs_per_seed=8, horizon=2, minibatch_size=16, update_epochs=1)
+    proto = EvaluationConfig(seeds=3, epochs=[1, 1], keep=[2, 1], ranking_episodes=2, final_episodes=3)
+    ev = AirframeEvaluator(TaskConfig(), MotorConfig(), SimConfig(), cfg, proto)
+    score = {("planar", 0): 1.0, ("planar", 1): 3.0, ("planar", 2): 2.0, ("franchi", 0): 9.0, ("franchi", 1): 0.0, ("franchi", 2): 5.0}
+    sims, asked = [], []
+    orig_sim = ev._sim
+
+    def spy_sim(run_airframes, envs, seed, training):
+        sims.append([a.name for a in run_airframes])
+        return orig_sim(run_airframes, envs, seed, training)
+
+    def fake_measure(run_airframes, model, episodes, seed):
+        if episodes == proto.ranking_episodes:
+            vals = torch.tensor([score[(n, s)] for n, s in zip(sims[-1], training_seeds["seeds"])])
+        else:
+            vals = torch.arange(len(run_airframes), dtype=torch.float32) + 100
+        return EpisodeStats(vals, vals, vals * 0, vals * 0, episodes)
+
+    monkeypatch.setattr(ev, "_sim", spy_sim)
+    monkeypatch.setattr(ev, "measure_runs", fake_measure)
+    res = ev.evaluate_many([planar, franchi], stop=lambda j, epochs, s: asked.append((j, epochs, s)) or j == 0)
+    assert asked == [(0, 1, 3.0), (1, 1, 9.0)]  # once per design at the one boundary, in order, with its best run's score
+    assert sims[1] == ["franchi"] * 2  # planar's runs stopped training
+    assert res[0].pruned and res[0].task_performance == 3.0 and res[0].policy is None and res[0].run_epochs == 3
+    assert not res[1].pruned and res[1].task_performance == 100.0 and res[1].run_epochs == 3 + 2

@@ -59,6 +59,8 @@ class EvaluationResult:
     timings_s: dict = field(default_factory=dict)  # training (of which rollout and update), ranking, final
     curves: dict = field(default_factory=dict)  # seed -> list of {epoch, lr, *CURVE_FIELDS}
     policy: dict | None = None  # state of the kept policy (weights, normalizers)
+    pruned: bool = False  # stopped at a halving boundary by `stop` (task_performance: its best run's ranking score there)
+    run_epochs: int = 0  # epochs summed over the design's runs (GPU-epochs)
 
     def summary(self) -> dict:
         return {k: v for k, v in self.__dict__.items() if k not in ("policy", "curves")}
@@ -93,10 +95,13 @@ class AirframeEvaluator:
     def evaluate(self, af: Airframe, progress=None) -> EvaluationResult:
         return self.evaluate_many([af], progress)[0]
 
-    def evaluate_many(self, airframes: list[Airframe], progress=None, seed_offsets: list[int] | None = None) -> list[EvaluationResult]:
+    def evaluate_many(self, airframes: list[Airframe], progress=None, seed_offsets: list[int] | None = None,
+                      stop=None) -> list[EvaluationResult]:
         """Sequential halving for several airframes at once: all their runs train in one simulation,
         and each airframe keeps its own best runs at every stage. seed_offsets[j] shifts airframe j's
-        seeds (repeated trainings of one design are entries with different offsets)."""
+        seeds (repeated trainings of one design are entries with different offsets).
+        stop(j, epochs, score) -> True ends airframe j at a boundary before the last stage (multi-fidelity
+        across designs): asked for each airframe still training, in order, with its best run's score."""
         t_start = time.perf_counter()
         results: list[EvaluationResult | None] = [None] * len(airframes)
         feasible = []
@@ -144,10 +149,20 @@ class AirframeEvaluator:
             for r, key in enumerate(zip(run_design, run_seed)):
                 records[key]["task_performance"].append(scores[r])
             survivors = []
-            for j in feasible:  # each airframe keeps its own best runs
+            for j in list(feasible):  # each airframe keeps its own best runs
                 mine = [r for r, d in enumerate(run_design) if d == j]
+                if stop is not None and stage < len(p.epochs) - 1 and stop(j, trainer.epoch, max(scores[r] for r in mine)):
+                    feasible.remove(j)
+                    results[j] = EvaluationResult(task_performance=max(scores[r] for r in mine), hover_feasible=True, pruned=True,
+                                                  seeds=[v for (d, _), v in records.items() if d == j], env_steps=env_steps[j],
+                                                  wall_time_s=time.perf_counter() - t_start,
+                                                  curves={str(k[1]): v for k, v in curves.items() if k[0] == j},
+                                                  run_epochs=sum(v["epochs"] for (d, _), v in records.items() if d == j))
+                    continue
                 survivors += [mine[i] for i in halving_survivors([scores[r] for r in mine], keep)]
             timings["ranking"] += time.perf_counter() - t0
+            if not feasible:  # every airframe stopped
+                return results
             if stage < len(p.epochs) - 1:
                 run_design, run_seed = [run_design[r] for r in survivors], [run_seed[r] for r in survivors]
                 trainer = trainer.select(survivors, self._sim([airframes[j] for j in run_design], cfg.envs_per_seed, p.first_seed + 100 * (stage + 1), training=True))
@@ -166,7 +181,7 @@ class AirframeEvaluator:
                 gates_missed_mean=float(final.gates_missed[i]), crash_rate=float(final.crash_rate[i]), hover_feasible=True,
                 seeds=[v for (d, _), v in records.items() if d == j], env_steps=env_steps[j], wall_time_s=wall,
                 timings_s=dict(timings), curves={str(k[1]): v for k, v in curves.items() if k[0] == j},
-                policy=policy_state(one, s, self.ppo.obs_clip),
+                policy=policy_state(one, s, self.ppo.obs_clip), run_epochs=sum(v["epochs"] for (d, _), v in records.items() if d == j),
             )
         return results
 

@@ -70,6 +70,7 @@ class AirframeObjective:
             artifacts["policy"] = out / "policy.pt"
         metrics = {"gates_crossed_mean": res.gates_crossed_mean, "gates_missed_mean": res.gates_missed_mean,
                    "crash_rate": res.crash_rate, "wall_time_s": res.wall_time_s, "mass_kg": af.mass, "env_steps": res.env_steps,
+                   "run_epochs": res.run_epochs,
                    **{f"accel_{'pos' if k[0] == '+' else 'neg'}_{k[1]}": v for k, v in env.items()}}
         for s in res.seeds:
             for i, v in enumerate(s["task_performance"]):
@@ -78,19 +79,30 @@ class AirframeObjective:
         params = {"motors": json.dumps(af.layout.to_json()), "translations_m": json.dumps(built.repair.translations.tolist()),
                   "mass_kg": af.mass, "inertia_kgm2": json.dumps(af.inertia.tolist()), "hover_feasible": res.hover_feasible,
                   **({"kept_seed": kept} if kept is not None else {})}
-        return Outcome(res.task_performance, res.hover_feasible, metrics, params, artifacts, curves=res.curves)
+        return Outcome(res.task_performance, res.hover_feasible, metrics, params, artifacts, curves=res.curves, pruned=res.pruned)
 
-    def evaluate(self, xs: list, names: list[str] | None = None) -> list[Outcome]:
-        """names: a folder name per design (the study passes `trial-<number>`); without, a hash of xi."""
+    def rung_steps(self) -> list[int]:
+        """Epochs each run has trained at the protocol's halving boundaries (where a pruner may stop a design)."""
+        return [int(v) for v in np.cumsum(self.evaluator.protocol.epochs)[:-1]]
+
+    def final_step(self) -> int:
+        return int(sum(self.evaluator.protocol.epochs))
+
+    def evaluate(self, xs: list, names: list[str] | None = None, rungs: list | None = None) -> list[Outcome]:
+        """names: a folder name per design (the study passes `trial-<number>`); without, a hash of xi.
+        rungs: per design, report(epochs, score) -> True to stop it at a halving boundary."""
         names = list(names) if names is not None else [None] * len(xs)
         built = [guarded(lambda x: Outcome(0.0, params={"built": self._build(x)}), x) for x in xs]
         ok = [i for i, b in enumerate(built) if b.value is not None]
+        stop = None if rungs is None else (lambda jj, epochs, score: rungs[ok[jj]](epochs, score))
         try:
-            results = self.evaluator.evaluate_many([built[i].params["built"].airframe for i in ok])
+            results = self.evaluator.evaluate_many([built[i].params["built"].airframe for i in ok], stop=stop)
         except Exception:  # noqa: BLE001 - the batch failed together: evaluate one by one to isolate the culprit
             results = [None] * len(ok)
         outcomes = list(built)
         for i, res in zip(ok, results):
             b = built[i].params["built"]
-            outcomes[i] = guarded(lambda x: self._record(x, b, res if res is not None else self.evaluator.evaluate(b.airframe), names[i]), xs[i])
+            alone = None if rungs is None else (lambda _, epochs, score: rungs[i](epochs, score))
+            outcomes[i] = guarded(lambda x: self._record(x, b, res if res is not None else self.evaluator.evaluate_many([b.airframe], stop=alone)[0],
+                                                         names[i]), xs[i])
         return outcomes
