@@ -9,6 +9,7 @@ import sys
 from types import SimpleNamespace
 
 import pytest
+from optuna.trial import TrialState
 
 from hexdesign.apps.common import write_json
 from hexdesign.apps.optimize import history_frame, result_line
@@ -39,11 +40,11 @@ def test_written_files_lists_every_file_and_summarises_deep_folders(tmp_path):
 
 def trial(number, value, feasible):
     return SimpleNamespace(number=number, value=value, user_attrs={"feasible": feasible, "stage": "bo", "sampler": "s"},
-                           datetime_complete=number)
+                           datetime_complete=number, state=TrialState.COMPLETE)
 
 
 def test_the_best_is_feasible_even_when_an_infeasible_zero_scores_higher():
-    runner = SimpleNamespace(trials=lambda: [trial(0, 0.0, False), trial(1, -40.0, True), trial(2, -12.3, True), trial(3, 0.0, False)])
+    runner = SimpleNamespace(trials=lambda states=None: [trial(0, 0.0, False), trial(1, -40.0, True), trial(2, -12.3, True), trial(3, 0.0, False)])
     runner.feasible = lambda: StudyRunner.feasible(runner)
     best = StudyRunner.best(runner)
     assert best.number == 2

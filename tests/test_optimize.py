@@ -20,8 +20,8 @@ def stages(*specs):
     return [StageConfig(**s) for s in specs]
 
 
-def runner(tmp_path, st, objective=None, dim=6, name="s", batch=1):
-    cfg = OptimizerConfig(stages=st, storage=f"sqlite:///{tmp_path}/o.db", study_name=name, batch_size=batch)
+def runner(tmp_path, st, objective=None, dim=6, name="s", batch=1, feasible_only=True):
+    cfg = OptimizerConfig(stages=st, storage=f"sqlite:///{tmp_path}/o.db", study_name=name, batch_size=batch, feasible_only=feasible_only)
     return StudyRunner(objective or AnalyticObjective(dim=dim), cfg, dim, heartbeat_s=1)
 
 
@@ -44,11 +44,16 @@ def test_bo_then_cmaes_improve_on_the_sobol_points_and_cmaes_starts_at_the_best(
 
 def test_infeasible_designs_are_never_trained(tmp_path):
     obj = AnalyticObjective(dim=4, infeasible_below=0.5)
-    r = runner(tmp_path, stages({"name": "rand", "kind": "random", "budget": 30}), obj, dim=4)
+    r = runner(tmp_path, stages({"name": "rand", "kind": "random", "budget": 30}), obj, dim=4, feasible_only=False)
     r.run()
     infeasible = [t for t in r.trials() if not t.user_attrs["feasible"]]
     assert infeasible and all(t.value == 0.0 for t in infeasible)
     assert obj.trained == 30 - len(infeasible)
+    (tmp_path / "fo").mkdir()
+    obj = AnalyticObjective(dim=4, infeasible_below=0.5)  # feasible_only (the default): none is even proposed
+    r = runner(tmp_path / "fo", stages({"name": "rand", "kind": "random", "budget": 30}), obj, dim=4)
+    r.run()
+    assert obj.trained == 30 and all(t.user_attrs["feasible"] for t in r.trials())
 
 
 def test_broken_evaluations_are_recorded_failed_and_the_study_goes_on(tmp_path):
@@ -159,7 +164,7 @@ def test_airframe_objective_trains_a_batch_in_one_simulation(tmp_path, design_of
                            EvaluationConfig(seeds=2, epochs=[1], keep=[1], ranking_episodes=4, final_episodes=4))
     calls = []
     orig = ev.evaluate_many
-    ev.evaluate_many = lambda afs, progress=None: calls.append(len(afs)) or orig(afs, progress)
+    ev.evaluate_many = lambda afs, progress=None, **kw: calls.append(len(afs)) or orig(afs, progress, **kw)
     obj = AirframeObjective(design_of("hex15"), constants, ev, tmp_path, render=False)
     rng = np.random.default_rng(0)
     outs = obj.evaluate([rng.random(15) for _ in range(3)])

@@ -90,12 +90,17 @@ def result_line(best, reference: float | None, reference_design: str | None) -> 
 
 
 def history_frame(runner: StudyRunner) -> pd.DataFrame:
+    from optuna.trial import TrialState
+
+    done = runner.trials(states=(TrialState.COMPLETE, TrialState.PRUNED))
     rows = [{"evaluation": i + 1, "trial": t.number, "stage": t.user_attrs.get("stage"), "sampler": t.user_attrs.get("sampler"),
-             "task_performance": t.value, "feasible": t.user_attrs.get("feasible", True)}
-            for i, t in enumerate(sorted(runner.trials(), key=lambda t: t.datetime_complete))]
-    df = pd.DataFrame(rows, columns=["evaluation", "trial", "stage", "sampler", "task_performance", "feasible"])
-    # the best feasible design so far (an infeasible design's 0 is not a result); empty before the first
-    df["best_so_far"] = df["task_performance"].where(df["feasible"].astype(bool)).cummax().ffill()
+             "task_performance": t.value, "feasible": t.user_attrs.get("feasible", True), "pruned": t.state == TrialState.PRUNED,
+             "run_epochs": t.user_attrs.get("run_epochs", 0)}
+            for i, t in enumerate(sorted(done, key=lambda t: t.datetime_complete))]
+    df = pd.DataFrame(rows, columns=["evaluation", "trial", "stage", "sampler", "task_performance", "feasible", "pruned", "run_epochs"])
+    df["gpu_epochs"] = df["run_epochs"].cumsum()  # run-epochs trained by the end of each evaluation
+    # the best feasible design so far (an infeasible design's 0, a pruned one's rung value: no result); empty before the first
+    df["best_so_far"] = df["task_performance"].where(df["feasible"].astype(bool) & ~df["pruned"].astype(bool)).cummax().ffill()
     return df
 
 
@@ -109,7 +114,9 @@ def run_study_driver(cfg, objective, dcfg: DictConfig, out: Path) -> dict:
     for url in (cfg.optimizer.storage, cfg.tracking.tracking_uri if cfg.tracking.enabled else ""):
         if url.startswith("sqlite:///"):
             Path(url.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
-    runner = StudyRunner(objective, cfg.optimizer, cfg.design.dim, heartbeat_s=cfg.heartbeat_s)
+    # feasible_only's hover check, here where the designs are drawn (a launcher's jobs evaluate them elsewhere)
+    feasible = getattr(objective, "feasible_design", None) or (make_objective(cfg, out).feasible_design if cfg.optimizer.feasible_only else None)
+    runner = StudyRunner(objective, cfg.optimizer, cfg.design.dim, heartbeat_s=cfg.heartbeat_s, feasible=feasible)
     check_same_objective(runner.study, objective_settings(dcfg), cfg.optimizer.storage)  # before anything is written
     bar = tqdm(total=sum(s.budget for s in cfg.optimizer.stages), desc=f"study {cfg.optimizer.study_name}", unit="eval",
                dynamic_ncols=True, initial=len(runner.trials()))

@@ -630,7 +630,8 @@ class StudyRunner:
 
     def _tell(self, job: _Job, o: Outcome) -> None:
         try:
-            for k, v in {"feasible": o.feasible, **({"error": o.error[:2000]} if o.error else {})}.items():
+            epochs = {"run_epochs": int(o.metrics["run_epochs"])} if "run_epochs" in o.metrics else {}
+            for k, v in {"feasible": o.feasible, **epochs, **({"error": o.error[:2000]} if o.error else {})}.items():
                 self.storage.set_trial_user_attr(job.trial_id, k, v)
             if self.feasible_only:
                 self.storage.set_trial_system_attr(job.trial_id, CONSTRAINT, 0.0 if o.feasible else 1.0)
