@@ -25,6 +25,9 @@ chaos_evaluations: 200     # sobol 40 %, gp 20 %, cmaes 40 %
 chaos_kills: 20            # kill -9 of a worker: half at random instants, half parked inside a named phase
 chaos_delay_s: 0.3
 chaos_heartbeat_s: 1
+gain_repeats: 10          # target=gain: studies per configuration (feasible_only x multi-fidelity), analytic objective
+gain_budget_epochs: 16000 # target=gain: each study's GPU-epoch budget
+gain_dim: 6
 seed: 0
 evaluation:                # target=batch: the throughput ratio needs no full training (quick's 1,200
   epochs: [100]            # epochs make the sequential side alone ~30 minutes on a GPU)

@@ -73,6 +73,9 @@ class BenchConfig(PhysicsSetup):
     chaos_kills: int = 20  # target=chaos: kill -9 of a worker (half at random instants, half inside named phases)
     chaos_delay_s: float = 0.3  # target=chaos: seconds per analytic evaluation
     chaos_heartbeat_s: int = 1  # target=chaos: the workers' heartbeat_s
+    gain_repeats: int = 10  # target=gain: studies per configuration (feasible_only x multi-fidelity)
+    gain_budget_epochs: int = 16000  # target=gain: each study's GPU-epoch budget (run-epochs)
+    gain_dim: int = 6  # target=gain: dimension of the analytic objective
     seed: int = 0
     task: TaskConfig = field(default_factory=TaskConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
@@ -84,7 +87,7 @@ class BenchConfig(PhysicsSetup):
         for name in ("sizes", "train_runs"):
             for i, n in enumerate(getattr(self, name)):
                 at_least(join(prefix, f"{name}[{i}]"), n, 1)
-        for name in ("steps", "train_epochs", "batch_q", "repair_designs"):
+        for name in ("steps", "train_epochs", "batch_q", "repair_designs", "gain_repeats", "gain_budget_epochs", "gain_dim"):
             at_least(join(prefix, name), getattr(self, name), 1)
         at_least(join(prefix, "eager_max_n"), self.eager_max_n, 0)
         at_least(join(prefix, "seed"), self.seed, 0)
@@ -92,7 +95,7 @@ class BenchConfig(PhysicsSetup):
             raise ConfigError(join(prefix, "designs"), "needs at least one design")
 
 
-BENCH_TARGETS = ("sim", "repair", "train", "policy", "samplers", "batch")
+BENCH_TARGETS = ("sim", "repair", "train", "policy", "samplers", "batch", "gain")
 
 
 @dataclass

@@ -1,5 +1,6 @@
 """hexdesign-bench: print a throughput table and write summary.json (target=sim, repair, train, policy, samplers,
-batch) or kill workers of a study and check its storage (target=chaos)."""
+batch), kill workers of a study and check its storage (target=chaos), or measure the design search's gain from
+feasible-only proposals and multi-fidelity on the analytic objective (target=gain)."""
 
 from __future__ import annotations
 
@@ -102,6 +103,19 @@ def run_batch(cfg) -> dict:
     return {"target": "batch", "device_name": _device_name(cfg.device), "designs": names, **res}
 
 
+def run_gain(cfg) -> dict:
+    from hexdesign.bench.gain import bench_gain
+
+    res = bench_gain(cfg.gain_repeats, cfg.gain_budget_epochs, cfg.gain_dim, out=run_dir() / "gain.png", log=lambda m: print(m, flush=True))
+    print(f"{'config':>15} {'final true':>16} {'trials':>7} {'pruned':>7} {'rejected':>9} {'epochs to baseline final':>25} {'gain':>6}")
+    for r in res["rows"]:
+        to = f"{r['epochs_to_baseline_final']:.0f}" if r["epochs_to_baseline_final"] else "not reached"
+        gain = f"{r['gain_vs_baseline']:.2f}" if r["gain_vs_baseline"] else "-"
+        print(f"{r['config']:>15} {r['final_true_mean']:>9.3f} ± {r['final_true_sd']:.3f} {r['trials_mean']:>7.1f} {r['pruned_mean']:>7.1f} "
+              f"{r['rejected_mean']:>9.1f} {to:>25} {gain:>6}")
+    return {"target": "gain", "device_name": _device_name("cpu"), **res}
+
+
 def run_chaos(cfg) -> dict:
     from contextlib import nullcontext
 
@@ -142,7 +156,7 @@ def main(dcfg: DictConfig) -> None:
     cfg = load_config(dcfg)
     apply_cpu_threads(cfg.sim.cpu_threads)
     runners = {"sim": run_sim, "repair": run_repair, "train": run_train, "policy": run_policy, "samplers": run_samplers, "batch": run_batch,
-               "chaos": run_chaos}
+               "chaos": run_chaos, "gain": run_gain}
     if cfg.target not in runners:
         raise ConfigError("target", f"must be one of {sorted(runners)}, got '{cfg.target}'")
     summary = runners[cfg.target](cfg)
