@@ -2,7 +2,7 @@
 # The GPU work the open issues still need, one stage per device call (each well under 10 minutes).
 # On the device machine, after ../shared/device/README.md's three boot calls:
 #   . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh <stage>      (results under $OUT)
-# Stages: tests | mlflow | calibrate | sim | train | tf32 | profile | paper | quick | batch | headline | study | compare | learn | best | diag
+# Stages: tests | mlflow | calibrate | sim | train | tf32 | profile | paper | quick | batch | headline | study | compare | learn | best | diag | fidelity
 # Next visit, in this order (each line one device call, well under 10 minutes):
 #   1. (boot call 3) bash docs/gpu_session.sh tests        (GPU tests: every simulator option on CUDA against the CPU)
 #   2. carry [".device/mlflow"]: bash docs/gpu_session.sh mlflow    (issue 19: MLflow's client there; then tracking=mlflow works)
@@ -40,6 +40,12 @@ print('mlflow ok, run', t.log_evaluation('device check', [0.5], Outcome(1.0)))" 
            for f in summary.json training_curves.png; do cp /tmp/e_quick/$f "$OUT/quick_${DESIGN:-planar}_$f"; done ;;
   batch)   run python3 -m hexdesign.apps.bench target=batch device=cuda batch_q=8 hydra.run.dir=/tmp/b_batch
            cp /tmp/b_batch/summary.json "$OUT/bench_batch.json" ;;                                    # issue 5
+  fidelity) shift  # issue 17 item 3: cheap scores (800 epochs, quick) against the paper protocol over 12 designs, two seed sets;
+           # appends each design's result to $OUT's fidelity.jsonl (carry it back to resume: FIDELITY_IN=<dir with fidelity.jsonl>)
+           mkdir -p /tmp/fidelity; [ -n "$FIDELITY_IN" ] && cp "$FIDELITY_IN/fidelity.jsonl" /tmp/fidelity/ 2>/dev/null
+           run timeout ${FIDELITY_TIMEOUT:-560} python3 docs/diagnostics/fidelity.py --out /tmp/fidelity --random 8 --seed-sets 2 --batch 6 "$@"
+           python3 docs/diagnostics/fidelity.py --out /tmp/fidelity --report-only > /dev/null 2>&1
+           cp /tmp/fidelity/fidelity.jsonl /tmp/fidelity/fidelity.md "$OUT/" 2>/dev/null; true ;;
   calibrate) shift  # issue 20: docs/diagnostics/calibrate.py (resumes from $OUT's table when rerun on a warm machine)
            mkdir -p /tmp/calib; run timeout 580 python3 docs/diagnostics/calibrate.py --out /tmp/calib --jobs 3 --timeout ${CALIB_TIMEOUT:-520} "$@"
            cp /tmp/calib/calibration.md /tmp/calib/calibration.csv "$OUT/" 2>/dev/null; true ;;

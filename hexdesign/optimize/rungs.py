@@ -19,11 +19,12 @@ from hexdesign.errors import ConfigError
 from hexdesign.optimize.config import StageConfig
 
 
-def check_rungs(stage: StageConfig, steps: list[int], final: int, prefix: str) -> None:
-    """The boundaries must be the pruner's rungs: step r at steps[0] * eta**r (optuna's rung schedule)."""
+def check_rungs(stage: StageConfig, steps: list[int], final: int, prefix: str) -> bool:
+    """False when the evaluation has no halving boundary (nothing to prune at: the stage evaluates
+    whole designs); otherwise the boundaries must be the pruner's rungs, step r at steps[0] * eta**r
+    (optuna's rung schedule)."""
     if not steps:
-        raise ConfigError(f"{prefix}.pruner", f"'{stage.pruner}' needs an evaluation with halving boundaries "
-                                              "(evaluation.epochs with two or more stages); this one has none")
+        return False
     want = [steps[0] * stage.reduction_factor ** r for r in range(len(steps))]
     if list(steps) != want:
         raise ConfigError(f"{prefix}.reduction_factor", f"the evaluation's halving boundaries at {list(steps)} epochs are not "
@@ -31,6 +32,7 @@ def check_rungs(stage: StageConfig, steps: list[int], final: int, prefix: str) -
                                                         "choose reduction_factor or evaluation.epochs to match")
     if final <= steps[-1]:
         raise ConfigError(f"{prefix}.pruner", f"the evaluation must train past its last boundary ({steps[-1]} epochs), got {final}")
+    return True
 
 
 def make_pruner(stage: StageConfig, steps: list[int], final: int) -> optuna.pruners.BasePruner:

@@ -149,8 +149,10 @@ class StudyRunner:
                 if not hasattr(objective, "rung_steps"):
                     raise ConfigError(f"optimizer.stages[{i}].pruner", f"{type(objective).__name__} cannot stop a design at a "
                                                                        "halving boundary; set pruner=none")
-                check_rungs(st, objective.rung_steps(), objective.final_step(), f"optimizer.stages[{i}]")
-                self.pruners[st.name] = make_pruner(st, objective.rung_steps(), objective.final_step())
+                if check_rungs(st, objective.rung_steps(), objective.final_step(), f"optimizer.stages[{i}]"):
+                    self.pruners[st.name] = make_pruner(st, objective.rung_steps(), objective.final_step())
+                else:
+                    print(f"stage '{st.name}': the evaluation has no halving boundary, so its pruner stops no design", flush=True)
         self.objective, self.cfg, self.dim = objective, cfg, dim
         self.names = param_names(dim)
         self.dists = {n: FloatDistribution(0.0, 1.0) for n in self.names}
