@@ -145,3 +145,19 @@ def test_a_study_keeps_the_setting_it_was_started_with(tmp_path, capsys):
     assert not r.feasible_only and "started with optimizer.feasible_only=false" in capsys.readouterr().out
     r.run()
     assert len(r.counted("gp")) == 2
+
+
+def test_the_app_refuses_a_space_that_cannot_hover_in_one_line(tmp_path):
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONPATH": f"{root}:{root / 'plugins'}", "OMP_NUM_THREADS": "1"}
+    r = subprocess.run([sys.executable, "-m", "hexdesign.apps.optimize", "experiment=analytic", "tracking=none",
+                        "objective.infeasible_below=2.0", "optimizer.max_rejections=50", f"optimizer.storage=sqlite:///{tmp_path}/s.db",
+                        f"hydra.run.dir={tmp_path}/run"], capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == [r.stderr.strip()] and r.stderr.startswith("error: optimizer.feasible_only: none of 50")
+    assert not (tmp_path / "s.db").exists()
