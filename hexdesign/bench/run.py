@@ -1,10 +1,10 @@
 """`hexdesign-bench`'s core: one throughput table per target (sim, repair, train, policy, samplers, batch),
-each against a reference measured in the same run, or the chaos test of a study's storage (target=chaos)."""
+each against a reference measured in the same run, the chaos test of a study's storage (target=chaos), or the
+design search's gain from feasible-only proposals and multi-fidelity on the analytic objective (target=gain)."""
 
 from __future__ import annotations
 
 import logging
-
 import platform
 from pathlib import Path
 
@@ -142,6 +142,20 @@ def run_chaos(cfg, out: Path) -> dict:
     res["ok"] = all(res[k] == 0 for k in ("lost", "repeated", "orphaned", "overshoot", "unexpected_exits")) and res["kills"] >= cfg.chaos_kills
     log.info("chaos: " + ("all 0: nothing lost, repeated, orphaned or overshot" if res["ok"] else "FAILED (see summary.json)"))
     return res
+
+
+@BENCH_TARGETS.register("gain")
+def run_gain(cfg, out: Path) -> dict:
+    from hexdesign.bench.gain import bench_gain
+
+    res = bench_gain(cfg.gain_repeats, cfg.gain_budget_epochs, cfg.gain_dim, out=out / "gain.png", log=log.info)
+    log.info(f"{'config':>15} {'final true':>16} {'trials':>7} {'pruned':>7} {'rejected':>9} {'epochs to baseline final':>25} {'gain':>6}")
+    for r in res["rows"]:
+        to = f"{r['epochs_to_baseline_final']:.0f}" if r["epochs_to_baseline_final"] else "not reached"
+        gain = f"{r['gain_vs_baseline']:.2f}" if r["gain_vs_baseline"] else "-"
+        log.info(f"{r['config']:>15} {r['final_true_mean']:>9.3f} ± {r['final_true_sd']:.3f} {r['trials_mean']:>7.1f} {r['pruned_mean']:>7.1f} "
+                 f"{r['rejected_mean']:>9.1f} {to:>25} {gain:>6}")
+    return {"target": "gain", "device_name": _device_name("cpu"), **res}
 
 
 def run_bench(cfg, out: Path) -> dict:

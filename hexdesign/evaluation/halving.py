@@ -3,6 +3,7 @@ policy, and measure its task performance. This is the objective of the design op
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from dataclasses import dataclass, field
@@ -64,6 +65,8 @@ class EvaluationResult:
     timings_s: dict = field(default_factory=dict)  # training (of which rollout and update), ranking, final
     curves: dict = field(default_factory=dict)  # seed -> list of {epoch, lr, *CURVE_FIELDS}
     policy: dict | None = None  # state of the kept policy (weights, normalizers)
+    pruned: bool = False  # stopped at a halving boundary by `stop` (task_performance: its best run's ranking score there)
+    run_epochs: int = 0  # epochs summed over the design's runs (GPU-epochs)
 
     def summary(self) -> dict:
         return {k: v for k, v in self.__dict__.items() if k not in ("policy", "curves")}
@@ -107,13 +110,15 @@ class AirframeEvaluator:
         return self._sim([airframes[j] for j in run_design], self.ppo.envs_per_seed, self.protocol.first_seed + 100 * stage, training=True)
 
     def evaluate_many(self, airframes: list[Airframe], progress=None, seed_offsets: list[int] | None = None,
-                      checkpoint: Path | None = None) -> list[EvaluationResult]:
+                      checkpoint: Path | None = None, stop=None) -> list[EvaluationResult]:
         """Sequential halving for several airframes at once: all their runs train in one simulation,
         and each airframe keeps its own best runs at every stage. seed_offsets[j] shifts airframe j's
         seeds (repeated trainings of one design are entries with different offsets).
 
         checkpoint: a file written at every stage boundary (hexdesign.evaluation.checkpoint); when it holds
-        this evaluation's last boundary, the evaluation continues from there (bitwise the same result on the CPU)."""
+        this evaluation's last boundary, the evaluation continues from there (bitwise the same result on the CPU).
+        stop(j, epochs, score) -> True ends airframe j at a boundary before the last stage (multi-fidelity
+        across designs): asked for each airframe still training, in order, with its best run's score."""
         t_start = time.perf_counter()
         results: list[EvaluationResult | None] = [None] * len(airframes)
         feasible = []
@@ -139,6 +144,11 @@ class AirframeEvaluator:
             first_stage, survivors = 0, []
             trainer = BatchedPPO(self._stage_sim(airframes, run_design, 0), run_seed, cfg)
         else:
+            for j, stopped in saved.get("stopped", []):  # designs a pruner stopped at an earlier boundary
+                results[j] = EvaluationResult(**stopped)
+                feasible.remove(j)
+            if not feasible:
+                return results
             first_stage, run_design, run_seed, survivors = saved["next_stage"], saved["run_design"], saved["run_seed"], saved["survivors"]
             records = {(j, s): r for j, s, r in saved["records"]}
             curves = {(j, s): c for j, s, c in saved["curves"]}
@@ -179,12 +189,24 @@ class AirframeEvaluator:
             for r, key in enumerate(zip(run_design, run_seed)):
                 records[key]["task_performance"].append(scores[r])
             survivors = []
-            for j in feasible:  # each airframe keeps its own best runs
+            for j in list(feasible):  # each airframe keeps its own best runs
                 mine = [r for r, d in enumerate(run_design) if d == j]
+                if stop is not None and stage < len(p.epochs) - 1 and stop(j, trainer.epoch, max(scores[r] for r in mine)):
+                    feasible.remove(j)
+                    results[j] = EvaluationResult(task_performance=max(scores[r] for r in mine), hover_feasible=True, pruned=True,
+                                                  seeds=[v for (d, _), v in records.items() if d == j], env_steps=env_steps[j],
+                                                  wall_time_s=time.perf_counter() - t_start,
+                                                  curves={str(k[1]): v for k, v in curves.items() if k[0] == j},
+                                                  run_epochs=sum(v["epochs"] for (d, _), v in records.items() if d == j))
+                    continue
                 survivors += [mine[i] for i in halving_survivors([scores[r] for r in mine], keep)]
             timings["ranking"] += time.perf_counter() - t0
             log.info("halving stage %d of %d, epoch %d: seeds %s scored %s; %d kept per airframe", stage + 1, n_stages,
                      trainer.epoch, run_seed, [round(x, 2) for x in scores], keep)
+            if not feasible:  # every airframe stopped
+                if checkpoint is not None:
+                    checkpoints.save(checkpoint, {"fingerprint": fp, "next_stage": n_stages, "stopped": stopped_state(results)})
+                return results
             if stage < n_stages - 1:
                 run_design, run_seed = [run_design[r] for r in survivors], [run_seed[r] for r in survivors]
                 trainer = trainer.select(survivors, self._stage_sim(airframes, run_design, stage + 1))
@@ -194,7 +216,8 @@ class AirframeEvaluator:
                 checkpoints.save(checkpoint, {
                     "fingerprint": fp, "next_stage": stage + 1, "run_design": run_design, "run_seed": run_seed, "survivors": survivors,
                     "records": [[j, s, r] for (j, s), r in records.items()], "curves": [[j, s, c] for (j, s), c in curves.items()],
-                    "env_steps": env_steps, "timings": timings, "elapsed_s": time.perf_counter() - t_start, "trainer": trainer.state_dict()})
+                    "env_steps": env_steps, "timings": timings, "elapsed_s": time.perf_counter() - t_start, "trainer": trainer.state_dict(),
+                    "stopped": stopped_state(results)})
         best_runs = survivors  # one per airframe after the last stage (keep[-1] == 1), in design order
         device = best_model.log_std.device
         t0 = time.perf_counter()
@@ -210,9 +233,14 @@ class AirframeEvaluator:
                 gates_missed_mean=float(final.gates_missed[i]), crash_rate=float(final.crash_rate[i]), hover_feasible=True,
                 seeds=[v for (d, _), v in records.items() if d == j], env_steps=env_steps[j], wall_time_s=wall,
                 timings_s=dict(timings), curves={str(k[1]): v for k, v in curves.items() if k[0] == j},
-                policy=policy_state(one, s, self.ppo.obs_clip),
+                policy=policy_state(one, s, self.ppo.obs_clip), run_epochs=sum(v["epochs"] for (d, _), v in records.items() if d == j),
             )
         return results
+
+
+def stopped_state(results: list) -> list:
+    """The designs a pruner stopped, as [index, fields] for a checkpoint (plain values: torch.load(weights_only=True))."""
+    return [[j, dataclasses.asdict(r)] for j, r in enumerate(results) if r is not None and r.pruned]
 
 
 def policy_state(model, seed: int, obs_clip: float = 5.0) -> dict:

@@ -14,7 +14,7 @@ import torch
 from hexdesign.design.airframe import AirframeConstants
 from hexdesign.design.build import build_airframe
 from hexdesign.design.encoding import DesignEncoding
-from hexdesign.design.feasibility import axis_envelope
+from hexdesign.design.feasibility import axis_envelope, is_hover_feasible
 from hexdesign.evaluation.halving import AirframeEvaluator
 from hexdesign.optimize.objective import Outcome, guarded
 
@@ -35,8 +35,24 @@ class AirframeObjective:
     def dim(self) -> int:
         return self.encoding.dim
 
+    def __post_init__(self):
+        self._built: dict[tuple, object] = {}  # the designs checked for hover, to be evaluated next (built once)
+
     def _build(self, xi):
-        return build_airframe(self.encoding.with_xi(xi), self.constants, self.repair_seed)
+        key = tuple(map(float, xi))
+        if key in self._built:
+            return self._built.pop(key)
+        return build_airframe(self.encoding.with_xi(list(key)), self.constants, self.repair_seed)
+
+    def feasible_design(self, xi) -> bool:
+        """Hover after repair (the LP, milliseconds after the repair): optimizer.feasible_only's check.
+        A design that passes is kept built for its evaluation."""
+        built = self._build(xi)
+        ok = is_hover_feasible(built.airframe)
+        if ok:
+            self._built = dict(list(self._built.items())[-63:])  # a bounded cache: a claimed batch at most
+            self._built[tuple(map(float, xi))] = built
+        return ok
 
     def _record(self, xi, built, res, name: str | None = None) -> Outcome:
         from hexdesign.viz.airframe import plot_envelopes, render_airframe
@@ -58,6 +74,7 @@ class AirframeObjective:
             artifacts["policy"] = out / "policy.pt"
         metrics = {"gates_crossed_mean": res.gates_crossed_mean, "gates_missed_mean": res.gates_missed_mean,
                    "crash_rate": res.crash_rate, "wall_time_s": res.wall_time_s, "mass_kg": af.mass, "env_steps": res.env_steps,
+                   "run_epochs": res.run_epochs,
                    **{f"accel_{'pos' if k[0] == '+' else 'neg'}_{k[1]}": v for k, v in env.items()}}
         for s in res.seeds:
             for i, v in enumerate(s["task_performance"]):
@@ -66,22 +83,34 @@ class AirframeObjective:
         params = {"motors": json.dumps(af.layout.to_json()), "translations_m": json.dumps(built.repair.translations.tolist()),
                   "mass_kg": af.mass, "inertia_kgm2": json.dumps(af.inertia.tolist()), "hover_feasible": res.hover_feasible,
                   **({"kept_seed": kept} if kept is not None else {})}
-        return Outcome(res.task_performance, res.hover_feasible, metrics, params, artifacts, curves=res.curves)
+        return Outcome(res.task_performance, res.hover_feasible, metrics, params, artifacts, curves=res.curves, pruned=res.pruned)
 
-    def evaluate(self, xs: list, names: list[str] | None = None) -> list[Outcome]:
-        """names: a folder name per design (the study passes `trial-<number>`); without, a hash of xi."""
+    def rung_steps(self) -> list[int]:
+        """Epochs each run has trained at the protocol's halving boundaries (where a pruner may stop a design)."""
+        return [int(v) for v in np.cumsum(self.evaluator.protocol.epochs)[:-1]]
+
+    def final_step(self) -> int:
+        return int(sum(self.evaluator.protocol.epochs))
+
+    def evaluate(self, xs: list, names: list[str] | None = None, rungs: list | None = None) -> list[Outcome]:
+        """names: a folder name per design (the study passes `trial-<number>`); without, a hash of xi.
+        rungs: per design, report(epochs, score) -> True to stop it at a halving boundary."""
         names = list(names) if names is not None else [None] * len(xs)
         built = [guarded(lambda x: Outcome(0.0, params={"built": self._build(x)}), x) for x in xs]
         ok = [i for i, b in enumerate(built) if b.value is not None]
         ckpt = None if self.checkpoint_dir is None or not ok else Path(self.checkpoint_dir) / f"batch-{batch_key([xs[i] for i in ok])}.pt"
+        stop = None if rungs is None else (lambda jj, epochs, score: rungs[ok[jj]](epochs, score))
         try:
-            results = self.evaluator.evaluate_many([built[i].params["built"].airframe for i in ok], **({"checkpoint": ckpt} if ckpt else {}))
+            results = self.evaluator.evaluate_many([built[i].params["built"].airframe for i in ok], stop=stop,
+                                                   **({"checkpoint": ckpt} if ckpt else {}))
         except Exception:  # noqa: BLE001 - the batch failed together: evaluate one by one to isolate the culprit
             results = [None] * len(ok)
         outcomes = list(built)
         for i, res in zip(ok, results):
             b = built[i].params["built"]
-            outcomes[i] = guarded(lambda x: self._record(x, b, res if res is not None else self.evaluator.evaluate(b.airframe), names[i]), xs[i])
+            alone = None if rungs is None else (lambda _, epochs, score: rungs[i](epochs, score))
+            outcomes[i] = guarded(lambda x: self._record(x, b, res if res is not None else self.evaluator.evaluate_many([b.airframe], stop=alone)[0],
+                                                         names[i]), xs[i])
         if ckpt is not None:
             ckpt.unlink(missing_ok=True)  # recorded: the study makes the outcomes durable from here
         return outcomes

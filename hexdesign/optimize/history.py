@@ -4,17 +4,23 @@ from __future__ import annotations
 
 import pandas as pd
 
-COLUMNS = ["evaluation", "trial", "stage", "sampler", "task_performance", "feasible"]
+COLUMNS = ["evaluation", "trial", "stage", "sampler", "task_performance", "feasible", "pruned", "run_epochs"]
 
 
 def history_frame(runner) -> pd.DataFrame:
-    """One row per finished evaluation of the study (a StudyRunner), and the best feasible value so far."""
+    """One row per finished evaluation of the study (a StudyRunner; pruned designs included, with their rung
+    value), the GPU-epochs spent so far and the best feasible, unpruned value so far."""
+    from optuna.trial import TrialState
+
+    done = runner.trials(states=(TrialState.COMPLETE, TrialState.PRUNED))
     rows = [{"evaluation": i + 1, "trial": t.number, "stage": t.user_attrs.get("stage"), "sampler": t.user_attrs.get("sampler"),
-             "task_performance": t.value, "feasible": t.user_attrs.get("feasible", True)}
-            for i, t in enumerate(sorted(runner.trials(), key=lambda t: t.datetime_complete))]
+             "task_performance": t.value, "feasible": t.user_attrs.get("feasible", True), "pruned": t.state == TrialState.PRUNED,
+             "run_epochs": t.user_attrs.get("run_epochs", 0)}
+            for i, t in enumerate(sorted(done, key=lambda t: t.datetime_complete))]
     df = pd.DataFrame(rows, columns=COLUMNS)
-    # the best feasible design so far (an infeasible design's 0 is not a result); empty before the first
-    df["best_so_far"] = df["task_performance"].where(df["feasible"].astype(bool)).cummax().ffill()
+    df["gpu_epochs"] = df["run_epochs"].cumsum()  # run-epochs trained by the end of each evaluation
+    # the best feasible design so far (an infeasible design's 0, a pruned one's rung value: no result); empty before the first
+    df["best_so_far"] = df["task_performance"].where(df["feasible"].astype(bool) & ~df["pruned"].astype(bool)).cummax().ffill()
     return df
 
 

@@ -60,7 +60,9 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
     _prepare_storages(cfg)
     out.mkdir(parents=True, exist_ok=True)
     objective = make_objective(cfg, out) if objective is None else objective
-    runner = StudyRunner(objective, cfg.optimizer, cfg.design.dim, heartbeat_s=cfg.heartbeat_s)
+    # feasible_only's hover check, here where the designs are drawn (a launcher's jobs evaluate them elsewhere)
+    feasible = getattr(objective, "feasible_design", None) or (make_objective(cfg, out).feasible_design if cfg.optimizer.feasible_only else None)
+    runner = StudyRunner(objective, cfg.optimizer, cfg.design.dim, heartbeat_s=cfg.heartbeat_s, feasible=feasible)
     check_same_objective(runner.study, objective_settings(dcfg), cfg.optimizer.storage)  # before anything is written
     bar = tqdm(total=sum(s.budget for s in cfg.optimizer.stages), desc=f"study {cfg.optimizer.study_name}", unit="eval",
                dynamic_ncols=True, initial=len(runner.trials()))
@@ -103,10 +105,13 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
         "n_infeasible": int((~hist["feasible"].astype(bool)).sum()) if len(hist) else 0,
         "n_failed": sum(len([t for t in runner.counted(s.name) if t.value is None]) for s in cfg.optimizer.stages),
         "reference": {"design": cfg.reference_design, "task_performance": reference},
+        **runner.search_report(),  # feasible_only's rejected draws (never in a budget)
     }
+    if tracker and tracker.parent:
+        tracker.client.log_metric(tracker.parent, "n_rejected", float(sum(summary["n_rejected"].values())))
     files.insert(0, write_json(out / "summary.json", summary))
     line = (f"{result_line(best, reference, cfg.reference_design)}; evaluations {summary['n_evaluations']}, "
-            f"infeasible {summary['n_infeasible']}")
+            f"infeasible {summary['n_infeasible']}, rejected before evaluation {sum(summary['n_rejected'].values())}")
     elsewhere = [f"study {cfg.optimizer.study_name} in {cfg.optimizer.storage}"] + ([f"MLflow runs in {cfg.tracking.tracking_uri}"] if tracker else [])
     return StudyResult(summary, line, files, elsewhere)
 
