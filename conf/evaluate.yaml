@@ -8,6 +8,7 @@ defaults:
   - sim: default
   - ppo: default
   - evaluation: paper
+  - tracking: mlflow
   - _self_
 
 repair_seed: 0
@@ -33,6 +34,7 @@ hydra:
         sim:        ${hexdesign_options:sim}
         ppo:        ${hexdesign_options:ppo}
         evaluation: ${hexdesign_options:evaluation}
+        tracking:   ${hexdesign_options:tracking}
 
       Main fields:
         evaluation=smoke           protocol: smoke (CPU, minutes), quick (GPU, ~1 min), paper (GPU, the paper's)
@@ -41,11 +43,13 @@ hydra:
         sim.cpu_threads=0          torch threads on the CPU: 0 = the cores this process may use
         ppo.envs_per_seed=8192     parallel environments per training run
         baseline_episodes=1024     episodes of the untrained policy, measured for comparison
+        tracking=none              without MLflow (default: a run in tracking.tracking_uri=sqlite:///outputs/mlflow.db)
+        tracking.export_onnx=true  the policy also as an ONNX artifact
 
       Examples:
         hexdesign-evaluate design=planar evaluation=smoke
         hexdesign-evaluate design=planar task=task_b evaluation=paper sim.device=cuda
 
-      Writes: summary.json, policy.pt, training_curves.png, training_curves.csv.
+      Writes: summary.json, policy.pt, training_curves.png, training_curves.csv, an MLflow run.
       Every field with its value: hexdesign-evaluate [overrides] --cfg job. Hydra's own flags: --hydra-help.
       Files go to the run directory: outputs/<date>/<time>, or hydra.run.dir=<dir>.

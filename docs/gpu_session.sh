@@ -32,10 +32,10 @@ from hexdesign.optimize.objective import Outcome; t = MlflowTracker(TrackingConf
 print('mlflow ok, run', t.log_evaluation('device check', [0.5], Outcome(1.0)))" | tee "$OUT/mlflow_check.txt" ;;
   profile) shift; run python3 docs/diagnostics/profile_update.py ${RUNS:-4} "$@" | tee "$OUT/profile_${RUNS:-4}.txt" ;;
   paper)   shift                                                                                    # extra overrides after the stage name
-           run timeout ${PAPER_TIMEOUT:-560} python3 -m hexdesign.apps.evaluate design=${DESIGN:-planar} task=task_b evaluation=paper \
+           run timeout ${PAPER_TIMEOUT:-560} python3 -m hexdesign.apps.evaluate tracking=none design=${DESIGN:-planar} task=task_b evaluation=paper \
                sim.device=cuda "$@" hydra.run.dir=/tmp/e_paper   # issue 4
            for f in summary.json training_curves.png training_curves.csv; do cp /tmp/e_paper/$f "$OUT/paper_${DESIGN:-planar}_$f"; done ;;
-  quick)   shift; run python3 -m hexdesign.apps.evaluate design=${DESIGN:-planar} task=task_b evaluation=quick sim.device=cuda \
+  quick)   shift; run python3 -m hexdesign.apps.evaluate tracking=none design=${DESIGN:-planar} task=task_b evaluation=quick sim.device=cuda \
                "$@" hydra.run.dir=/tmp/e_quick                    # issue 4: about a minute?
            for f in summary.json training_curves.png; do cp /tmp/e_quick/$f "$OUT/quick_${DESIGN:-planar}_$f"; done ;;
   batch)   run python3 -m hexdesign.apps.bench target=batch device=cuda batch_q=8 hydra.run.dir=/tmp/b_batch
@@ -62,17 +62,17 @@ print('mlflow ok, run', t.log_evaluation('device check', [0.5], Outcome(1.0)))" 
            cp /tmp/c_quick/summary.md /tmp/c_quick/summary.csv "$OUT/" ;;
   learn)   # issue 4, the hover trap: 8 seeds x 800 epochs for each override set given after the stage name
            shift; i=0; for o in "${@:-ppo.kl_schedule=minibatch}"; do i=$((i+1))
-             run python3 -m hexdesign.apps.evaluate design=planar task=task_b evaluation=quick evaluation.seeds=8 "evaluation.epochs=[${EPOCHS:-800}]" \
+             run python3 -m hexdesign.apps.evaluate tracking=none design=planar task=task_b evaluation=quick evaluation.seeds=8 "evaluation.epochs=[${EPOCHS:-800}]" \
                  'evaluation.keep=[1]' $o sim.device=cuda hydra.run.dir=/tmp/l_$i
              echo "$o" > /tmp/l_$i/overrides.txt
              for f in summary.json training_curves.png policy.pt; do cp /tmp/l_$i/$f "$OUT/learn_${i}_$f"; done; done ;;
   best)    # issue 4: the paper protocol (timed) with the learn stage's best override set (median over seeds)
            o=$(python3 docs/diagnostics/best_overrides.py /tmp/l_*) || exit 3; echo "best override set: $o" | tee "$OUT/best_overrides.txt"
-           run timeout ${BEST_TIMEOUT:-560} python3 -m hexdesign.apps.evaluate design=planar task=task_b evaluation=paper $o sim.device=cuda \
+           run timeout ${BEST_TIMEOUT:-560} python3 -m hexdesign.apps.evaluate tracking=none design=planar task=task_b evaluation=paper $o sim.device=cuda \
                hydra.run.dir=/tmp/e_best | tee "$OUT/paper_best.log"
            cp /tmp/e_best/summary.json "$OUT/paper_best_summary.json"; cp /tmp/e_best/training_curves.png "$OUT/paper_best_curves.png" ;;
   diag)    # issue 4: does the GPU path learn what the CPU path learns? (smoke task, then task B without fast math / graphs)
-           ev() { tag=$1; shift; run python3 -m hexdesign.apps.evaluate design=planar sim.device=cuda hydra.run.dir=/tmp/d_$tag "$@"
+           ev() { tag=$1; shift; run python3 -m hexdesign.apps.evaluate tracking=none design=planar sim.device=cuda hydra.run.dir=/tmp/d_$tag "$@"
                   for f in summary.json training_curves.png policy.pt; do cp /tmp/d_$tag/$f "$OUT/diag_${tag}_$f"; done; }
            ev smoke evaluation=smoke sim.device=cuda
            ev b_exact task=task_b evaluation=quick evaluation.seeds=4 'evaluation.epochs=[600]' 'evaluation.keep=[1]' \

@@ -116,6 +116,7 @@ class EvaluateConfig(TrainingSetup):
     """`hexdesign-evaluate`: closed-loop task performance of one airframe."""
 
     baseline_episodes: int = 1024  # episodes of the untrained policy, measured in the same run
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
 
     def validate(self, prefix: str = "") -> None:
         super().validate(prefix)

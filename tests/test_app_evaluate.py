@@ -8,7 +8,8 @@ import torch
 
 TINY = ["evaluation=smoke", "evaluation.seeds=2", "evaluation.epochs=[2,2]", "evaluation.keep=[1,1]",
         "evaluation.ranking_episodes=8", "evaluation.final_episodes=16", "evaluation.log_every=1", "baseline_episodes=8",
-        "ppo.envs_per_seed=32", "ppo.minibatch_size=128", "ppo.hidden=[16,16]"]
+        "ppo.envs_per_seed=32", "ppo.minibatch_size=128", "ppo.hidden=[16,16]",
+        "tracking=none"]  # tests/test_tracking.py checks the tracked run (into its own tmp store, not outputs/)
 
 
 def run_evaluate(tmp_path, *overrides, timeout=600):

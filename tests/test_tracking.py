@@ -105,3 +105,106 @@ def test_workers_logging_the_study_parameters_at_once_all_succeed(tracking):
     assert MlflowClient(tracking.tracking_uri).get_run(first.parent).data.params == {"stages": "- sobol\n- gp\n", "n": "3", "study": "s3"}
     with pytest.raises(Exception):
         first.log_params({"n": 4})  # another value for a kept parameter is still an error
+
+
+# ---------------------------------------------------------------- every evaluated airframe: evaluate, reference, compare
+def _result(seeds=(0, 1), kept=1, value=4.5, policy=True):
+    from hexdesign.evaluation.halving import EvaluationResult
+
+    state = None
+    if policy:
+        from hexdesign.evaluation.halving import policy_state
+        from hexdesign.rl.networks import ActorCritic
+
+        state = policy_state(ActorCritic(1, 15, 6, [16, 16], seed=3), kept)
+    curves = {str(s): [{"epoch": e, "stage": 0, "lr": 1e-3, "reward": 0.1 * e, "crossed": 1.0, "missed": 0.0, "crashes": 0.0}
+                       for e in range(1, 6)] for s in seeds}
+    return EvaluationResult(value, 2.0, 0.1, 0.0, True, [{"seed": s, "epochs": 5, "task_performance": [value + s], "kept": s == kept} for s in seeds],
+                            env_steps=100, wall_time_s=3.0, curves=curves, policy=state)
+
+
+def test_the_reference_design_is_a_child_of_the_study_with_its_policy(tracking, design_of, constants):
+    from hexdesign.design.build import build_airframe
+    from hexdesign.tracking.runs import log_reference
+
+    attrs = {}
+    t = MlflowTracker(tracking, "s4", attrs, attrs.__setitem__, context={"task": "task_b", "encoding": "hex15"})
+    design = design_of("planar")
+    rid = log_reference(t, design, build_airframe(design, constants), _result())
+    c = MlflowClient(tracking.tracking_uri)
+    run = c.get_run(rid)
+    assert run.data.tags["mlflow.parentRunId"] == t.parent and run.data.params["stage"] == "reference"
+    assert run.data.params["design"] == "planar" and run.data.params["task"] == "task_b" and "x00" not in run.data.params
+    assert run.data.metrics["task_performance"] == 4.5 and "m6.alpha_deg" in run.data.params
+    assert {a.path for a in c.list_artifacts(rid)} >= {"policy.pt"} and "policy.onnx" not in {a.path for a in c.list_artifacts(rid)}
+    assert [m.step for m in c.get_metric_history(rid, "curve.reward")] == [1, 2, 3, 4, 5]  # the kept seed (1)
+
+
+def test_a_comparison_is_a_parent_with_one_child_per_design_task_variant_and_repeat(tracking, design_of, constants, tmp_path):
+    import pandas as pd
+
+    from hexdesign.design.build import build_airframe
+    from hexdesign.studies.compare import Trained
+    from hexdesign.tracking.runs import log_comparison
+
+    tracking.export_onnx = True
+    enc = design_of("hex15", "design.xi=[0.2,0.5,0.5,0.55,0.5,0.2,0.5,0.5,0.45,0.5,0.2,0.5,0.5,0.5,0.5]")
+    built = {"opt": build_airframe(enc, constants), "planar": build_airframe(design_of("planar"), constants)}
+    trained = [Trained(d, v, "task_b", r, built[d].airframe, None, _result(policy=(d == "opt" or r == 0))) for d in built
+               for v in ("default", "smooth") for r in range(2)]
+    results = pd.DataFrame([{"design": t.design, "variant": t.variant, "train_task": "task_b", "eval_task": e, "field": f, "scale": 1.0,
+                             "repeat": t.repeat, "task_performance": 10.0 * t.repeat + (e == "task_a")}
+                            for t in trained for e in ("task_b", "task_a") for f in ("", "jump_probability")])
+    (tmp_path / "cmp").mkdir()
+    (tmp_path / "cmp" / "summary.md").write_text("# table")
+    parent = log_comparison(tracking, "smoke", tmp_path / "cmp", trained, built, {"opt": list(enc.xi)}, results,
+                            context={"evaluation": "smoke_compare"}, config_yaml="compare: {}\n")
+    mlflow.set_tracking_uri(tracking.tracking_uri)
+    runs = mlflow.search_runs(experiment_names=["t"], filter_string=f"tags.mlflow.parentRunId = '{parent}' and params.ppo = 'smooth'")
+    assert len(runs) == 4 and set(runs["params.design"]) == {"opt", "planar"} and set(runs["params.repeat"]) == {"0", "1"}
+    assert (runs["params.compare"] == "smoke").all() and (runs["params.stage"] == "compare").all() and (runs["params.evaluation"] == "smoke_compare").all()
+    opt = runs[runs["params.design"] == "opt"]
+    assert opt["params.x03"].astype(float).tolist() == [0.55, 0.55] and runs[runs["params.design"] == "planar"]["params.x00"].isna().all()
+    r1 = runs[(runs["params.design"] == "planar") & (runs["params.repeat"] == "1")].iloc[0]
+    assert r1["metrics.on_task_a.task_performance"] == 11.0 and r1["metrics.on_task_b.task_performance"] == 10.0
+    c = MlflowClient(tracking.tracking_uri)
+    assert {a.path for a in c.list_artifacts(opt.run_id.iloc[0])} >= {"policy.pt", "policy.onnx", "config.yaml"}
+    assert "policy.pt" not in {a.path for a in c.list_artifacts(r1.run_id)}  # it had no policy
+    assert "summary.md" in {a.path for a in c.list_artifacts(parent)} and c.get_run(parent).data.tags["hexdesign.kind"] == "compare"
+
+
+@pytest.mark.timeout(400)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
+def test_hexdesign_evaluate_is_one_tracked_run_with_its_policy_as_pt_and_onnx(tmp_path):
+    import subprocess
+    import sys
+
+    import onnxruntime as ort
+    import torch
+
+    from hexdesign.sim2real.export import DeployedPolicy
+    from tests.test_app_evaluate import TINY
+
+    store = [f"tracking.tracking_uri=sqlite:///{tmp_path}/ml.db", f"tracking.artifact_root={tmp_path}/art", "tracking.experiment=ev"]
+    cmd = [sys.executable, "-m", "hexdesign.apps.evaluate", "design=franchi", *[o for o in TINY if o != "tracking=none"], *store]
+    r = subprocess.run([*cmd, f"hydra.run.dir={tmp_path}/run", "tracking.export_onnx=true"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    mlflow.set_tracking_uri(f"sqlite:///{tmp_path}/ml.db")
+    runs = mlflow.search_runs(experiment_names=["ev"], filter_string="params.design = 'franchi' and params.stage = 'evaluate'")
+    assert len(runs) == 1 and f"MLflow run {runs.run_id[0]}" in r.stdout
+    row = runs.iloc[0]
+    assert row["params.task"] == "smoke" and row["params.ppo"] == "smoke" and row["params.evaluation"] == "smoke"
+    s = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert row["metrics.task_performance"] == pytest.approx(s["task_performance"]) and row["tags.hexdesign.status"] == "feasible"
+    c = MlflowClient(f"sqlite:///{tmp_path}/ml.db")
+    assert {a.path for a in c.list_artifacts(row.run_id)} >= {"policy.pt", "policy.onnx", "summary.json", "training_curves.png", "config.yaml"}
+    assert len(c.get_metric_history(row.run_id, "curve.reward")) == 4  # the kept seed: 2 + 2 epochs, every one logged
+    onnx = c.download_artifacts(row.run_id, "policy.onnx", str(tmp_path))
+    obs = torch.randn(8, 15)
+    want = DeployedPolicy(torch.load(tmp_path / "run" / "policy.pt", weights_only=True)).eval()(obs).detach().numpy()
+    got = ort.InferenceSession(onnx, providers=["CPUExecutionProvider"]).run(None, {"obs": obs.numpy()})[0]
+    assert np.abs(got - want).max() < 1e-5  # the artifact is the policy the run wrote
+    # a store that cannot serve is refused before the training: one line, exit 2, nothing written
+    (tmp_path / "bad.db").write_text("not a database")
+    r = subprocess.run([*cmd, f"tracking.tracking_uri=sqlite:///{tmp_path}/bad.db", f"hydra.run.dir={tmp_path}/bad"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and r.stderr.strip().splitlines()[-1].startswith("error: tracking.tracking_uri:") and "Traceback" not in r.stderr
+    assert not (tmp_path / "bad").exists()

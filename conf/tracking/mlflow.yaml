@@ -7,3 +7,4 @@ enabled: true
 tracking_uri: sqlite:///outputs/mlflow.db
 artifact_root: outputs/mlartifacts
 experiment: hexdesign
+export_onnx: false  # true: every tracked policy.pt also as policy.onnx

@@ -181,30 +181,14 @@ def main(dcfg: DictConfig) -> None:
     (out / "compare_config.yaml").write_text(OmegaConf.to_yaml(dcfg))
     run_id = None
     if cfg.tracking.enabled:
-        run_id = log_to_mlflow(cfg, out, trained)
+        from hexdesign.tracking.runs import log_comparison
+
+        run_id = log_comparison(cfg.tracking, cfg.name, out, trained, built, {cfg.optimized.name: xi}, results,
+                                context={"evaluation": cfg.evaluation.name}, config_yaml=OmegaConf.to_yaml(dcfg, resolve=True))
     write_json(out / "summary.json", {"name": cfg.name, "designs": list(airframes), "tasks": cfg.tasks, "variants": cfg.variants,
                                       "repeats": cfg.repeats, "mlflow_run_id": run_id, "table": summary.to_dict(orient="records")})
     print(for_display(summary).to_string(index=False))
     print_written(out, [f"MLflow run {run_id} in {cfg.tracking.tracking_uri}"] if run_id else [])
-
-
-def log_to_mlflow(cfg: CompareConfig, out: Path, trained) -> str:
-    from mlflow.tracking import MlflowClient
-
-    Path(cfg.tracking.artifact_root).mkdir(parents=True, exist_ok=True)
-    c = MlflowClient(cfg.tracking.tracking_uri)
-    exp = c.get_experiment_by_name(cfg.tracking.experiment)
-    eid = exp.experiment_id if exp else c.create_experiment(cfg.tracking.experiment, artifact_location=Path(cfg.tracking.artifact_root).resolve().as_uri())
-    parent = c.create_run(eid, run_name=f"compare-{cfg.name}", tags={"hexdesign.kind": "compare"}).info.run_id
-    for t in trained:
-        child = c.create_run(eid, run_name=f"{t.design}-{t.train_task}-{t.variant}-r{t.repeat}",
-                             tags={"mlflow.parentRunId": parent, "hexdesign.design": t.design, "hexdesign.task": t.train_task,
-                                   "hexdesign.variant": t.variant}).info.run_id
-        c.log_metric(child, "task_performance", t.result.task_performance)
-        c.set_terminated(child)
-    c.log_artifacts(parent, str(out))
-    c.set_terminated(parent)
-    return parent
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ from hexdesign.apps.written import print_written
 from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit, write_json
 from hexdesign.design.build import build_airframe
 from hexdesign.evaluation.halving import AirframeEvaluator
+from hexdesign.tracking.runs import log_single_evaluation, prepare_store, training_context
 from hexdesign.viz.training import curves_frame, plot_training_curves
 
 
@@ -29,6 +30,8 @@ def main(dcfg: DictConfig) -> None:
     cfg = load_config(dcfg)
     apply_cpu_threads(cfg.sim.cpu_threads)
     out = run_dir()
+    if cfg.tracking.enabled:
+        prepare_store(cfg.tracking)  # a store that cannot serve: refused now, not after the training
     built = build_airframe(cfg.design, cfg.airframe, repair_seed=cfg.repair_seed)
     evaluator = AirframeEvaluator(cfg.task, cfg.motor, cfg.sim, cfg.ppo, cfg.evaluation)
     p = cfg.evaluation
@@ -63,10 +66,16 @@ def main(dcfg: DictConfig) -> None:
         ends = list(itertools.accumulate(p.epochs))
         plot_training_curves(result.curves, ends, kept, out / "training_curves.png", f"{cfg.design.name} on {cfg.task.name}")
         curves_frame(result.curves).to_csv(out / "training_curves.csv", index=False)
+    run_id = None
+    if cfg.tracking.enabled:
+        files = {n: out / f for n, f in (("summary", "summary.json"), ("policy", "policy.pt"), ("curves", "training_curves.png"),
+                                         ("curves_csv", "training_curves.csv"))}
+        run_id = log_single_evaluation(cfg.tracking, f"evaluate-{cfg.design.name}", cfg.design, built, result,
+                                       context=training_context(cfg), artifacts=files, config_yaml=OmegaConf.to_yaml(dcfg, resolve=True))
     print(f"{cfg.design.name} on {cfg.task.name}: task performance {result.task_performance:.2f} "
           f"(untrained {summary['untrained']['task_performance']:.2f}), crossed {result.gates_crossed_mean:.2f}, "
           f"missed {result.gates_missed_mean:.2f}, crash rate {result.crash_rate:.2f}, {result.wall_time_s:.0f} s")
-    print_written(out)
+    print_written(out, [f"MLflow run {run_id} in {cfg.tracking.tracking_uri}"] if run_id else [])
 
 
 if __name__ == "__main__":

@@ -59,19 +59,21 @@ def reference_value(cfg, runner: StudyRunner) -> float | None:
         from hexdesign.evaluation.halving import AirframeEvaluator
 
         design = OmegaConf.to_object(compose(config_name="inspect", overrides=[f"design={cfg.reference_design}"])).design
-        af = build_airframe(design, cfg.airframe).airframe
-        res = AirframeEvaluator(cfg.task, cfg.motor, cfg.sim, cfg.ppo, cfg.evaluation).evaluate(af)
+        built = build_airframe(design, cfg.airframe)
+        res = AirframeEvaluator(cfg.task, cfg.motor, cfg.sim, cfg.ppo, cfg.evaluation).evaluate(built.airframe)
+        if runner.tracker:  # a child of the study's run, of the trials' schema (stage `reference`)
+            from hexdesign.tracking.runs import log_reference
+
+            log_reference(runner.tracker, design, built, res)
         runner.study.set_user_attr(key, res.task_performance)
     return runner.study.user_attrs[key]
 
 
 def study_context(cfg) -> dict:
     """What every MLflow run of the study carries, so a filter on the task or protocol finds its trials."""
-    from hydra.core.hydra_config import HydraConfig
+    from hexdesign.tracking.runs import training_context
 
-    choices = HydraConfig.get().runtime.choices if HydraConfig.initialized() else {}
-    return {"encoding": cfg.design.name, "task": cfg.task.name, "evaluation": cfg.evaluation.name,
-            "ppo": choices.get("ppo", "default"), "objective": cfg.objective.kind}
+    return {"encoding": cfg.design.name, **training_context(cfg), "objective": cfg.objective.kind}
 
 
 def _shown(trial) -> str:

@@ -16,6 +16,7 @@ from hexdesign.design.encoding import MirroredEncoding
 from hexdesign.design.feasibility import axis_envelope
 from hexdesign.evaluation.halving import AirframeEvaluator
 from hexdesign.optimize.objective import Outcome, guarded
+from hexdesign.tracking.schema import evaluation_outcome
 
 
 @dataclass
@@ -52,17 +53,7 @@ class AirframeObjective:
         if res.policy is not None:
             torch.save(res.policy, out / "policy.pt")
             artifacts["policy"] = out / "policy.pt"
-        metrics = {"gates_crossed_mean": res.gates_crossed_mean, "gates_missed_mean": res.gates_missed_mean,
-                   "crash_rate": res.crash_rate, "wall_time_s": res.wall_time_s, "mass_kg": af.mass, "env_steps": res.env_steps,
-                   **{f"accel_{'pos' if k[0] == '+' else 'neg'}_{k[1]}": v for k, v in env.items()}}
-        for s in res.seeds:
-            for i, v in enumerate(s["task_performance"]):
-                metrics[f"seed{s['seed']}_stage{i}"] = v
-        kept = next((s["seed"] for s in res.seeds if s.get("kept")), None)
-        params = {"motors": json.dumps(af.layout.to_json()), "translations_m": json.dumps(built.repair.translations.tolist()),
-                  "mass_kg": af.mass, "inertia_kgm2": json.dumps(af.inertia.tolist()), "hover_feasible": res.hover_feasible,
-                  **({"kept_seed": kept} if kept is not None else {})}
-        return Outcome(res.task_performance, res.hover_feasible, metrics, params, artifacts, curves=res.curves)
+        return evaluation_outcome(res, built, artifacts)
 
     def evaluate(self, xs: list, names: list[str] | None = None) -> list[Outcome]:
         """names: a folder name per design (the study passes `trial-<number>`); without, a hash of xi."""

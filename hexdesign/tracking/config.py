@@ -15,6 +15,7 @@ class TrackingConfig:
     tracking_uri: str = "sqlite:///outputs/mlflow.db"
     artifact_root: str = "outputs/mlartifacts"  # used when the experiment is first created
     experiment: str = "hexdesign"
+    export_onnx: bool = False  # every tracked policy.pt also as policy.onnx (hexdesign-export's export)
 
     def validate(self, prefix: str = "tracking") -> None:
         if not self.enabled:

@@ -38,6 +38,7 @@ class MlflowTracker:
         if study_name is not None:
             self.context.setdefault("study", study_name)
         self.config_yaml = config_yaml
+        self.export_onnx = cfg.export_onnx
         self.tracking_s = 0.0  # seconds spent in MLflow calls (the overhead, reported by the study)
         self.parent, self.steps = None, 0
         if study_name is None:
@@ -70,6 +71,28 @@ class MlflowTracker:
         while ps or ms or ts:
             self.client.log_batch(run_id, metrics=ms[:_MAX_METRICS], params=ps[:_MAX_PARAMS], tags=ts[:_MAX_TAGS])
             ps, ms, ts = ps[_MAX_PARAMS:], ms[_MAX_METRICS:], ts[_MAX_TAGS:]
+
+    def open_parent(self, name: str, tags: dict | None = None) -> str:
+        """A parent run outside an optuna study (a comparison): the runs started after it nest under it."""
+        t0 = time.perf_counter()
+        self.parent = self._create(name, dict(tags or {}), parent=None)
+        self.tracking_s += time.perf_counter() - t0
+        return self.parent
+
+    def _log_artifacts(self, run_id: str, artifacts: dict) -> None:
+        """The outcome's files; the policy (`policy.pt`) also as ONNX when `tracking.export_onnx` asks for it."""
+        for name, path in artifacts.items():
+            if not Path(path).exists():
+                continue
+            self.client.log_artifact(run_id, str(path))
+            if name == "policy" and self.export_onnx:
+                import tempfile
+
+                from hexdesign.sim2real.export import DeployedPolicy, export_onnx, load_policy_state
+
+                with tempfile.TemporaryDirectory() as d:
+                    policy = DeployedPolicy(load_policy_state(str(path))).eval()
+                    self.client.log_artifact(run_id, str(export_onnx(policy, Path(d) / "policy.onnx")))
 
     def _mark_orphans_killed(self) -> None:
         runs = self.client.search_runs([self.experiment_id], filter_string=f"tags.mlflow.parentRunId = '{self.parent}' and attributes.status = 'RUNNING'")
@@ -114,20 +137,22 @@ class MlflowTracker:
         if outcome.error:
             tags["hexdesign.error"] = outcome.error
         self._batch(run_id, params=schema.outcome_params(outcome), metrics=metrics, tags=tags)
-        for path in outcome.artifacts.values():
-            if Path(path).exists():
-                self.client.log_artifact(run_id, str(path))
+        self._log_artifacts(run_id, outcome.artifacts)
         self.client.set_terminated(run_id, status="FAILED" if outcome.value is None else "FINISHED")
         if best_so_far is not None and self.parent:
             self.client.log_metric(self.parent, "best_so_far", float(best_so_far), step=self.steps)
             self.steps += 1
         self.tracking_s += time.perf_counter() - t0
 
-    def log_evaluation(self, name: str, xi, outcome, stage: str = "single", tags: dict | None = None) -> str:
-        """One evaluated airframe outside the study's loop (the reference design, `hexdesign-evaluate`)."""
+    def log_evaluation(self, name: str, xi, outcome, stage: str = "single", tags: dict | None = None,
+                       params: dict | None = None) -> str:
+        """One evaluated airframe outside the study's loop (the reference design, `hexdesign-evaluate`, a
+        comparison's training); `params`: what this run has besides the tracker's context (its design, repeat)."""
         rid = self.start_evaluation(-1, stage, xi if xi is not None else [], name=name)
-        if tags:
-            self._batch(rid, tags=tags)
+        if tags or params:
+            t0 = time.perf_counter()
+            self._batch(rid, params=params, tags=tags)
+            self.tracking_s += time.perf_counter() - t0
         self.end_evaluation(rid, outcome, None)
         return rid
 

@@ -85,6 +85,27 @@ def scalar_metrics(outcome) -> dict[str, float]:
     return m
 
 
+def evaluation_outcome(res, built, artifacts: dict | None = None):
+    """An `EvaluationResult` of a built airframe as the study's `Outcome`: the same metrics and parameters
+    whether a study, `hexdesign-evaluate` or `hexdesign-compare` evaluated it."""
+    from hexdesign.design.feasibility import axis_envelope
+    from hexdesign.optimize.objective import Outcome
+
+    af = built.airframe
+    env = axis_envelope(af)
+    metrics = {"gates_crossed_mean": res.gates_crossed_mean, "gates_missed_mean": res.gates_missed_mean,
+               "crash_rate": res.crash_rate, "wall_time_s": res.wall_time_s, "mass_kg": af.mass, "env_steps": res.env_steps,
+               **{f"accel_{'pos' if k[0] == '+' else 'neg'}_{k[1]}": v for k, v in env.items()}}
+    for s in res.seeds:
+        for i, v in enumerate(s["task_performance"]):
+            metrics[f"seed{s['seed']}_stage{i}"] = v
+    kept = next((s["seed"] for s in res.seeds if s.get("kept")), None)
+    params = {"motors": json.dumps(af.layout.to_json()), "translations_m": json.dumps(built.repair.translations.tolist()),
+              "mass_kg": af.mass, "inertia_kgm2": json.dumps(af.inertia.tolist()), "hover_feasible": res.hover_feasible,
+              **({"kept_seed": kept} if kept is not None else {})}
+    return Outcome(res.task_performance, res.hover_feasible, metrics, params, dict(artifacts or {}), curves=res.curves)
+
+
 def outcome_params(outcome) -> dict[str, str]:
     """The objective's own parameters (JSON strings are kept whole up to MLflow's limit) and the poses."""
     out = {k: str(v)[:PARAM_LIMIT] for k, v in outcome.params.items() if k != "built"}
