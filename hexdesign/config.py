@@ -26,7 +26,7 @@ from hexdesign.optimize.config import OptimizerConfig, StageConfig
 from hexdesign.tracking.config import TrackingConfig
 from hexdesign.rl.config import PPOConfig
 from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
-from hexdesign.validation import at_least, join, non_negative, one_of
+from hexdesign.validation import at_least, join, non_negative, one_of, positive
 
 
 @dataclass
@@ -124,6 +124,42 @@ class EvaluateConfig(TrainingSetup):
         check_design(self.design, self.airframe)
 
 
+PLAY_ANIMATIONS = ("auto", "mp4", "gif", "none")
+
+
+@dataclass
+class PlayConfig(PhysicsSetup):
+    """`hexdesign-play`: a kept policy flown on a task (the airframe it was trained for, given as `design`)."""
+
+    policy: str = MISSING  # a policy.pt file or the MLflow run id of an evaluated airframe
+    tracking_uri: Optional[str] = "sqlite:///outputs/mlflow.db"  # where a run id is looked up
+    design: Any = MISSING
+    task: TaskConfig = field(default_factory=TaskConfig)
+    episodes: int = 4  # flown side by side, each from its own random start
+    seed: int = 0
+    animate_episode: int = 0  # which of them is animated
+    animation: str = "auto"  # auto: MP4 through ffmpeg when installed, else GIF; mp4 | gif | none
+    fps: int = 20
+    playback_speed: float = 1.0  # x real time
+    max_frames: int = 200  # a longer episode plays faster
+    repair_seed: int = 0
+
+    def validate(self, prefix: str = "") -> None:
+        at_least(join(prefix, "episodes"), self.episodes, 1)
+        at_least(join(prefix, "seed"), self.seed, 0)
+        at_least(join(prefix, "repair_seed"), self.repair_seed, 0)
+        at_least(join(prefix, "fps"), self.fps, 1)
+        at_least(join(prefix, "max_frames"), self.max_frames, 2)
+        at_least(join(prefix, "animate_episode"), self.animate_episode, 0)
+        if self.animate_episode >= self.episodes:
+            raise ConfigError(join(prefix, "animate_episode"), f"must be below episodes ({self.episodes}), got {self.animate_episode}")
+        one_of(join(prefix, "animation"), self.animation, PLAY_ANIMATIONS)
+        positive(join(prefix, "playback_speed"), self.playback_speed)
+        if not str(self.policy).strip():
+            raise ConfigError(join(prefix, "policy"), "give a policy.pt file or an MLflow run id")
+        check_design(self.design, self.airframe)
+
+
 @dataclass
 class ObjectiveConfig:
     """What the study maximises: `airframe` (train and measure) or `analytic` (tests of the optimizer)."""
@@ -180,6 +216,7 @@ def register_schemas() -> None:
     register(None, "optimize_schema", OptimizeConfig)
     register(None, "inspect_schema", InspectConfig)
     register(None, "evaluate_schema", EvaluateConfig)
+    register(None, "play_schema", PlayConfig)
     register(None, "bench_schema", BenchConfig)
 
 

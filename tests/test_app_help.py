@@ -10,7 +10,7 @@ from omegaconf import OmegaConf
 
 from tests.conftest import CONF
 
-APPS = ["inspect", "evaluate", "optimize", "compare", "report", "fit_motor", "export", "bench"]
+APPS = ["inspect", "evaluate", "optimize", "compare", "report", "fit_motor", "export", "bench", "play"]
 
 
 def used_groups(app: str) -> set[str]:

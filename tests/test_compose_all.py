@@ -40,7 +40,7 @@ def _groups_of(app: str) -> set[str]:
 
 
 # mandatory values an app takes from its command line (MISSING in its schema)
-REQUIRED = {"export": ["run=policy.pt"], "fit_motor": ["data=flight_log.csv"]}
+REQUIRED = {"export": ["run=policy.pt"], "fit_motor": ["data=flight_log.csv"], "play": ["policy=policy.pt"]}
 
 
 def _compose(app: str, overrides: list[str], config_dirs: tuple[Path, ...] = ()):

@@ -5,7 +5,7 @@ import subprocess
 
 import pytest
 
-APPS = ["inspect", "evaluate", "optimize", "bench", "fit-motor", "export", "compare", "report"]
+APPS = ["inspect", "evaluate", "optimize", "bench", "fit-motor", "export", "compare", "report", "play"]
 
 
 @pytest.mark.parametrize("app", APPS)

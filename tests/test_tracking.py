@@ -173,7 +173,7 @@ def test_a_comparison_is_a_parent_with_one_child_per_design_task_variant_and_rep
     assert "summary.md" in {a.path for a in c.list_artifacts(parent)} and c.get_run(parent).data.tags["hexdesign.kind"] == "compare"
 
 
-@pytest.mark.timeout(400)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
+@pytest.mark.timeout(460)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
 def test_hexdesign_evaluate_is_one_tracked_run_with_its_policy_as_pt_and_onnx(tmp_path):
     import subprocess
     import sys

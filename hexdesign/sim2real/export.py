@@ -18,27 +18,27 @@ from hexdesign.sim.simulator import OBS_DIM
 NORM_EPS = 1e-5  # RunningNorm's variance epsilon
 
 
-def load_policy_state(source: str, tracking_uri: str | None = None) -> dict:
-    """A policy.pt file, or the policy.pt artifact of an MLflow run id."""
+def load_policy_state(source: str, tracking_uri: str | None = None, field: str = "run") -> dict:
+    """A policy.pt file, or the policy.pt artifact of an MLflow run id; `field`: the setting named in a refusal."""
     path = Path(source)
     if not path.exists():
         if path.suffix == ".pt" or "/" in source:
-            raise ConfigError("run", f"no such policy file: {source}")
+            raise ConfigError(field, f"no such policy file: {source}")
         try:
             import mlflow
 
             path = Path(mlflow.artifacts.download_artifacts(run_id=source, artifact_path="policy.pt", tracking_uri=tracking_uri))
         except Exception as e:  # noqa: BLE001 - any MLflow failure is a bad 'run' argument for the user
-            raise ConfigError("run", f"'{source}' is neither a policy.pt file nor an MLflow run with a policy.pt artifact ({type(e).__name__}: {e})") from None
+            raise ConfigError(field, f"'{source}' is neither a policy.pt file nor an MLflow run with a policy.pt artifact ({type(e).__name__}: {e})") from None
     try:
         state = torch.load(path, weights_only=True)
     except Exception as e:  # noqa: BLE001 - not a torch file, a truncated one, a pickle with code in it
-        raise ConfigError("run", f"{path} is not a readable policy.pt ({type(e).__name__})") from None
+        raise ConfigError(field, f"{path} is not a readable policy.pt ({type(e).__name__})") from None
     if not isinstance(state, dict) or "actor.weights.0" not in state:
-        raise ConfigError("run", f"{path} holds no hexdesign policy (no actor weights)")
+        raise ConfigError(field, f"{path} holds no hexdesign policy (no actor weights)")
     for k, v in state.items():
         if isinstance(v, torch.Tensor) and v.is_floating_point() and not torch.isfinite(v).all():
-            raise ConfigError("run", f"{path} holds non-finite values in {k} (a diverged training): nothing to deploy")
+            raise ConfigError(field, f"{path} holds non-finite values in {k} (a diverged training): nothing to deploy")
     return state
 
 

@@ -32,17 +32,23 @@ def _box_faces(size):
     return [c[i] for i in idx]
 
 
-def draw_airframe(ax, airframe, cage_size_m, propeller_radius_m: float):
+def draw_airframe(ax, airframe, cage_size_m, propeller_radius_m: float, rotation=None, thrust_fraction=None, arrow_m: float = 0.08):
+    """The airframe on a 3D axis, body frame, or turned by `rotation` (body to world, 3x3) about the centre of
+    the cage; thrust arrows `arrow_m` long, or `arrow_m` x each motor's thrust as a fraction of its maximum."""
     lay = airframe.layout
-    ax.add_collection3d(Poly3DCollection(_box_faces(cage_size_m), facecolor="0.7", edgecolor="0.3", alpha=0.5))
+    rot = np.eye(3) if rotation is None else np.asarray(rotation, float)
+    turn = lambda pts: pts @ rot.T  # rows of points
+    ax.add_collection3d(Poly3DCollection([turn(f) for f in _box_faces(cage_size_m)], facecolor="0.7", edgecolor="0.3", alpha=0.5))
     starts, ends = arm_segments(lay, 0.5 * np.asarray(cage_size_m))
+    lengths = np.full(lay.n_motors, arrow_m) if thrust_fraction is None else arrow_m * np.asarray(thrust_fraction, float)
     t = np.linspace(0, 2 * np.pi, 40)
-    for k, (a, b, u, s) in enumerate(zip(starts, ends, lay.axes, lay.spins)):
+    for k, (a, b, u, s) in enumerate(zip(turn(starts), turn(ends), turn(lay.axes), lay.spins)):
         ax.plot(*np.c_[a, b], color="0.2", lw=2)
         r = frame_with_z(u)
         ring = b[:, None] + propeller_radius_m * (r[:, :1] * np.cos(t) + r[:, 1:2] * np.sin(t))
         ax.add_collection3d(Poly3DCollection([ring.T], facecolor="tab:blue" if s > 0 else "tab:green", alpha=0.35))
-        ax.quiver(*b, *(0.08 * u), color="tab:orange", lw=2, arrow_length_ratio=0.3)
+        if lengths[k] > 0:
+            ax.quiver(*b, *(lengths[k] * u), color="tab:orange", lw=2, arrow_length_ratio=0.3)
         ax.text(*(b + 0.02 * u), str(k + 1), fontsize=8)
     lim = 1.1 * max(0.1, np.abs(lay.positions).max() + propeller_radius_m)
     ax.set(xlim=(-lim, lim), ylim=(-lim, lim), zlim=(-lim, lim), xlabel="x [m]", ylabel="y [m]", zlabel="z [m]")

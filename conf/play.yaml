@@ -1,0 +1,56 @@
+# hexdesign-play policy=<policy.pt | MLflow run id> design=<the design it was trained for>: the policy flown on a task.
+defaults:
+  - play_schema
+  - design: planar
+  - airframe: default
+  - task: task_b
+  - motor: first_order
+  - sim: default
+  - _self_
+
+tracking_uri: sqlite:///outputs/mlflow.db
+episodes: 4
+seed: 0
+animate_episode: 0
+animation: auto           # auto: MP4 through ffmpeg when installed, else GIF; mp4 | gif | none
+fps: 20
+playback_speed: 1.0       # x real time
+max_frames: 200           # a longer episode plays faster
+sim:
+  device: cpu
+
+hydra:
+  callbacks:
+    refuse_bad_input:  # checks the config before Hydra creates the run folder (hexdesign/apps/common.py)
+      _target_: hexdesign.apps.common.RefuseBadInput
+  help:
+    app_name: hexdesign-play
+    template: |-
+      hexdesign-play: Watch a trained policy fly: episode statistics, top and side views of several episodes with
+      the gates, body attitude, rotor commands and speeds over time, and one episode animated with the airframe
+      drawn as it is and its thrust arrows.
+
+      Usage: hexdesign-play policy=PATH|RUN_ID [group=option ...] [field=value ...]
+
+      Groups it uses (group=option):
+        design:   ${hexdesign_options:design}
+        airframe: ${hexdesign_options:airframe}
+        task:     ${hexdesign_options:task}
+        motor:    ${hexdesign_options:motor}
+        sim:      ${hexdesign_options:sim}
+
+      Main fields:
+        policy=PATH|RUN_ID         a policy.pt (hexdesign-evaluate writes one) or the MLflow run id of an evaluated airframe
+        design=planar              the airframe the policy was trained for (an encoding with design.xi=[...])
+        tracking_uri=sqlite:///outputs/mlflow.db   where a run id is looked up
+        episodes=4                 episodes flown, each from its own random start (seed=0)
+        animation=auto             auto (MP4 through ffmpeg when installed, else GIF), mp4, gif or none
+        animate_episode=0 fps=20 playback_speed=1.0 max_frames=200   the animated episode and its pace
+
+      Examples:
+        hexdesign-play policy=outputs/<run>/policy.pt design=planar task=smoke
+        hexdesign-play policy=<MLflow run id> design=franchi animation=gif
+
+      Writes: summary.json, episodes.csv, paths.png, attitude.png, motors.png, episode.mp4 (or episode.gif).
+      Every field with its value: hexdesign-play [overrides] --cfg job. Hydra's own flags: --hydra-help.
+      Files go to the run directory: outputs/<date>/<time>, or hydra.run.dir=<dir>.

@@ -1,0 +1,29 @@
+"""hexdesign-play policy=<policy.pt | MLflow run id>: a kept policy flown on a task (hexdesign.viz.play)."""
+
+from __future__ import annotations
+
+import hydra
+from omegaconf import DictConfig
+
+import hexdesign.config  # noqa: F401  (registers the schemas)
+from hexdesign.apps.common import CONF_DIR, load_config, run_dir, user_errors_exit
+from hexdesign.apps.written import print_written
+from hexdesign.threads import apply_cpu_threads
+from hexdesign.viz.play import play
+
+
+@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="play")
+@user_errors_exit
+def main(dcfg: DictConfig) -> None:
+    cfg = load_config(dcfg)
+    apply_cpu_threads(cfg.sim.cpu_threads)
+    result = play(cfg, run_dir())
+    s = result.summary
+    print(f"{cfg.design.name} on {cfg.task.name}, {cfg.episodes} episodes: task performance {s['task_performance_mean']:.2f}, "
+          f"crossed {s['gates_crossed_mean']:.2f}, missed {s['gates_missed_mean']:.2f}, crash rate {s['crash_rate']:.2f}")
+    print(result.episodes.to_string(index=False))
+    print_written(run_dir())
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,77 @@
+"""`hexdesign-play`'s core: a kept policy (a policy.pt, or an MLflow run's) flown on a task, with the episode
+statistics, figures of several episodes and an animation of one (`hexdesign.viz.flight`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+
+from hexdesign.design.build import build_airframe
+from hexdesign.errors import ConfigError
+from hexdesign.evaluation.flight import Flight, fly
+from hexdesign.evaluation.performance import deterministic_policy
+from hexdesign.rl.networks import ActorCritic
+from hexdesign.sim.simulator import Simulator
+from hexdesign.sim2real.export import load_policy_state
+from hexdesign.viz.flight import animate_episode, mp4_available, plot_attitude, plot_motors, plot_paths
+
+
+@dataclass
+class PlayResult:
+    flight: Flight
+    episodes: pd.DataFrame  # one row per episode: crossed, missed, crashed, duration_s, task_performance
+    summary: dict
+    files: list = field(default_factory=list)
+    animation_s_per_frame: float | None = None
+
+
+def load_policy(source: str, tracking_uri: str | None, n_motors: int, device: str) -> tuple[ActorCritic, float]:
+    """The policy as a one-run model, refused when its actions do not fit the airframe's motors."""
+    state = load_policy_state(source, tracking_uri, field="policy")
+    n = len([k for k in state if k.startswith("actor.weights.")])
+    act_dim = state[f"actor.weights.{n - 1}"].shape[1]
+    if act_dim != n_motors:
+        raise ConfigError("design", f"the policy commands {act_dim} motors, the design has {n_motors}: give the design it was trained for")
+    return ActorCritic.from_states([state]).to(device), float(state.get("obs_clip", 5.0))
+
+
+def episode_table(flight: Flight) -> pd.DataFrame:
+    return pd.DataFrame({"episode": np.arange(flight.episodes), "gates_crossed": flight.crossed, "gates_missed": flight.missed,
+                         "crashed": flight.crashed, "duration_s": flight.steps * flight.dt_s, "task_performance": flight.task_performance})
+
+
+def play(cfg, out: Path) -> PlayResult:
+    """Fly `cfg.episodes` episodes (cfg: `hexdesign.config.PlayConfig`), write episodes.csv, summary.json and
+    the figures into `out`, and the animation unless `cfg.animation` is none."""
+    from hexdesign.apps.common import write_json
+
+    if cfg.animation == "mp4" and not mp4_available():  # refused before anything is flown or written
+        raise ConfigError("animation", "mp4 needs ffmpeg, which is not installed (apt-get install ffmpeg): use animation=gif or auto")
+    af = build_airframe(cfg.design, cfg.airframe, repair_seed=cfg.repair_seed).airframe
+    model, obs_clip = load_policy(cfg.policy, cfg.tracking_uri, af.n_motors, cfg.sim.device)
+    sim = Simulator([af], np.zeros(cfg.episodes, int), cfg.task, cfg.motor, cfg.sim, seed=cfg.seed, domain_randomization=False)
+    with torch.no_grad():
+        flight = fly(sim, deterministic_policy(model, obs_clip), af.speed_min_rps, af.speed_max_rps)
+    table = episode_table(flight)
+    table.to_csv(out / "episodes.csv", index=False)
+    files = [out / "episodes.csv",
+             plot_paths(flight, cfg.task.gate_size_m, out / "paths.png"),
+             plot_attitude(flight, out / "attitude.png"),
+             plot_motors(flight, cfg.animate_episode, af.speed_max_rps, out / "motors.png")]
+    per_frame = None
+    summary = {"policy": cfg.policy, "design": cfg.design.name, "task": cfg.task.name, "episodes": cfg.episodes, "seed": cfg.seed,
+               "task_performance_mean": float(table.task_performance.mean()), "gates_crossed_mean": float(table.gates_crossed.mean()),
+               "gates_missed_mean": float(table.gates_missed.mean()), "crash_rate": float(table.crashed.mean()),
+               "duration_s_mean": float(table.duration_s.mean())}
+    if cfg.animation != "none":
+        movie, frames, per_frame = animate_episode(flight, cfg.animate_episode, af, cfg.airframe, cfg.task.gate_size_m, out / "episode",
+                                                   cfg.fps, cfg.playback_speed, cfg.max_frames, cfg.animation)
+        files.append(movie)
+        summary["animation"] = {"file": movie.name, "episode": cfg.animate_episode, "frames": frames, "fps": cfg.fps,
+                                "seconds_per_frame": per_frame}
+    files.append(write_json(out / "summary.json", summary))
+    return PlayResult(flight, table, summary, files, per_frame)

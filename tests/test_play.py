@@ -1,0 +1,144 @@
+"""hexdesign-play: a kept policy flown on a task; its flights, figures, animation and refusals."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+from PIL import Image
+
+from hexdesign.design.build import build_airframe
+from hexdesign.evaluation.flight import fly
+from hexdesign.evaluation.halving import policy_state
+from hexdesign.evaluation.performance import deterministic_policy, run_episodes
+from hexdesign.rl.networks import ActorCritic
+from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
+from hexdesign.sim.simulator import Simulator
+from hexdesign.viz.flight import animate_episode, frame_steps, mp4_available, plot_attitude, plot_motors, plot_paths
+from tests.test_figures import captured, check, legend_labels  # noqa: F401  (captured: the fixture)
+
+TASK = TaskConfig(name="smoke", gate_size_m=1.5, jump_probability=0.0, episode_s=1.5)
+
+
+def _policy(seed=3, n_motors=6):
+    m = ActorCritic(1, 15, n_motors, [16, 16], seed=seed)
+    with torch.no_grad():
+        for p in m.actor.parameters():
+            p.mul_(2.0)  # actions that differ between motors and steps
+    return m
+
+
+@pytest.fixture
+def planar(design_of, constants):
+    return build_airframe(design_of("planar"), constants).airframe
+
+
+def _flight(af, episodes=5, seed=4):
+    sim = Simulator([af], np.zeros(episodes, int), TASK, MotorConfig(), SimConfig(), seed=seed, domain_randomization=False)
+    return fly(sim, deterministic_policy(_policy(), 5.0), af.speed_min_rps, af.speed_max_rps)
+
+
+def test_a_flight_scores_each_episode_as_the_evaluation_measures_it(planar):
+    """The same policy and seed: the recorded episodes' crossed, missed and crashes are run_episodes' numbers."""
+    f = _flight(planar)
+    sim = Simulator([planar], np.zeros(5, int), TASK, MotorConfig(), SimConfig(), seed=4, domain_randomization=False)
+    five = ActorCritic.from_states([policy_state(_policy(), 3)] * 5)  # 5 runs of one episode each, one policy
+    ref = run_episodes(sim, 5, deterministic_policy(five, 5.0))
+    assert f.crossed.tolist() == ref.gates_crossed.tolist() and f.missed.tolist() == ref.gates_missed.tolist()
+    assert f.crashed.astype(float).tolist() == ref.crash_rate.tolist()
+    assert f.task_performance.tolist() == ref.task_performance.tolist()
+    t = f.pos.shape[1] - 1
+    assert f.pos.shape == (5, t + 1, 3) and f.command.shape == (5, t, 6) and f.speed.shape == (5, t + 1, 6)
+    assert ((f.steps >= 1) & (f.steps <= 150)).all() and t == f.steps.max()
+    for e in range(5):  # past its end an episode holds still; before, it moves
+        n = f.steps[e]
+        assert (f.pos[e, n:] == f.pos[e, n]).all() and np.abs(np.diff(f.pos[e, : n + 1], axis=0)).sum() > 0
+    assert (f.command >= planar.speed_min_rps - 1e-3).all() and (f.command <= planar.speed_max_rps + 1e-3).all()
+    assert f.command.std() > 1.0 and np.allclose(np.linalg.norm(f.quat, axis=-1), 1.0, atol=1e-4)
+
+
+def test_frames_cover_the_episode_at_most_max_frames():
+    assert frame_steps(500, 0.01, 20, 1.0, 200).tolist() == list(range(0, 501, 5))  # 20 fps, real time: every 5th step
+    s = frame_steps(500, 0.01, 20, 1.0, 30)
+    assert len(s) <= 31 and s[0] == 0 and s[-1] == 500  # a cap: faster, the last step still shown
+    assert frame_steps(3, 0.01, 20, 1.0, 200).tolist() == [0, 3]  # shorter than a frame: its start and end
+    assert frame_steps(3, 0.01, 20, 0.2, 200).tolist() == [0, 1, 2, 3]  # slow motion: every step
+
+
+def test_play_figures_are_titled_labelled_and_have_legends(planar, constants, tmp_path, captured):  # noqa: F811
+    f = _flight(planar, episodes=3)
+    plot_paths(f, TASK.gate_size_m, tmp_path / "p.png")
+    check(captured[-1])
+    assert sum(label.startswith("episode ") for label in legend_labels(captured[-1])) == 3
+    assert {"start", "end", "crash"} <= set(legend_labels(captured[-1]))
+    plot_attitude(f, tmp_path / "a.png")
+    check(captured[-1])
+    assert [ax.get_ylabel() for ax in captured[-1].axes] == ["roll [deg]", "pitch [deg]", "yaw [deg]"]
+    plot_motors(f, 1, planar.speed_max_rps, tmp_path / "m.png")
+    check(captured[-1])
+    assert {ax.get_title() for ax in captured[-1].axes if ax.get_visible()} == {f"motor {k}" for k in range(1, 7)}
+    movie, frames, per_frame = animate_episode(f, 0, planar, constants, TASK.gate_size_m, tmp_path / "ep", max_frames=6, kind="gif")
+    fig = captured[-1]
+    check(fig)
+    assert any(a.name == "3d" for a in fig.axes) and any("thrust" in label for label in legend_labels(fig))
+    assert movie.suffix == ".gif" and per_frame > 0
+    with Image.open(movie) as im:
+        assert im.n_frames == frames <= 7 and frames >= 2
+
+
+@pytest.mark.skipif(not mp4_available(), reason="ffmpeg is not installed (apt-get install ffmpeg): GIF only")
+def test_the_animation_is_an_mp4_where_ffmpeg_is_installed(planar, constants, tmp_path):
+    f = _flight(planar, episodes=1)
+    movie, frames, _ = animate_episode(f, 0, planar, constants, TASK.gate_size_m, tmp_path / "ep", max_frames=4)
+    assert movie.suffix == ".mp4" and movie.stat().st_size > 1000 and movie.read_bytes()[4:8] == b"ftyp"
+
+
+def _play(tmp_path, *overrides, run="run", env=None, timeout=200):
+    return subprocess.run([sys.executable, "-m", "hexdesign.apps.play", "task=smoke", "task.episode_s=1.0", "episodes=2", "max_frames=4",
+                           f"hydra.run.dir={tmp_path}/{run}", *overrides], capture_output=True, text=True, timeout=timeout, env=env)
+
+
+@pytest.mark.timeout(460)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
+def test_play_flies_a_policy_file_and_an_mlflow_runs_policy(tmp_path):
+    torch.save(policy_state(_policy(), 3), tmp_path / "policy.pt")
+    r = _play(tmp_path, f"policy={tmp_path}/policy.pt", "design=planar", "animation=gif")
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = tmp_path / "run"
+    s = json.loads((out / "summary.json").read_text())
+    for f in ("summary.json", "episodes.csv", "paths.png", "attitude.png", "motors.png", "episode.gif"):
+        assert f"  {f}" in r.stdout and (out / f).stat().st_size > 0, f  # every file listed
+    assert s["episodes"] == 2 and s["animation"]["frames"] <= 5 and s["animation"]["seconds_per_frame"] > 0
+    assert "task performance" in r.stdout
+    # the same policy as an MLflow run's artifact, by its run id: the same flights
+    from hexdesign.optimize.objective import Outcome
+    from hexdesign.tracking.config import TrackingConfig
+    from hexdesign.tracking.mlflow_tracker import MlflowTracker
+
+    uri = f"sqlite:///{tmp_path}/ml.db"
+    rid = MlflowTracker(TrackingConfig(tracking_uri=uri, artifact_root=str(tmp_path / "art"))).log_evaluation(
+        "kept", None, Outcome(1.0, artifacts={"policy": tmp_path / "policy.pt"}))
+    r = _play(tmp_path, f"policy={rid}", f"tracking_uri={uri}", "design=planar", "animation=none", run="byid")
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert (tmp_path / "byid" / "episodes.csv").read_text() == (out / "episodes.csv").read_text()
+    assert not list((tmp_path / "byid").glob("episode.*"))
+
+
+@pytest.mark.timeout(1060)  # >= its subprocess timeouts (5 of them) + a margin (tests/test_suite_timeouts.py)
+def test_play_refuses_a_policy_of_another_airframe_and_bad_fields_writing_nothing(tmp_path):
+    torch.save(policy_state(_policy(n_motors=6), 3), tmp_path / "policy.pt")
+    good = f"policy={tmp_path}/policy.pt"
+    cases = [((good, "design=planar_quad"), "error: design: the policy commands 6 motors, the design has 4"),
+             ((good, "animate_episode=2"), "error: animate_episode: must be below episodes (2), got 2"),
+             ((good, "animation=webm"), "error: animation: must be one of"),
+             ((f"policy={tmp_path}/nothing.pt",), "error: policy: no such policy file"),
+             ((good, "animation=mp4"), "error: animation: mp4 needs ffmpeg")]
+    (tmp_path / "rc").mkdir()  # matplotlib without ffmpeg, wherever ffmpeg is installed
+    (tmp_path / "rc" / "matplotlibrc").write_text("animation.ffmpeg_path: /nonexistent/ffmpeg\n")
+    no_ffmpeg = {**os.environ, "MATPLOTLIBRC": str(tmp_path / "rc")}
+    for i, (overrides, message) in enumerate(cases):
+        r = _play(tmp_path, *overrides, run=f"bad{i}", env=no_ffmpeg)
+        assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, (overrides, r.stderr[-1500:])
+        assert not (tmp_path / f"bad{i}").exists(), overrides
