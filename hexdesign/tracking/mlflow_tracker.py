@@ -20,6 +20,8 @@ from mlflow.tracking import MlflowClient
 from hexdesign.tracking import schema
 from hexdesign.tracking.config import TrackingConfig
 
+# the MLflow UI opens an experiment of this kind on its training runs (not on the GenAI overview)
+EXPERIMENT_KIND, TRAINING = "mlflow.experimentKind", "custom_model_development"
 # MLflow's limits per log_batch request
 _MAX_METRICS, _MAX_PARAMS, _MAX_TAGS = 1000, 100, 100
 
@@ -33,7 +35,9 @@ class MlflowTracker:
         self.client = MlflowClient(tracking_uri=cfg.tracking_uri)
         exp = self.client.get_experiment_by_name(cfg.experiment)
         self.experiment_id = exp.experiment_id if exp else self.client.create_experiment(
-            cfg.experiment, artifact_location=Path(cfg.artifact_root).resolve().as_uri())
+            cfg.experiment, artifact_location=Path(cfg.artifact_root).resolve().as_uri(), tags={EXPERIMENT_KIND: TRAINING})
+        if exp and EXPERIMENT_KIND not in exp.tags:  # made by an older version, or by hand
+            self.client.set_experiment_tag(self.experiment_id, EXPERIMENT_KIND, TRAINING)
         self.context = {k: str(v) for k, v in (context or {}).items()}
         if study_name is not None:
             self.context.setdefault("study", study_name)
