@@ -154,6 +154,12 @@ def test_compare_smoke_runs_and_its_report_opens_with_every_figure(tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     s = json.loads((tmp_path / "cmp" / "summary.json").read_text())
     assert s["designs"] == ["fixed_xi", "planar", "franchi"] and s["mlflow_run_id"]
+    import mlflow
+
+    mlflow.set_tracking_uri(f"sqlite:///{tmp_path}/ml.db")  # one child run per design x task x variant x repeat, the study's schema
+    kids = mlflow.search_runs(experiment_names=["hexdesign"], filter_string=f"tags.mlflow.parentRunId = '{s['mlflow_run_id']}'")
+    assert len(kids) == 3 * 2 * 2 * 2 and set(kids["params.design"]) == {"fixed_xi", "planar", "franchi"}
+    assert kids.loc[kids["params.design"] == "fixed_xi", "params.x00"].astype(float).eq(0.2).all() and kids[["metrics.on_smoke.task_performance", "metrics.on_task_b.task_performance"]].notna().all().all()
     assert "not a study's result" in json.loads((tmp_path / "cmp" / "designs.json").read_text())["optimized_source"]
     table = pd.read_csv(tmp_path / "cmp" / "summary.csv").fillna("")
     assert {"task_a", "task_b", "smoke"} >= set(table["eval_task"]) and (table["field"] != "").any()
