@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 
 import hydra
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit
 from hexdesign.files import print_written
@@ -20,8 +20,9 @@ log = logging.getLogger(__name__)
 def main(dcfg: DictConfig) -> None:
     cfg = load_config(dcfg)
     apply_cpu_threads(cfg.sim.cpu_threads)
-    log.info("%s", evaluate_airframe(cfg, run_dir()).line())
-    print_written(run_dir())
+    ev = evaluate_airframe(cfg, run_dir(), config_yaml=OmegaConf.to_yaml(dcfg, resolve=True))
+    log.info("%s", ev.line())
+    print_written(run_dir(), [f"MLflow run {ev.mlflow_run_id} in {cfg.tracking.tracking_uri}"] if ev.mlflow_run_id else [])
 
 
 if __name__ == "__main__":

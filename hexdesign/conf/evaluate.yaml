@@ -8,6 +8,7 @@ defaults:
   - sim: default
   - ppo: default
   - evaluation: paper
+  - tracking: mlflow
   - _self_
   - override hydra/job_logging: hexdesign   # the job log holds the run's story (hexdesign/logs.py)
 
@@ -31,6 +32,7 @@ hydra:
         sim:        ${hexdesign_options:sim}
         ppo:        ${hexdesign_options:ppo}
         evaluation: ${hexdesign_options:evaluation}
+        tracking:   ${hexdesign_options:tracking}
 
       Main fields:
         evaluation=smoke           protocol: smoke (CPU, minutes), quick (GPU, ~1 min), paper (GPU, the paper's)
@@ -39,12 +41,14 @@ hydra:
         sim.cpu_threads=0          torch threads on the CPU: 0 = one per process, N = N (at most the usable cores)
         ppo.envs_per_seed=8192     parallel environments per training run
         baseline_episodes=1024     episodes of the untrained policy, measured for comparison
+        tracking=none              without MLflow (default: a run in tracking.tracking_uri=sqlite:///outputs/mlflow.db)
+        tracking.export_onnx=true  the policy also as an ONNX artifact
 
       Examples:
         hexdesign-evaluate design=planar evaluation=smoke
         hexdesign-evaluate design=planar task=task_b evaluation=paper sim.device=cuda
 
-      Writes: summary.json, policy.pt, training_curves.png, training_curves.csv, checkpoint.pt (at each halving stage's end:
-      the same command with the same hydra.run.dir=<dir> after a kill continues from there, to the same result).
+      Writes: summary.json, policy.pt, training_curves.png, training_curves.csv, an MLflow run, checkpoint.pt (at each halving
+      stage's end: the same command with the same hydra.run.dir=<dir> after a kill continues from there, to the same result).
       Every field with its value: hexdesign-evaluate [overrides] --cfg job. Hydra's own flags: --hydra-help.
       Files go to the run directory: outputs/<date>/<time>, or hydra.run.dir=<dir>.

@@ -21,6 +21,7 @@ class AirframeEvaluation:
     result: EvaluationResult  # the kept policy's measurement
     summary: dict  # what summary.json holds: the result, the untrained baseline, the setting
     files: list[Path]
+    mlflow_run_id: str | None = None  # the evaluation's MLflow run (tracking.enabled)
 
     def line(self) -> str:
         """The evaluation in one line, as the app prints it."""
@@ -47,12 +48,16 @@ def progress_bar(bar: tqdm, horizon: int):
     return progress
 
 
-def evaluate_airframe(cfg, out: Path) -> AirframeEvaluation:
+def evaluate_airframe(cfg, out: Path, config_yaml: str | None = None) -> AirframeEvaluation:
     """cfg: an EvaluateConfig. Writes summary.json, and with a trained policy policy.pt and training_curves.png/csv."""
     from hexdesign.viz.training import curves_frame, plot_training_curves
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    if cfg.tracking.enabled:
+        from hexdesign.tracking.runs import prepare_store
+
+        prepare_store(cfg.tracking)  # a store that cannot serve: refused now, not after the training
     built = build_airframe(cfg.design, cfg.airframe, repair_seed=cfg.repair_seed)
     evaluator = AirframeEvaluator(cfg.task, cfg.motor, cfg.sim, cfg.ppo, cfg.evaluation)
     p = cfg.evaluation
@@ -75,4 +80,14 @@ def evaluate_airframe(cfg, out: Path) -> AirframeEvaluation:
         plot_training_curves(result.curves, ends, kept, out / "training_curves.png", title)
         curves_frame(result.curves).to_csv(out / "training_curves.csv", index=False)
         files += [out / "policy.pt", out / "training_curves.png", out / "training_curves.csv"]
-    return AirframeEvaluation(result, summary, files)
+    run_id = None
+    if cfg.tracking.enabled:
+        from omegaconf import OmegaConf
+
+        from hexdesign.tracking.runs import log_single_evaluation, training_context
+
+        kept = {n: out / f for n, f in (("summary", "summary.json"), ("policy", "policy.pt"), ("curves", "training_curves.png"),
+                                        ("curves_csv", "training_curves.csv"))}
+        run_id = log_single_evaluation(cfg.tracking, f"evaluate-{cfg.design.name}", cfg.design, built, result, context=training_context(cfg),
+                                       artifacts=kept, config_yaml=config_yaml or OmegaConf.to_yaml(OmegaConf.structured(cfg)))
+    return AirframeEvaluation(result, summary, files, run_id)

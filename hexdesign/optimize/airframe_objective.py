@@ -17,6 +17,7 @@ from hexdesign.design.encoding import DesignEncoding
 from hexdesign.design.feasibility import axis_envelope, is_hover_feasible
 from hexdesign.evaluation.halving import AirframeEvaluator
 from hexdesign.optimize.objective import Outcome, guarded
+from hexdesign.tracking.schema import evaluation_outcome
 
 
 @dataclass
@@ -72,18 +73,7 @@ class AirframeObjective:
         if res.policy is not None:
             torch.save(res.policy, out / "policy.pt")
             artifacts["policy"] = out / "policy.pt"
-        metrics = {"gates_crossed_mean": res.gates_crossed_mean, "gates_missed_mean": res.gates_missed_mean,
-                   "crash_rate": res.crash_rate, "wall_time_s": res.wall_time_s, "mass_kg": af.mass, "env_steps": res.env_steps,
-                   "run_epochs": res.run_epochs,
-                   **{f"accel_{'pos' if k[0] == '+' else 'neg'}_{k[1]}": v for k, v in env.items()}}
-        for s in res.seeds:
-            for i, v in enumerate(s["task_performance"]):
-                metrics[f"seed{s['seed']}_stage{i}"] = v
-        kept = next((s["seed"] for s in res.seeds if s.get("kept")), None)
-        params = {"motors": json.dumps(af.layout.to_json()), "translations_m": json.dumps(built.repair.translations.tolist()),
-                  "mass_kg": af.mass, "inertia_kgm2": json.dumps(af.inertia.tolist()), "hover_feasible": res.hover_feasible,
-                  **({"kept_seed": kept} if kept is not None else {})}
-        return Outcome(res.task_performance, res.hover_feasible, metrics, params, artifacts, curves=res.curves, pruned=res.pruned)
+        return evaluation_outcome(res, built, artifacts)
 
     def rung_steps(self) -> list[int]:
         """Epochs each run has trained at the protocol's halving boundaries (where a pruner may stop a design)."""

@@ -34,11 +34,9 @@ class StudyResult:
 
 def study_context(cfg) -> dict:
     """What every MLflow run of the study carries, so a filter on the task or protocol finds its trials."""
-    from hydra.core.hydra_config import HydraConfig
+    from hexdesign.tracking.runs import training_context
 
-    choices = HydraConfig.get().runtime.choices if HydraConfig.initialized() else {}
-    return {"encoding": cfg.design.name, "task": cfg.task.name, "evaluation": cfg.evaluation.name,
-            "ppo": choices.get("ppo", "default"), "objective": cfg.objective.kind}
+    return {"encoding": cfg.design.name, **training_context(cfg), "objective": cfg.objective.kind}
 
 
 def _prepare_storages(cfg) -> None:
@@ -78,7 +76,7 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
     status, reference = "FAILED", None
     files = [out / "history.csv"]
     try:
-        reference = reference_value(cfg, runner.study, out)
+        reference = reference_value(cfg, runner.study, out, tracker)
         runner.run()
         status = "FINISHED"
     except KeyboardInterrupt:

@@ -99,9 +99,11 @@ def run_comparison(cfg: CompareConfig, out: Path, dcfg: DictConfig | None = None
     (out / "compare_config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.structured(cfg) if dcfg is None else dcfg))
     run_id = None
     if cfg.tracking.enabled:
-        from hexdesign.tracking.comparison import log_comparison
+        from hexdesign.tracking.runs import log_comparison
 
-        run_id = log_comparison(cfg.tracking, cfg.name, out, trained)
+        yaml = OmegaConf.to_yaml(OmegaConf.structured(cfg) if dcfg is None else dcfg, resolve=True)
+        run_id = log_comparison(cfg.tracking, cfg.name, out, trained, built, {cfg.optimized.name: xi}, results,
+                                context={"evaluation": cfg.evaluation.name}, config_yaml=yaml)
     write_json(out / "summary.json", {"name": cfg.name, "designs": list(airframes), "tasks": cfg.tasks, "variants": cfg.variants,
                                       "repeats": cfg.repeats, "mlflow_run_id": run_id, "table": summary.to_dict(orient="records")})
     return Comparison(summary, results, run_id)

@@ -20,6 +20,8 @@ from mlflow.tracking import MlflowClient
 from hexdesign.tracking import schema
 from hexdesign.tracking.config import TrackingConfig
 
+# the MLflow UI opens an experiment of this kind on its training runs (not on the GenAI overview)
+EXPERIMENT_KIND, TRAINING = "mlflow.experimentKind", "custom_model_development"
 # MLflow's limits per log_batch request
 _MAX_METRICS, _MAX_PARAMS, _MAX_TAGS = 1000, 100, 100
 
@@ -33,11 +35,14 @@ class MlflowTracker:
         self.client = MlflowClient(tracking_uri=cfg.tracking_uri)
         exp = self.client.get_experiment_by_name(cfg.experiment)
         self.experiment_id = exp.experiment_id if exp else self.client.create_experiment(
-            cfg.experiment, artifact_location=Path(cfg.artifact_root).resolve().as_uri())
+            cfg.experiment, artifact_location=Path(cfg.artifact_root).resolve().as_uri(), tags={EXPERIMENT_KIND: TRAINING})
+        if exp and EXPERIMENT_KIND not in exp.tags:  # made by an older version, or by hand
+            self.client.set_experiment_tag(self.experiment_id, EXPERIMENT_KIND, TRAINING)
         self.context = {k: str(v) for k, v in (context or {}).items()}
         if study_name is not None:
             self.context.setdefault("study", study_name)
         self.config_yaml = config_yaml
+        self.export_onnx = cfg.export_onnx
         self.tracking_s = 0.0  # seconds spent in MLflow calls (the overhead, reported by the study)
         self.parent, self.steps = None, 0
         if study_name is None:
@@ -70,6 +75,28 @@ class MlflowTracker:
         while ps or ms or ts:
             self.client.log_batch(run_id, metrics=ms[:_MAX_METRICS], params=ps[:_MAX_PARAMS], tags=ts[:_MAX_TAGS])
             ps, ms, ts = ps[_MAX_PARAMS:], ms[_MAX_METRICS:], ts[_MAX_TAGS:]
+
+    def open_parent(self, name: str, tags: dict | None = None) -> str:
+        """A parent run outside an optuna study (a comparison): the runs started after it nest under it."""
+        t0 = time.perf_counter()
+        self.parent = self._create(name, dict(tags or {}), parent=None)
+        self.tracking_s += time.perf_counter() - t0
+        return self.parent
+
+    def _log_artifacts(self, run_id: str, artifacts: dict) -> None:
+        """The outcome's files; the policy (`policy.pt`) also as ONNX when `tracking.export_onnx` asks for it."""
+        for name, path in artifacts.items():
+            if not Path(path).exists():
+                continue
+            self.client.log_artifact(run_id, str(path))
+            if name == "policy" and self.export_onnx:
+                import tempfile
+
+                from hexdesign.sim2real.export import DeployedPolicy, export_onnx, load_policy_state
+
+                with tempfile.TemporaryDirectory() as d:
+                    policy = DeployedPolicy(load_policy_state(str(path))).eval()
+                    self.client.log_artifact(run_id, str(export_onnx(policy, Path(d) / "policy.onnx")))
 
     def _mark_orphans_killed(self) -> None:
         runs = self.client.search_runs([self.experiment_id], filter_string=f"tags.mlflow.parentRunId = '{self.parent}' and attributes.status = 'RUNNING'")
@@ -114,20 +141,22 @@ class MlflowTracker:
         if outcome.error:
             tags["hexdesign.error"] = outcome.error
         self._batch(run_id, params=schema.outcome_params(outcome), metrics=metrics, tags=tags)
-        for path in outcome.artifacts.values():
-            if Path(path).exists():
-                self.client.log_artifact(run_id, str(path))
+        self._log_artifacts(run_id, outcome.artifacts)
         self.client.set_terminated(run_id, status="FAILED" if outcome.value is None else "FINISHED")
         if best_so_far is not None and self.parent:
             self.client.log_metric(self.parent, "best_so_far", float(best_so_far), step=self.steps)
             self.steps += 1
         self.tracking_s += time.perf_counter() - t0
 
-    def log_evaluation(self, name: str, xi, outcome, stage: str = "single", tags: dict | None = None) -> str:
-        """One evaluated airframe outside the study's loop (the reference design, `hexdesign-evaluate`)."""
+    def log_evaluation(self, name: str, xi, outcome, stage: str = "single", tags: dict | None = None,
+                       params: dict | None = None) -> str:
+        """One evaluated airframe outside the study's loop (the reference design, `hexdesign-evaluate`, a
+        comparison's training); `params`: what this run has besides the tracker's context (its design, repeat)."""
         rid = self.start_evaluation(-1, stage, xi if xi is not None else [], name=name)
-        if tags:
-            self._batch(rid, tags=tags)
+        if tags or params:
+            t0 = time.perf_counter()
+            self._batch(rid, params=params, tags=tags)
+            self.tracking_s += time.perf_counter() - t0
         self.end_evaluation(rid, outcome, None)
         return rid
 
