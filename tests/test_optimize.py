@@ -255,3 +255,19 @@ def test_an_optimizer_on_the_command_line_replaces_the_presets_stages(experiment
     alone = compose_cfg("optimize", [f"optimizer={optimizer}"]).optimizer
     assert [s.name for s in chosen.stages] == [s.name for s in alone.stages] != [s.name for s in default.stages]
     assert chosen.study_name == default.study_name and chosen.storage == default.storage  # the preset's study stays
+
+
+def test_a_studys_summary_holds_its_cost_over_every_run(tmp_path):
+    """Issue 21: a study run over several visits says what it cost in all (runs, seconds by device, evaluations)."""
+    from hexdesign.checked_config import app_config
+    from hexdesign.optimize.run import run_study
+
+    overrides = ["experiment=analytic", "tracking=none", f"optimizer.storage=sqlite:///{tmp_path}/study.db",
+                 "optimizer.stages=[{name: sobol, kind: sobol, budget: 3}]"]
+    first = run_study(app_config("optimize", overrides), tmp_path / "run1").summary["cost"]
+    overrides[-1] = "optimizer.stages=[{name: sobol, kind: sobol, budget: 5}]"  # a second visit raises the budget
+    again = run_study(app_config("optimize", overrides), tmp_path / "run2").summary["cost"]
+    assert first["runs"] == 1 and again["runs"] == 2
+    assert first["evaluations"] == 3 and again["evaluations"] == 5
+    assert set(again["wall_s_by_device"]) == {"cpu"} and again["wall_s_by_device"]["cpu"] >= first["wall_s_by_device"]["cpu"]
+    assert again["pruned"] == 0 and again["rejected"] >= 0

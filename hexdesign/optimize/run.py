@@ -7,6 +7,10 @@ is one design of a study evaluated alone (role=evaluate, a launcher job), writte
 
 from __future__ import annotations
 
+import os
+import socket
+import time
+import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -73,7 +77,7 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
                                 context=study_context(cfg), config_yaml=OmegaConf.to_yaml(dcfg, resolve=True))
         tracker.log_params({"stages": OmegaConf.to_yaml(dcfg.optimizer.stages)})
         runner.tracker = tracker
-    status, reference = "FAILED", None
+    status, reference, t_start = "FAILED", None, time.perf_counter()
     files = [out / "history.csv"]
     try:
         reference = reference_value(cfg, runner.study, out, tracker)
@@ -84,6 +88,7 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
         raise
     finally:
         bar.close()
+        record_run_time(runner.study, time.perf_counter() - t_start, cfg.sim.device, status)
         hist = history_frame(runner)
         hist.to_csv(out / "history.csv", index=False)
         if len(hist):
@@ -105,6 +110,7 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
         "reference": {"design": cfg.reference_design, "task_performance": reference},
         **runner.search_report(),  # feasible_only's rejected draws (never in a budget)
     }
+    summary["cost"] = study_cost(runner.study, summary)
     if tracker and tracker.parent:
         tracker.client.log_metric(tracker.parent, "n_rejected", float(sum(summary["n_rejected"].values())))
     files.insert(0, write_json(out / "summary.json", summary))
@@ -112,6 +118,27 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
             f"infeasible {summary['n_infeasible']}, rejected before evaluation {sum(summary['n_rejected'].values())}")
     elsewhere = [f"study {cfg.optimizer.study_name} in {cfg.optimizer.storage}"] + ([f"MLflow runs in {cfg.tracking.tracking_uri}"] if tracker else [])
     return StudyResult(summary, line, files, elsewhere)
+
+
+RUN_TIME = "run_time:"  # study user attributes, one per run of the study (worker, visit): its wall time and device
+
+
+def record_run_time(study, wall_s: float, device: str, status: str) -> None:
+    """Add this run's wall time to the study (a key of its own: concurrent workers never overwrite each other)."""
+    key = f"{RUN_TIME}{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:8]}"
+    study.set_user_attr(key, {"wall_s": round(wall_s, 1), "device": device, "status": status, "ended": time.strftime("%Y-%m-%dT%H:%M:%S")})
+
+
+def study_cost(study, summary: dict) -> dict:
+    """What the study has cost over all its runs (GPU visits, workers): wall seconds by device, GPU-epochs,
+    evaluations, designs pruned and draws rejected."""
+    runs = [v for k, v in study.user_attrs.items() if k.startswith(RUN_TIME)]
+    by_device: dict[str, float] = {}
+    for r in runs:
+        by_device[r["device"]] = round(by_device.get(r["device"], 0.0) + r["wall_s"], 1)
+    return {"runs": len(runs), "wall_s_by_device": by_device, "gpu_epochs": int(sum(summary.get("run_epochs", {}).values())),
+            "evaluations": int(sum(summary["n_evaluations"].values())), "pruned": int(sum(summary.get("n_pruned", {}).values())),
+            "rejected": int(sum(summary.get("n_rejected", {}).values()))}
 
 
 def evaluate_design(cfg, out: Path) -> Outcome:
