@@ -111,6 +111,9 @@ def test_a_checkpoint_is_written_whole_or_not_at_all(tmp_path, monkeypatch):
 
     path = tmp_path / "c.pt"
     checkpoint.save(path, {"fingerprint": "a", "x": torch.ones(3)})
+    mask = os.umask(0)
+    os.umask(mask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~mask  # as open() would make it, not mkstemp's 0600
 
     def broken(obj, f):
         f.write(b"half a file")
