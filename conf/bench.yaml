@@ -53,10 +53,11 @@ hydra:
         evaluation: ${hexdesign_options:evaluation}
 
       Main fields:
-        target=sim                 sim (warp vs torch eager), train, repair, samplers, policy, batch, chaos
+        target=sim                 sim (warp vs torch eager), train, repair, samplers, policy, batch, chaos, gain
         device=cpu                 cpu or cuda
         sizes=[4096,65536]         target=sim: environments; train_runs=[1,8,32]: target=train: runs together
         batch_q=8                  target=batch: designs in one simulation vs one after another
+        gain_repeats=10            target=gain: studies per configuration (feasible_only x multi-fidelity, CPU)
 
       Examples:
         hexdesign-bench target=repair

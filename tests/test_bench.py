@@ -16,6 +16,7 @@ TINY_PPO = ["ppo.envs_per_seed=32", "ppo.minibatch_size=128", "ppo.hidden=[8,8]"
     (["target=policy"], "c_us_per_call"),
     (["target=batch", "batch_q=2", "evaluation.seeds=1", "evaluation.epochs=[1]", "evaluation.keep=[1]",
       "evaluation.ranking_episodes=4", "evaluation.final_episodes=4", *TINY_PPO], "speedup"),
+    (["target=gain", "gain_repeats=1", "gain_budget_epochs=2400", "gain_dim=3"], "rows"),
 ])
 @pytest.mark.timeout(660)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
 def test_bench_target_writes_its_summary(tmp_path, args, key):

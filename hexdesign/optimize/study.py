@@ -193,6 +193,7 @@ class StudyRunner:
         return ConfigError("optimizer.max_rejections", f"stage '{stage.name}' ({stage.kind}) drew {self.cfg.max_rejections} designs "
                                                        "in a row that cannot hover; raise optimizer.max_rejections, widen the "
                                                        "stage (cmaes: sigma0) or set optimizer.feasible_only=false")
+
     # ------------------------------------------------------------------ bookkeeping
     def trials(self, stage: str | None = None, states=(TrialState.COMPLETE,)) -> list:
         ts = self.study.get_trials(deepcopy=False, states=states)
