@@ -24,6 +24,6 @@ def load_option(group: str, name: str, overrides=()):
     """The dataclass of `group=name`, with `overrides` ("field=value") of that group applied."""
     ov = [f"+{group}={name}", *(f"{group}.{o}" for o in overrides)]
     if GlobalHydra.instance().is_initialized():
-        return getattr(OmegaConf.to_object(compose(overrides=ov)), group)
+        return OmegaConf.to_object(compose(overrides=ov)[group])
     with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
-        return getattr(OmegaConf.to_object(compose(overrides=ov)), group)
+        return OmegaConf.to_object(compose(overrides=ov)[group])

@@ -16,10 +16,17 @@ def run_evaluate(tmp_path, *overrides, timeout=600):
                           capture_output=True, text=True, timeout=timeout)
 
 
-@pytest.mark.timeout(660)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
-def test_evaluate_writes_summary_policy_and_curves(tmp_path):
-    r = run_evaluate(tmp_path, "design=franchi", *TINY)
-    assert r.returncode == 0, r.stderr[-2000:]
+def evaluate_in(out, *overrides):
+    from hexdesign.checked_config import app_config
+    from hexdesign.evaluation.single import evaluate_airframe
+
+    return evaluate_airframe(app_config("evaluate", overrides), out)
+
+
+@pytest.mark.timeout(600)
+def test_evaluate_writes_summary_policy_and_curves(tmp_path, capsys):
+    evaluate_in(tmp_path, "design=franchi", *TINY)
+    stderr = capsys.readouterr().err
     s = json.loads((tmp_path / "summary.json").read_text())
     for key in ["task_performance", "gates_crossed_mean", "gates_missed_mean", "crash_rate", "hover_feasible", "seeds",
                 "env_steps", "wall_time_s", "device", "untrained"]:
@@ -31,7 +38,7 @@ def test_evaluate_writes_summary_policy_and_curves(tmp_path):
     policy = torch.load(tmp_path / "policy.pt", weights_only=True)
     assert policy["seed"] == kept["seed"] and policy["actor.weights.0"].shape == (15, 16)
     assert "obs_norm.mean" in policy and (tmp_path / "training_curves.png").stat().st_size > 5000
-    assert "it/s" in r.stderr or "epoch/s" in r.stderr  # the progress bar
+    assert "it/s" in stderr or "epoch/s" in stderr  # the progress bar
     curves = pd.read_csv(tmp_path / "training_curves.csv")
     assert set(curves.seed) == {0, 1} and len(curves) == 4 + 2  # every epoch logged: 2 runs x 2, then 1 x 2
     assert {"epoch", "lr", "reward", "crossed", "missed", "crashes", "gate_distance"} <= set(curves.columns)
@@ -44,12 +51,11 @@ def test_evaluate_rejects_a_bad_protocol_without_writing(tmp_path):
     assert not (tmp_path / "o" / "summary.json").exists()
 
 
-@pytest.mark.timeout(960)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
+@pytest.mark.timeout(900)
 @pytest.mark.slow
 def test_smoke_evaluation_learns_clearly_better_than_untrained(tmp_path):
     """The acceptance run: evaluation=smoke on 2 CPU cores in under 10 minutes."""
-    r = run_evaluate(tmp_path, "evaluation=smoke", timeout=900)
-    assert r.returncode == 0, r.stderr[-2000:]
+    evaluate_in(tmp_path, "evaluation=smoke")
     s = json.loads((tmp_path / "summary.json").read_text())
     assert s["wall_time_s"] < 600
     assert s["gates_crossed_mean"] > s["untrained"]["gates_crossed_mean"] + 2.0

@@ -15,8 +15,10 @@ def run_inspect(tmp_path, *overrides):
 
 
 def test_inspect_writes_summary_render_and_envelope(tmp_path):
-    r = run_inspect(tmp_path, "design=franchi")
-    assert r.returncode == 0, r.stderr
+    from hexdesign.checked_config import app_config
+    from hexdesign.design.inspection import inspect_airframe
+
+    files = inspect_airframe(app_config("inspect", ["design=franchi"]), tmp_path).files
     s = json.loads((tmp_path / "summary.json").read_text())
     for key in ["design", "xi", "motors", "repair", "mass_kg", "com_m", "inertia_kgm2", "hover_feasible",
                 "thrust_to_weight", "accel_envelope_mps2"]:
@@ -25,7 +27,7 @@ def test_inspect_writes_summary_render_and_envelope(tmp_path):
     assert set(s["accel_envelope_mps2"]) == {"+x", "-x", "+y", "-y", "+z", "-z"}
     assert s["repair"]["max_penetration_m"] <= 1e-6
     assert (tmp_path / "render.png").stat().st_size > 10_000 and (tmp_path / "envelope.png").stat().st_size > 10_000
-    assert "wrote" in r.stdout
+    assert sorted(p.name for p in files) == ["envelope.png", "render.png", "summary.json"]
 
 
 @pytest.mark.parametrize(

@@ -17,11 +17,18 @@ TINY_PPO = ["ppo.envs_per_seed=32", "ppo.minibatch_size=128", "ppo.hidden=[8,8]"
     (["target=batch", "batch_q=2", "evaluation.seeds=1", "evaluation.epochs=[1]", "evaluation.keep=[1]",
       "evaluation.ranking_episodes=4", "evaluation.final_episodes=4", *TINY_PPO], "speedup"),
 ])
-@pytest.mark.timeout(660)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
+@pytest.mark.timeout(600)
 def test_bench_target_writes_its_summary(tmp_path, args, key):
-    r = subprocess.run([sys.executable, "-m", "hexdesign.apps.bench", *args, f"hydra.run.dir={tmp_path}"],
-                       capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stderr[-2000:]
+    import torch
+
+    from hexdesign.bench.run import run_bench
+    from hexdesign.checked_config import app_config
+
+    threads = torch.get_num_threads()
+    try:
+        run_bench(app_config("bench", args), tmp_path)
+    finally:
+        torch.set_num_threads(threads)  # target=repair times on one thread
     s = json.loads((tmp_path / "summary.json").read_text())
     assert key in s and s["device_name"]
 

@@ -69,10 +69,20 @@ def test_patience_stops_a_stage_early(tmp_path):
     assert len(r.trials("rand")) < 500
 
 
+def _analytic(tmp_path, *extra):
+    return ["experiment=analytic", "tracking=mlflow", f"tracking.tracking_uri=sqlite:///{tmp_path}/mlflow.db",
+            f"tracking.artifact_root={tmp_path}/art", f"optimizer.storage=sqlite:///{tmp_path}/study.db", "heartbeat_s=1", *extra]
+
+
 def _optimize_cmd(tmp_path, *extra):
-    return [sys.executable, "-m", "hexdesign.apps.optimize", "experiment=analytic", "tracking=mlflow",
-            f"tracking.tracking_uri=sqlite:///{tmp_path}/mlflow.db", f"tracking.artifact_root={tmp_path}/art",
-            f"optimizer.storage=sqlite:///{tmp_path}/study.db", "heartbeat_s=1", *extra]
+    return [sys.executable, "-m", "hexdesign.apps.optimize", *_analytic(tmp_path, *extra)]
+
+
+def _study_in(out, tmp_path, *extra):
+    from hexdesign.checked_config import app_config
+    from hexdesign.optimize.run import run_study
+
+    return run_study(app_config("optimize", _analytic(tmp_path, *extra)), out)
 
 
 def test_kill_9_then_resume_loses_and_repeats_nothing(tmp_path):
@@ -169,22 +179,20 @@ def test_airframe_objective_trains_a_batch_in_one_simulation(tmp_path, design_of
     assert all(("policy" in o.artifacts) == o.feasible for o in outs)
 
 
-@pytest.mark.timeout(960)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
+@pytest.mark.timeout(600)
 def test_resuming_a_study_under_other_objective_settings_is_refused_and_changes_nothing(tmp_path):
+    from hexdesign.errors import ConfigError
+
     small = "optimizer.stages=[{name: sobol, kind: sobol, budget: 3}]"
-    first = subprocess.run(_optimize_cmd(tmp_path, small, "tracking=none", f"hydra.run.dir={tmp_path}/run1"), capture_output=True, text=True, timeout=300)
-    assert first.returncode == 0, first.stderr[-3000:]
+    _study_in(tmp_path / "run1", tmp_path, small, "tracking=none")
     study = lambda: optuna.load_study(study_name="analytic", storage=f"sqlite:///{tmp_path}/study.db")
     before = [(t.number, t.params, t.value) for t in study().get_trials()]
     # how it runs may change (a slower objective, another xi): the same study resumes
-    again = subprocess.run(_optimize_cmd(tmp_path, small, "tracking=none", "objective.delay_s=0.01", f"hydra.run.dir={tmp_path}/run2"),
-                           capture_output=True, text=True, timeout=300)
-    assert again.returncode == 0, again.stderr[-3000:]
+    _study_in(tmp_path / "run2", tmp_path, small, "tracking=none", "objective.delay_s=0.01")
     # what it measures may not: a clear error naming the field, the study untouched, no results written
-    changed = subprocess.run(_optimize_cmd(tmp_path, small, "tracking=none", "objective.infeasible_below=0.2", f"hydra.run.dir={tmp_path}/run3"),
-                             capture_output=True, text=True, timeout=300)
-    assert changed.returncode != 0
-    assert "objective.infeasible_below" in changed.stderr and "other objective settings" in changed.stderr
+    with pytest.raises(ConfigError) as changed:
+        _study_in(tmp_path / "run3", tmp_path, small, "tracking=none", "objective.infeasible_below=0.2")
+    assert "objective.infeasible_below" in str(changed.value) and "other objective settings" in str(changed.value)
     assert [(t.number, t.params, t.value) for t in study().get_trials()] == before
     assert not (tmp_path / "run3" / "history.csv").exists() and not (tmp_path / "run3" / "summary.json").exists()
 

@@ -76,10 +76,15 @@ def test_c_code_compiled_with_the_system_compiler_reproduces_the_torch_policy(tm
     np.testing.assert_allclose(got, reference_actions(model, torch.as_tensor(obs)), atol=1e-5)
 
 
+def export_to(out, *overrides):
+    from hexdesign.checked_config import app_config
+    from hexdesign.sim2real.deploy import export_policy
+
+    return export_policy(app_config("export", overrides), out)
+
+
 def test_export_app_from_a_policy_file(tmp_path, trained_like_state):
-    r = subprocess.run([sys.executable, "-m", "hexdesign.apps.export", f"run={tmp_path / 'policy.pt'}", f"hydra.run.dir={tmp_path}/out"],
-                       capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr
+    export_to(tmp_path / "out", f"run={tmp_path / 'policy.pt'}")
     s = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert s["act_dim"] == 6 and s["onnx_max_abs_diff"] < 1e-5
     for f in ["policy.onnx", "policy.h", "policy.c", "POLICY.md"]:
@@ -95,9 +100,7 @@ def test_export_app_from_an_mlflow_run(tmp_path, trained_like_state):
     exp = c.create_experiment("x", artifact_location=(tmp_path / "art").as_uri())
     run = c.create_run(exp).info.run_id
     c.log_artifact(run, str(tmp_path / "policy.pt"))
-    r = subprocess.run([sys.executable, "-m", "hexdesign.apps.export", f"run={run}", f"tracking_uri={uri}", f"hydra.run.dir={tmp_path}/out"],
-                       capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr
+    export_to(tmp_path / "out", f"run={run}", f"tracking_uri={uri}")
     assert (tmp_path / "out" / "policy.c").exists()
 
 

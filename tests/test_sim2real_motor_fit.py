@@ -41,8 +41,10 @@ def run_fit(tmp_path, data):
 
 
 def test_fit_motor_app_writes_summary_plot_and_a_motor_config(tmp_path):
-    r = run_fit(tmp_path, synthetic_log(tmp_path / "log.csv", runs=1))
-    assert r.returncode == 0, r.stderr
+    from hexdesign.checked_config import app_config
+    from hexdesign.sim2real.fit_log import fit_motor_log
+
+    fit_motor_log(app_config("fit_motor", [f"data={synthetic_log(tmp_path / 'log.csv', runs=1)}"]), tmp_path / "out")
     s = json.loads((tmp_path / "out" / "summary.json").read_text())
     for k in ["wn_rad_s", "zeta", "rate_limit_rps_per_s", "rmse_rps", "rmse_first_order_rps"]:
         assert k in s

@@ -148,10 +148,12 @@ CHECK = "<script>window.addEventListener('load',()=>{const ok=[...document.image
 
 @pytest.mark.timeout(1500)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
 def test_compare_smoke_runs_and_its_report_opens_with_every_figure(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "hexdesign.apps.compare", "compare=smoke", f"hydra.run.dir={tmp_path}/cmp",
-                        f"compare.tracking.tracking_uri=sqlite:///{tmp_path}/ml.db", f"compare.tracking.artifact_root={tmp_path}/art"],
-                       capture_output=True, text=True, timeout=900)
-    assert r.returncode == 0, r.stderr[-3000:]
+    from hexdesign.checked_config import app_config
+    from hexdesign.studies.comparison import run_comparison
+    from hexdesign.studies.report_run import make_report
+
+    run_comparison(app_config("compare", ["compare=smoke", f"compare.tracking.tracking_uri=sqlite:///{tmp_path}/ml.db",
+                                          f"compare.tracking.artifact_root={tmp_path}/art"])["compare"], tmp_path / "cmp")
     s = json.loads((tmp_path / "cmp" / "summary.json").read_text())
     assert s["designs"] == ["fixed_xi", "planar", "franchi"] and s["mlflow_run_id"]
     assert "not a study's result" in json.loads((tmp_path / "cmp" / "designs.json").read_text())["optimized_source"]
@@ -164,9 +166,7 @@ def test_compare_smoke_runs_and_its_report_opens_with_every_figure(tmp_path):
     md = (tmp_path / "cmp" / "summary.md").read_text()
     assert "nan" not in md.lower() and "fixed xi given in the configuration" in md
     # the report from the MLflow run id, as a user shares it
-    r = subprocess.run([sys.executable, "-m", "hexdesign.apps.report", f"compare_run={s['mlflow_run_id']}", f"tracking_uri=sqlite:///{tmp_path}/ml.db",
-                        f"hydra.run.dir={tmp_path}/rep"], capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr[-3000:]
+    make_report(app_config("report", [f"compare_run={s['mlflow_run_id']}", f"tracking_uri=sqlite:///{tmp_path}/ml.db"]), tmp_path / "rep")
     page = (tmp_path / "rep" / "report.html").read_text()
     assert page.count("<img") >= len([f for f in figs if f.endswith(".png")]) and "Motor poses" in page
     assert "<figcaption><b>bars.png</b>: Task performance per design" in page and ">nan<" not in page.lower()
