@@ -4,7 +4,7 @@ policy, and measure its task performance. This is the objective of the design op
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 import torch
@@ -48,6 +48,9 @@ def halving_survivors(scores: list[float], keep: int) -> list[int]:
 
 @dataclass
 class EvaluationResult:
+    """What one evaluation of an airframe found: the record behind `hexdesign-evaluate`'s summary.json, a study
+    trial's summary.json and its Outcome (`Outcome.from_evaluation`), and so its MLflow run."""
+
     task_performance: float
     gates_crossed_mean: float = 0.0
     gates_missed_mean: float = 0.0
@@ -60,8 +63,28 @@ class EvaluationResult:
     curves: dict = field(default_factory=dict)  # seed -> list of {epoch, lr, *CURVE_FIELDS}
     policy: dict | None = None  # state of the kept policy (weights, normalizers)
 
-    def summary(self) -> dict:
-        return {k: v for k, v in self.__dict__.items() if k not in ("policy", "curves")}
+    def to_dict(self) -> dict:
+        """The record as JSON-ready data (summary.json); the policy and the curves have files of their own."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("policy", "curves")}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "EvaluationResult":
+        known = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in d.items() if k in known})
+
+    def metrics(self) -> dict:
+        """Its scalars by name (the study's Outcome.metrics, MLflow's metrics): gates, crashes, time, env-steps and
+        every seed's task performance at every halving stage (`seed3_stage1`)."""
+        m = {"gates_crossed_mean": self.gates_crossed_mean, "gates_missed_mean": self.gates_missed_mean, "crash_rate": self.crash_rate,
+             "wall_time_s": self.wall_time_s, "env_steps": self.env_steps}
+        for s in self.seeds:
+            for i, v in enumerate(s["task_performance"]):
+                m[f"seed{s['seed']}_stage{i}"] = v
+        return m
+
+    @property
+    def kept_seed(self) -> int | None:
+        return next((s["seed"] for s in self.seeds if s.get("kept")), None)
 
 
 class AirframeEvaluator:

@@ -62,7 +62,7 @@ def evaluate_airframe(cfg, out: Path) -> AirframeEvaluation:
         result = evaluator.evaluate(built.airframe, progress_bar(bar, cfg.ppo.horizon))
     summary = {
         "design": cfg.design.name, "task": cfg.task.name, "evaluation": p.name, "device": device_name(cfg.sim.device),
-        **result.summary(),
+        **result.to_dict(),
         "untrained": {"task_performance": float(untrained.task_performance[0]), "gates_crossed_mean": float(untrained.gates_crossed[0]),
                       "episodes": untrained.episodes},
         "mass_kg": built.airframe.mass,
@@ -70,9 +70,8 @@ def evaluate_airframe(cfg, out: Path) -> AirframeEvaluation:
     files = [write_json(out / "summary.json", summary)]
     if result.policy is not None:
         torch.save(result.policy, out / "policy.pt")
-        kept = next(s["seed"] for s in result.seeds if s["kept"])
         ends = list(itertools.accumulate(p.epochs))
-        plot_training_curves(result.curves, ends, kept, out / "training_curves.png", title)
+        plot_training_curves(result.curves, ends, result.kept_seed, out / "training_curves.png", title)
         curves_frame(result.curves).to_csv(out / "training_curves.csv", index=False)
         files += [out / "policy.pt", out / "training_curves.png", out / "training_curves.csv"]
     return AirframeEvaluation(result, summary, files)

@@ -41,7 +41,7 @@ class AirframeObjective:
         out = self.artifacts_dir / (name or f"eval-{abs(hash(tuple(np.round(xi, 9)))) % 10**10:010d}")
         out.mkdir(parents=True, exist_ok=True)
         env = axis_envelope(af)
-        summary = {**res.summary(), "xi": list(map(float, xi)), "motors": af.layout.to_json(), "mass_kg": af.mass,
+        summary = {**res.to_dict(), "xi": list(map(float, xi)), "motors": af.layout.to_json(), "mass_kg": af.mass,
                    "com_m": af.com.tolist(), "inertia_kgm2": af.inertia.tolist(), "repair": built.repair.to_json(),
                    "accel_envelope_mps2": env}
         (out / "summary.json").write_text(json.dumps(summary, indent=2))
@@ -52,17 +52,10 @@ class AirframeObjective:
         if res.policy is not None:
             torch.save(res.policy, out / "policy.pt")
             artifacts["policy"] = out / "policy.pt"
-        metrics = {"gates_crossed_mean": res.gates_crossed_mean, "gates_missed_mean": res.gates_missed_mean,
-                   "crash_rate": res.crash_rate, "wall_time_s": res.wall_time_s, "mass_kg": af.mass, "env_steps": res.env_steps,
-                   **{f"accel_{'pos' if k[0] == '+' else 'neg'}_{k[1]}": v for k, v in env.items()}}
-        for s in res.seeds:
-            for i, v in enumerate(s["task_performance"]):
-                metrics[f"seed{s['seed']}_stage{i}"] = v
-        kept = next((s["seed"] for s in res.seeds if s.get("kept")), None)
+        metrics = {"mass_kg": af.mass, **{f"accel_{'pos' if k[0] == '+' else 'neg'}_{k[1]}": v for k, v in env.items()}}
         params = {"motors": json.dumps(af.layout.to_json()), "translations_m": json.dumps(built.repair.translations.tolist()),
-                  "mass_kg": af.mass, "inertia_kgm2": json.dumps(af.inertia.tolist()), "hover_feasible": res.hover_feasible,
-                  **({"kept_seed": kept} if kept is not None else {})}
-        return Outcome(res.task_performance, res.hover_feasible, metrics, params, artifacts, curves=res.curves)
+                  "mass_kg": af.mass, "inertia_kgm2": json.dumps(af.inertia.tolist()), "hover_feasible": res.hover_feasible}
+        return Outcome.from_evaluation(res, metrics, params, artifacts)
 
     def evaluate(self, xs: list, names: list[str] | None = None) -> list[Outcome]:
         """names: a folder name per design (the study passes `trial-<number>`); without, a hash of xi."""

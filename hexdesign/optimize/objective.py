@@ -33,6 +33,14 @@ class Outcome:
         return d
 
     @classmethod
+    def from_evaluation(cls, res, metrics: dict | None = None, params: dict | None = None, artifacts: dict | None = None) -> "Outcome":
+        """The study's outcome of an airframe's EvaluationResult: its task performance, feasibility, metrics and
+        curves, with what the objective adds (the airframe's own metrics, parameters and files)."""
+        kept = res.kept_seed
+        return cls(res.task_performance, res.hover_feasible, {**res.metrics(), **(metrics or {})},
+                   {**(params or {}), **({"kept_seed": kept} if kept is not None else {})}, artifacts or {}, curves=res.curves)
+
+    @classmethod
     def from_dict(cls, d: dict) -> "Outcome":
         """Back from `to_dict` (keys it does not know, such as the ledger's trial id, are left aside)."""
         known = {f.name for f in fields(cls)}
