@@ -72,7 +72,9 @@ class MotorConfig:
     reset: str = "n_min"  # speeds at an episode start: n_min, or uniform_thrust (each motor's thrust ~ U[T_min, T_max])
 
     def validate(self, prefix: str = "motor") -> None:
-        one_of(f"{prefix}.kind", self.kind, ("first_order", "second_order"))
+        from hexdesign.sim.motor_model import MOTOR_MODELS
+
+        MOTOR_MODELS.check(f"{prefix}.kind", self.kind)
         one_of(f"{prefix}.discretization", self.discretization, MOTOR_DISCRETIZATIONS)
         one_of(f"{prefix}.reset", self.reset, MOTOR_RESETS)
         for name in ("tau_up_s", "tau_down_s", "wn_rad_s", "zeta", "rate_limit_rps_per_s"):

@@ -1,13 +1,19 @@
 """Rotor-speed models as array code (NumPy or torch): the float64 reference step and the motor
-fit both call this, so the model is written once outside the warp kernel."""
+fit both call this, so the model is written once outside the warp kernel. `MOTOR_MODELS` is what
+`motor.kind` names: each model's array step and the warp step kernel's branch for it."""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Callable
 
 from array_api_compat import array_namespace
 
-from hexdesign.sim.config import MotorConfig
+from hexdesign.registry import Registry
+
+if TYPE_CHECKING:
+    from hexdesign.sim.config import MotorConfig
 
 
 def lag_decay(dt: float, tau, discretization: str, xp=math):
@@ -39,18 +45,34 @@ def motor_step(n, nd, cmd, lo, hi, motor: MotorConfig, dt: float, tau_scale=None
     speeds are clamped to [lo, hi] and the rate is zeroed when a limit is hit.
     """
     xp = array_namespace(n)
-    if motor.kind == "first_order":
-        if tau_scale is None:
-            up, down = lag_decay(dt, motor.tau_up_s, motor.discretization), lag_decay(dt, motor.tau_down_s, motor.discretization)
-        else:
-            up = lag_decay(dt, motor.tau_up_s * tau_scale, motor.discretization, xp)
-            down = lag_decay(dt, motor.tau_down_s * tau_scale, motor.discretization, xp)
-        decay = xp.where(cmd > n, up, down)
-        n = cmd + (n - cmd) * decay
-    else:
-        wn = motor.wn_rad_s if tau_scale is None else motor.wn_rad_s / tau_scale
-        ndd = wn**2 * (cmd - n) - 2.0 * motor.zeta * wn * nd
-        nd = xp.clip(nd + dt * ndd, -motor.rate_limit_rps_per_s, motor.rate_limit_rps_per_s)
-        n = n + dt * nd
-        nd = xp.where((n < lo) | (n > hi), 0.0, nd)
+    n, nd = MOTOR_MODELS.get(motor.kind, "motor.kind").step(n, nd, cmd, lo, hi, motor, dt, tau_scale, xp)
     return xp.minimum(xp.maximum(n, lo), hi), nd
+
+
+def first_order_step(n, nd, cmd, lo, hi, motor: MotorConfig, dt: float, tau_scale, xp):
+    if tau_scale is None:
+        up, down = lag_decay(dt, motor.tau_up_s, motor.discretization), lag_decay(dt, motor.tau_down_s, motor.discretization)
+    else:
+        up = lag_decay(dt, motor.tau_up_s * tau_scale, motor.discretization, xp)
+        down = lag_decay(dt, motor.tau_down_s * tau_scale, motor.discretization, xp)
+    decay = xp.where(cmd > n, up, down)
+    return cmd + (n - cmd) * decay, nd
+
+
+def second_order_step(n, nd, cmd, lo, hi, motor: MotorConfig, dt: float, tau_scale, xp):
+    wn = motor.wn_rad_s if tau_scale is None else motor.wn_rad_s / tau_scale
+    ndd = wn**2 * (cmd - n) - 2.0 * motor.zeta * wn * nd
+    nd = xp.clip(nd + dt * ndd, -motor.rate_limit_rps_per_s, motor.rate_limit_rps_per_s)
+    n = n + dt * nd
+    return n, xp.where((n < lo) | (n > hi), 0.0, nd)
+
+
+@dataclass(frozen=True)
+class MotorModel:
+    step: Callable  # (n, nd, cmd, lo, hi, motor, dt, tau_scale, xp) -> (n, nd) before the clamp to [lo, hi]
+    kernel_branch: str  # the name of its branch constant in hexdesign.sim.kernels, which the warp step kernel switches on
+
+
+MOTOR_MODELS: Registry = Registry("motor model kind")
+MOTOR_MODELS.register("first_order", MotorModel(first_order_step, "MOTOR_FIRST_ORDER"))
+MOTOR_MODELS.register("second_order", MotorModel(second_order_step, "MOTOR_SECOND_ORDER"))

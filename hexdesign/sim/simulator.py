@@ -17,7 +17,7 @@ import warp as wp
 from hexdesign.design.airframe import Airframe
 from hexdesign.sim import kernels
 from hexdesign.sim.config import MotorConfig, RandomizationConfig, SimConfig, TaskConfig
-from hexdesign.sim.motor_model import lag_decay
+from hexdesign.sim.motor_model import MOTOR_MODELS, lag_decay
 
 OBS_DIM = 15
 
@@ -237,7 +237,7 @@ class Simulator:
         return [
             w["design_id"], w["motor_pos"], w["motor_axis"], w["motor_spin"], w["mass"], w["inertia"], w["inertia_inv"],
             w["k_f"], w["c_q"], w["n_min"], w["n_max"],
-            kernels.MOTOR_FIRST_ORDER if mo.kind == "first_order" else kernels.MOTOR_SECOND_ORDER,
+            getattr(kernels, MOTOR_MODELS.get(mo.kind, "motor.kind").kernel_branch),
             lag_decay(self.cfg.dt_s, mo.tau_up_s, mo.discretization), lag_decay(self.cfg.dt_s, mo.tau_down_s, mo.discretization),
             mo.wn_rad_s, mo.zeta, mo.rate_limit_rps_per_s,
             self.cfg.dt_s, self.cfg.max_body_rate_rad_s, self.episode_steps, 0.5 * t.gate_size_m, self._gates, self._init, self._opt,
