@@ -1,4 +1,4 @@
-"""What every Hydra entry point shares: the checked config, error reporting, the run directory, atomic JSON output.
+"""What every Hydra entry point shares: checking the config before the run directory exists, error reporting, the run directory.
 
 Bad input is refused before anything is written. `RefuseBadInput` (a Hydra callback every app's config
 names) runs `load_config` on the composed config before Hydra creates the run directory; a refusal
@@ -17,11 +17,9 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
 import hexdesign.apps.help  # noqa: F401  (the resolver the apps' --help pages use)
-from hexdesign.errors import ConfigError, RunFailedError
-
-from hexdesign.files import write_json  # noqa: F401  (the apps' import of it)
-from hexdesign.options import CONF_DIR  # noqa: F401  (the apps' config_path)
 from hexdesign.checked_config import checked_config as load_config
+from hexdesign.errors import ConfigError, RunFailedError
+from hexdesign.options import CONF_DIR  # noqa: F401  (the apps' config_path)
 
 
 def run_dir() -> Path:
