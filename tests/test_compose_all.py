@@ -13,14 +13,7 @@ from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
 
-import importlib
-import pkgutil
-
-import hexdesign.apps
-import hexdesign.config  # noqa: F401  (registers the schemas)
-
-for _app in pkgutil.iter_modules(hexdesign.apps.__path__):  # some apps register their own schema
-    importlib.import_module(f"hexdesign.apps.{_app.name}")
+import hexdesign.config  # noqa: F401  (registers every schema, the apps' included)
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"

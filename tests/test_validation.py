@@ -13,7 +13,6 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
-import hexdesign.apps.compare  # noqa: F401  (registers compare_schema)
 from hexdesign.checked_config import checked_config as load_config
 from hexdesign.design.build import build_airframe
 from hexdesign.errors import ConfigError, NonFiniteError
