@@ -13,16 +13,9 @@ from hydra import compose
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
 
-import importlib
-import pkgutil
-
-import hexdesign.apps
-import hexdesign.config  # noqa: F401  (registers the schemas)
+import hexdesign.config  # noqa: F401  (registers every schema, the apps' included)
 from tests.conftest import CONF as _CONF
 from tests.conftest import hydra_configs
-
-for _app in pkgutil.iter_modules(hexdesign.apps.__path__):  # some apps register their own schema
-    importlib.import_module(f"hexdesign.apps.{_app.name}")
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = Path(_CONF)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +54,9 @@ def halving_survivors(scores: list[float], keep: int) -> list[int]:
 
 @dataclass
 class EvaluationResult:
+    """What one evaluation of an airframe found: the record behind `hexdesign-evaluate`'s summary.json, a study
+    trial's summary.json and its Outcome (`Outcome.from_evaluation`), and so its MLflow run."""
+
     task_performance: float
     gates_crossed_mean: float = 0.0
     gates_missed_mean: float = 0.0
@@ -68,8 +71,28 @@ class EvaluationResult:
     pruned: bool = False  # stopped at a halving boundary by `stop` (task_performance: its best run's ranking score there)
     run_epochs: int = 0  # epochs summed over the design's runs (GPU-epochs)
 
-    def summary(self) -> dict:
-        return {k: v for k, v in self.__dict__.items() if k not in ("policy", "curves")}
+    def to_dict(self) -> dict:
+        """The record as JSON-ready data (summary.json); the policy and the curves have files of their own."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("policy", "curves")}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "EvaluationResult":
+        known = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in d.items() if k in known})
+
+    def metrics(self) -> dict:
+        """Its scalars by name (the study's Outcome.metrics, MLflow's metrics): gates, crashes, time, env-steps and
+        every seed's task performance at every halving stage (`seed3_stage1`)."""
+        m = {"gates_crossed_mean": self.gates_crossed_mean, "gates_missed_mean": self.gates_missed_mean, "crash_rate": self.crash_rate,
+             "wall_time_s": self.wall_time_s, "env_steps": self.env_steps, "run_epochs": self.run_epochs}
+        for s in self.seeds:
+            for i, v in enumerate(s["task_performance"]):
+                m[f"seed{s['seed']}_stage{i}"] = v
+        return m
+
+    @property
+    def kept_seed(self) -> int | None:
+        return next((s["seed"] for s in self.seeds if s.get("kept")), None)
 
 
 class AirframeEvaluator:

@@ -62,7 +62,7 @@ class AirframeObjective:
         out = self.artifacts_dir / (name or f"eval-{abs(hash(tuple(np.round(xi, 9)))) % 10**10:010d}")
         out.mkdir(parents=True, exist_ok=True)
         env = axis_envelope(af)
-        summary = {**res.summary(), "xi": list(map(float, xi)), "motors": af.layout.to_json(), "mass_kg": af.mass,
+        summary = {**res.to_dict(), "xi": list(map(float, xi)), "motors": af.layout.to_json(), "mass_kg": af.mass,
                    "com_m": af.com.tolist(), "inertia_kgm2": af.inertia.tolist(), "repair": built.repair.to_json(),
                    "accel_envelope_mps2": env}
         (out / "summary.json").write_text(json.dumps(summary, indent=2))

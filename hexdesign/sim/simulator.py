@@ -17,7 +17,7 @@ import warp as wp
 from hexdesign.design.airframe import Airframe
 from hexdesign.sim import kernels
 from hexdesign.sim.config import MotorConfig, RandomizationConfig, SimConfig, TaskConfig
-from hexdesign.sim.motor_model import lag_decay
+from hexdesign.sim.motor_model import MOTOR_MODELS, lag_decay
 from hexdesign.sim.state import INPUT_FIELDS, OBS_DIM, OUTPUT_FIELDS, STATE_FIELDS, allocate, fill_struct
 
 __all__ = ["OBS_DIM", "AirframeBatch", "Simulator", "init_warp"]
@@ -140,7 +140,7 @@ class Simulator:
         for name, v in self.params.items():
             setattr(af, name, wp.from_torch(v, dtype=vec.get(name)))
         mp = self._motor = kernels.MotorParams()
-        mp.kind = kernels.MOTOR_FIRST_ORDER if mo.kind == "first_order" else kernels.MOTOR_SECOND_ORDER
+        mp.kind = getattr(kernels, MOTOR_MODELS.get(mo.kind, "motor.kind").kernel_branch)
         mp.decay_up, mp.decay_down = lag_decay(c.dt_s, mo.tau_up_s, mo.discretization), lag_decay(c.dt_s, mo.tau_down_s, mo.discretization)
         mp.wn, mp.zeta, mp.rate_limit = mo.wn_rad_s, mo.zeta, mo.rate_limit_rps_per_s
         init = kernels.InitRanges()
