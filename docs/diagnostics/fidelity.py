@@ -54,13 +54,13 @@ def merged(*lists: list[str]) -> list[str]:
 
 
 def compose_cfg(overrides: list[str]):
-    from hydra import compose, initialize_config_dir
+    from hydra import compose, initialize_config_module
     from omegaconf import OmegaConf
 
     from hexdesign.config import register_schemas
 
     register_schemas()
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+    with initialize_config_module(config_module="hexdesign.conf", version_base="1.3"):
         return OmegaConf.to_object(compose("evaluate", overrides=overrides))
 
 

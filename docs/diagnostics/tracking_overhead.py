@@ -30,12 +30,12 @@ PROTOCOL = ["evaluation=smoke", "evaluation.epochs=[100,100]"]  # about a minute
 
 def compose(overrides):
     from hydra import compose as hcompose
-    from hydra import initialize_config_dir
+    from hydra import initialize_config_module
     from omegaconf import OmegaConf
 
     import hexdesign.config  # noqa: F401
 
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+    with initialize_config_module(config_module="hexdesign.conf", version_base="1.3"):
         dcfg = hcompose("evaluate", overrides=list(overrides))
     return OmegaConf.to_object(dcfg), OmegaConf.to_yaml(dcfg, resolve=True)
 
@@ -46,7 +46,7 @@ def app_files(result, cfg, folder: Path) -> dict:
 
     import torch
 
-    from hexdesign.apps.common import write_json
+    from hexdesign.files import write_json
     from hexdesign.viz.training import curves_frame, plot_training_curves
 
     write_json(folder / "summary.json", result.summary())
