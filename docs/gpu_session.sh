@@ -3,12 +3,18 @@
 # On the device machine, after ../shared/device/README.md's three boot calls:
 #   . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh <stage>      (results under $OUT)
 # Stages: tests | mlflow | calibrate | sim | train | tf32 | profile | paper | quick | batch | headline | study | compare | learn | best | diag | fidelity
-# Next visit, in this order (each line one device call, well under 10 minutes):
-#   1. (boot call 3) bash docs/gpu_session.sh tests        (GPU tests: every simulator option on CUDA against the CPU)
-#   2. carry [".device/mlflow"]: bash docs/gpu_session.sh mlflow    (issue 19: MLflow's client there; then tracking=mlflow works)
-#   3. bash docs/gpu_session.sh calibrate     (issue 20: planar and franchi at quick under each Aerial Gym option; resumable, rerun if cut)
-#   4.. bash docs/gpu_session.sh headline    (issue 21: the task B study; resumes from the committed docs/results/study/paper_task_b.db,
-#       or a newer .study/paper_task_b.db carried with [".study"]; after the visit copy $OUT/paper_task_b.db to both)
+# Next visit, in this order (each line one device call, well under 10 minutes; the machine goes back 30 s
+# after a call, so have every command ready):
+#   0. bash docs/device_mlflow.sh here first (fills .device/mlflow; it rehearses the import with what the image lacks)
+#   1. (boot call 3) bash docs/gpu_session.sh tests   (GPU tests after the kernel's structs and the one CUDA-graph
+#      wrapper landed, issue 16: CUDA vs CPU for every option, bitwise H100 = H200 scores; nothing else is trusted before)
+#   2. carry [".device/mlflow"]: bash docs/gpu_session.sh mlflow    (issue 19 item 4: MLflow's client there)
+#   3. bash docs/gpu_session.sh sim       (issue 18: the step after the options landed: 3.02e9 on an H200, 5.09e9 before on an H100)
+#   4. CALIB_TIMEOUT=540 bash docs/gpu_session.sh calibrate --only ours,aerial_gym,discrete_rk4 evaluation=paper
+#      (issue 20: the paper protocol for the final candidates; resumes when rerun)
+#   5.. bash docs/gpu_session.sh headline optimizer.feasible_only=true   (issue 21; resumes from the committed
+#      docs/results/study/paper_task_b.db, or a newer .study/paper_task_b.db carried with [".study"]; after the visit copy
+#      $OUT/paper_task_b.db to both). Then: fidelity (issue 17 item 3), compare=randomization (issue 20 item 3).
 # The headline study's storage travels: a visit's $OUT/paper_task_b.db goes to .study/ here (git-ignored,
 # copied to docs/results/study/ when committed) and comes back as the next call's carry [".study"].
 set -o pipefail
