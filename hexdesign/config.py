@@ -16,16 +16,16 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
 
 from hexdesign.design.airframe import AirframeConstants
-from hexdesign.design.build import check_design
-from hexdesign.errors import ConfigError
-from hexdesign.sim.devices import check_device
 from hexdesign.design.baselines import BaselineDesign
+from hexdesign.design.build import check_design
 from hexdesign.design.encoding import MirroredEncoding
+from hexdesign.errors import ConfigError
 from hexdesign.evaluation.config import EvaluationConfig
 from hexdesign.optimize.config import OptimizerConfig, StageConfig
-from hexdesign.tracking.config import TrackingConfig
 from hexdesign.rl.config import PPOConfig
 from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
+from hexdesign.sim.devices import check_device
+from hexdesign.tracking.config import TrackingConfig
 from hexdesign.validation import at_least, join, non_negative, one_of
 
 

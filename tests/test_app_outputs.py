@@ -12,8 +12,8 @@ import pytest
 
 from hexdesign.apps.common import write_json
 from hexdesign.apps.optimize import history_frame, result_line
-from hexdesign.optimize.study import StudyRunner
 from hexdesign.apps.written import written_files
+from hexdesign.optimize.study import StudyRunner
 from tests.conftest import compose_obj
 
 README_HEX15 = "design.xi=[0.5,0.5,0.5,0.5,0.5,0.2,0.5,0.5,0.6,0.1,0.7,0.3,0.5,0.4,0.9]"

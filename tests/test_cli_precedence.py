@@ -2,9 +2,8 @@
 
 from pathlib import Path
 
-from omegaconf import OmegaConf
-
 from hydra import compose
+from omegaconf import OmegaConf
 
 from tests.conftest import CONF, compose_cfg, hydra_configs
 

@@ -1,8 +1,11 @@
-"""Every YAML file of every config group composes into the typed schema of an app that uses its group; and every command the README shows composes as written (lightning-hydra-template's
-habit: a config that no test composes is a config that breaks silently)."""
+"""Every YAML file of every config group composes into the typed schema of an app that uses its group; and
+every command the README shows composes as written (lightning-hydra-template's habit: a config that no
+test composes is a config that breaks silently)."""
 
 from __future__ import annotations
 
+import importlib
+import pkgutil
 import re
 import shlex
 from pathlib import Path
@@ -12,9 +15,6 @@ import yaml
 from hydra import compose
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
-
-import importlib
-import pkgutil
 
 import hexdesign.apps
 import hexdesign.config  # noqa: F401  (registers the schemas)

@@ -13,7 +13,6 @@ from hexdesign.rl.ppo import BatchedPPO
 from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
 from hexdesign.sim.simulator import Simulator
 from tests.rlutil import tiny_cfg
-from tests.test_sim_physics import still
 
 
 @pytest.fixture

@@ -12,11 +12,11 @@ import sys
 from hexdesign.logs import ConsoleFormatter
 
 
-
 def _optimize(tmp_path, run: str, budget: int) -> subprocess.CompletedProcess:
     # designs with xi[0] above 0.5 give NaN: a failed evaluation with its reason
     cmd = [sys.executable, "-m", "hexdesign.apps.optimize", "experiment=analytic", f"optimizer.storage=sqlite:///{tmp_path}/s.db",
-           f"hydra.run.dir={tmp_path}/{run}", "objective.nan_above=0.5", f"optimizer.stages=[{{name: sobol, kind: sobol, budget: {budget}, seed: 0}}]"]
+           f"hydra.run.dir={tmp_path}/{run}", "objective.nan_above=0.5",
+           f"optimizer.stages=[{{name: sobol, kind: sobol, budget: {budget}, seed: 0}}]"]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=300)
 
 

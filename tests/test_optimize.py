@@ -172,7 +172,8 @@ def test_airframe_objective_trains_a_batch_in_one_simulation(tmp_path, design_of
 @pytest.mark.timeout(960)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
 def test_resuming_a_study_under_other_objective_settings_is_refused_and_changes_nothing(tmp_path):
     small = "optimizer.stages=[{name: sobol, kind: sobol, budget: 3}]"
-    first = subprocess.run(_optimize_cmd(tmp_path, small, "tracking=none", f"hydra.run.dir={tmp_path}/run1"), capture_output=True, text=True, timeout=300)
+    first = subprocess.run(_optimize_cmd(tmp_path, small, "tracking=none", f"hydra.run.dir={tmp_path}/run1"),
+                           capture_output=True, text=True, timeout=300)
     assert first.returncode == 0, first.stderr[-3000:]
     study = lambda: optuna.load_study(study_name="analytic", storage=f"sqlite:///{tmp_path}/study.db")
     before = [(t.number, t.params, t.value) for t in study().get_trials()]
@@ -190,9 +191,8 @@ def test_resuming_a_study_under_other_objective_settings_is_refused_and_changes_
 
 
 def test_objective_settings_cover_what_is_measured_and_skip_how_it_runs():
-    from tests.conftest import compose_cfg
-
     from hexdesign.optimize.fingerprint import objective_settings
+    from tests.conftest import compose_cfg
 
     base = objective_settings(compose_cfg("optimize", ["experiment=smoke"]))
     assert {"evaluation.epochs", "ppo.curriculum_start", "task.gate_size_m", "airframe.k_f", "sim.dt_s"} <= set(base)

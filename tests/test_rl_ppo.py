@@ -287,9 +287,8 @@ def test_every_ppo_preset_composes_and_validates(preset):
 
 def test_the_ppo_dataclass_defaults_are_the_default_preset():
     """Configs mirror the code: PPOConfig() and hexdesign/conf/ppo/default.yaml are the same settings."""
-    from tests.conftest import compose_obj
-
     from hexdesign.rl.config import PPOConfig
+    from tests.conftest import compose_obj
 
     assert compose_obj("evaluate", ["design=planar", "ppo=default"]).ppo == PPOConfig()
 

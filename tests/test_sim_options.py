@@ -13,8 +13,7 @@ from scipy.spatial.transform import Rotation
 from hexdesign.design.build import build_airframe
 from hexdesign.errors import ConfigError
 from hexdesign.sim import reference
-from hexdesign.sim.config import (DampingConfig, DisturbanceConfig, DragConfig, MotorConfig, ObsNoiseConfig,
-                                  RandomizationConfig, SimConfig, TaskConfig)
+from hexdesign.sim.config import DampingConfig, DisturbanceConfig, DragConfig, MotorConfig, ObsNoiseConfig, RandomizationConfig, SimConfig, TaskConfig
 from hexdesign.sim.motor_model import lag_decay
 from tests.simutil import make_sim, params64, random_airframe, snapshot
 from tests.test_sim_physics import hover, still
@@ -92,8 +91,9 @@ def test_kernel_and_reference_keep_the_same_pushes_within_their_ranges():
     for _ in range(20):
         sim.step(torch.zeros(sim.num_envs, 6))
         pushes.append(sim.disturbance.numpy().copy())
+    g = np.random.default_rng(1)
     ref = reference.step(snapshot(sim), params64(sim), np.zeros((4096, 6)), sim.task, sim.motor, cfg, 0.0,
-                         rand=lambda *s, g=np.random.default_rng(1): g.random(s))[1]["disturbance"]
+                         rand=lambda *s: g.random(s))[1]["disturbance"]
     limit = np.array([0.75, 0.5, 0.25, 0.004, 0.002, 0.001])
     for d in (np.concatenate(pushes), ref):
         on = np.any(d != 0, axis=1)
@@ -163,7 +163,7 @@ def test_linear_and_angular_damping_decay_velocity_exponentially(planar):
         np.testing.assert_allclose(sim.vel[0, 0].item(), 1.5 * math.exp(-c_v * t), rtol=c_v**2 * DT * t)
     # vertical: free fall with damping tends to the terminal speed g (1 - dt c) / (dt c) ~ g / c
     v_z = 0.0
-    for k in range(50):
+    for _ in range(50):
         v_z = (v_z - 9.81 * DT) * (1 - DT * c_v)
     assert v_z < -9.81 * DT * 50 * 0.5  # still falling...
     np.testing.assert_allclose(sim.vel[0, 2].item(), v_z, rtol=1e-5)  # ...exactly as the recursion says
@@ -236,7 +236,8 @@ def test_observation_noise_is_zero_mean_with_its_sigma_and_leaves_the_state_exac
     np.testing.assert_allclose(rv.std(0), 0.02, rtol=0.03)
     # the reference's own noise has the same statistics
     st = snapshot(noisy)
-    ref = reference.noisy_observe(np, lambda *s, g=np.random.default_rng(0): g.random(s), st["gate"], st["pos"], st["quat"], st["vel"], st["omega"], sigma)
+    g = np.random.default_rng(0)
+    ref = reference.noisy_observe(np, lambda *s: g.random(s), st["gate"], st["pos"], st["quat"], st["vel"], st["omega"], sigma)
     d = ref - reference.observe(np, st["gate"], st["pos"], st["quat"], st["vel"], st["omega"])
     np.testing.assert_allclose(d[:, 9:12].std(0), 0.03, rtol=0.05)
     np.testing.assert_allclose(d[:, 3:9].std(0).mean(), e[:, 3:9].std(0).mean(), rtol=0.1)
@@ -326,7 +327,8 @@ def test_calibration_table_sets_each_setting_beside_the_paper(tmp_path):
     spec = importlib.util.spec_from_file_location("calibrate", Path(__file__).parents[1] / "docs" / "diagnostics" / "calibrate.py")
     cal = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(cal)
-    assert cal.merged(cal.BASE, ["evaluation=paper", "motor=aerial_gym"]) == ["task=task_b", "evaluation=paper", "sim.device=cuda", "motor=aerial_gym"]
+    merged = cal.merged(cal.BASE, ["evaluation=paper", "motor=aerial_gym"])
+    assert merged == ["task=task_b", "evaluation=paper", "sim.device=cuda", "motor=aerial_gym"]
     g = cal.groups(list(cal.SETTINGS))  # settings differing only in airframe constants share one simulation
     assert ["ours", "k_f_1.286e-5"] in g and ["aerial_gym", "aerial_gym_k_f"] in g and len(g) == len(cal.SETTINGS) - 2
     (tmp_path / "calibration").mkdir()

@@ -125,7 +125,7 @@ def test_each_crash_rule_fires_and_a_nan_ends_only_its_own_environment(planar):
         sim.step(act)
         term |= sim.terminated.bool().numpy()
     assert term[0] and term[1] and term[2] and not term[3]
-    assert int(sim.steps[0]) < 12 and int(sim.steps[3]) == 12  # env 0 crashed and restarted, env 3 flies on  # env 0 crashed and restarted, env 3 flies on
+    assert int(sim.steps[0]) < 12 and int(sim.steps[3]) == 12  # env 0 crashed and restarted, env 3 flies on
     assert torch.isfinite(sim.obs).all() and torch.isfinite(sim.pos).all()
 
 

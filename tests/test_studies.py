@@ -11,9 +11,17 @@ import pytest
 
 from hexdesign.design.build import design_layout
 from hexdesign.design.mass import arm_lengths
-from hexdesign.studies.compare import (SensitivityConfig, Trained, compare_table, for_display, scaled_airframe, scaled_task,
-                                       smoothing_table, summary_table, train_all)
 from hexdesign.sim.config import TaskConfig
+from hexdesign.studies.compare import (
+    SensitivityConfig,
+    compare_table,
+    for_display,
+    scaled_airframe,
+    scaled_task,
+    smoothing_table,
+    summary_table,
+    train_all,
+)
 
 
 @pytest.mark.parametrize("name", ["planar", "franchi", "shen", "rajappa", "planar_quad"])
@@ -66,7 +74,8 @@ def test_smoothing_drop_of_a_zero_score_is_a_difference_and_n_a():
 
 def test_scaled_tasks_scale_scalars_and_both_ends_of_ranges():
     t = scaled_task(TaskConfig(), "jump_lateral_m", 1.25)
-    assert t.jump_lateral_m == pytest.approx([0.625, 0.875]) and scaled_task(TaskConfig(), "jump_probability", 1.25).jump_probability == pytest.approx(0.0625)
+    assert t.jump_lateral_m == pytest.approx([0.625, 0.875])
+    assert scaled_task(TaskConfig(), "jump_probability", 1.25).jump_probability == pytest.approx(0.0625)
 
 
 def test_airframe_sensitivity_measures_every_variant_on_the_same_scaled_airframes(design_of, constants):
@@ -143,7 +152,8 @@ def test_each_figure_draws_from_a_tiny_fixture(tmp_path, design_of, constants):
 
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-CHECK = "<script>window.addEventListener('load',()=>{const ok=[...document.images].length>0&&[...document.images].every(i=>i.complete&&i.naturalWidth>0);document.title=ok?'ALL_IMAGES_LOADED':'BROKEN_IMAGE';});</script>"
+CHECK = ("<script>window.addEventListener('load',()=>{const ok=[...document.images].length>0"
+         "&&[...document.images].every(i=>i.complete&&i.naturalWidth>0);document.title=ok?'ALL_IMAGES_LOADED':'BROKEN_IMAGE';});</script>")
 
 
 @pytest.mark.timeout(1500)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)

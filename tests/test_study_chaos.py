@@ -21,5 +21,5 @@ def test_chaos_on_sqlite(tmp_path):
     _chaos(f"sqlite:///{tmp_path}/study.db", tmp_path)
 
 
-def test_chaos_on_postgresql(tmp_path, fresh_database):
+def test_chaos_on_postgresql(tmp_path, fresh_database):  # noqa: F811  (the fixture, imported)
     _chaos(fresh_database, tmp_path)

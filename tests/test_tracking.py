@@ -8,6 +8,7 @@ import math
 import mlflow
 import numpy as np
 import pytest
+from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 
 from hexdesign.design.poses import MotorAngles, MotorLayout
@@ -103,5 +104,5 @@ def test_workers_logging_the_study_parameters_at_once_all_succeed(tracking):
         list(pool.map(lambda t: t.log_params({"stages": "- sobol\n- gp\n", "n": 3}), workers))
     first.log_params({"stages": "- sobol\n- gp\n"})  # again: nothing to do
     assert MlflowClient(tracking.tracking_uri).get_run(first.parent).data.params == {"stages": "- sobol\n- gp\n", "n": "3", "study": "s3"}
-    with pytest.raises(Exception):
+    with pytest.raises(MlflowException):
         first.log_params({"n": 4})  # another value for a kept parameter is still an error

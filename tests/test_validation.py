@@ -82,7 +82,8 @@ def test_every_bad_setting_is_one_error_naming_the_field_and_value(app, override
 
 def test_the_shipped_configs_pass_validation():
     for app, ov in [("inspect", []), ("evaluate", []), ("optimize", []), ("optimize", ANALYTIC), ("bench", []), ("compare", ["compare=smoke"]),
-                    ("inspect", ["design=hex15", f"design.xi=[{','.join(['0.5'] * 15)}]"]), ("inspect", ["design=franchi", "design.arm_length_m=0.01"])]:
+                    ("inspect", ["design=hex15", f"design.xi=[{','.join(['0.5'] * 15)}]"]),
+                    ("inspect", ["design=franchi", "design.arm_length_m=0.01"])]:
         with hydra_configs():
             cfg = compose(app, overrides=ov, return_hydra_config=True)
         load_config(cfg)
@@ -224,9 +225,9 @@ def test_motor_logs_are_local_files_only_and_pandas_never_resolves_a_name(tmp_pa
 @pytest.mark.parametrize("app", ["inspect", "evaluate", "optimize"])
 def test_a_design_that_is_not_there_is_refused_with_the_real_designs_only(app):
     """The schemas live in the group schema/: never offered as a design, never selectable as one."""
-    from hydra.errors import MissingConfigException
-
     from pathlib import Path
+
+    from hydra.errors import MissingConfigException
 
     designs = sorted(p.stem for p in (Path(CONF) / "design").glob("*.yaml"))
     for bad in ("nosuch", "baseline_schema", "baseline"):

@@ -42,7 +42,8 @@ SETTINGS = {
     "rate_100": ["sim.max_body_rate_rad_s=100"],
     "damping_0.01": ["sim.damping.linear_per_s=0.01", "sim.damping.angular_per_s=0.01"],
     "disturbance": ["sim.disturbance.probability=0.02", "sim.disturbance.force_n=[0.75,0.75,0.75]", "sim.disturbance.torque_nm=[0.004,0.004,0.004]"],
-    "obs_noise": ["sim.obs_noise.gate_m=0.001", "sim.obs_noise.attitude_rad=0.003044", "sim.obs_noise.vel_mps=0.002", "sim.obs_noise.rate_rad_s=0.001"],
+    "obs_noise": ["sim.obs_noise.gate_m=0.001", "sim.obs_noise.attitude_rad=0.003044", "sim.obs_noise.vel_mps=0.002",
+                  "sim.obs_noise.rate_rad_s=0.001"],
     "k_f_1.286e-5": ["airframe.k_f=1.286e-5"],
     "aerial_gym": AERIAL_GYM,
     "aerial_gym_k_f": AERIAL_GYM + ["airframe.k_f=1.286e-5"],
@@ -148,11 +149,13 @@ def write_table(out: Path) -> Path:
              "| setting | planar | franchi | franchi/planar | crossed p / f | missed p / f | mean speed p / f (m/s) | overrides |",
              "|---|---:|---:|---:|---|---|---|---|"]
     for s in p.index:
-        g = lambda k, d: p.loc[s, (k, d)] if (k, d) in p.columns else float("nan")
+        g = lambda k, d: p.loc[s, (k, d)] if (k, d) in p.columns else float("nan")  # noqa: B023  (used in this iteration)
         tp, tf = g("task_performance", "planar"), g("task_performance", "franchi")
         ov = df[df.setting == s]["overrides"].iloc[0] or "(defaults)"
-        lines.append(f"| {s} | {tp:.1f} | {tf:.1f} | {tf / tp if tp else float('nan'):.2f} | {g('gates_crossed', 'planar'):.1f} / {g('gates_crossed', 'franchi'):.1f} "
-                     f"| {g('gates_missed', 'planar'):.2f} / {g('gates_missed', 'franchi'):.2f} | {g('mean_speed_mps', 'planar'):.2f} / {g('mean_speed_mps', 'franchi'):.2f} | `{ov}` |")
+        lines.append(f"| {s} | {tp:.1f} | {tf:.1f} | {tf / tp if tp else float('nan'):.2f} "
+                     f"| {g('gates_crossed', 'planar'):.1f} / {g('gates_crossed', 'franchi'):.1f} "
+                     f"| {g('gates_missed', 'planar'):.2f} / {g('gates_missed', 'franchi'):.2f} "
+                     f"| {g('mean_speed_mps', 'planar'):.2f} / {g('mean_speed_mps', 'franchi'):.2f} | `{ov}` |")
     (out / "calibration.md").write_text("\n".join(lines) + "\n")
     return out / "calibration.md"
 

@@ -2,11 +2,16 @@
 
 Usage (repo root): PYTHONPATH=. python docs/diagnostics/scripted_flight.py <design> <speed m/s, 0 = hover> <curriculum c> <aim offset past the gate, m>
 Prints the mean reward per step and crossed/missed/crash per episode over 1,024 episodes (warp, CPU)."""
-import sys, numpy as np, torch
-from tests.conftest import compose_obj
+import sys
+
+import numpy as np
+import torch
+
 from hexdesign.design.build import build_airframe
-from hexdesign.sim.simulator import Simulator
 from hexdesign.sim.config import *
+from hexdesign.sim.simulator import Simulator
+from tests.conftest import compose_obj
+
 torch.set_num_threads(2)
 design = sys.argv[1] if len(sys.argv) > 1 else "planar"
 speed = float(sys.argv[2]) if len(sys.argv) > 2 else 1.0

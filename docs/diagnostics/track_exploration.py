@@ -3,13 +3,19 @@
 Usage (repo root): PYTHONPATH=. python docs/diagnostics/track_exploration.py <epochs> "<PPOConfig overrides as a dict>" <threads> [seed]
 e.g.  ... 1000 "{'value_norm_ema': 0.05, 'curriculum_start': 300, 'curriculum_length': 1200}" 1
 `hexdesign-evaluate` records the same statistics in training_curves.csv."""
-import sys, time, numpy as np, torch
-from tests.conftest import compose_obj
+import sys
+import time
+
+import numpy as np
+import torch
+
 from hexdesign.design.build import build_airframe
-from hexdesign.sim.simulator import Simulator
-from hexdesign.sim.config import *
 from hexdesign.rl.config import PPOConfig
 from hexdesign.rl.ppo import BatchedPPO
+from hexdesign.sim.config import *
+from hexdesign.sim.simulator import Simulator
+from tests.conftest import compose_obj
+
 torch.set_num_threads(int(sys.argv[3]) if len(sys.argv) > 3 else 1)
 seed = int(sys.argv[4]) if len(sys.argv) > 4 else 0
 epochs = int(sys.argv[1]); kw = eval(sys.argv[2]) if len(sys.argv) > 2 else {}

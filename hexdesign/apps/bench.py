@@ -13,10 +13,10 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 import hexdesign.config  # noqa: F401
-from hexdesign.threads import apply_cpu_threads
 from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit, write_json
 from hexdesign.design.build import build_airframe
 from hexdesign.errors import ConfigError
+from hexdesign.threads import apply_cpu_threads
 
 log = logging.getLogger(__name__)
 
@@ -130,7 +130,8 @@ def run_chaos(cfg) -> dict:
         chaos = Chaos(storage, out, cfg.chaos_workers, cfg.chaos_evaluations, cfg.chaos_kills, cfg.seed, cfg.chaos_delay_s,
                       cfg.chaos_heartbeat_s, log=log.info)
         res = chaos.run()
-    log.info(f"{'storage':>12} {'workers':>8} {'evaluations':>12} {'kills':>6} {'lost':>5} {'repeated':>9} {'orphaned':>9} {'overshoot':>10} {'wall s':>7}")
+    log.info(f"{'storage':>12} {'workers':>8} {'evaluations':>12} {'kills':>6} {'lost':>5} {'repeated':>9} {'orphaned':>9} "
+             f"{'overshoot':>10} {'wall s':>7}")
     log.info(f"{backend.split(' (')[0][:12]:>12} {res['workers']:>8} {res['evaluations']:>12} {res['kills']:>6} {res['lost']:>5} "
           f"{res['repeated']:>9} {res['orphaned']:>9} {res['overshoot']:>10} {res['wall_s']:>7.0f}")
     res = {"target": "chaos", "device_name": _device_name("cpu"), "storage": backend, **res}

@@ -16,25 +16,34 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 from tqdm.contrib.logging import logging_redirect_tqdm
 
-from hexdesign.config import PhysicsSetup
-from hexdesign.threads import apply_cpu_threads
-from hexdesign.apps.written import print_written
 from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit, write_json
+from hexdesign.apps.written import print_written
+from hexdesign.config import PhysicsSetup
 from hexdesign.design.build import build_airframe
 from hexdesign.design.encoding import MirroredEncoding
 from hexdesign.errors import ConfigError
-from hexdesign.optimize.storage import check_storage_url
-from hexdesign.validation import at_least
 from hexdesign.evaluation.config import EvaluationConfig
 from hexdesign.evaluation.halving import AirframeEvaluator
 from hexdesign.evaluation.performance import deterministic_policy, record_trajectory
+from hexdesign.optimize.storage import check_storage_url
 from hexdesign.rl.config import PPOConfig
 from hexdesign.rl.networks import ActorCritic
 from hexdesign.sim.config import RandomizationConfig
-from hexdesign.studies.compare import (AIRFRAME_FIELDS, PCT_NOTE, RANDOMIZED_SUFFIX, SensitivityConfig, compare_table, for_display,
-                                       smoothing_table, summary_table, train_all)
+from hexdesign.studies.compare import (
+    AIRFRAME_FIELDS,
+    PCT_NOTE,
+    RANDOMIZED_SUFFIX,
+    SensitivityConfig,
+    compare_table,
+    for_display,
+    smoothing_table,
+    summary_table,
+    train_all,
+)
 from hexdesign.studies.poses import pose_table
+from hexdesign.threads import apply_cpu_threads
 from hexdesign.tracking.config import TrackingConfig
+from hexdesign.validation import at_least
 from hexdesign.viz.airframe import plot_envelopes, render_airframe
 from hexdesign.viz.compare import plot_bars, plot_sensitivity, plot_trajectories
 
@@ -138,7 +147,8 @@ def main(dcfg: DictConfig) -> None:
     tasks = {n: load("task", n) for n in cfg.tasks}
     variants = {n: load("ppo", n.removesuffix(RANDOMIZED_SUFFIX), cfg.ppo_overrides) for n in cfg.variants}
     if any(n.endswith(RANDOMIZED_SUFFIX) for n in cfg.variants) and not cfg.sim.randomization.enabled:
-        raise ConfigError("compare.variants", f"{cfg.variants} asks for training with domain randomization ({RANDOMIZED_SUFFIX}) but sim.randomization is off")
+        raise ConfigError("compare.variants", f"{cfg.variants} asks for training with domain randomization ({RANDOMIZED_SUFFIX}) "
+                                              "but sim.randomization is off")
     bad = [f for f in cfg.sensitivity.airframe_fields if f not in AIRFRAME_FIELDS]
     if bad:
         raise ConfigError("compare.sensitivity.airframe_fields", f"{bad} are not among {list(AIRFRAME_FIELDS)}")
@@ -198,7 +208,8 @@ def log_to_mlflow(cfg: CompareConfig, out: Path, trained) -> str:
     Path(cfg.tracking.artifact_root).mkdir(parents=True, exist_ok=True)
     c = MlflowClient(cfg.tracking.tracking_uri)
     exp = c.get_experiment_by_name(cfg.tracking.experiment)
-    eid = exp.experiment_id if exp else c.create_experiment(cfg.tracking.experiment, artifact_location=Path(cfg.tracking.artifact_root).resolve().as_uri())
+    eid = exp.experiment_id if exp else c.create_experiment(cfg.tracking.experiment,
+                                                            artifact_location=Path(cfg.tracking.artifact_root).resolve().as_uri())
     parent = c.create_run(eid, run_name=f"compare-{cfg.name}", tags={"hexdesign.kind": "compare"}).info.run_id
     for t in trained:
         child = c.create_run(eid, run_name=f"{t.design}-{t.train_task}-{t.variant}-r{t.repeat}",

@@ -8,16 +8,16 @@ import time
 
 import hydra
 import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from tqdm import tqdm
 from tqdm.contrib.logging import logging_redirect_tqdm
 
 import hexdesign.config  # noqa: F401
-from hexdesign.threads import apply_cpu_threads
-from hexdesign.apps.written import print_written
 from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit, write_json
+from hexdesign.apps.written import print_written
 from hexdesign.design.build import build_airframe
 from hexdesign.evaluation.halving import AirframeEvaluator
+from hexdesign.threads import apply_cpu_threads
 from hexdesign.viz.training import curves_frame, plot_training_curves
 
 log = logging.getLogger(__name__)

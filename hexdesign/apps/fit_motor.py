@@ -9,7 +9,7 @@ import hydra
 import matplotlib.pyplot as plt
 import numpy as np
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING, DictConfig, OmegaConf
+from omegaconf import MISSING, DictConfig
 
 import hexdesign.config  # noqa: F401
 import hexdesign.viz  # noqa: F401
@@ -72,7 +72,7 @@ def main(dcfg: DictConfig) -> None:
         f"# Retrain with: hexdesign-evaluate 'hydra.searchpath=[file://{out / 'conf'}]' motor=fitted ...\n"
         "defaults:\n  - /schema/motor/motor@_here_\n  - _self_\n\nkind: second_order\n"
         f"wn_rad_s: {res.wn_rad_s:.6g}\nzeta: {res.zeta:.6g}\nrate_limit_rps_per_s: {res.rate_limit_rps_per_s:.6g}\n")
-    summary = {**res.__dict__, "series": [list(map(str, l)) for l in flight_log.labels], "samples": int(flight_log.mask.sum()),
+    summary = {**res.__dict__, "series": [list(map(str, labels)) for labels in flight_log.labels], "samples": int(flight_log.mask.sum()),
                "motor_config": str(motor_dir / "fitted.yaml")}
     write_json(out / "summary.json", summary)
     log.info(f"wn {res.wn_rad_s:.2f} rad/s, zeta {res.zeta:.3f}, rate limit {res.rate_limit_rps_per_s:.0f} rev/s^2: "

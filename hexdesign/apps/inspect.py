@@ -5,14 +5,14 @@ from __future__ import annotations
 import logging
 
 import hydra
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 import hexdesign.config  # noqa: F401  (registers the schemas)
-from hexdesign.apps.written import print_written
 from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit, write_json
+from hexdesign.apps.written import print_written
 from hexdesign.design.build import build_airframe
-from hexdesign.design.hover_diagnosis import hover_reasons
 from hexdesign.design.feasibility import allocation_rank, axis_envelope, is_hover_feasible, thrust_to_weight
+from hexdesign.design.hover_diagnosis import hover_reasons
 from hexdesign.viz.airframe import plot_envelopes, render_airframe
 
 log = logging.getLogger(__name__)

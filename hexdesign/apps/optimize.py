@@ -14,15 +14,15 @@ from tqdm import tqdm
 from tqdm.contrib.logging import logging_redirect_tqdm
 
 import hexdesign.config  # noqa: F401
-from hexdesign.threads import apply_cpu_threads
-from hexdesign.apps.written import print_written
 from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit, write_json
+from hexdesign.apps.written import print_written
 from hexdesign.errors import ConfigError
-from hexdesign.validation import validate_tree
 from hexdesign.optimize.fingerprint import check_same_objective, objective_settings
 from hexdesign.optimize.objective import AnalyticObjective
 from hexdesign.optimize.storage import check_storage
 from hexdesign.optimize.study import StudyRunner
+from hexdesign.threads import apply_cpu_threads
+from hexdesign.validation import validate_tree
 from hexdesign.viz.study import plot_best_so_far
 
 log = logging.getLogger(__name__)

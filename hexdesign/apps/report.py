@@ -9,10 +9,10 @@ from typing import Optional
 
 import hydra
 from hydra.core.config_store import ConfigStore
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from hexdesign.apps.written import print_written
 from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit
+from hexdesign.apps.written import print_written
 from hexdesign.errors import ConfigError
 from hexdesign.studies.report import build_report
 

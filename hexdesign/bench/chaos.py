@@ -191,9 +191,8 @@ class Chaos:
         import optuna
 
         from hexdesign.optimize.config import OptimizerConfig
-        from hexdesign.optimize.study import open_study
-
         from hexdesign.optimize.ledger import META
+        from hexdesign.optimize.study import open_study
 
         study = open_study(OptimizerConfig(storage=self.storage, study_name=STUDY))
         META.create_all(self._ledger())

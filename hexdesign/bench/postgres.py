@@ -51,7 +51,7 @@ class ThrowawayPostgres:
     def version(self) -> str:
         return subprocess.run([str(self.bin / "postgres"), "--version"], capture_output=True, text=True).stdout.strip()
 
-    def __enter__(self) -> "ThrowawayPostgres":
+    def __enter__(self) -> ThrowawayPostgres:
         if os.geteuid() == 0:
             shutil.chown(self.dir, "postgres", "postgres")
         data = self.dir / "data"

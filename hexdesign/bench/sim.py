@@ -10,6 +10,7 @@ import torch
 from hexdesign.sim import reference
 from hexdesign.sim.simulator import Simulator
 
+
 # Bytes one env-step must move on the common path (no gate event, no reset), M motors:
 # reads design_id 4, actions 4M, state pos/quat/vel/omega 52, speeds 4M, gate+gate_prev 24,
 # d_best/steps/crossed/missed 16; writes pos/quat/vel/omega 52, speeds 4M, d_best and steps 8, obs 60,
@@ -41,8 +42,8 @@ def time_warp(sim: Simulator, steps: int) -> float:
 def time_torch_eager(sim: Simulator, steps: int) -> float:
     """The array reference over float32 torch tensors on the same device, same airframes."""
     dev = sim.device
-    state = {k: getattr(sim, k).clone() for k in ["pos", "quat", "vel", "omega", "speed", "speed_rate", "gate", "gate_prev", "d_best", "steps", "crossed", "missed",
-                                                 "dr_scale", "latency", "act_buf", "act_head"]}
+    state = {k: getattr(sim, k).clone() for k in ["pos", "quat", "vel", "omega", "speed", "speed_rate", "gate", "gate_prev", "d_best", "steps",
+                                                 "crossed", "missed", "dr_scale", "latency", "act_buf", "act_head"]}
     state["design_id"] = sim.design_id.long()
     params = dict(sim.params)
     actions = torch.rand(sim.num_envs, sim.num_motors, device=dev) * 2 - 1

@@ -23,7 +23,7 @@ class MassOverride:
     com_m: Optional[List[float]] = None
     inertia_kgm2: Optional[Any] = None  # 3x3 nested list (any numbers; checked when the airframe is built)
 
-    def resolved(self) -> "MassOverride":
+    def resolved(self) -> MassOverride:
         """The override with the file's values filled in where no field is set."""
         if self.file is None:
             return self

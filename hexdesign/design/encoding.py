@@ -55,7 +55,8 @@ class MirroredEncoding:
 
     def validate(self, prefix: str = "design") -> None:
         if not self.pairs:
-            raise ConfigError(prefix, f"the encoding '{self.name}' has no motor pairs (a design config lists them; the encoding schema alone is no design)")
+            raise ConfigError(prefix, f"the encoding '{self.name}' has no motor pairs "
+                                      "(a design config lists them; the encoding schema alone is no design)")
 
     @property
     def dim(self) -> int:

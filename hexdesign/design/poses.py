@@ -23,7 +23,7 @@ class MotorAngles:
     alpha: float
     gamma: float
 
-    def mirrored(self) -> "MotorAngles":
+    def mirrored(self) -> MotorAngles:
         return MotorAngles(self.r, self.theta, -self.phi, self.alpha, np.pi - self.gamma)
 
 
@@ -58,7 +58,7 @@ class MotorLayout:
         return len(self.spins)
 
     @staticmethod
-    def from_angles(motors: list[MotorAngles], spins: np.ndarray | None = None) -> "MotorLayout":
+    def from_angles(motors: list[MotorAngles], spins: np.ndarray | None = None) -> MotorLayout:
         pos = np.array([spherical_position(m.r, m.theta, m.phi) for m in motors])
         ax = np.array([thrust_axis(m.alpha, m.gamma) for m in motors])
         return MotorLayout(pos, ax, alternating_spins(len(motors)) if spins is None else np.asarray(spins, float))
@@ -77,10 +77,10 @@ class MotorLayout:
             out.append(MotorAngles(r, theta, phi, alpha, 0.0 if np.isclose(gamma, 2 * np.pi) else gamma))
         return out
 
-    def translated(self, translations: np.ndarray) -> "MotorLayout":
+    def translated(self, translations: np.ndarray) -> MotorLayout:
         return MotorLayout(self.positions + translations, self.axes, self.spins)
 
-    def mirror(self) -> "MotorLayout":
+    def mirror(self) -> MotorLayout:
         """The xz-mirror image, renumbered so that motor i lands where motor n+1-i was."""
         return MotorLayout(mirror_points(self.positions)[::-1], mirror_points(self.axes)[::-1], -self.spins[::-1])
 

@@ -149,7 +149,7 @@ def repair(layout: MotorLayout, c: AirframeConstants, seed: int = 0, maxiter: in
         res = differential_evolution(
             cost,
             bounds=[(-reach, reach)] * (3 * len(idx)),
-            constraints=NonlinearConstraint(lambda v: scene.total(expand(v), pairs), -np.inf, 0.0),
+            constraints=NonlinearConstraint(lambda v: scene.total(expand(v), pairs), -np.inf, 0.0),  # noqa: B023  (solved here)
             seed=int(rng.integers(2**31)),
             maxiter=maxiter,
             popsize=popsize,

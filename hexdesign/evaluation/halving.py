@@ -142,7 +142,8 @@ class AirframeEvaluator:
             for phase, seconds in trainer.timer.collect().items():
                 timings[phase] += seconds
             t0 = time.perf_counter()
-            scores = self.measure_runs([airframes[j] for j in run_design], trainer.model, p.ranking_episodes, seed=10_000 + stage).task_performance.tolist()
+            scores = self.measure_runs([airframes[j] for j in run_design], trainer.model, p.ranking_episodes,
+                                       seed=10_000 + stage).task_performance.tolist()
             for r, key in enumerate(zip(run_design, run_seed)):
                 records[key]["task_performance"].append(scores[r])
             survivors = []
@@ -154,7 +155,8 @@ class AirframeEvaluator:
                      trainer.epoch, run_seed, [round(x, 2) for x in scores], keep)
             if stage < len(p.epochs) - 1:
                 run_design, run_seed = [run_design[r] for r in survivors], [run_seed[r] for r in survivors]
-                trainer = trainer.select(survivors, self._sim([airframes[j] for j in run_design], cfg.envs_per_seed, p.first_seed + 100 * (stage + 1), training=True))
+                next_sim = self._sim([airframes[j] for j in run_design], cfg.envs_per_seed, p.first_seed + 100 * (stage + 1), training=True)
+                trainer = trainer.select(survivors, next_sim)
         best_runs = survivors  # one per airframe after the last stage (keep[-1] == 1), in design order
         t0 = time.perf_counter()
         best_model = trainer.model.select(torch.as_tensor(best_runs, device=trainer.device))

@@ -76,5 +76,6 @@ class AirframeObjective:
         outcomes = list(built)
         for i, res in zip(ok, results):
             b = built[i].params["built"]
-            outcomes[i] = guarded(lambda x: self._record(x, b, res if res is not None else self.evaluator.evaluate(b.airframe), names[i]), xs[i])
+            outcomes[i] = guarded(lambda x: self._record(
+                x, b, res if res is not None else self.evaluator.evaluate(b.airframe), names[i]), xs[i])  # noqa: B023  (called at once)
         return outcomes

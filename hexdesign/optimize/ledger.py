@@ -80,14 +80,14 @@ class Owner:
     token: str
 
     @classmethod
-    def me(cls) -> "Owner":
+    def me(cls) -> Owner:
         return cls(socket.gethostname(), os.getpid(), _proc_start(os.getpid()), uuid.uuid4().hex[:12])
 
     def encode(self) -> str:
         return f"{self.host}|{self.pid}|{self.start}|{self.token}"
 
     @classmethod
-    def decode(cls, s: str) -> "Owner":
+    def decode(cls, s: str) -> Owner:
         host, pid, start, token = s.rsplit("|", 3)
         return cls(host, int(pid), start, token)
 
@@ -127,7 +127,7 @@ class Slot:
     outcome: dict | None
 
     @classmethod
-    def of(cls, r) -> "Slot":
+    def of(cls, r) -> Slot:
         return cls(r.stage, r.slot, r.state, r.claims, r.owner, r.lease, r.interruptions or 0, r.trial_id,
                    json.loads(r.design) if r.design else None, json.loads(r.outcome) if r.outcome else None)
 

@@ -127,7 +127,8 @@ class StudyRunner:
         self.on_result = on_result
         self.heartbeat_s = heartbeat_s
         self.owner = Owner.me()
-        self.ledger = Ledger(getattr(self.storage, "_backend", self.storage).engine, f"{self.study._study_id}:{cfg.study_name}", self.owner, grace_s=2.0 * heartbeat_s)
+        self.ledger = Ledger(getattr(self.storage, "_backend", self.storage).engine, f"{self.study._study_id}:{cfg.study_name}", self.owner,
+                             grace_s=2.0 * heartbeat_s)
         self.poll_s = min(1.0, heartbeat_s / 4)
 
     # ------------------------------------------------------------------ bookkeeping

@@ -131,7 +131,7 @@ class ActorCritic(nn.Module):
         return self.obs_norm.normalize(obs).clamp(-clip, clip)
 
     @staticmethod
-    def from_states(states: list[dict]) -> "ActorCritic":
+    def from_states(states: list[dict]) -> ActorCritic:
         """Stack saved one-run policies (hexdesign.evaluation.halving.policy_state) into one model."""
         n = len([k for k in states[0] if k.startswith("actor.weights.")])
         hidden = [states[0][f"actor.weights.{i}"].shape[1] for i in range(n - 1)]
@@ -141,7 +141,7 @@ class ActorCritic(nn.Module):
         model.load_state_dict({k: torch.stack([st[k] for st in states]) for k in keys})
         return model
 
-    def select(self, idx: torch.Tensor) -> "ActorCritic":
+    def select(self, idx: torch.Tensor) -> ActorCritic:
         """A new ActorCritic holding only the seeds idx (parameters and statistics copied)."""
         new = ActorCritic.__new__(ActorCritic)
         nn.Module.__init__(new)

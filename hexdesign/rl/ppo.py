@@ -188,7 +188,7 @@ class BatchedPPO:
             with torch.cuda.graph(g):
                 out = self._collect(b)
         except RuntimeError as e:  # e.g. a warp or driver version that cannot join torch's capture
-            warnings.warn(f"rollout CUDA-graph capture failed, running the rollout eagerly: {e}")
+            warnings.warn(f"rollout CUDA-graph capture failed, running the rollout eagerly: {e}", stacklevel=2)
             self.use_rollout_graph = False
             return self._collect(b)
         self._rollout_graph, self._rollout_out = g, out
@@ -358,7 +358,7 @@ class BatchedPPO:
             bad |= ~torch.isfinite(v.reshape(self.S, -1)).all(1)
         return bad
 
-    def select(self, runs: list[int], sim: Simulator) -> "BatchedPPO":
+    def select(self, runs: list[int], sim: Simulator) -> BatchedPPO:
         """Continue with a subset of the runs (sequential halving) in a smaller simulation."""
         idx = torch.as_tensor(runs, device=self.device)
         new = BatchedPPO(sim, [self.seeds[r] for r in runs], self.cfg, self.model.select(idx), first_epoch=self.epoch)

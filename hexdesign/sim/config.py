@@ -7,7 +7,7 @@ from typing import List
 
 from hexdesign.errors import ConfigError
 from hexdesign.sim.devices import check_device
-from hexdesign.validation import at_least, finite, in_range, non_negative, one_of, positive, vector
+from hexdesign.validation import at_least, in_range, non_negative, one_of, positive, vector
 
 DT_RANGE_S = (1e-4, 0.1)  # a physics step outside this is a typo (0.01 is 100 Hz): too slow to simulate, or unstable
 EPISODE_MAX_S = 600.0

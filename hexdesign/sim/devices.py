@@ -27,7 +27,7 @@ def _syntax_problem(device) -> str | None:
     return None
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _usability_problem(device: str) -> str | None:
     """None when a tensor and a warp kernel's device can be made on `device` (cached: one probe per process)."""
     import torch

@@ -212,7 +212,8 @@ def observe(s: wp.vec3, p: wp.vec3, q: wp.quat, v: wp.vec3, w: wp.vec3):
     """15-D observation: gate - position (world), first two columns of R, world velocity, body rates."""
     R = wp.quat_to_matrix(q)
     rel = s - p
-    return wp.vector(rel[0], rel[1], rel[2], R[0, 0], R[1, 0], R[2, 0], R[0, 1], R[1, 1], R[2, 1], v[0], v[1], v[2], w[0], w[1], w[2], length=15, dtype=float)
+    return wp.vector(rel[0], rel[1], rel[2], R[0, 0], R[1, 0], R[2, 0], R[0, 1], R[1, 1], R[2, 1], v[0], v[1], v[2], w[0], w[1], w[2],
+                     length=15, dtype=float)
 
 
 @wp.func
@@ -360,8 +361,10 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
         # --- drag along the body axes and random pushes (body frame)
         if opt.drag != 0:
             vb = wp.quat_rotate_inv(q, v)
-            force = force - wp.cw_mul(opt.drag_lin, vb) - wp.cw_mul(opt.drag_quad, wp.cw_mul(wp.vec3(wp.abs(vb[0]), wp.abs(vb[1]), wp.abs(vb[2])), vb))
-            torque = torque - wp.cw_mul(opt.drag_ang_lin, w) - wp.cw_mul(opt.drag_ang_quad, wp.cw_mul(wp.vec3(wp.abs(w[0]), wp.abs(w[1]), wp.abs(w[2])), w))
+            force = force - wp.cw_mul(opt.drag_lin, vb) \
+                - wp.cw_mul(opt.drag_quad, wp.cw_mul(wp.vec3(wp.abs(vb[0]), wp.abs(vb[1]), wp.abs(vb[2])), vb))
+            torque = torque - wp.cw_mul(opt.drag_ang_lin, w) \
+                - wp.cw_mul(opt.drag_ang_quad, wp.cw_mul(wp.vec3(wp.abs(w[0]), wp.abs(w[1]), wp.abs(w[2])), w))
         if opt.dist_p > 0.0:
             rng_d = st.rng_state[i]
             push_f = wp.vec3(0.0)

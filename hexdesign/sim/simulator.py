@@ -48,7 +48,7 @@ class AirframeBatch:
     n_max: np.ndarray
 
     @staticmethod
-    def stack(airframes: list[Airframe]) -> "AirframeBatch":
+    def stack(airframes: list[Airframe]) -> AirframeBatch:
         m = {a.n_motors for a in airframes}
         if len(m) != 1:
             raise ValueError(f"one simulation needs one motor count, got {sorted(m)}")
@@ -187,10 +187,11 @@ class Simulator:
         (g.jlat_lo, g.jlat_hi), (g.jver_lo, g.jver_hi) = t.jump_lateral_m, t.jump_vertical_m
         self._opt = self._options()
 
-    def _options(self) -> "kernels.SimOptions":
+    def _options(self) -> kernels.SimOptions:
         """The kernels' SimOptions from hexdesign/conf/sim and hexdesign/conf/motor (every option off by default)."""
         c, mo, o = self.cfg, self.motor, kernels.SimOptions()
-        o.lag = {"exact": kernels.LAG_EXACT, "discrete_euler": kernels.LAG_DISCRETE_EULER, "discrete_rk4": kernels.LAG_DISCRETE_RK4}[mo.discretization]
+        o.lag = {"exact": kernels.LAG_EXACT, "discrete_euler": kernels.LAG_DISCRETE_EULER,
+                 "discrete_rk4": kernels.LAG_DISCRETE_RK4}[mo.discretization]
         o.tau_up, o.tau_down = mo.tau_up_s, mo.tau_down_s
         o.reset_uniform_thrust = int(mo.reset == "uniform_thrust")
         o.lin_damp = max(0.0, 1.0 - c.dt_s * c.damping.linear_per_s)
@@ -241,7 +242,8 @@ class Simulator:
             lag_decay(self.cfg.dt_s, mo.tau_up_s, mo.discretization), lag_decay(self.cfg.dt_s, mo.tau_down_s, mo.discretization),
             mo.wn_rad_s, mo.zeta, mo.rate_limit_rps_per_s,
             self.cfg.dt_s, self.cfg.max_body_rate_rad_s, self.episode_steps, 0.5 * t.gate_size_m, self._gates, self._init, self._opt,
-            math.cos(math.radians(t.crash_tilt_deg)), t.c_crash_min, w["curriculum"], w["actions"], self._state, w["obs"], w["final_obs"], w["reward"], w["terminated"], w["truncated"], w["gate_event"],
+            math.cos(math.radians(t.crash_tilt_deg)), t.c_crash_min, w["curriculum"], w["actions"], self._state,
+            w["obs"], w["final_obs"], w["reward"], w["terminated"], w["truncated"], w["gate_event"],
             w["ep_crossed"], w["ep_missed"], w["disturbance"],
         ]
 

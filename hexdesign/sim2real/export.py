@@ -29,7 +29,8 @@ def load_policy_state(source: str, tracking_uri: str | None = None) -> dict:
 
             path = Path(mlflow.artifacts.download_artifacts(run_id=source, artifact_path="policy.pt", tracking_uri=tracking_uri))
         except Exception as e:  # noqa: BLE001 - any MLflow failure is a bad 'run' argument for the user
-            raise ConfigError("run", f"'{source}' is neither a policy.pt file nor an MLflow run with a policy.pt artifact ({type(e).__name__}: {e})") from None
+            raise ConfigError("run", f"'{source}' is neither a policy.pt file nor an MLflow run with a policy.pt artifact "
+                                     f"({type(e).__name__}: {e})") from None
     try:
         state = torch.load(path, weights_only=True)
     except Exception as e:  # noqa: BLE001 - not a torch file, a truncated one, a pickle with code in it
@@ -97,9 +98,10 @@ def export_c(policy: DeployedPolicy, directory: Path, prefix: str = "policy") ->
             _c_array("MEAN", policy.mean.numpy()), _c_array("INV_STD", policy.inv_std.numpy())]
     for i, (w, b) in enumerate(zip(policy.weights, policy.biases)):
         body += [_c_array(f"W{i}", w.numpy()), _c_array(f"B{i}", b.numpy())]
-    body.append(f"\nstatic float clampf(float x, float lo, float hi) {{ return x < lo ? lo : (x > hi ? hi : x); }}\n\n")
+    body.append("\nstatic float clampf(float x, float lo, float hi) { return x < lo ? lo : (x > hi ? hi : x); }\n\n")
     body.append(f"void {prefix}(const float obs[{OBS_DIM}], float act[{m}])\n{{\n    float a[WIDTH], b[WIDTH];\n    int i, j;\n")
-    body.append(f"    for (i = 0; i < {OBS_DIM}; ++i) a[i] = clampf((obs[i] - MEAN[i]) * INV_STD[i], -{policy.obs_clip:.9e}f, {policy.obs_clip:.9e}f);\n")
+    clip = f"{policy.obs_clip:.9e}f"
+    body.append(f"    for (i = 0; i < {OBS_DIM}; ++i) a[i] = clampf((obs[i] - MEAN[i]) * INV_STD[i], -{clip}, {clip});\n")
     cur, nxt = "a", "b"
     for k in range(len(policy.weights)):
         n_in, n_out = sizes[k], sizes[k + 1]

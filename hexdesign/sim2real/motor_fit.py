@@ -69,7 +69,8 @@ def load_log(path: str, field: str = "data", speed_max_rps: float | None = None)
         df[c] = pd.to_numeric(df[c])
         inf = ~np.isfinite(df[c].to_numpy(float))
         if inf.any():
-            raise ConfigError(field, f"{path}: column '{c}' has the non-finite value {df[c].iloc[int(np.flatnonzero(inf)[0])]} at data row {int(np.flatnonzero(inf)[0]) + 1}")
+            row = int(np.flatnonzero(inf)[0])
+            raise ConfigError(field, f"{path}: column '{c}' has the non-finite value {df[c].iloc[row]} at data row {row + 1}")
     for c in ("command_rps", "measured_rps"):
         neg = np.flatnonzero(df[c].to_numpy(float) < 0)
         if neg.size:

@@ -100,7 +100,7 @@ def compare_table(trained: list[Trained], tasks: dict, make_evaluator, episodes:
     groups = {}
     for t in trained:
         groups.setdefault((t.variant, t.train_task), []).append(t)
-    for (variant, train_task), group in groups.items():
+    for (_variant, train_task), group in groups.items():
         if cross_task:
             for eval_name, task in tasks.items():
                 if eval_name != train_task:

@@ -72,7 +72,8 @@ class MlflowTracker:
             ps, ms, ts = ps[_MAX_PARAMS:], ms[_MAX_METRICS:], ts[_MAX_TAGS:]
 
     def _mark_orphans_killed(self) -> None:
-        runs = self.client.search_runs([self.experiment_id], filter_string=f"tags.mlflow.parentRunId = '{self.parent}' and attributes.status = 'RUNNING'")
+        running = f"tags.mlflow.parentRunId = '{self.parent}' and attributes.status = 'RUNNING'"
+        runs = self.client.search_runs([self.experiment_id], filter_string=running)
         for r in runs:
             pid = r.data.tags.get("hexdesign.pid")
             if pid is None or not _alive(int(pid), r.data.tags.get("hexdesign.host")):

@@ -59,7 +59,8 @@ def plot_bars(summary: pd.DataFrame, path: Path) -> list[Path]:
                xlabel="design", ylabel="task performance")
     fig.legend(handles=[Patch(color="tab:blue", alpha=0.8, label="mean over trainings"),
                         Line2D([], [], color="k", marker="_", ms=10, ls="", label="error bar: ± std"),
-                        Line2D([], [], ls="", marker="$-x$", color="k", label="text: gap to the best design (-x%: of a positive best; best -x: in task-performance units)")],
+                        Line2D([], [], ls="", marker="$-x$", color="k",
+                               label="text: gap to the best design (-x%: of a positive best; best -x: in task-performance units)")],
                loc="lower center", ncol=3, fontsize=8, frameon=False)
     fig.suptitle("Task performance per design and task (higher is better)")
     fig.tight_layout(rect=(0, 0.05, 1, 1))

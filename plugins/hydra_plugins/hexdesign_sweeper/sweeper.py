@@ -12,8 +12,8 @@ import json
 import logging
 import sys
 from contextlib import contextmanager
-from pathlib import Path
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, List, Optional
 
 from hydra.core.config_store import ConfigStore
@@ -95,9 +95,8 @@ class LauncherObjective:
         self.job_idx = 0
 
     def evaluate(self, xs, names=None):  # names: each job has its own numbered run directory already
-        from hexdesign.optimize.objective import Outcome
-
         from hexdesign.optimize.devices import assign_devices
+        from hexdesign.optimize.objective import Outcome
 
         batch = [[*self.base, "role=evaluate", "design.xi=[" + ",".join(f"{float(v):.12g}" for v in x) + "]"] for x in xs]
         if self.devices:
