@@ -9,6 +9,7 @@ from hexdesign.design.poses import MotorLayout
 from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
 from hexdesign.sim.simulator import Simulator
 
+
 def random_airframe(rng, n_motors=6, name="rand") -> Airframe:
     """Tilted motors, an off-centre mass and a full (off-diagonal) inertia tensor."""
     ang = rng.uniform(0, 2 * np.pi, n_motors)

@@ -1,5 +1,6 @@
-"""Every YAML file of every config group composes into the typed schema of an app that uses its group; and every command the README shows composes as written (lightning-hydra-template's
-habit: a config that no test composes is a config that breaks silently)."""
+"""Every YAML file of every config group composes into the typed schema of an app that uses its group; and
+every command the README shows composes as written (lightning-hydra-template's habit: a config that no test
+composes is a config that breaks silently)."""
 
 from __future__ import annotations
 

@@ -71,7 +71,7 @@ def test_an_evaluation_stopped_in_every_stage_resumes_to_the_same_result(evaluat
             with pytest.raises(Stop):
                 evaluator.evaluate_many(airframes, progress=stop_after(epochs), checkpoint=ckpt)
         counted = []
-        resumed = evaluator.evaluate_many(airframes, progress=lambda tr, st: counted.append(1), checkpoint=ckpt)
+        resumed = evaluator.evaluate_many(airframes, progress=lambda tr, st, counted=counted: counted.append(1), checkpoint=ckpt)
         assert [comparable(r) for r in resumed] == straight, stops
         assert len(counted) == left, stops
     measure = evaluator.measure_runs
@@ -86,7 +86,7 @@ def test_an_evaluation_stopped_in_every_stage_resumes_to_the_same_result(evaluat
         evaluator.evaluate_many(airframes, checkpoint=tmp_path / "final.pt")
     monkeypatch.undo()
     counted = []
-    resumed = evaluator.evaluate_many(airframes, progress=lambda tr, st: counted.append(1), checkpoint=tmp_path / "final.pt")
+    resumed = evaluator.evaluate_many(airframes, progress=lambda tr, st, counted=counted: counted.append(1), checkpoint=tmp_path / "final.pt")
     assert [comparable(r) for r in resumed] == straight and counted == []
 
 

@@ -25,7 +25,8 @@ TINY_STUDY = ["experiment=smoke", "optimizer.stages=[{name: sobol, kind: sobol, 
               "evaluation.keep=[1,1]", "evaluation.ranking_episodes=8", "evaluation.final_episodes=16", "evaluation.log_every=1",
               "ppo.envs_per_seed=32", "ppo.minibatch_size=128", "ppo.hidden=[16,16]"]
 
-pytestmark = pytest.mark.skipif(CHROMIUM is None or DRIVER is None, reason="needs Debian's chromium and chromium-driver (apt-get install chromium chromium-driver)")
+pytestmark = pytest.mark.skipif(CHROMIUM is None or DRIVER is None,
+                                reason="needs Debian's chromium and chromium-driver (apt-get install chromium chromium-driver)")
 
 
 def _free_port() -> int:
@@ -98,7 +99,7 @@ def drive_the_ui(base: str, exp_id: str, trial_names: list, x00: float, two_ids:
             search.send_keys(Keys.CONTROL, "a")
             search.send_keys(key)
             node = f"//*[@data-testid='column-selector-panel']//span[contains(@class, 'tree-title')][normalize-space()='{key}']"
-            title = _wait(driver, lambda d: d.find_elements(By.XPATH, node), what=f"{key} in the column selector")[0]
+            title = _wait(driver, lambda d, node=node: d.find_elements(By.XPATH, node), what=f"{key} in the column selector")[0]
             title.find_element(By.XPATH, "./ancestor::div[contains(@class, 'treenode')][1]//span[contains(@class, 'tree-checkbox')]").click()
         search.send_keys(Keys.ESCAPE)
         # the grid draws only the columns in view: scroll to its right end, where the chosen parameters are

@@ -203,9 +203,8 @@ def test_resuming_a_study_under_other_objective_settings_is_refused_and_changes_
 
 
 def test_objective_settings_cover_what_is_measured_and_skip_how_it_runs():
-    from tests.conftest import compose_cfg
-
     from hexdesign.optimize.fingerprint import objective_settings
+    from tests.conftest import compose_cfg
 
     base = objective_settings(compose_cfg("optimize", ["experiment=smoke"]))
     assert {"evaluation.epochs", "ppo.curriculum_start", "task.gate_size_m", "airframe.k_f", "sim.dt_s"} <= set(base)
@@ -217,10 +216,9 @@ def test_objective_settings_cover_what_is_measured_and_skip_how_it_runs():
 def test_a_study_stored_before_a_field_existed_resumes_at_its_default_and_is_refused_off_it():
     """Fields added later (motor.discretization, sim.damping, ...) default to the behaviour from before they
     existed: the H100 task B study, stored without them, must resume under the defaults and only there."""
-    from tests.conftest import compose_cfg
-
     from hexdesign.errors import ConfigError
     from hexdesign.optimize.fingerprint import ADDED, ATTR, check_same_objective, objective_settings
+    from tests.conftest import compose_cfg
 
     now = objective_settings(compose_cfg("optimize", ["experiment=smoke"]))
     old = {k: v for k, v in now.items() if not k.startswith(ADDED)}
@@ -239,10 +237,9 @@ def test_a_study_stored_before_a_field_existed_resumes_at_its_default_and_is_ref
 
 def test_a_study_stored_before_the_reward_weights_existed_resumes_and_a_changed_weight_is_refused():
     """task.reward.* joined the objective settings later: a study stored without them ran with the defaults."""
-    from tests.conftest import compose_cfg
-
     from hexdesign.errors import ConfigError
     from hexdesign.optimize.fingerprint import ATTR, check_same_objective, objective_settings
+    from tests.conftest import compose_cfg
 
     now = objective_settings(compose_cfg("optimize", ["experiment=smoke"]))
     assert "task.reward.gates" in now

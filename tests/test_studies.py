@@ -10,9 +10,17 @@ import pytest
 
 from hexdesign.design.build import design_layout
 from hexdesign.design.mass import arm_lengths
-from hexdesign.studies.compare import (SensitivityConfig, Trained, compare_table, for_display, scaled_airframe, scaled_task,
-                                       smoothing_table, summary_table, train_all)
 from hexdesign.sim.config import TaskConfig
+from hexdesign.studies.compare import (
+    SensitivityConfig,
+    compare_table,
+    for_display,
+    scaled_airframe,
+    scaled_task,
+    smoothing_table,
+    summary_table,
+    train_all,
+)
 
 
 @pytest.mark.parametrize("name", ["planar", "franchi", "shen", "rajappa", "planar_quad"])
@@ -65,7 +73,8 @@ def test_smoothing_drop_of_a_zero_score_is_a_difference_and_n_a():
 
 def test_scaled_tasks_scale_scalars_and_both_ends_of_ranges():
     t = scaled_task(TaskConfig(), "jump_lateral_m", 1.25)
-    assert t.jump_lateral_m == pytest.approx([0.625, 0.875]) and scaled_task(TaskConfig(), "jump_probability", 1.25).jump_probability == pytest.approx(0.0625)
+    assert t.jump_lateral_m == pytest.approx([0.625, 0.875])
+    assert scaled_task(TaskConfig(), "jump_probability", 1.25).jump_probability == pytest.approx(0.0625)
 
 
 def test_airframe_sensitivity_measures_every_variant_on_the_same_scaled_airframes(design_of, constants):
@@ -160,7 +169,8 @@ def test_each_figure_draws_from_a_tiny_fixture(tmp_path, design_of, constants):
 
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-CHECK = "<script>window.addEventListener('load',()=>{const ok=[...document.images].length>0&&[...document.images].every(i=>i.complete&&i.naturalWidth>0);document.title=ok?'ALL_IMAGES_LOADED':'BROKEN_IMAGE';});</script>"
+CHECK = ("<script>window.addEventListener('load',()=>{const ok=[...document.images].length>0"
+         "&&[...document.images].every(i=>i.complete&&i.naturalWidth>0);document.title=ok?'ALL_IMAGES_LOADED':'BROKEN_IMAGE';});</script>")
 
 
 @pytest.mark.timeout(1500)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
@@ -178,7 +188,8 @@ def test_compare_smoke_runs_and_its_report_opens_with_every_figure(tmp_path):
     mlflow.set_tracking_uri(f"sqlite:///{tmp_path}/ml.db")  # one child run per design x task x variant x repeat, the study's schema
     kids = mlflow.search_runs(experiment_names=["hexdesign"], filter_string=f"tags.mlflow.parentRunId = '{s['mlflow_run_id']}'")
     assert len(kids) == 3 * 2 * 2 * 2 and set(kids["params.design"]) == {"fixed_xi", "planar", "franchi"}
-    assert kids.loc[kids["params.design"] == "fixed_xi", "params.x00"].astype(float).eq(0.2).all() and kids[["metrics.on_smoke.task_performance", "metrics.on_task_b.task_performance"]].notna().all().all()
+    assert kids.loc[kids["params.design"] == "fixed_xi", "params.x00"].astype(float).eq(0.2).all()
+    assert kids[["metrics.on_smoke.task_performance", "metrics.on_task_b.task_performance"]].notna().all().all()
     assert "not a study's result" in json.loads((tmp_path / "cmp" / "designs.json").read_text())["optimized_source"]
     table = pd.read_csv(tmp_path / "cmp" / "summary.csv").fillna("")
     assert {"task_a", "task_b", "smoke"} >= set(table["eval_task"]) and (table["field"] != "").any()

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 mlflow = pytest.importorskip("mlflow")  # the GPU image has no MLflow unless docs/device_mlflow.sh's bundle came along
+from mlflow.exceptions import MlflowException  # noqa: E402
 from mlflow.tracking import MlflowClient  # noqa: E402
 
 from hexdesign.design.poses import MotorAngles, MotorLayout
@@ -104,7 +105,7 @@ def test_workers_logging_the_study_parameters_at_once_all_succeed(tracking):
         list(pool.map(lambda t: t.log_params({"stages": "- sobol\n- gp\n", "n": 3}), workers))
     first.log_params({"stages": "- sobol\n- gp\n"})  # again: nothing to do
     assert MlflowClient(tracking.tracking_uri).get_run(first.parent).data.params == {"stages": "- sobol\n- gp\n", "n": "3", "study": "s3"}
-    with pytest.raises(Exception):
+    with pytest.raises(MlflowException):
         first.log_params({"n": 4})  # another value for a kept parameter is still an error
 
 
@@ -163,7 +164,8 @@ def test_a_comparison_is_a_parent_with_one_child_per_design_task_variant_and_rep
     mlflow.set_tracking_uri(tracking.tracking_uri)
     runs = mlflow.search_runs(experiment_names=["t"], filter_string=f"tags.mlflow.parentRunId = '{parent}' and params.ppo = 'smooth'")
     assert len(runs) == 4 and set(runs["params.design"]) == {"opt", "planar"} and set(runs["params.repeat"]) == {"0", "1"}
-    assert (runs["params.compare"] == "smoke").all() and (runs["params.stage"] == "compare").all() and (runs["params.evaluation"] == "smoke_compare").all()
+    assert (runs["params.compare"] == "smoke").all() and (runs["params.stage"] == "compare").all()
+    assert (runs["params.evaluation"] == "smoke_compare").all()
     opt = runs[runs["params.design"] == "opt"]
     assert opt["params.x03"].astype(float).tolist() == [0.55, 0.55] and runs[runs["params.design"] == "planar"]["params.x00"].isna().all()
     r1 = runs[(runs["params.design"] == "planar") & (runs["params.repeat"] == "1")].iloc[0]
@@ -206,6 +208,7 @@ def test_hexdesign_evaluate_is_one_tracked_run_with_its_policy_as_pt_and_onnx(tm
     assert np.abs(got - want).max() < 1e-5  # the artifact is the policy the run wrote
     # a store that cannot serve is refused before the training: one line, exit 2, nothing written
     (tmp_path / "bad.db").write_text("not a database")
-    r = subprocess.run([*cmd, f"tracking.tracking_uri=sqlite:///{tmp_path}/bad.db", f"hydra.run.dir={tmp_path}/bad"], capture_output=True, text=True, timeout=120)
+    r = subprocess.run([*cmd, f"tracking.tracking_uri=sqlite:///{tmp_path}/bad.db", f"hydra.run.dir={tmp_path}/bad"],
+                       capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and r.stderr.strip().splitlines()[-1].startswith("error: tracking.tracking_uri:") and "Traceback" not in r.stderr
     assert not (tmp_path / "bad").exists()

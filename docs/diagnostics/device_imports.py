@@ -5,12 +5,18 @@ image's Python): the same versions installed here stand in for them. Prints "mlf
 
     python3 docs/diagnostics/device_imports.py          (after bash docs/device_mlflow.sh; run by it)
 """
-import subprocess, tempfile
-import sys, importlib.metadata as md, re
+import importlib.metadata as md
+import re
+import subprocess
+import sys
+import tempfile
+
 image = {"torch","numpy","scipy","pandas","matplotlib","pytest","onnx","onnxruntime","tqdm","filelock","jinja2","markupsafe","sympy","mpmath",
  "networkx","fsspec","typing_extensions","python-dateutil","pytz","tzdata","six","pillow","pyparsing","kiwisolver","cycler","fonttools",
  "contourpy","packaging","protobuf","coloredlogs","humanfriendly","flatbuffers","iniconfig","pluggy","pygments","nvidia","triton","setuptools","pip","pyyaml","requests","urllib3","idna","certifi","charset-normalizer"}
-import glob, os
+import glob
+import os
+
 scratch = tempfile.mkdtemp()
 pure = [w for w in glob.glob(".device/mlflow/*.whl") if w.endswith("-none-any.whl")]
 subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", f"{scratch}/site", *pure], check=True)
@@ -32,8 +38,9 @@ class Block:
     def find_spec(self, fullname, path=None, target=None):
         if fullname.split(".")[0] in deny: raise ImportError(f"blocked (not on the GPU image): {fullname}")
 sys.meta_path.insert(0, Block())
+from hexdesign.optimize.objective import Outcome
 from hexdesign.tracking.config import TrackingConfig
 from hexdesign.tracking.mlflow_tracker import MlflowTracker
-from hexdesign.optimize.objective import Outcome
+
 t = MlflowTracker(TrackingConfig(tracking_uri=f'sqlite:///{scratch}/mlflow.db', artifact_root=f'{scratch}/mlartifacts'))
 print('mlflow ok, run', t.log_evaluation('device check', [0.5], Outcome(1.0)))

@@ -8,8 +8,8 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit
-from hexdesign.files import print_written
 from hexdesign.evaluation.single import evaluate_airframe
+from hexdesign.files import print_written
 from hexdesign.threads import apply_cpu_threads
 
 log = logging.getLogger(__name__)

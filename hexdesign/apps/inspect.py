@@ -8,8 +8,8 @@ import hydra
 from omegaconf import DictConfig
 
 from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit
-from hexdesign.files import print_written
 from hexdesign.design.inspection import inspect_airframe
+from hexdesign.files import print_written
 
 log = logging.getLogger(__name__)
 

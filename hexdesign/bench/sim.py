@@ -10,6 +10,7 @@ import torch
 from hexdesign.sim import reference
 from hexdesign.sim.simulator import Simulator
 
+
 # Bytes one env-step must move on the common path (no gate event, no reset), M motors:
 # reads design_id 4, actions 4M, state pos/quat/vel/omega 52, speeds 4M, gate+gate_prev 24,
 # d_best/steps/crossed/missed 16; writes pos/quat/vel/omega 52, speeds 4M, d_best and steps 8, obs 60,

@@ -72,7 +72,7 @@ class DesignEncoding:
             raise ConfigError("design.xi", f"xi[{bad[0]}] = {x[bad[0]]} is outside [0, 1]")
         return x
 
-    def with_xi(self, xi) -> "DesignEncoding":
+    def with_xi(self, xi) -> DesignEncoding:
         """The same encoding at design vector xi."""
         return dataclasses.replace(self, xi=list(map(float, xi)))
 
@@ -87,7 +87,8 @@ class MirroredEncoding(DesignEncoding):
 
     def validate(self, prefix: str = "design") -> None:
         if not self.pairs:
-            raise ConfigError(prefix, f"the encoding '{self.name}' has no motor pairs (a design config lists them; the encoding schema alone is no design)")
+            raise ConfigError(prefix, f"the encoding '{self.name}' has no motor pairs "
+                                      "(a design config lists them; the encoding schema alone is no design)")
 
     @property
     def dim(self) -> int:

@@ -76,7 +76,7 @@ class EvaluationResult:
         return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("policy", "curves")}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "EvaluationResult":
+    def from_dict(cls, d: dict) -> EvaluationResult:
         known = {f.name for f in fields(cls)}
         return cls(**{k: v for k, v in d.items() if k in known})
 
@@ -208,7 +208,8 @@ class AirframeEvaluator:
             for phase, seconds in trainer.timer.collect().items():
                 timings[phase] += seconds
             t0 = time.perf_counter()
-            scores = self.measure_runs([airframes[j] for j in run_design], trainer.model, p.ranking_episodes, seed=10_000 + stage).task_performance.tolist()
+            ranked = self.measure_runs([airframes[j] for j in run_design], trainer.model, p.ranking_episodes, seed=10_000 + stage)
+            scores = ranked.task_performance.tolist()
             for r, key in enumerate(zip(run_design, run_seed)):
                 records[key]["task_performance"].append(scores[r])
             survivors = []

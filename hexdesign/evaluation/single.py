@@ -64,7 +64,8 @@ def evaluate_airframe(cfg, out: Path, config_yaml: str | None = None) -> Airfram
     untrained = evaluator.measure(built.airframe, None, 1, cfg.baseline_episodes, seed=7)
     title = f"{cfg.design.name} on {cfg.task.name}"
     with tqdm(total=sum(p.epochs), desc=title, unit="epoch", dynamic_ncols=True) as bar:  # epochs summed over stages
-        result = evaluator.evaluate(built.airframe, progress_bar(bar, cfg.ppo.horizon), checkpoint=out / "checkpoint.pt")  # the same run folder resumes
+        # the same run folder resumes from the checkpoint of the last halving boundary
+        result = evaluator.evaluate(built.airframe, progress_bar(bar, cfg.ppo.horizon), checkpoint=out / "checkpoint.pt")
     summary = {
         "design": cfg.design.name, "task": cfg.task.name, "evaluation": p.name, "device": device_name(cfg.sim.device),
         **result.to_dict(),

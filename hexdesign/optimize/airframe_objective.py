@@ -75,6 +75,13 @@ class AirframeObjective:
             artifacts["policy"] = out / "policy.pt"
         return evaluation_outcome(res, built, artifacts)
 
+    def _record_one(self, xi, built, res, name, rung) -> Outcome:
+        """Record a design of the batch; one whose batch failed is evaluated alone (its rung reports still apply)."""
+        if res is None:
+            stop = None if rung is None else (lambda _, epochs, score: rung(epochs, score))
+            res = self.evaluator.evaluate_many([built.airframe], stop=stop)[0]
+        return self._record(xi, built, res, name)
+
     def rung_steps(self) -> list[int]:
         """Epochs each run has trained at the protocol's halving boundaries (where a pruner may stop a design)."""
         return [int(v) for v in np.cumsum(self.evaluator.protocol.epochs)[:-1]]
@@ -97,10 +104,8 @@ class AirframeObjective:
             results = [None] * len(ok)
         outcomes = list(built)
         for i, res in zip(ok, results):
-            b = built[i].params["built"]
-            alone = None if rungs is None else (lambda _, epochs, score: rungs[i](epochs, score))
-            outcomes[i] = guarded(lambda x: self._record(x, b, res if res is not None else self.evaluator.evaluate_many([b.airframe], stop=alone)[0],
-                                                         names[i]), xs[i])
+            outcomes[i] = guarded(lambda x, i=i, res=res: self._record_one(x, built[i].params["built"], res, names[i],
+                                                                       None if rungs is None else rungs[i]), xs[i])
         if ckpt is not None:
             ckpt.unlink(missing_ok=True)  # recorded: the study makes the outcomes durable from here
         return outcomes

@@ -116,7 +116,8 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
     files.insert(0, write_json(out / "summary.json", summary))
     line = (f"{result_line(best, reference, cfg.reference_design)}; evaluations {summary['n_evaluations']}, "
             f"infeasible {summary['n_infeasible']}, rejected before evaluation {sum(summary['n_rejected'].values())}")
-    elsewhere = [f"study {cfg.optimizer.study_name} in {cfg.optimizer.storage}"] + ([f"MLflow runs in {cfg.tracking.tracking_uri}"] if tracker else [])
+    elsewhere = [f"study {cfg.optimizer.study_name} in {cfg.optimizer.storage}"]
+    elsewhere += [f"MLflow runs in {cfg.tracking.tracking_uri}"] if tracker else []
     return StudyResult(summary, line, files, elsewhere)
 
 

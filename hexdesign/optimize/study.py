@@ -161,7 +161,8 @@ class StudyRunner:
         self.on_result = on_result
         self.heartbeat_s = heartbeat_s
         self.owner = Owner.me()
-        self.ledger = Ledger(getattr(self.storage, "_backend", self.storage).engine, f"{self.study._study_id}:{cfg.study_name}", self.owner, grace_s=2.0 * heartbeat_s)
+        self.ledger = Ledger(getattr(self.storage, "_backend", self.storage).engine, f"{self.study._study_id}:{cfg.study_name}", self.owner,
+                             grace_s=2.0 * heartbeat_s)
         self.poll_s = min(1.0, heartbeat_s / 4)
         # a study keeps the feasible_only it was started with (its trials' constraints must agree)
         started = self.ledger.once("feasible_only", lambda: bool(cfg.feasible_only) and not self.ledger.has_rows())

@@ -39,7 +39,7 @@ class GraphedCall:
             with torch.cuda.graph(graph):
                 out = self.fn()
         except RuntimeError as e:
-            warnings.warn(f"{self.name} CUDA-graph capture failed, running the {self.name} eagerly: {e}")
+            warnings.warn(f"{self.name} CUDA-graph capture failed, running the {self.name} eagerly: {e}", stacklevel=2)
             self.enabled = False
             return self.fn()
         self.graph, self.out = graph, out

@@ -301,7 +301,7 @@ class BatchedPPO:
             bad |= ~torch.isfinite(v.reshape(self.S, -1)).all(1)
         return bad
 
-    def select(self, runs: list[int], sim: Simulator) -> "BatchedPPO":
+    def select(self, runs: list[int], sim: Simulator) -> BatchedPPO:
         """Continue with a subset of the runs (sequential halving) in a smaller simulation."""
         idx = torch.as_tensor(runs, device=self.device)
         new = BatchedPPO(sim, [self.seeds[r] for r in runs], self.cfg, self.model.select(idx), first_epoch=self.epoch)
@@ -327,7 +327,7 @@ class BatchedPPO:
         return model
 
     @staticmethod
-    def from_state(state: dict, sim: Simulator, cfg: PPOConfig) -> "BatchedPPO":
+    def from_state(state: dict, sim: Simulator, cfg: PPOConfig) -> BatchedPPO:
         """A trainer that continues exactly where the one that wrote `state` (state_dict) was, in `sim`."""
         model = BatchedPPO.model_from_state(state, sim.num_motors, cfg)
         new = BatchedPPO(sim, state["seeds"], cfg, model, first_epoch=state["epoch"])

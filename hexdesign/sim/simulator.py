@@ -49,7 +49,7 @@ class AirframeBatch:
     n_max: np.ndarray
 
     @staticmethod
-    def stack(airframes: list[Airframe]) -> "AirframeBatch":
+    def stack(airframes: list[Airframe]) -> AirframeBatch:
         m = {a.n_motors for a in airframes}
         if len(m) != 1:
             raise ValueError(f"one simulation needs one motor count, got {sorted(m)}")
@@ -158,7 +158,7 @@ class Simulator:
         self._weights = self._reward_weights()
         self._opt = self._options()
 
-    def _reward_weights(self) -> "kernels.RewardWeights":
+    def _reward_weights(self) -> kernels.RewardWeights:
         r, w = self.task.reward, kernels.RewardWeights()
         w.progress, w.path, w.heading, w.crash, w.gates = r.progress, r.path, r.heading, r.crash, r.gates
         w.no_progress, w.no_progress_margin = r.no_progress, r.no_progress_margin_m
@@ -166,11 +166,12 @@ class Simulator:
         w.tilt, w.tilt_free = r.tilt, math.radians(r.tilt_free_deg)
         return w
 
-    def _options(self) -> "kernels.SimOptions":
+    def _options(self) -> kernels.SimOptions:
         """The kernels' SimOptions from hexdesign/conf/sim and hexdesign/conf/motor (every option off by default)."""
         c, mo, o = self.cfg, self.motor, kernels.SimOptions()
         o.dt, o.max_rate = c.dt_s, c.max_body_rate_rad_s
-        o.lag = {"exact": kernels.LAG_EXACT, "discrete_euler": kernels.LAG_DISCRETE_EULER, "discrete_rk4": kernels.LAG_DISCRETE_RK4}[mo.discretization]
+        lags = {"exact": kernels.LAG_EXACT, "discrete_euler": kernels.LAG_DISCRETE_EULER, "discrete_rk4": kernels.LAG_DISCRETE_RK4}
+        o.lag = lags[mo.discretization]
         o.tau_up, o.tau_down = mo.tau_up_s, mo.tau_down_s
         o.reset_uniform_thrust = int(mo.reset == "uniform_thrust")
         o.lin_damp = max(0.0, 1.0 - c.dt_s * c.damping.linear_per_s)

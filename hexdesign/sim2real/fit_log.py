@@ -45,7 +45,7 @@ def fit_motor_log(cfg: FitMotorConfig, out: Path) -> MotorFit:
     motor_dir = out / "conf" / "motor"
     motor_dir.mkdir(parents=True, exist_ok=True)
     (motor_dir / "fitted.yaml").write_text(fitted_motor_yaml(cfg, res, out / "conf"))
-    summary = {**res.__dict__, "series": [list(map(str, l)) for l in log.labels], "samples": int(log.mask.sum()),
+    summary = {**res.__dict__, "series": [list(map(str, label)) for label in log.labels], "samples": int(log.mask.sum()),
                "motor_config": str(motor_dir / "fitted.yaml")}
     write_json(out / "summary.json", summary)
     return MotorFit(res, motor_dir / "fitted.yaml", [out / "summary.json", out / "fit.png", motor_dir / "fitted.yaml"])

@@ -17,8 +17,16 @@ from hexdesign.options import load_option
 from hexdesign.rl.config import PPOConfig
 from hexdesign.rl.networks import ActorCritic
 from hexdesign.sim.config import RandomizationConfig
-from hexdesign.studies.compare import (AIRFRAME_FIELDS, PCT_NOTE, RANDOMIZED_SUFFIX, compare_table, for_display, smoothing_table,
-                                       summary_table, train_all)
+from hexdesign.studies.compare import (
+    AIRFRAME_FIELDS,
+    PCT_NOTE,
+    RANDOMIZED_SUFFIX,
+    compare_table,
+    for_display,
+    smoothing_table,
+    summary_table,
+    train_all,
+)
 from hexdesign.studies.compare_config import CompareConfig
 from hexdesign.studies.compare_designs import build_designs, optimized_xi
 from hexdesign.studies.poses import pose_table
@@ -34,7 +42,8 @@ class Comparison:
 def check_choices(cfg: CompareConfig) -> None:
     """Refuse, before any training, variants asking for randomization that is off and unknown sensitivity fields."""
     if any(n.endswith(RANDOMIZED_SUFFIX) for n in cfg.variants) and not cfg.sim.randomization.enabled:
-        raise ConfigError("compare.variants", f"{cfg.variants} asks for training with domain randomization ({RANDOMIZED_SUFFIX}) but sim.randomization is off")
+        raise ConfigError("compare.variants", f"{cfg.variants} asks for training with domain randomization ({RANDOMIZED_SUFFIX}) "
+                                              "but sim.randomization is off")
     bad = [f for f in cfg.sensitivity.airframe_fields if f not in AIRFRAME_FIELDS]
     if bad:
         raise ConfigError("compare.sensitivity.airframe_fields", f"{bad} are not among {list(AIRFRAME_FIELDS)}")

@@ -99,7 +99,8 @@ class MlflowTracker:
                     self.client.log_artifact(run_id, str(export_onnx(policy, Path(d) / "policy.onnx")))
 
     def _mark_orphans_killed(self) -> None:
-        runs = self.client.search_runs([self.experiment_id], filter_string=f"tags.mlflow.parentRunId = '{self.parent}' and attributes.status = 'RUNNING'")
+        running = f"tags.mlflow.parentRunId = '{self.parent}' and attributes.status = 'RUNNING'"
+        runs = self.client.search_runs([self.experiment_id], filter_string=running)
         for r in runs:
             pid = r.data.tags.get("hexdesign.pid")
             if pid is None or not _alive(int(pid), r.data.tags.get("hexdesign.host")):
