@@ -12,10 +12,7 @@ from hexdesign.errors import ConfigError
 from hexdesign.optimize.config import OptimizerConfig, StageConfig
 from hexdesign.optimize.objective import FidelityAnalytic
 from hexdesign.optimize.study import StudyRunner
-
-
-class Killed(BaseException):
-    pass
+from tests.test_study_lifecycle import Killed, kill_at
 
 
 class Seen(FidelityAnalytic):
@@ -90,15 +87,7 @@ def test_a_resumed_study_resumes_its_rungs(tmp_path, monkeypatch, phase, nth):
     (tmp_path / "whole").mkdir()
     whole = make(tmp_path / "whole")
     whole.run()
-    arrivals = {"n": 0}
-
-    def hook(p):
-        if p == phase:
-            arrivals["n"] += 1
-            if arrivals["n"] == nth:
-                raise Killed(p)
-
-    monkeypatch.setattr(study_mod, "pause_point", hook)
+    kill_at(monkeypatch, phase, nth)
     obj = objective()
     with pytest.raises(Killed):
         make(tmp_path, obj=obj).run()
