@@ -7,15 +7,9 @@ defaults:
   - motor: first_order
   - sim: default
   - _self_
+  - override hydra/job_logging: hexdesign   # the job log holds the run's story (hexdesign/logs.py)
 
-tracking_uri: sqlite:///outputs/mlflow.db
-episodes: 4
-seed: 0
-animate_episode: 0
-animation: auto           # auto: MP4 through ffmpeg when installed, else GIF; mp4 | gif | none
-fps: 20
-playback_speed: 1.0       # x real time
-max_frames: 200           # a longer episode plays faster
+# every other field is PlayConfig's default (hexdesign/config.py)
 sim:
   device: cpu
 
