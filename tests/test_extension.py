@@ -27,8 +27,10 @@ def test_a_plugin_adds_an_encoding_a_task_and_a_stage_that_a_study_uses(tmp_path
     s = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert s["n_evaluations"] == {"halton": 2, "bo": 1} and len(s["best_xi"]) == 6 and s["n_failed"] == 0
     trials = optuna.load_study(study_name="ext", storage=storage).get_trials()
-    halton = [t for t in trials if t.user_attrs["stage"] == "halton"]
+    halton = [t for t in trials if t.user_attrs["stage"] == "halton" and not t.user_attrs.get("rejected")]  # feasible_only's
     assert [t.user_attrs["sampler"] for t in halton] == ["QMCSampler"] * 2 and all(t.state.name == "COMPLETE" for t in halton)
+    rejected = [t for t in trials if t.user_attrs["stage"] == "halton" and t.user_attrs.get("rejected")]  # draws that cannot hover
+    assert len(rejected) == s["n_rejected"]["halton"]
     evaluated = json.loads(next((tmp_path / "run" / "evaluations").glob("trial-*/summary.json")).read_text())
     assert len(evaluated["motors"]) == 6 and len(evaluated["xi"]) == 6
     config = (tmp_path / "run" / ".hydra" / "config.yaml").read_text()

@@ -41,7 +41,7 @@ def test_every_built_kind_validates_against_its_registry():
 
     assert STAGE_KINDS.names() == ["sobol", "random", "tpe", "gp", "cmaes"]
     assert OBJECTIVES.names() == ["airframe", "analytic"] and MOTOR_MODELS.names() == ["first_order", "second_order"]
-    assert set(BENCH_TARGETS.names()) == {"sim", "repair", "train", "policy", "samplers", "batch", "chaos"}
+    assert set(BENCH_TARGETS.names()) == {"sim", "repair", "train", "policy", "samplers", "batch", "chaos", "gain"}
 
 
 def test_an_outcome_survives_its_json_round_trip(tmp_path):

@@ -26,7 +26,7 @@ class MotorFit:
 def fitted_motor_yaml(cfg: FitMotorConfig, res: FitResult, conf_dir: Path) -> str:
     """The motor option file (`motor=fitted`), saying where it came from and how to retrain with it."""
     return (f"# Fitted by hexdesign-fit-motor to {cfg.data} (RMSE {res.rmse_rps:.2f} rev/s; first order: {res.rmse_first_order_rps:.2f}).\n"
-            f"# Retrain with: hexdesign-evaluate --config-dir {conf_dir} motor=fitted ...\n"
+            f"# Retrain with: hexdesign-evaluate 'hydra.searchpath=[file://{conf_dir}]' motor=fitted ...\n"
             "defaults:\n  - /schema/motor/motor@_here_\n  - _self_\n\nkind: second_order\n"
             f"wn_rad_s: {res.wn_rad_s:.6g}\nzeta: {res.zeta:.6g}\nrate_limit_rps_per_s: {res.rate_limit_rps_per_s:.6g}\n")
 
