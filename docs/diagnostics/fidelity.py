@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from calibrate import merged  # the sibling script (its folder is on sys.path when run as a script)
 
 ROOT = Path(__file__).resolve().parents[2]
 BASELINES = ("planar", "franchi", "shen", "rajappa")
@@ -42,15 +43,6 @@ TINY_FIDELITIES = {
     "quick": ["evaluation=smoke", "evaluation.seeds=2", "evaluation.epochs=[2]", "evaluation.keep=[1]", "evaluation.name=tiny_2"],
     "paper": ["evaluation=smoke", "evaluation.seeds=2", "evaluation.epochs=[1,2]", "evaluation.keep=[2,1]", "evaluation.name=tiny_3"],
 }
-
-
-def merged(*lists: list[str]) -> list[str]:
-    """Overrides with later ones replacing earlier ones of the same key (Hydra refuses duplicates)."""
-    out: dict = {}
-    for ov in lists:
-        for o in ov:
-            out[o.split("=", 1)[0]] = o
-    return list(out.values())
 
 
 def compose_cfg(overrides: list[str]):
