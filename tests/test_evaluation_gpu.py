@@ -1,0 +1,34 @@
+"""One short GPU evaluation gives bitwise the recorded score on every card (an H100 and an H200 alike).
+
+The reference lives in tests/data/gpu_score.json with the card that recorded it. Where it is missing (a new
+protocol), the test skips and writes what it measured to $OUT/gpu_score.json, to be committed."""
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+import torch
+
+pytestmark = [pytest.mark.gpu, pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")]
+
+REFERENCE = Path(__file__).parent / "data" / "gpu_score.json"
+OVERRIDES = ["design=planar", "task=task_b", "evaluation=quick", "evaluation.seeds=2", "evaluation.epochs=[40]",
+             "evaluation.keep=[1]", "evaluation.ranking_episodes=64", "evaluation.final_episodes=128", "sim.device=cuda",
+             "tracking=none"]
+
+
+def test_gpu_evaluation_gives_the_recorded_score_bitwise(tmp_path):
+    from hexdesign.checked_config import app_config
+    from hexdesign.evaluation.single import evaluate_airframe
+
+    result = evaluate_airframe(app_config("evaluate", OVERRIDES), tmp_path / "run").result
+    measured = {"overrides": OVERRIDES, "score_hex": float(result.task_performance).hex(), "score": float(result.task_performance),
+                "card": torch.cuda.get_device_name()}
+    if os.environ.get("OUT"):
+        Path(os.environ["OUT"], "gpu_score.json").write_text(json.dumps(measured, indent=1))
+    if not REFERENCE.exists():
+        pytest.skip(f"no recorded GPU score yet: measured {measured}")
+    recorded = json.loads(REFERENCE.read_text())
+    assert recorded["overrides"] == OVERRIDES, "the protocol changed: record the score anew"
+    assert measured["score_hex"] == recorded["score_hex"], f"{measured} differs from {recorded}"
