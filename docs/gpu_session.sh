@@ -52,9 +52,11 @@ print('mlflow ok, run', t.log_evaluation('device check', [0.5], Outcome(1.0)))" 
            run timeout ${FIDELITY_TIMEOUT:-560} python3 docs/diagnostics/fidelity.py --out /tmp/fidelity --random 8 --seed-sets 2 --batch 6 "$@"
            python3 docs/diagnostics/fidelity.py --out /tmp/fidelity --report-only > /dev/null 2>&1
            cp /tmp/fidelity/fidelity.jsonl /tmp/fidelity/fidelity.md "$OUT/" 2>/dev/null; true ;;
-  calibrate) shift  # issue 20: docs/diagnostics/calibrate.py (resumes from $OUT's table when rerun on a warm machine)
-           mkdir -p /tmp/calib; run timeout 580 python3 docs/diagnostics/calibrate.py --out /tmp/calib --jobs 3 --timeout ${CALIB_TIMEOUT:-520} "$@"
-           cp /tmp/calib/calibration.md /tmp/calib/calibration.csv "$OUT/" 2>/dev/null; true ;;
+  calibrate) shift  # issue 20: docs/diagnostics/calibrate.py; resumes from /tmp/calib on a warm machine, or from a carried
+           # CALIB_IN=<dir holding calibration/> (a visit's $OUT/calib, its settings' results and checkpoints) on a new one
+           mkdir -p /tmp/calib; [ -n "$CALIB_IN" ] && cp -rn "$CALIB_IN/calibration" /tmp/calib/ 2>/dev/null
+           run timeout 580 python3 docs/diagnostics/calibrate.py --out /tmp/calib --jobs 3 --timeout ${CALIB_TIMEOUT:-520} "$@"
+           mkdir -p "$OUT/calib"; cp -r /tmp/calib/calibration "$OUT/calib/"; cp /tmp/calib/calibration.md /tmp/calib/calibration.csv "$OUT/" 2>/dev/null; true ;;
   headline) shift  # issue 21: the paper's task B study at quick, 8 designs trained together, across visits (storage in .study/)
            mkdir -p outputs; [ -f outputs/paper_task_b.db ] || cp "$(ls -t .study/paper_task_b.db docs/results/study/paper_task_b.db 2>/dev/null | head -1)" outputs/
            run timeout -s INT ${STUDY_TIMEOUT:-520} python3 -m hexdesign.apps.optimize experiment=paper_task_b evaluation=quick tracking=none \

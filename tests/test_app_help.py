@@ -19,11 +19,20 @@ def used_groups(app: str) -> set[str]:
     return {k.split("@")[0].split("/")[0] for k in keys}  # hydra/job_logging: Hydra's own group
 
 
+@pytest.fixture(scope="module")
+def help_pages():
+    """Every app's `--help`, the console scripts' own pages, started together (Hydra lists its groups for
+    seconds in each; in parallel the nine take the time of about four on two cores)."""
+    procs = {app: subprocess.Popen([sys.executable, "-m", f"hexdesign.apps.{app}", "--help"], stdout=subprocess.PIPE,
+                                   stderr=subprocess.PIPE, text=True) for app in APPS}
+    pages = {app: p.communicate(timeout=300) for app, p in procs.items()}  # (stdout, stderr)
+    return {app: (procs[app].returncode, *pages[app]) for app in APPS}
+
+
 @pytest.mark.parametrize("app", APPS)
-def test_help_explains_the_app(app):
-    r = subprocess.run([sys.executable, "-m", f"hexdesign.apps.{app}", "--help"], capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stderr[-2000:]
-    page = r.stdout
+def test_help_explains_the_app(app, help_pages):
+    returncode, page, err = help_pages[app]
+    assert returncode == 0, err[-2000:]
     name = f"hexdesign-{app.replace('_', '-')}"
     assert page.startswith(f"{name}: ") and "Examples:" in page and f"  {name} " in page and "Main fields:" in page
     assert "_schema" not in page and "powered by Hydra" not in page

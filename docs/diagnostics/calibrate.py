@@ -5,7 +5,8 @@ and mean speed next to the paper's 24.3 and 26.6 (franchi/planar 1.09).
 Each setting trains both designs together in one simulation (AirframeEvaluator.evaluate_many), settings
 that differ only in airframe constants (k_f) share that simulation, and each simulation runs in its own
 process; --jobs of them run at once on the one GPU. Each finished setting writes
-<out>/calibration/<setting>.json and is skipped when the script runs again (a cut-off call resumes);
+<out>/calibration/<setting>.json and is skipped when the script runs again; a setting cut off mid-way
+continues from its checkpoint at the last halving boundary (<out>/calibration/<settings>.checkpoint.pt);
 the table (calibration.md, calibration.csv) is written from whatever has finished.
 
 Usage (repo root):
@@ -109,7 +110,9 @@ def run_group(names: list[str], extra: list[str], out: Path) -> None:
     airframes = [build_airframe(cfgs[k].design, cfgs[k].airframe, repair_seed=cfgs[k].repair_seed).airframe for k in keys]
     ev = AirframeEvaluator(c.task, c.motor, c.sim, c.ppo, c.evaluation)
     t0 = time.perf_counter()
-    results = ev.evaluate_many(airframes)
+    # a setting cut off by the time limit continues from its last halving boundary on the next call (even on
+    # the next GPU visit, when <out>/calibration comes back: docs/gpu_session.sh calibrate, CALIB_IN)
+    results = ev.evaluate_many(airframes, checkpoint=out / "calibration" / f"{'+'.join(names)}.checkpoint.pt")
     wall = time.perf_counter() - t0
     flown = [i for i, r in enumerate(results) if r.policy is not None]
     speeds = dict(zip(flown, mean_speed(ev, [airframes[i] for i in flown], [results[i].policy for i in flown], 1024) if flown else []))

@@ -7,13 +7,14 @@ import hydra
 from omegaconf import DictConfig
 
 from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit
-from hexdesign.bench.run import run_bench
 from hexdesign.threads import apply_cpu_threads
 
 
 @hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="bench")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
+    # the library's core, imported here: `--help` and a refused input need no torch
+    from hexdesign.bench.run import run_bench
     cfg = load_config(dcfg)
     apply_cpu_threads(cfg.sim.cpu_threads)
     summary = run_bench(cfg, run_dir())

@@ -8,7 +8,6 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit
-from hexdesign.evaluation.single import evaluate_airframe
 from hexdesign.files import print_written
 from hexdesign.threads import apply_cpu_threads
 
@@ -18,6 +17,8 @@ log = logging.getLogger(__name__)
 @hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="evaluate")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
+    # the library's core, imported here: `--help` and a refused input need no torch
+    from hexdesign.evaluation.single import evaluate_airframe
     cfg = load_config(dcfg)
     apply_cpu_threads(cfg.sim.cpu_threads)
     ev = evaluate_airframe(cfg, run_dir(), config_yaml=OmegaConf.to_yaml(dcfg, resolve=True))

@@ -8,7 +8,6 @@ import hydra
 from omegaconf import DictConfig
 
 from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit
-from hexdesign.sim2real.deploy import export_policy
 
 log = logging.getLogger(__name__)
 
@@ -16,6 +15,8 @@ log = logging.getLogger(__name__)
 @hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="export")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
+    # the library's core, imported here: `--help` and a refused input need no torch
+    from hexdesign.sim2real.deploy import export_policy
     cfg = load_config(dcfg)
     log.info("%s", export_policy(cfg, run_dir()).line(cfg.tolerance))
     print(f"wrote {run_dir()}")

@@ -8,7 +8,6 @@ import hydra
 from omegaconf import DictConfig
 
 from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit
-from hexdesign.sim2real.fit_log import fit_motor_log
 
 log = logging.getLogger(__name__)
 
@@ -16,6 +15,8 @@ log = logging.getLogger(__name__)
 @hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="fit_motor")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
+    # the library's core, imported here: `--help` and a refused input need no torch
+    from hexdesign.sim2real.fit_log import fit_motor_log
     fit = fit_motor_log(load_config(dcfg), run_dir())
     log.info("%s", fit.line())
     print(f"wrote {', '.join(map(str, fit.files))}")

@@ -8,7 +8,6 @@ import hydra
 from omegaconf import DictConfig
 
 from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit
-from hexdesign.design.inspection import inspect_airframe
 from hexdesign.files import print_written
 
 log = logging.getLogger(__name__)
@@ -17,6 +16,8 @@ log = logging.getLogger(__name__)
 @hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="inspect")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
+    # the library's core, imported here: `--help` and a refused input need no torch
+    from hexdesign.design.inspection import inspect_airframe
     s = inspect_airframe(load_config(dcfg), run_dir()).summary
     env = s["accel_envelope_mps2"]
     log.info(f"{s['design']}: mass {s['mass_kg']:.3f} kg, hover feasible {s['hover_feasible']}, "

@@ -9,7 +9,6 @@ from omegaconf import DictConfig
 
 from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit
 from hexdesign.files import print_written
-from hexdesign.optimize.run import evaluate_design, run_study
 from hexdesign.threads import apply_cpu_threads
 
 log = logging.getLogger(__name__)
@@ -18,6 +17,8 @@ log = logging.getLogger(__name__)
 @hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="optimize")
 @user_errors_exit
 def main(dcfg: DictConfig):
+    # the library's core, imported here: `--help` and a refused input need no torch
+    from hexdesign.optimize.run import evaluate_design, run_study
     cfg = load_config(dcfg)  # refuses a fixed design, a bad role, a device this machine cannot run, ...
     apply_cpu_threads(cfg.sim.cpu_threads)
     if cfg.role == "evaluate":  # one design, as a sweeper's launcher job: its outcome is the job's return value

@@ -7,11 +7,9 @@ import logging
 import hydra
 from omegaconf import DictConfig
 
-import hexdesign.config  # noqa: F401  (registers the schemas)
 from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit
 from hexdesign.files import print_written
 from hexdesign.threads import apply_cpu_threads
-from hexdesign.viz.play import play
 
 log = logging.getLogger(__name__)
 
@@ -19,6 +17,8 @@ log = logging.getLogger(__name__)
 @hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="play")
 @user_errors_exit
 def main(dcfg: DictConfig) -> None:
+    # the library's core, imported here: `--help` and a refused input need no torch
+    from hexdesign.viz.play import play
     cfg = load_config(dcfg)
     apply_cpu_threads(cfg.sim.cpu_threads)
     result = play(cfg, run_dir())

@@ -3,9 +3,8 @@ evaluation of the trained policies, and their sensitivity to scaled task paramet
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import List
 
 import numpy as np
 import pandas as pd
@@ -14,20 +13,7 @@ from hexdesign.design.airframe import Airframe
 from hexdesign.evaluation.halving import AirframeEvaluator
 from hexdesign.rl.networks import ActorCritic
 from hexdesign.sim.config import TaskConfig
-
-
-@dataclass
-class SensitivityConfig:
-    """Re-evaluate the policies trained on `task` with each field scaled by every factor: task fields, and
-    airframe fields (mass, inertia, k_f, c_q: the same scaled airframes for every variant, e.g. trained
-    with and without domain randomization; rows named airframe.<field>)."""
-
-    enabled: bool = True
-    task: str = "task_b"
-    fields: List[str] = field(default_factory=lambda: ["jump_probability", "jump_lateral_m", "jump_vertical_m"])
-    scales: List[float] = field(default_factory=lambda: [1.0, 1.05, 1.10, 1.15, 1.20, 1.25])
-    airframe_fields: List[str] = field(default_factory=list)
-
+from hexdesign.studies.compare_config import SensitivityConfig
 
 AIRFRAME_FIELDS = ("mass", "inertia", "k_f", "c_q")
 RANDOMIZED_SUFFIX = "+dr"  # a variant <ppo>+dr trains with sim.randomization; the others train the nominal airframe

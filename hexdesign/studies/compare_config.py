@@ -9,9 +9,21 @@ from hexdesign.config import PhysicsSetup
 from hexdesign.errors import ConfigError
 from hexdesign.evaluation.config import EvaluationConfig
 from hexdesign.optimize.storage import check_storage_url
-from hexdesign.studies.compare import SensitivityConfig
 from hexdesign.tracking.config import TrackingConfig
 from hexdesign.validation import at_least
+
+
+@dataclass
+class SensitivityConfig:
+    """Re-evaluate the policies trained on `task` with each field scaled by every factor: task fields, and
+    airframe fields (mass, inertia, k_f, c_q: the same scaled airframes for every variant, e.g. trained
+    with and without domain randomization; rows named airframe.<field>)."""
+
+    enabled: bool = True
+    task: str = "task_b"
+    fields: List[str] = field(default_factory=lambda: ["jump_probability", "jump_lateral_m", "jump_vertical_m"])
+    scales: List[float] = field(default_factory=lambda: [1.0, 1.05, 1.10, 1.15, 1.20, 1.25])
+    airframe_fields: List[str] = field(default_factory=list)
 
 
 @dataclass

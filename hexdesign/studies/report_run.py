@@ -8,7 +8,6 @@ from pathlib import Path
 from typing import Optional
 
 from hexdesign.errors import ConfigError
-from hexdesign.studies.report import build_report
 
 
 @dataclass
@@ -39,4 +38,6 @@ def comparison_dir(cfg: ReportConfig) -> Path:
 
 def make_report(cfg: ReportConfig, out: Path) -> tuple[Path, Path]:
     """report.html and report.md in out."""
+    from hexdesign.studies.report import build_report  # pandas and the comparison code: not needed to compose configs
+
     return build_report(comparison_dir(cfg), Path(out), Path(cfg.study_dir) if cfg.study_dir else None, cfg.title)
