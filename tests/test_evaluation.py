@@ -130,17 +130,16 @@ def test_short_training_shows_a_learning_signal_on_cpu(planar):
     assert np.mean(rewards[-5:]) > np.mean(rewards[:5]) + 1.0, rewards
 
 
-def test_several_airframes_train_together_and_each_keeps_its_own_best(design_of, constants, monkeypatch, training_seeds):
-    planar = build_airframe(design_of("planar"), constants).airframe
-    franchi = build_airframe(design_of("franchi"), constants).airframe
-    d = design_of("planar")
-    for m in d.motors:
-        m.alpha_deg, m.gamma_deg = 90.0, m.phi_deg + 90.0
-    sideways = build_airframe(d, constants).airframe
+SCORES = {("planar", 0): 1.0, ("planar", 1): 3.0, ("planar", 2): 2.0, ("franchi", 0): 9.0, ("franchi", 1): 0.0, ("franchi", 2): 5.0}
+
+
+@pytest.fixture
+def scripted_evaluator(monkeypatch, training_seeds):
+    """An evaluator of 3 seeds x [1, 1] epochs (keep 2, then 1) whose ranking scores are SCORES[(airframe, seed)]
+    and whose final measurement is 100 + the run's index; `sims` lists the airframes of every simulation built."""
     cfg = tiny_cfg(envs_per_seed=8, horizon=2, minibatch_size=16, update_epochs=1)
     proto = EvaluationConfig(seeds=3, epochs=[1, 1], keep=[2, 1], ranking_episodes=2, final_episodes=3)
     ev = AirframeEvaluator(TaskConfig(), MotorConfig(), SimConfig(), cfg, proto)
-    score = {("planar", 0): 1.0, ("planar", 1): 3.0, ("planar", 2): 2.0, ("franchi", 0): 9.0, ("franchi", 1): 0.0, ("franchi", 2): 5.0}
     sims = []
     orig_sim = ev._sim
 
@@ -150,16 +149,24 @@ def test_several_airframes_train_together_and_each_keeps_its_own_best(design_of,
 
     def fake_measure(run_airframes, model, episodes, seed):
         if episodes == proto.ranking_episodes:
-            names = sims[-1]
-            seeds = current["seeds"]
-            vals = torch.tensor([score[(n, s)] for n, s in zip(names, seeds)])
+            vals = torch.tensor([SCORES[(n, s)] for n, s in zip(sims[-1], training_seeds["seeds"])])
         else:
             vals = torch.arange(len(run_airframes), dtype=torch.float32) + 100
         return EpisodeStats(vals, vals, vals * 0, vals * 0, episodes)
 
-    current = training_seeds
     monkeypatch.setattr(ev, "_sim", spy_sim)
     monkeypatch.setattr(ev, "measure_runs", fake_measure)
+    return ev, sims
+
+
+def test_several_airframes_train_together_and_each_keeps_its_own_best(design_of, constants, scripted_evaluator):
+    planar = build_airframe(design_of("planar"), constants).airframe
+    franchi = build_airframe(design_of("franchi"), constants).airframe
+    d = design_of("planar")
+    for m in d.motors:
+        m.alpha_deg, m.gamma_deg = 90.0, m.phi_deg + 90.0
+    sideways = build_airframe(d, constants).airframe
+    ev, sims = scripted_evaluator
     res = ev.evaluate_many([planar, sideways, franchi])
     assert sims[0] == ["planar"] * 3 + ["franchi"] * 3  # one simulation for both feasible airframes
     assert sims[1] == ["planar"] * 2 + ["franchi"] * 2  # each kept its best two
@@ -180,30 +187,12 @@ def test_a_bad_protocol_names_its_field(field, kw):
         EvaluationConfig(**kw).validate()
 
 
-def test_a_design_stopped_at_a_boundary_stops_training_and_reports_its_best_run(design_of, constants, monkeypatch, training_seeds):
+def test_a_design_stopped_at_a_boundary_stops_training_and_reports_its_best_run(design_of, constants, scripted_evaluator):
     """Multi-fidelity across designs: stop(j, epochs, score) at the boundary drops all of design j's runs."""
     planar = build_airframe(design_of("planar"), constants).airframe
     franchi = build_airframe(design_of("franchi"), constants).airframe
-    cfg = tiny_cfg(envs_per_seed=8, horizon=2, minibatch_size=16, update_epochs=1)
-    proto = EvaluationConfig(seeds=3, epochs=[1, 1], keep=[2, 1], ranking_episodes=2, final_episodes=3)
-    ev = AirframeEvaluator(TaskConfig(), MotorConfig(), SimConfig(), cfg, proto)
-    score = {("planar", 0): 1.0, ("planar", 1): 3.0, ("planar", 2): 2.0, ("franchi", 0): 9.0, ("franchi", 1): 0.0, ("franchi", 2): 5.0}
-    sims, asked = [], []
-    orig_sim = ev._sim
-
-    def spy_sim(run_airframes, envs, seed, training):
-        sims.append([a.name for a in run_airframes])
-        return orig_sim(run_airframes, envs, seed, training)
-
-    def fake_measure(run_airframes, model, episodes, seed):
-        if episodes == proto.ranking_episodes:
-            vals = torch.tensor([score[(n, s)] for n, s in zip(sims[-1], training_seeds["seeds"])])
-        else:
-            vals = torch.arange(len(run_airframes), dtype=torch.float32) + 100
-        return EpisodeStats(vals, vals, vals * 0, vals * 0, episodes)
-
-    monkeypatch.setattr(ev, "_sim", spy_sim)
-    monkeypatch.setattr(ev, "measure_runs", fake_measure)
+    ev, sims = scripted_evaluator
+    asked = []
     res = ev.evaluate_many([planar, franchi], stop=lambda j, epochs, s: asked.append((j, epochs, s)) or j == 0)
     assert asked == [(0, 1, 3.0), (1, 1, 9.0)]  # once per design at the one boundary, in order, with its best run's score
     assert sims[1] == ["franchi"] * 2  # planar's runs stopped training
