@@ -16,6 +16,14 @@ import hexdesign.config  # noqa: F401
 CONF = str(Path(hexdesign.conf.__file__).parent)  # the tree's folder, for listing its files
 
 
+def pytest_xdist_auto_num_workers(config):
+    """`-n auto`: one worker per core this process may use (affinity and cgroup quota, hexdesign.threads), not
+    per core the host has: a 2-core container on a 64-core node runs 2 workers."""
+    from hexdesign.threads import usable_cpus
+
+    return usable_cpus()
+
+
 def hydra_configs():
     """Hydra initialized on the package's config tree, the way the apps' `config_path` names it."""
     return initialize_config_module(config_module="hexdesign.conf", version_base="1.3")

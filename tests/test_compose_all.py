@@ -162,3 +162,11 @@ def test_every_sweep_preset_composes_with_its_launcher(sweep):
     with hydra_configs():
         cfg = compose(app, overrides=[f"hydra.searchpath=[file://{ROOT / 'sweeps'}]", f"+sweep={sweep}"], return_hydra_config=True)
     assert cfg.hydra.launcher is not None and "_target_" in cfg.hydra.launcher, text[:200]
+
+
+def test_ci_runs_exactly_the_readmes_test_command():
+    """`.ci/run` calls the README's second quick-start command, so what CI passes is what a user runs."""
+    quick_start = next(block for lang, block in _code_blocks(README_TEXT) if "pip install -e" in block)
+    readme_test = next(line for line in quick_start.splitlines() if "pytest" in line).split("&&")[-1].strip()
+    ci_lines = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines() if line.strip().startswith("python -m pytest")]
+    assert ci_lines == [readme_test]
