@@ -11,7 +11,8 @@
 #   2. carry [".device/mlflow"]: bash docs/gpu_session.sh mlflow    (issue 19 item 4: MLflow's client there)
 #   3. bash docs/gpu_session.sh sim       (issue 18: the step after the options landed: 3.02e9 on an H200, 5.09e9 before on an H100)
 #   4. CALIB_TIMEOUT=540 bash docs/gpu_session.sh calibrate --only ours,aerial_gym,discrete_rk4 evaluation=paper
-#      (issue 20: the paper protocol for the final candidates; resumes when rerun)
+#      (issue 20: the paper protocol for the final candidates; resumes when rerun, a cut-off setting from its last
+#      halving boundary; on a later visit copy $OUT/calib here to .calib/ and carry [".calib"] with CALIB_IN=.calib)
 #   5.. bash docs/gpu_session.sh headline optimizer.feasible_only=true   (issue 21; resumes from the committed
 #      docs/results/study/paper_task_b.db, or a newer .study/paper_task_b.db carried with [".study"]; after the visit copy
 #      $OUT/paper_task_b.db to both). Then: fidelity (issue 17 item 3), compare=randomization (issue 20 item 3).
