@@ -1,8 +1,10 @@
-"""One short GPU evaluation gives bitwise the recorded score on every card (an H100 and an H200 alike).
+"""One short GPU evaluation gives bitwise the recorded result on every card (an H100 and an H200 alike): its
+score and a digest of the kept policy's weights and normalizers (40 epochs learn little, the weights show it all).
 
 The reference lives in tests/data/gpu_score.json with the card that recorded it. Where it is missing (a new
 protocol), the test skips and writes what it measured to $OUT/gpu_score.json, to be committed."""
 
+import hashlib
 import json
 import os
 from pathlib import Path
@@ -18,17 +20,36 @@ OVERRIDES = ["design=planar", "task=task_b", "evaluation=quick", "evaluation.see
              "tracking=none"]
 
 
+def policy_digest(policy) -> str:
+    """sha256 over every tensor of the kept policy's state, in key order, as raw bytes."""
+    h = hashlib.sha256()
+
+    def walk(node, key=""):
+        if isinstance(node, dict):
+            for k in sorted(node):
+                walk(node[k], f"{key}/{k}")
+        elif isinstance(node, torch.Tensor):
+            h.update(key.encode())
+            h.update(node.detach().cpu().contiguous().numpy().tobytes())
+        else:
+            h.update(f"{key}={node!r}".encode())
+
+    walk(policy)
+    return h.hexdigest()
+
+
 def test_gpu_evaluation_gives_the_recorded_score_bitwise(tmp_path):
     from hexdesign.checked_config import app_config
     from hexdesign.evaluation.single import evaluate_airframe
 
     result = evaluate_airframe(app_config("evaluate", OVERRIDES), tmp_path / "run").result
     measured = {"overrides": OVERRIDES, "score_hex": float(result.task_performance).hex(), "score": float(result.task_performance),
-                "card": torch.cuda.get_device_name()}
+                "policy_sha256": policy_digest(result.policy), "card": torch.cuda.get_device_name()}
     if os.environ.get("OUT"):
         Path(os.environ["OUT"], "gpu_score.json").write_text(json.dumps(measured, indent=1))
     if not REFERENCE.exists():
         pytest.skip(f"no recorded GPU score yet: measured {measured}")
     recorded = json.loads(REFERENCE.read_text())
     assert recorded["overrides"] == OVERRIDES, "the protocol changed: record the score anew"
-    assert measured["score_hex"] == recorded["score_hex"], f"{measured} differs from {recorded}"
+    assert (measured["score_hex"], measured["policy_sha256"]) == (recorded["score_hex"], recorded["policy_sha256"]), \
+        f"{measured} differs from {recorded}"
