@@ -109,6 +109,38 @@ def test_workers_logging_the_study_parameters_at_once_all_succeed(tracking):
         first.log_params({"n": 4})  # another value for a kept parameter is still an error
 
 
+@pytest.mark.parametrize("repeat", range(3))
+def test_workers_starting_a_new_study_at_one_instant_share_one_parent_run(tracking, tmp_path, monkeypatch, repeat):
+    """Every worker creates its parent run at the same instant (a barrier inside the creation); the study's
+    ledger keeps the first stored, the others delete theirs: one live parent, every worker's children under it."""
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
+
+    import sqlalchemy as sa
+
+    from hexdesign.optimize.ledger import Ledger, Owner
+
+    n = 4
+    ledger = Ledger(sa.create_engine(f"sqlite:///{tmp_path}/study{repeat}.db"), "s5", Owner.me(), grace_s=30)
+    barrier, create = threading.Barrier(n, timeout=60), MlflowTracker._create
+
+    def create_together(self, name, tags, parent):
+        run_id = create(self, name, tags, parent)
+        if parent is None and "hexdesign.study" in tags:
+            barrier.wait()  # all parents exist before any worker stores its own
+        return run_id
+
+    monkeypatch.setattr(MlflowTracker, "_create", create_together)
+    attrs = {}
+    with ThreadPoolExecutor(n) as pool:
+        workers = list(pool.map(lambda _: MlflowTracker(tracking, "s5", {}, attrs.__setitem__, claim_once=ledger.once), range(n)))
+    assert len({w.parent for w in workers}) == 1 and attrs["mlflow_parent_run_id"] == workers[0].parent
+    client = MlflowClient(tracking.tracking_uri)
+    exp = client.get_experiment_by_name(tracking.experiment).experiment_id
+    live = client.search_runs([exp], "tags.`hexdesign.study` = 's5'")
+    assert [r.info.run_id for r in live] == [workers[0].parent]  # the losers' parents are deleted, not listed
+
+
 # ---------------------------------------------------------------- every evaluated airframe: evaluate, reference, compare
 def _result(seeds=(0, 1), kept=1, value=4.5, policy=True):
     from hexdesign.evaluation.halving import EvaluationResult

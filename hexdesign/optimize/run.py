@@ -74,7 +74,7 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
         from hexdesign.tracking.mlflow_tracker import MlflowTracker
 
         tracker = MlflowTracker(cfg.tracking, cfg.optimizer.study_name, runner.study.user_attrs, runner.study.set_user_attr,
-                                context=study_context(cfg), config_yaml=OmegaConf.to_yaml(dcfg, resolve=True))
+                                context=study_context(cfg), config_yaml=OmegaConf.to_yaml(dcfg, resolve=True), claim_once=runner.ledger.once)
         tracker.log_params({"stages": OmegaConf.to_yaml(dcfg.optimizer.stages)})
         runner.tracker = tracker
     status, reference, t_start = "FAILED", None, time.perf_counter()

@@ -28,9 +28,11 @@ _MAX_METRICS, _MAX_PARAMS, _MAX_TAGS = 1000, 100, 100
 
 class MlflowTracker:
     def __init__(self, cfg: TrackingConfig, study_name: str | None = None, study_attrs: dict | None = None, set_study_attr=None,
-                 context: dict | None = None, config_yaml: str | None = None):
+                 context: dict | None = None, config_yaml: str | None = None, claim_once=None):
         """`context`: parameters every run carries (task, encoding, evaluation, ppo, ...); `config_yaml`:
-        the resolved configuration, kept as `config.yaml` on every run. Without a study, runs have no parent."""
+        the resolved configuration, kept as `config.yaml` on every run. Without a study, runs have no parent.
+        `claim_once(key, make)`: the study's write-once store (the ledger's `once`), so that workers starting a
+        new study at the same instant agree on one parent run (a loser deletes the run it made)."""
         Path(cfg.artifact_root).mkdir(parents=True, exist_ok=True)
         self.client = MlflowClient(tracking_uri=cfg.tracking_uri)
         exp = self.client.get_experiment_by_name(cfg.experiment)
@@ -49,8 +51,17 @@ class MlflowTracker:
             return
         parent = (study_attrs or {}).get("mlflow_parent_run_id")
         if parent is None:
-            parent = self._create(study_name, {"hexdesign.study": study_name}, parent=None)
-            set_study_attr("mlflow_parent_run_id", parent)
+            made = []
+
+            def make() -> str:
+                made.append(self._create(study_name, {"hexdesign.study": study_name}, parent=None))
+                return made[-1]
+
+            parent = claim_once("mlflow_parent_run_id", make) if claim_once else make()
+            for run_id in made:
+                if run_id != parent:  # another worker's parent run was stored first
+                    self.client.delete_run(run_id)
+            set_study_attr("mlflow_parent_run_id", parent)  # the same value from every worker
         else:
             self.client.update_run(parent, status="RUNNING")
         self.parent = parent
