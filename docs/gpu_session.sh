@@ -37,6 +37,13 @@ case "$1" in
            run python3 -c "from hexdesign.tracking.config import TrackingConfig; from hexdesign.tracking.mlflow_tracker import MlflowTracker; \
 from hexdesign.optimize.objective import Outcome; t = MlflowTracker(TrackingConfig(tracking_uri='sqlite:///outputs/mlflow.db', artifact_root='outputs/mlartifacts')); \
 print('mlflow ok, run', t.log_evaluation('device check', [0.5], Outcome(1.0)))" | tee "$OUT/mlflow_check.txt" ;;
+  mlflow-lite) # issue 19 item 4 on a machine that got no further than its first call: MLflow's client and a tracked
+           # (analytic) study, from .device/whl + .device/mlflow alone (carry both; no warp needed), in one call
+           python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site .device/whl/*.whl .device/mlflow/*.whl
+           export PYTHONPATH=/tmp/site:$PWD:$PWD/plugins${PYTHONPATH:+:$PYTHONPATH}
+           bash "$0" mlflow
+           run python3 -m hexdesign.apps.optimize experiment=analytic tracking.tracking_uri=sqlite:///$OUT/mlflow.db tracking.artifact_root=/tmp/art \
+               optimizer.storage=sqlite:///$OUT/analytic.db hydra.run.dir=/tmp/o_analytic | tail -8 | tee "$OUT/mlflow_study.txt" ;;
   profile) shift; run python3 docs/diagnostics/profile_update.py ${RUNS:-4} "$@" | tee "$OUT/profile_${RUNS:-4}.txt" ;;
   paper)   shift                                                                                    # extra overrides after the stage name
            run timeout ${PAPER_TIMEOUT:-560} python3 -m hexdesign.apps.evaluate tracking=none design=${DESIGN:-planar} task=task_b evaluation=paper \
