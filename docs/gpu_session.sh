@@ -6,9 +6,12 @@
 # Next visit, in this order (each line one device call, well under 10 minutes; the machine goes back 30 s
 # after a call, so have every command ready):
 #   0. bash docs/device_mlflow.sh here first (fills .device/mlflow; it rehearses the import with what the image lacks)
-#   1. (boot call 3) bash docs/gpu_session.sh tests   (GPU tests after the kernel's structs and the one CUDA-graph
-#      wrapper landed, issue 16: CUDA vs CPU for every option, bitwise H100 = H200 scores; nothing else is trusted before)
-#   2. carry [".device/mlflow"]: bash docs/gpu_session.sh mlflow    (issue 19 item 4: MLflow's client there)
+#   1. (boot call 3) bash docs/gpu_session.sh tests   (8 passed on an H200 on 2026-12-16 after the kernel's structs;
+#      tests/test_evaluation_gpu.py records $OUT/gpu_score.json: commit it as tests/data/gpu_score.json, and on the
+#      other card the same test then checks score and policy digest bitwise)
+#   2. carry [".device/mlflow"]: bash docs/gpu_session.sh mlflow    (issue 19 item 4: MLflow's client there; never run
+#      yet: the one machine of 2026-12-16 was taken back during this call). A machine that may not last: carry
+#      [".device/whl", ".device/mlflow"] and run `mlflow-lite` as the first call (no warp needed)
 #   3. bash docs/gpu_session.sh sim       (issue 18: the step after the options landed: 3.02e9 on an H200, 5.09e9 before on an H100)
 #   4. CALIB_TIMEOUT=540 bash docs/gpu_session.sh calibrate --only ours,aerial_gym,discrete_rk4 evaluation=paper
 #      (issue 20: the paper protocol for the final candidates; resumes when rerun, a cut-off setting from its last
