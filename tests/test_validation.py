@@ -48,6 +48,7 @@ def refusal(app: str, *overrides: str) -> ConfigError:
     ("evaluate", "sim.dt_s=1e-7", "sim.dt_s", "(0.0001, 0.1]"),
     ("evaluate", "sim.dt_s=0", "sim.dt_s", "(0.0001, 0.1]"),
     ("evaluate", "evaluation.log_every=0", "evaluation.log_every", "at least 1"),
+    ("evaluate", "ppo.lr_min=1 ppo.lr_max=0.1", "ppo.lr_min", "at most ppo.lr_max = 0.1"),
     ("inspect", "airframe.mass_override.mass_kg=nan", "airframe.mass_override.mass_kg", "finite"),
     ("inspect", "airframe.cage_size_m=[0.09]", "airframe.cage_size_m", "3 numbers"),
     ("inspect", "design.arm_length_m=100", "design.arm_length_m", "at most 9.95 m"),

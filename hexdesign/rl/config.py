@@ -67,6 +67,8 @@ class PPOConfig:
         at_least(f"{prefix}.update_epochs", self.update_epochs, 1)
         for name in ("lr_min", "lr_max", "kl_target", "clip", "value_clip", "max_grad_norm", "obs_clip"):
             positive(f"{prefix}.{name}", getattr(self, name))
+        if self.lr_min > self.lr_max:
+            raise ConfigError(f"{prefix}.lr_min", f"must be at most ppo.lr_max = {self.lr_max:g}, got {self.lr_min:g}")
         in_range(f"{prefix}.lr", self.lr, self.lr_min, self.lr_max)
         in_range(f"{prefix}.gamma", self.gamma, 0.0, 1.0, low_open=True)
         in_range(f"{prefix}.gae_lambda", self.gae_lambda, 0.0, 1.0)
