@@ -230,6 +230,3 @@ def register_schemas() -> None:
     register(None, "export_schema", ExportConfig)
     register(None, "fit_motor_schema", FitMotorConfig)
     register(None, "report_schema", ReportConfig)
-
-
-register_schemas()

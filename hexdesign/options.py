@@ -11,7 +11,11 @@ from hydra import compose, initialize_config_module
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
 
-import hexdesign.config  # noqa: F401  (the schemas the option files extend)
+from hexdesign.config import register_schemas
+
+# Every schema in Hydra's ConfigStore before anything composes (the apps, app_config and load_option all come
+# through here). Not at the end of hexdesign.config: the app schemas' modules import it, whichever loads first.
+register_schemas()
 
 # The config tree ships inside the package (hexdesign/conf), so a checkout, an editable install and a
 # wheel all find it the same way; users add their own directories through Hydra's search path.
@@ -26,3 +30,14 @@ def load_option(group: str, name: str, overrides=()):
         return OmegaConf.to_object(compose(overrides=ov)[group])
     with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"):
         return OmegaConf.to_object(compose(overrides=ov)[group])
+
+
+def option_names(group: str) -> list[str]:
+    """The options of `group` (packaged and the user's directories), to check names before any work."""
+    def names() -> list[str]:
+        return sorted(GlobalHydra.instance().config_loader().get_group_options(group))
+
+    if GlobalHydra.instance().is_initialized():
+        return names()
+    with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"):
+        return names()

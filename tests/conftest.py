@@ -11,7 +11,7 @@ from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
 import hexdesign.conf
-import hexdesign.config  # noqa: F401
+import hexdesign.options  # noqa: F401  (registers every schema)
 
 CONF = str(Path(hexdesign.conf.__file__).parent)  # the tree's folder, for listing its files
 

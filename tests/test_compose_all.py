@@ -14,7 +14,7 @@ from hydra import compose
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
 
-import hexdesign.config  # noqa: F401  (registers every schema, the apps' included)
+import hexdesign.options  # noqa: F401  (registers every schema, the apps' included)
 from tests.conftest import CONF as _CONF
 from tests.conftest import hydra_configs
 

@@ -76,6 +76,17 @@ def refusal(app: str, *overrides: str) -> ConfigError:
     ("bench", "target=nope", "target", "one of"),
     ("bench", "steps=0", "steps", "at least 1"),
     ("compare", "compare=smoke compare.repeats=0", "compare.repeats", "at least 1"),
+    # names and fields a comparison would otherwise trip over only after its first trainings
+    ("compare", "compare=smoke compare.baselines=[planar,nosuch]", "compare.baselines", "['nosuch'] is not among the design options"),
+    ("compare", "compare=smoke compare.tasks=[smoke,nosuch]", "compare.tasks", "['nosuch'] is not among the task options"),
+    ("compare", "compare=smoke compare.variants=[default,nosuch+dr]", "compare.variants", "['nosuch'] is not among the ppo options"),
+    ("compare", "compare=smoke compare.variants=[default+dr]", "compare.variants", "sim.randomization is off"),
+    ("compare", "compare=smoke compare.sensitivity.fields=[gate_size_m,nosuch]", "compare.sensitivity.fields", "['nosuch'] are not fields"),
+    ("compare", "compare=smoke compare.sensitivity.fields=[reward]", "compare.sensitivity.fields", "['reward'] are not fields"),
+    ("compare", "compare=smoke compare.sensitivity.scales=[]", "compare.sensitivity.scales", "at least one scale"),
+    ("compare", "compare=smoke compare.sensitivity.scales=[1.0,-1.0]", "compare.sensitivity.scales[1]", "positive"),
+    ("compare", "compare=smoke compare.sensitivity.task=task_a", "compare.sensitivity.task", "not one of the compared tasks"),
+    ("compare", "compare=smoke compare.sensitivity.airframe_fields=[wings]", "compare.sensitivity.airframe_fields", "not among"),
 ])
 def test_every_bad_setting_is_one_error_naming_the_field_and_value(app, override, field, says):
     e = refusal(app, *override.split())
@@ -236,3 +247,15 @@ def test_a_design_that_is_not_there_is_refused_with_the_real_designs_only(app):
         with pytest.raises(MissingConfigException) as e:
             compose_cfg(app, [f"design={bad}"])
         assert e.value.options == designs
+
+
+def test_each_config_module_imports_first_in_a_fresh_interpreter():
+    """No import cycle among the schema modules, whichever a user (or a pickled job) imports first."""
+    import subprocess
+    import sys
+
+    modules = ["hexdesign.config", "hexdesign.options", "hexdesign.checked_config", "hexdesign.studies.compare_config",
+               "hexdesign.studies.compare", "hexdesign.studies.report_run", "hexdesign.sim2real.config", "hexdesign.optimize.config"]
+    procs = {m: subprocess.Popen([sys.executable, "-c", f"import {m}"], stderr=subprocess.PIPE, text=True) for m in modules}
+    failed = {m: p.communicate(timeout=120)[1].strip().splitlines()[-1:] for m, p in procs.items()}
+    assert not {m: e for m, e in failed.items() if procs[m].returncode}, failed

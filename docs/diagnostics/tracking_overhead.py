@@ -33,7 +33,7 @@ def compose(overrides):
     from hydra import initialize_config_module
     from omegaconf import OmegaConf
 
-    import hexdesign.config  # noqa: F401
+    import hexdesign.options  # noqa: F401  (registers every schema)
 
     with initialize_config_module(config_module="hexdesign.conf", version_base="1.3"):
         dcfg = hcompose("evaluate", overrides=list(overrides))

@@ -13,10 +13,7 @@ from hexdesign.design.airframe import Airframe
 from hexdesign.evaluation.halving import AirframeEvaluator
 from hexdesign.rl.networks import ActorCritic
 from hexdesign.sim.config import TaskConfig
-from hexdesign.studies.compare_config import SensitivityConfig
-
-AIRFRAME_FIELDS = ("mass", "inertia", "k_f", "c_q")
-RANDOMIZED_SUFFIX = "+dr"  # a variant <ppo>+dr trains with sim.randomization; the others train the nominal airframe
+from hexdesign.studies.compare_config import AIRFRAME_FIELDS, SensitivityConfig
 
 
 def scaled_task(task: TaskConfig, name: str, scale: float) -> TaskConfig:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import List, Optional
 
@@ -9,8 +10,12 @@ from hexdesign.config import PhysicsSetup
 from hexdesign.errors import ConfigError
 from hexdesign.evaluation.config import EvaluationConfig
 from hexdesign.optimize.storage import check_storage_url
+from hexdesign.sim.config import TaskConfig
 from hexdesign.tracking.config import TrackingConfig
-from hexdesign.validation import at_least
+from hexdesign.validation import at_least, positive
+
+AIRFRAME_FIELDS = ("mass", "inertia", "k_f", "c_q")  # what the sensitivity study may scale of an airframe
+RANDOMIZED_SUFFIX = "+dr"  # a variant <ppo>+dr trains with sim.randomization; the others train the nominal airframe
 
 
 @dataclass
@@ -63,3 +68,37 @@ class CompareConfig(PhysicsSetup):
             raise ConfigError(f"{prefix}.optimized", "give xi, or study and storage of an optimization study")
         if self.optimized.storage is not None:
             check_storage_url(self.optimized.storage, f"{prefix}.optimized.storage")
+        self.check_choices(prefix)
+
+    def check_choices(self, prefix: str) -> None:
+        """Names and fields that would fail only after the first trainings: refused before any work."""
+        from hexdesign.options import option_names
+
+        for group, fld, names in (("design", "baselines", self.baselines), ("task", "tasks", self.tasks),
+                                  ("ppo", "variants", [v.removesuffix(RANDOMIZED_SUFFIX) for v in self.variants])):
+            known = option_names(group)
+            unknown = [n for n in names if n not in known]
+            if unknown:
+                raise ConfigError(f"{prefix}.{fld}", f"{unknown} {'is' if len(unknown) == 1 else 'are'} not among the {group} "
+                                                     f"options {known}")
+        if any(n.endswith(RANDOMIZED_SUFFIX) for n in self.variants) and not self.sim.randomization.enabled:
+            raise ConfigError(f"{prefix}.variants", f"{self.variants} asks for training with domain randomization "
+                                                    f"({RANDOMIZED_SUFFIX}) but sim.randomization is off")
+        s = self.sensitivity
+        bad = [f for f in s.airframe_fields if f not in AIRFRAME_FIELDS]
+        if bad:
+            raise ConfigError(f"{prefix}.sensitivity.airframe_fields", f"{bad} are not among {list(AIRFRAME_FIELDS)}")
+        if not s.enabled:
+            return
+        if s.task not in self.tasks:
+            raise ConfigError(f"{prefix}.sensitivity.task", f"'{s.task}' is not one of the compared tasks {self.tasks}")
+        nominal = TaskConfig()
+        task_fields = [f.name for f in dataclasses.fields(TaskConfig)  # the numbers a scale can multiply
+                       if isinstance(getattr(nominal, f.name), (int, float, list)) and not isinstance(getattr(nominal, f.name), bool)]
+        bad = [f for f in s.fields if f not in task_fields]
+        if bad:
+            raise ConfigError(f"{prefix}.sensitivity.fields", f"{bad} are not fields of a task ({', '.join(task_fields)})")
+        if not s.scales:
+            raise ConfigError(f"{prefix}.sensitivity.scales", "needs at least one scale (or sensitivity.enabled=false)")
+        for i, v in enumerate(s.scales):
+            positive(f"{prefix}.sensitivity.scales[{i}]", v)

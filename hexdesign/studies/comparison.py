@@ -10,7 +10,6 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from hexdesign.errors import ConfigError
 from hexdesign.evaluation.halving import AirframeEvaluator
 from hexdesign.files import write_json
 from hexdesign.options import load_option
@@ -18,16 +17,14 @@ from hexdesign.rl.config import PPOConfig
 from hexdesign.rl.networks import ActorCritic
 from hexdesign.sim.config import RandomizationConfig
 from hexdesign.studies.compare import (
-    AIRFRAME_FIELDS,
     PCT_NOTE,
-    RANDOMIZED_SUFFIX,
     compare_table,
     for_display,
     smoothing_table,
     summary_table,
     train_all,
 )
-from hexdesign.studies.compare_config import CompareConfig
+from hexdesign.studies.compare_config import RANDOMIZED_SUFFIX, CompareConfig
 from hexdesign.studies.compare_designs import build_designs, optimized_xi
 from hexdesign.studies.poses import pose_table
 
@@ -37,16 +34,6 @@ class Comparison:
     summary: pd.DataFrame  # one row per design, task, variant (and task variation): the comparison's table
     results: pd.DataFrame  # one row per trained policy and measurement
     mlflow_run_id: str | None
-
-
-def check_choices(cfg: CompareConfig) -> None:
-    """Refuse, before any training, variants asking for randomization that is off and unknown sensitivity fields."""
-    if any(n.endswith(RANDOMIZED_SUFFIX) for n in cfg.variants) and not cfg.sim.randomization.enabled:
-        raise ConfigError("compare.variants", f"{cfg.variants} asks for training with domain randomization ({RANDOMIZED_SUFFIX}) "
-                                              "but sim.randomization is off")
-    bad = [f for f in cfg.sensitivity.airframe_fields if f not in AIRFRAME_FIELDS]
-    if bad:
-        raise ConfigError("compare.sensitivity.airframe_fields", f"{bad} are not among {list(AIRFRAME_FIELDS)}")
 
 
 def write_figures(cfg: CompareConfig, out: Path, airframes: dict, summary: pd.DataFrame, trained, tasks: dict, make_evaluator) -> None:
@@ -80,7 +67,6 @@ def run_comparison(cfg: CompareConfig, out: Path, dcfg: DictConfig | None = None
     airframes = {n: b.airframe for n, b in built.items()}
     tasks = {n: load_option("task", n) for n in cfg.tasks}
     variants = {n: load_option("ppo", n.removesuffix(RANDOMIZED_SUFFIX), cfg.ppo_overrides) for n in cfg.variants}
-    check_choices(cfg)
     nominal = replace(cfg.sim, randomization=RandomizationConfig())  # variants without +dr train the nominal airframe
     make_evaluator = lambda task, ppo, variant="": AirframeEvaluator(task, cfg.motor, cfg.sim if variant.endswith(RANDOMIZED_SUFFIX) else nominal,
                                                                      ppo or PPOConfig(), cfg.evaluation)
