@@ -197,6 +197,13 @@ class OptimizeConfig(TrainingSetup):
         if not hasattr(self.design, "dim"):
             raise ConfigError("design", f"the optimizer needs an encoding (hex15, quad10), got the fixed design '{self.design.name}'")
         check_design(self.design, self.airframe, needs_xi=self.role == "evaluate")
+        if self.reference_design is not None and self.role == "study":
+            from hexdesign.options import option_names
+
+            known = option_names("design")
+            if self.reference_design not in known:
+                raise ConfigError(join(prefix, "reference_design"), f"'{self.reference_design}' is not among the design options {known} "
+                                                                    "(or null: no reference)")
 
 
 def register(group: str | None, name: str, node) -> None:

@@ -76,6 +76,7 @@ def refusal(app: str, *overrides: str) -> ConfigError:
     ("bench", "target=nope", "target", "one of"),
     ("bench", "steps=0", "steps", "at least 1"),
     ("compare", "compare=smoke compare.repeats=0", "compare.repeats", "at least 1"),
+    ("optimize", "reference_design=nosuch", "reference_design", "'nosuch' is not among the design options"),
     # names and fields a comparison would otherwise trip over only after its first trainings
     ("compare", "compare=smoke compare.baselines=[planar,nosuch]", "compare.baselines", "['nosuch'] is not among the design options"),
     ("compare", "compare=smoke compare.tasks=[smoke,nosuch]", "compare.tasks", "['nosuch'] is not among the task options"),
