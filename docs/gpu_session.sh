@@ -5,7 +5,9 @@
 # Stages: tests | mlflow | calibrate | sim | train | tf32 | profile | paper | quick | batch | headline | study | compare | learn | best | diag | fidelity
 # Next visit, in this order (each line one device call, well under 10 minutes; the machine goes back 30 s
 # after a call, so have every command ready):
-#   0. bash docs/device_mlflow.sh here first (fills .device/mlflow; it rehearses the import with what the image lacks)
+#   0. bash docs/device_mlflow.sh here first (fills .device/mlflow; it rehearses the import with what the image lacks).
+#      Machines are often taken back after a call or two: the FIRST call carries [".device/whl", ".device/mlflow"] and
+#      runs `bash docs/gpu_session.sh mlflow-lite` (issue 19 item 4 in one call, no warp); then the three boot calls.
 #   1. (boot call 3) bash docs/gpu_session.sh tests   (8 passed on an H200 on 2026-12-16 after the kernel's structs;
 #      tests/test_evaluation_gpu.py records $OUT/gpu_score.json: commit it as tests/data/gpu_score.json, and on the
 #      other card the same test then checks score and policy digest bitwise)
