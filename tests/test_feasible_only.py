@@ -138,11 +138,11 @@ def test_an_objective_without_a_hover_check_needs_feasible_only_off(tmp_path):
     make(tmp_path, [{"name": "sobol", "kind": "sobol", "budget": 2}], objective=NoCheck(), feasible_only=False).run()
 
 
-def test_a_study_keeps_the_setting_it_was_started_with(tmp_path, capsys):
+def test_a_study_keeps_the_setting_it_was_started_with(tmp_path, caplog):
     stages = [{"name": "sobol", "kind": "sobol", "budget": 3}]
     make(tmp_path, stages, feasible_only=False).run()
     r = make(tmp_path, stages + [{"name": "gp", "kind": "gp", "budget": 2}])
-    assert not r.feasible_only and "started with optimizer.feasible_only=false" in capsys.readouterr().out
+    assert not r.feasible_only and "started with optimizer.feasible_only=false" in caplog.text
     r.run()
     assert len(r.counted("gp")) == 2
 

@@ -116,12 +116,12 @@ def test_pruned_designs_reach_the_samplers_as_pruned(tmp_path):
     assert len(r.counted("s")) == 10 and r.trials("s", (TrialState.PRUNED,))
 
 
-def test_boundaries_that_are_not_the_pruners_rungs_are_refused(tmp_path, capsys):
+def test_boundaries_that_are_not_the_pruners_rungs_are_refused(tmp_path, caplog):
     with pytest.raises(ConfigError) as e:
         make(tmp_path, st=[{**stages()[0], "reduction_factor": 3}])
     assert e.value.field == "optimizer.stages[0].reduction_factor"
     r = make(tmp_path, obj=Seen(dim=3, epochs=(400,)))  # no boundary to prune at: whole designs, and it says so
-    assert "stops no design" in capsys.readouterr().out
+    assert "stops no design" in caplog.text
     r.run()
     assert {t.state for t in r.counted("s")} == {TrialState.COMPLETE}
     with pytest.raises(ConfigError, match="must be one of"):

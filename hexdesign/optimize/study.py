@@ -151,7 +151,7 @@ class StudyRunner:
                 if check_rungs(st, objective.rung_steps(), objective.final_step(), f"optimizer.stages[{i}]"):
                     self.pruners[st.name] = make_pruner(st, objective.rung_steps(), objective.final_step())
                 else:
-                    print(f"stage '{st.name}': the evaluation has no halving boundary, so its pruner stops no design", flush=True)
+                    log.warning("stage '%s': the evaluation has no halving boundary, so its pruner stops no design", st.name)
         self.objective, self.cfg, self.dim = objective, cfg, dim
         self.names = param_names(dim)
         self.dists = {n: FloatDistribution(0.0, 1.0) for n in self.names}
@@ -167,7 +167,7 @@ class StudyRunner:
         # a study keeps the feasible_only it was started with (its trials' constraints must agree)
         started = self.ledger.once("feasible_only", lambda: bool(cfg.feasible_only) and not self.ledger.has_rows())
         if started != cfg.feasible_only:
-            print(f"study '{cfg.study_name}' was started with optimizer.feasible_only={str(started).lower()}: it goes on so", flush=True)
+            log.warning("study '%s' was started with optimizer.feasible_only=%s: it goes on so", cfg.study_name, str(started).lower())
         self.feasible_only = started
 
     def _probe(self, cfg: OptimizerConfig, dim: int) -> None:
