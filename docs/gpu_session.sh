@@ -2,7 +2,7 @@
 # The GPU work the open issues still need, one stage per device call (each well under 10 minutes).
 # On the device machine, after ../shared/device/README.md's three boot calls:
 #   . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh <stage>      (results under $OUT)
-# Stages: tests | mlflow | calibrate | sim | train | tf32 | profile | paper | quick | batch | headline | study | compare | learn | best | diag | fidelity
+# Stages: tests | loss | mlflow | calibrate | sim | train | tf32 | profile | paper | quick | batch | headline | study | compare | learn | best | diag | fidelity
 # Next visit, in this order (each line one device call, well under 10 minutes; the machine goes back 30 s
 # after a call, so have every command ready):
 #   0. bash docs/device_mlflow.sh here first (fills .device/mlflow; it rehearses the import with what the image lacks).
@@ -37,6 +37,11 @@ case "$1" in
            run python3 -m hexdesign.apps.bench target=train device=cuda 'train_runs=[4,8]' hydra.run.dir=/tmp/b_fp32
            TORCH_ALLOW_TF32_CUBLAS_OVERRIDE=1 run python3 -m hexdesign.apps.bench target=train device=cuda 'train_runs=[4,8]' hydra.run.dir=/tmp/b_tf32
            cp /tmp/b_fp32/summary.json "$OUT/bench_train_fp32.json"; cp /tmp/b_tf32/summary.json "$OUT/bench_train_tf32.json" ;;
+  loss)    # issue 18 item 2: torchrl's ClipPPOLoss over the stacked runs against the native loss, same machine, captured update
+           for impl in native torchrl; do
+             run python3 -m hexdesign.apps.bench target=train device=cuda 'train_runs=[4,8]' ppo.loss_impl=$impl hydra.run.dir=/tmp/b_loss_$impl
+             cp /tmp/b_loss_$impl/summary.json "$OUT/bench_train_loss_$impl.json"
+           done ;;
   mlflow)  # issue 19 item 4: MLflow's client from the carried .device/mlflow (docs/device_mlflow.sh), checked with a tracked run
            python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site .device/mlflow/*.whl
            run python3 -c "from hexdesign.tracking.config import TrackingConfig; from hexdesign.tracking.mlflow_tracker import MlflowTracker; \

@@ -117,6 +117,77 @@ def test_bounds_and_entropy_terms_match_numpy(planar):
     np.testing.assert_allclose((both - plain).detach().double().numpy(), 0.3 * bounds - 0.01 * entropy, rtol=1e-4, atol=1e-6)
 
 
+EVERY_TERM = dict(bounds_coef=0.3, entropy_coef=0.01, smooth_temporal_coef=0.2, smooth_spatial_coef=0.1, value_clip=0.05, clip=0.1)
+
+
+def _minibatch_with_every_term(tr, S, gen):
+    """A minibatch of S runs whose action means leave the bounds, whose values leave the clipping range and
+    whose ratios leave the clip: every branch of every term is active."""
+    ro = synthetic_rollout(S, 16, 4, 6, gen)
+    mb = {k: getattr(ro, k).reshape(S, 64, *getattr(ro, k).shape[3:]) for k in ["obs", "actions", "log_prob", "mu", "value", "advantage", "returns"]}
+    mb["next_obs"] = ro.obs.reshape(S, 64, -1) + 0.1 * torch.randn(S, 64, ro.obs.shape[-1], generator=gen)
+    mb["log_std"] = ro.log_std.reshape(S, 1, 6)
+    with torch.no_grad():
+        tr.model.actor.biases[-1].add_(torch.tensor([3.0, -3.0, 0.0, 1.5, -1.5, 0.2]))
+        tr.model.log_std.copy_(torch.linspace(-1.0, 0.5, 6).expand(S, 1, 6))
+    return mb
+
+
+def test_torchrl_clip_ppo_loss_over_stacked_runs_equals_the_native_loss_with_every_term(planar):
+    """ppo.loss_impl=torchrl (ClipPPOLoss on the stacked runs, reduction none, averaged per run) against the
+    hand-written loss (itself checked against NumPy above), 3 runs, with bounds, entropy, CAPS (temporal and
+    spatial, the same perturbation) and value clipping on; and their gradients for every parameter."""
+    S = 3
+    native = tiny_trainer(planar, [4, 5, 6], tiny_cfg(**EVERY_TERM))
+    via_torchrl = tiny_trainer(planar, [4, 5, 6], tiny_cfg(loss_impl="torchrl", **EVERY_TERM))
+    mb = _minibatch_with_every_term(native, S, torch.Generator().manual_seed(8))
+    _minibatch_with_every_term(via_torchrl, S, torch.Generator().manual_seed(8))
+    results = []
+    for tr in (native, via_torchrl):
+        torch.manual_seed(0)  # the spatial CAPS term's perturbation
+        loss, stats = tr.loss(mb)
+        grads = torch.autograd.grad(loss.sum(), tr.flat.params)
+        results.append((loss.detach(), stats, grads))
+    (l0, s0, g0), (l1, s1, g1) = results
+    assert l0.shape == (S,) and not torch.allclose(l0[0], l0[1])
+    torch.testing.assert_close(l1, l0, rtol=1e-5, atol=1e-6)
+    for k in s0:
+        torch.testing.assert_close(s1[k], s0[k], rtol=1e-5, atol=1e-7)
+    for a, b in zip(g1, g0):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
+    # each term moves the loss, so the agreement covers it (the comparison is not vacuous): drop them one at a time
+    for term in ("bounds_coef", "entropy_coef", "smooth_temporal_coef", "smooth_spatial_coef"):
+        without = tiny_trainer(planar, [4, 5, 6], tiny_cfg(loss_impl="torchrl", **{**EVERY_TERM, term: 0.0}))
+        _minibatch_with_every_term(without, S, torch.Generator().manual_seed(8))
+        torch.manual_seed(0)
+        assert not torch.allclose(without.loss(mb)[0], l1), term
+
+
+def test_torchrl_loss_trains_the_runs_as_the_native_loss_does(planar):
+    """Three updates of 3 runs with ppo.loss_impl=torchrl land on the native loss's weights and learning rates."""
+    seeds = [11, 12, 13]
+    cfg = dict(bounds_coef=0.3, entropy_coef=0.01, smooth_temporal_coef=0.2)
+    trainers = [tiny_trainer(planar, seeds, tiny_cfg(loss_impl=impl, **cfg)) for impl in ("native", "torchrl")]
+    gen = torch.Generator().manual_seed(5)
+    ro = synthetic_rollout(3, trainers[0].cfg.envs_per_seed, trainers[0].cfg.horizon, 6, gen)
+    n = trainers[0].cfg.envs_per_seed * trainers[0].cfg.horizon
+    perms = torch.stack([torch.stack([torch.randperm(n, generator=gen) for _ in seeds]) for _ in range(trainers[0].cfg.update_epochs)])
+    for tr in trainers:
+        for _ in range(3):
+            tr.update(ro, perms)
+    for pa, pb in zip(*(tr.model.parameters() for tr in trainers)):
+        torch.testing.assert_close(pb, pa, rtol=1e-4, atol=1e-5)
+    torch.testing.assert_close(trainers[1].lr, trainers[0].lr, rtol=1e-5, atol=0)
+
+
+def test_loss_impl_refuses_an_unknown_name():
+    from hexdesign.errors import ConfigError
+    from hexdesign.rl.config import PPOConfig
+
+    with pytest.raises(ConfigError, match="ppo.loss_impl.*'clipppo'"):
+        PPOConfig(loss_impl="clipppo").validate()
+
+
 @pytest.mark.parametrize("variant", ["plain", "caps", "kl_per_epoch", "foreach_adam"])
 def test_a_run_updated_inside_the_batch_equals_the_same_run_alone(planar, variant):
     kw = {"plain": {}, "caps": dict(smooth_temporal_coef=0.3, smooth_spatial_coef=0.0), "kl_per_epoch": dict(kl_schedule="epoch"),

@@ -50,6 +50,9 @@ class PPOConfig:
     stagger_episodes: bool = False
     cuda_graph: bool = True  # on CUDA, replay each minibatch update (loss, backward, clip, Adam) as a CUDA graph
     fused_adam: bool = True  # torch's fused Adam: one kernel per step instead of ~15 (faster at every run count on an H100, BENCHMARKS.md)
+    # the clipped surrogate, value and entropy terms: torchrl's ClipPPOLoss over the stacked runs ("torchrl") or
+    # the same terms written out ("native": fewer kernels per minibatch step; BENCHMARKS.md compares them)
+    loss_impl: str = "native"
     rollout_cuda_graph: bool = True  # on CUDA, replay each rollout's control steps (policy and simulation) as one CUDA graph
 
     def validate(self, prefix: str = "ppo") -> None:
@@ -60,6 +63,8 @@ class PPOConfig:
             raise ConfigError(f"{prefix}.minibatch_size", f"must divide envs_per_seed * horizon = {batch}, got {self.minibatch_size}")
         if self.kl_schedule not in ("minibatch", "epoch"):
             raise ConfigError(f"{prefix}.kl_schedule", f"must be 'minibatch' or 'epoch', got '{self.kl_schedule}'")
+        if self.loss_impl not in ("native", "torchrl"):
+            raise ConfigError(f"{prefix}.loss_impl", f"must be 'native' or 'torchrl', got '{self.loss_impl}'")
         if not self.hidden:
             raise ConfigError(f"{prefix}.hidden", "needs at least one hidden layer")
         for i, h in enumerate(self.hidden):

@@ -9,8 +9,8 @@ On CUDA each phase is one `GraphedCall` (hexdesign.rl.graphed): captured once, r
 Environments are partitioned run-major: run r owns envs [r E, (r+1) E). Every per-run quantity
 (weights, Adam moments, normalizers, learning rate, minibatch order) is separate, so a run in
 the batch learns exactly as it would alone. GAE is torchrl's functional estimator; the loss is
-torchrl's ClipPPOLoss written over stacked weights (tests compare both against direct computations
-and against ClipPPOLoss itself).
+torchrl's ClipPPOLoss over the stacked runs (`ppo.loss_impl=torchrl`) or the same terms written out
+(`native`, the default while it is faster: BENCHMARKS.md); tests compare both against NumPy and each other.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from hexdesign.rl.flat_params import FlatParameters
 from hexdesign.rl.graphed import GraphedCall
 from hexdesign.rl.networks import ActorCritic
 from hexdesign.rl.timing import PhaseTimer
+from hexdesign.rl.torchrl_loss import StackedClipPPOLoss
 from hexdesign.sim.simulator import OBS_DIM, Simulator
 
 LOG_2PI = math.log(2 * math.pi)
@@ -111,6 +112,7 @@ class BatchedPPO:
         self._ro = dict(raw=f(OBS_DIM), obs_n=f(OBS_DIM), final=f(OBS_DIM), acts=f(M), mus=f(M), rew=f(), gate=f(),
                         term=f(dtype=torch.bool), done=f(dtype=torch.bool), noise=torch.empty(S, T, E, M, device=self.device))
         self._mb = None  # the update's static inputs (samples, log-std, orders), allocated by the first update
+        self._torchrl_loss = StackedClipPPOLoss(self.model, cfg) if cfg.loss_impl == "torchrl" else None
         self._rollout = GraphedCall(self._collect, cfg.rollout_cuda_graph and cuda, self.device, "rollout")
         self._update = GraphedCall(self._passes, cfg.cuda_graph and cuda, self.device, "update", warmup_on_side_stream=True)
 
@@ -251,23 +253,32 @@ class BatchedPPO:
         return torch.stack(stats)
 
     def loss(self, mb: dict) -> tuple[torch.Tensor, dict]:
-        """Per-run PPO loss on a minibatch of shape (S, B, ...); returns (loss (S,), stats)."""
+        """Per-run PPO loss on a minibatch of shape (S, B, ...); returns (loss (S,), stats). The clipped
+        surrogate, clipped value loss and entropy bonus come from torchrl's ClipPPOLoss
+        (`ppo.loss_impl=torchrl`) or the same terms written here (`native`); the bounds and CAPS terms
+        are added to either."""
         cfg, m = self.cfg, self.model
-        mu = m.actor(mb["obs"])
         log_std = m.log_std
-        logp = gaussian_log_prob(mb["actions"], mu, log_std)
-        ratio = (logp - mb["log_prob"]).exp()
-        adv = mb["advantage"]
-        policy = -torch.min(ratio * adv, ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * adv).mean(1)
-        v = m.critic(mb["obs"])[..., 0]
-        v_clipped = mb["value"] + (v - mb["value"]).clamp(-cfg.value_clip, cfg.value_clip)
-        value = torch.max((v - mb["returns"]).square(), (v_clipped - mb["returns"]).square()).mean(1)
-        loss = policy + 0.5 * cfg.value_coef * value
+        if self._torchrl_loss is not None:
+            policy, value, entropy, mu = self._torchrl_loss(mb)
+            loss = policy + 0.5 * cfg.value_coef * value
+            if entropy is not None:
+                loss = loss + entropy
+        else:
+            mu = m.actor(mb["obs"])
+            logp = gaussian_log_prob(mb["actions"], mu, log_std)
+            ratio = (logp - mb["log_prob"]).exp()
+            adv = mb["advantage"]
+            policy = -torch.min(ratio * adv, ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * adv).mean(1)
+            v = m.critic(mb["obs"])[..., 0]
+            v_clipped = mb["value"] + (v - mb["value"]).clamp(-cfg.value_clip, cfg.value_clip)
+            value = torch.max((v - mb["returns"]).square(), (v_clipped - mb["returns"]).square()).mean(1)
+            loss = policy + 0.5 * cfg.value_coef * value
+            if cfg.entropy_coef:  # the Gaussian's entropy depends on log_std only
+                loss = loss - cfg.entropy_coef * (log_std + 0.5 * (1 + LOG_2PI)).sum((-2, -1))
         # terms with a zero weight are skipped, not multiplied by 0: on a GPU each op is a kernel launch
         if cfg.bounds_coef:
             loss = loss + cfg.bounds_coef * (mu.abs() - 1.1).clamp(min=0).square().sum(-1).mean(1)  # rl_games' bound loss
-        if cfg.entropy_coef:  # the Gaussian's entropy depends on log_std only
-            loss = loss - cfg.entropy_coef * (log_std + 0.5 * (1 + LOG_2PI)).sum((-2, -1))
         if self._caps:
             if cfg.smooth_temporal_coef > 0:
                 loss = loss + cfg.smooth_temporal_coef * (mu - m.actor(mb["next_obs"])).norm(dim=-1).mean(1)

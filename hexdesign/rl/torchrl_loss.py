@@ -1,0 +1,71 @@
+"""torchrl's ClipPPOLoss over S stacked runs (`ppo.loss_impl=torchrl`).
+
+The policy and value networks are the trainer's stacked ones (input (S, B, obs) -> (S, B, out)), wrapped
+as torchrl modules, so ClipPPOLoss sees a tensordict of batch size (S, B) and, with `reduction="none"`,
+returns its terms per sample; the trainer averages them per run. Each run's gradient is then exactly
+the one it gets from its own loss, as with the hand-written loss (`ppo.loss_impl=native`). The terms
+ClipPPOLoss does not have (the action-mean bounds and CAPS smoothing) are added by the trainer, on the
+action means this module's actor computed (kept in `last_loc`: no second forward pass).
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torchrl.modules import IndependentNormal, ProbabilisticActor, ValueOperator
+from torchrl.objectives import ClipPPOLoss
+
+from hexdesign.rl.config import PPOConfig
+from hexdesign.rl.networks import ActorCritic
+
+
+class _GaussianHead(nn.Module):
+    """obs (S, B, obs) -> (loc, scale) of the stacked policy; keeps its last loc for the trainer's extra terms."""
+
+    def __init__(self, model: ActorCritic):
+        super().__init__()
+        self.model = model
+        self.last_loc: torch.Tensor | None = None
+
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        loc = self.model.actor(obs)
+        self.last_loc = loc
+        return loc, self.model.log_std.exp().expand_as(loc)
+
+
+class _Value(nn.Module):
+    def __init__(self, model: ActorCritic):
+        super().__init__()
+        self.model = model
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.model.critic(obs)
+
+
+class StackedClipPPOLoss:
+    """ClipPPOLoss with the trainer's settings (clip, value clipping, squared error, entropy bonus, no
+    advantage normalization: the trainer normalizes per run before the minibatches are drawn)."""
+
+    def __init__(self, model: ActorCritic, cfg: PPOConfig):
+        self.head = _GaussianHead(model)
+        actor = ProbabilisticActor(TensorDictModule(self.head, ["observation"], ["loc", "scale"]), in_keys=["loc", "scale"],
+                                   distribution_class=IndependentNormal, return_log_prob=True)
+        critic = ValueOperator(_Value(model), in_keys=["observation"])
+        self.loss = ClipPPOLoss(actor, critic, clip_epsilon=cfg.clip, entropy_bonus=cfg.entropy_coef > 0,
+                                entropy_coeff=cfg.entropy_coef, critic_coeff=1.0, loss_critic_type="l2", clip_value=cfg.value_clip,
+                                normalize_advantage=False, functional=False, reduction="none")
+        self.loss.set_keys(sample_log_prob="sample_log_prob")
+
+    def __call__(self, mb: dict) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None, torch.Tensor]:
+        """Per-run (S,) policy loss, value loss (squared error, unweighted), entropy term (or None), and the
+        action means (S, B, M) of the minibatch."""
+        S, B = mb["obs"].shape[:2]
+        td = TensorDict({"observation": mb["obs"], "action": mb["actions"], "sample_log_prob": mb["log_prob"],
+                         "advantage": mb["advantage"][..., None], "value_target": mb["returns"][..., None],
+                         "state_value": mb["value"][..., None]}, batch_size=[S, B])
+        out = self.loss(td)
+        per_run = lambda k: out[k].reshape(S, B).mean(1)
+        entropy = per_run("loss_entropy") if "loss_entropy" in out.keys() else None
+        return per_run("loss_objective"), per_run("loss_critic"), entropy, self.head.last_loc
