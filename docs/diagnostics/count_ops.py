@@ -2,8 +2,10 @@
 On a GPU each is at least one kernel launch, and with 64-wide networks the launches, not the arithmetic,
 set the epoch time; run it on two checkouts to compare (BENCHMARKS.md, training throughput).
 
-Usage (repo root): PYTHONPATH=. python docs/diagnostics/count_ops.py
+Usage (repo root): PYTHONPATH=. python docs/diagnostics/count_ops.py [native|torchrl]   (ppo.loss_impl)
 """
+import sys
+
 import torch
 from torch.profiler import ProfilerActivity, profile
 
@@ -39,14 +41,15 @@ def kernel_ops(prof) -> int:
 def main() -> None:
     af = build_airframe(compose_obj("inspect", ["design=planar"]).design, compose_obj("inspect").airframe).airframe
     # one pass of one minibatch: the count is one minibatch step plus the update's per-epoch work
-    cfg = tiny_cfg(envs_per_seed=64, horizon=16, minibatch_size=1024, update_epochs=1, hidden=[64, 64, 64])
+    cfg = tiny_cfg(envs_per_seed=64, horizon=16, minibatch_size=1024, update_epochs=1, hidden=[64, 64, 64],
+                   loss_impl=sys.argv[1] if len(sys.argv) > 1 else "native")
     trainer = tiny_trainer(af, [0, 1, 2, 3], cfg)
     ro = synthetic_rollout(4, 64, 16, 6, torch.Generator().manual_seed(0))
     trainer.update(ro)
     trainer.rollout()  # warm-up
     with profile(activities=[ProfilerActivity.CPU]) as p:
         trainer.update(ro)
-    print(f"update, one minibatch step: {kernel_ops(p)} operators")
+    print(f"update, one minibatch step ({cfg.loss_impl} loss): {kernel_ops(p)} operators")
     with profile(activities=[ProfilerActivity.CPU]) as p:
         trainer.rollout()
     print(f"rollout, {cfg.horizon} control steps + GAE: {kernel_ops(p)} operators")
