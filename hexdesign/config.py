@@ -77,6 +77,8 @@ class BenchConfig(PhysicsSetup):
     gain_repeats: int = 10  # target=gain: studies per configuration (feasible_only x multi-fidelity)
     gain_budget_epochs: int = 16000  # target=gain: each study's GPU-epoch budget (run-epochs)
     gain_dim: int = 6  # target=gain: dimension of the analytic objective
+    gain_sampler: str = "tpe"  # target=gain: the stage kind after the Sobol start (tpe | gp)
+    gain_configs: List[str] = field(default_factory=lambda: ["baseline", "feasible_only", "multi_fidelity", "both"])  # target=gain
     seed: int = 0
     task: TaskConfig = field(default_factory=TaskConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
@@ -96,6 +98,16 @@ class BenchConfig(PhysicsSetup):
         at_least(join(prefix, "seed"), self.seed, 0)
         if not self.designs:
             raise ConfigError(join(prefix, "designs"), "needs at least one design")
+        if self.gain_sampler not in ("tpe", "gp"):
+            raise ConfigError(join(prefix, "gain_sampler"), f"must be 'tpe' or 'gp', got '{self.gain_sampler}'")
+        from hexdesign.bench.gain import CONFIGS
+
+        known = [c[0] for c in CONFIGS]
+        for i, name in enumerate(self.gain_configs):
+            if name not in known:
+                raise ConfigError(join(prefix, f"gain_configs[{i}]"), f"must be one of {known}, got '{name}'")
+        if "baseline" not in self.gain_configs:
+            raise ConfigError(join(prefix, "gain_configs"), f"must include 'baseline' (the reference of the gain), got {list(self.gain_configs)}")
 
 
 @dataclass

@@ -75,6 +75,10 @@ def refusal(app: str, *overrides: str) -> ConfigError:
     ("inspect", "airframe.mass_override.inertia_kgm2=[[1,0.5,0],[0,1,0],[0,0,1]]", "airframe.mass_override.inertia_kgm2", "symmetric"),
     ("bench", "target=nope", "target", "one of"),
     ("bench", "steps=0", "steps", "at least 1"),
+    ("bench", "gain_sampler=cmaes", "gain_sampler", "'tpe' or 'gp'"),
+    ("bench", "gain_configs=[both,nope]", "gain_configs[1]", "one of"),
+    ("bench", "gain_configs=[both]", "gain_configs", "must include 'baseline'"),
+    ("evaluate", "ppo.loss_impl=clip", "ppo.loss_impl", "'native' or 'torchrl'"),
     ("compare", "compare=smoke compare.repeats=0", "compare.repeats", "at least 1"),
     ("optimize", "reference_design=nosuch", "reference_design", "'nosuch' is not among the design options"),
     # names and fields a comparison would otherwise trip over only after its first trainings

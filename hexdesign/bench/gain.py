@@ -29,12 +29,13 @@ def objective(repeat: int, dim: int) -> FidelityAnalytic:
     return FidelityAnalytic(dim=dim, infeasible_below=0.6, epochs=(100, 100, 200), seeds=2, noise=0.3, bias=0.5, noise_seed=repeat)
 
 
-def one_study(path: Path, repeat: int, feasible_only: bool, pruner: str, budget_epochs: int, dim: int, n_startup: int) -> dict:
+def one_study(path: Path, repeat: int, feasible_only: bool, pruner: str, budget_epochs: int, dim: int, n_startup: int,
+              sampler: str = "tpe") -> dict:
     """One study to its budget: the true value of its best measured design after each evaluation."""
     obj = objective(repeat, dim)
-    stage = StageConfig(name="tpe", kind="tpe", budget=100_000, n_startup=n_startup, seed=repeat, pruner=pruner, reduction_factor=2,
+    stage = StageConfig(name=sampler, kind=sampler, budget=100_000, n_startup=n_startup, seed=repeat, pruner=pruner, reduction_factor=2,
                         budget_epochs=budget_epochs)
-    cfg = OptimizerConfig(stages=[stage], storage=f"sqlite:///{path}/r{repeat}-{int(feasible_only)}-{pruner}.db", study_name="gain",
+    cfg = OptimizerConfig(stages=[stage], storage=f"sqlite:///{path}/r{repeat}-{int(feasible_only)}-{pruner}-{sampler}.db", study_name="gain",
                           feasible_only=feasible_only)
     r = StudyRunner(obj, cfg, dim, heartbeat_s=60)
     t0 = time.perf_counter()
@@ -48,8 +49,8 @@ def one_study(path: Path, repeat: int, feasible_only: bool, pruner: str, budget_
             best, best_true = t.value, obj.true_value(r.xi_of(t))
         curve.append((spent, best_true))
     report = r.search_report()
-    return {"curve": curve, "final_true": best_true, "trials": len(done), "pruned": report["n_pruned"]["tpe"],
-            "rejected": report["n_rejected"]["tpe"], "infeasible": sum(not t.user_attrs["feasible"] for t in done),
+    return {"curve": curve, "final_true": best_true, "trials": len(done), "pruned": report["n_pruned"][sampler],
+            "rejected": report["n_rejected"][sampler], "infeasible": sum(not t.user_attrs["feasible"] for t in done),
             "run_epochs": spent, "wall_s": wall}
 
 
@@ -60,12 +61,14 @@ def best_at(curve: list, epochs: float) -> float:
 
 
 def bench_gain(repeats: int = 10, budget_epochs: int = 32_000, dim: int = 6, n_startup: int = 8, out: Path | None = None,
-               log=print) -> dict:
+               log=print, sampler: str = "tpe", configs: list[str] | None = None) -> dict:
+    """Each configuration of CONFIGS (or those named in `configs`; the baseline is the reference) on the same
+    budget and seeds; `sampler` is the stage after the Sobol start (tpe, or gp as the paper's BO stage)."""
     grid = np.linspace(0, budget_epochs, 41)[1:]
     rows, curves = [], {}
     with tempfile.TemporaryDirectory() as tmp:
-        for name, fo, pruner in CONFIGS:
-            runs = [one_study(Path(tmp), k, fo, pruner, budget_epochs, dim, n_startup) for k in range(repeats)]
+        for name, fo, pruner in [c for c in CONFIGS if configs is None or c[0] in configs]:
+            runs = [one_study(Path(tmp), k, fo, pruner, budget_epochs, dim, n_startup, sampler) for k in range(repeats)]
             mean = [float(np.nanmean([best_at(r["curve"], e) for r in runs])) for e in grid]
             curves[name] = mean
             finals = [r["final_true"] for r in runs]
@@ -81,7 +84,7 @@ def bench_gain(repeats: int = 10, budget_epochs: int = 32_000, dim: int = 6, n_s
         reached = [e for e, v in zip(grid, curves[row["config"]]) if v >= target]
         row["epochs_to_baseline_final"] = float(reached[0]) if reached else None
         row["gain_vs_baseline"] = float(budget_epochs / reached[0]) if reached else None
-    res = {"repeats": repeats, "budget_epochs": budget_epochs, "dim": dim, "n_startup": n_startup,
+    res = {"repeats": repeats, "budget_epochs": budget_epochs, "dim": dim, "n_startup": n_startup, "sampler": sampler,
            "objective": {k: v for k, v in objective(0, dim).__dict__.items() if k not in ("trained", "noise_seed")},
            "grid_epochs": grid.tolist(), "mean_best_true": curves, "rows": rows}
     if out is not None:

@@ -149,7 +149,8 @@ def run_chaos(cfg, out: Path) -> dict:
 def run_gain(cfg, out: Path) -> dict:
     from hexdesign.bench.gain import bench_gain
 
-    res = bench_gain(cfg.gain_repeats, cfg.gain_budget_epochs, cfg.gain_dim, out=out / "gain.png", log=log.info)
+    res = bench_gain(cfg.gain_repeats, cfg.gain_budget_epochs, cfg.gain_dim, out=out / "gain.png", log=log.info,
+                     sampler=cfg.gain_sampler, configs=list(cfg.gain_configs))
     log.info(f"{'config':>15} {'final true':>16} {'trials':>7} {'pruned':>7} {'rejected':>9} {'epochs to baseline final':>25} {'gain':>6}")
     for r in res["rows"]:
         to = f"{r['epochs_to_baseline_final']:.0f}" if r["epochs_to_baseline_final"] else "not reached"
