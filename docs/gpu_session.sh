@@ -37,10 +37,11 @@ case "$1" in
            run python3 -m hexdesign.apps.bench target=train device=cuda 'train_runs=[4,8]' hydra.run.dir=/tmp/b_fp32
            TORCH_ALLOW_TF32_CUBLAS_OVERRIDE=1 run python3 -m hexdesign.apps.bench target=train device=cuda 'train_runs=[4,8]' hydra.run.dir=/tmp/b_tf32
            cp /tmp/b_fp32/summary.json "$OUT/bench_train_fp32.json"; cp /tmp/b_tf32/summary.json "$OUT/bench_train_tf32.json" ;;
-  loss)    # issue 18 item 2: torchrl's ClipPPOLoss over the stacked runs against the native loss, same machine, captured update
-           for impl in native torchrl; do
-             run python3 -m hexdesign.apps.bench target=train device=cuda 'train_runs=[4,8]' ppo.loss_impl=$impl hydra.run.dir=/tmp/b_loss_$impl
-             cp /tmp/b_loss_$impl/summary.json "$OUT/bench_train_loss_$impl.json"
+  loss)    # issue 18 items 1-2: the native loss, torchrl's ClipPPOLoss over the stacked runs, and the native loss through
+           # torch.compile (inductor), each inside the captured update, same machine (one JSON each)
+           for v in "native:ppo.loss_impl=native" "torchrl:ppo.loss_impl=torchrl" "compiled:ppo.compile_loss=true"; do
+             run python3 -m hexdesign.apps.bench target=train device=cuda 'train_runs=[4,8]' "${v#*:}" hydra.run.dir=/tmp/b_loss_${v%%:*}
+             cp /tmp/b_loss_${v%%:*}/summary.json "$OUT/bench_train_loss_${v%%:*}.json"
            done ;;
   mlflow)  # issue 19 item 4: MLflow's client from the carried .device/mlflow (docs/device_mlflow.sh), checked with a tracked run
            python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site .device/mlflow/*.whl

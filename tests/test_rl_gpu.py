@@ -13,13 +13,14 @@ from tests.rlutil import synthetic_rollout, tiny_cfg
 pytestmark = [pytest.mark.gpu, pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")]
 
 
-@pytest.mark.parametrize("fused_adam,loss_impl", [(False, "native"), (True, "native"), (True, "torchrl")])
-def test_graphed_update_equals_eager_update(design_of, constants, fused_adam, loss_impl):
+@pytest.mark.parametrize("fused_adam,loss_impl,compile_loss", [(False, "native", False), (True, "native", False), (True, "torchrl", False),
+                                                             (True, "native", True)])
+def test_graphed_update_equals_eager_update(design_of, constants, fused_adam, loss_impl, compile_loss):
     af = build_airframe(design_of("planar"), constants).airframe
     trainers = []
     for graph in (False, True):
         cfg = tiny_cfg(envs_per_seed=64, horizon=8, minibatch_size=128, update_epochs=4, cuda_graph=graph, fused_adam=fused_adam,
-                       loss_impl=loss_impl)
+                       loss_impl=loss_impl, compile_loss=compile_loss and graph)  # compiled and graphed against plain eager
         sim = Simulator([af], np.zeros(3 * 64, dtype=np.int64), TaskConfig(), MotorConfig(), SimConfig(device="cuda"))
         trainers.append(BatchedPPO(sim, [1, 2, 3], cfg))
     gen = torch.Generator().manual_seed(0)

@@ -53,6 +53,9 @@ class PPOConfig:
     # the clipped surrogate, value and entropy terms: torchrl's ClipPPOLoss over the stacked runs ("torchrl") or
     # the same terms written out ("native": fewer kernels per minibatch step; BENCHMARKS.md compares them)
     loss_impl: str = "native"
+    # torch.compile the minibatch loss (inductor fuses its elementwise work and reductions, forward and backward);
+    # compiled once per trainer on its first minibatch, then captured in the update's CUDA graph like the rest
+    compile_loss: bool = False
     rollout_cuda_graph: bool = True  # on CUDA, replay each rollout's control steps (policy and simulation) as one CUDA graph
 
     def validate(self, prefix: str = "ppo") -> None:
