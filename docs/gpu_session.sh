@@ -2,19 +2,16 @@
 # The GPU work the open issues still need, one stage per device call (each well under 10 minutes).
 # On the device machine, after ../shared/device/README.md's three boot calls:
 #   . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh <stage>      (results under $OUT)
-# Stages: tests | loss | mlflow | calibrate | sim | train | tf32 | profile | paper | quick | batch | headline | study | compare | learn | best | diag | fidelity
-# Next visit, in this order (each line one device call, well under 10 minutes; the machine goes back 30 s
-# after a call, so have every command ready):
-#   0. bash docs/device_mlflow.sh here first (fills .device/mlflow; it rehearses the import with what the image lacks).
-#      Machines are often taken back after a call or two: the FIRST call carries [".device/whl", ".device/mlflow"] and
-#      runs `bash docs/gpu_session.sh mlflow-lite` (issue 19 item 4 in one call, no warp); then the three boot calls.
-#   1. (boot call 3) bash docs/gpu_session.sh tests   (8 passed on an H200 on 2026-12-16 after the kernel's structs;
-#      tests/test_evaluation_gpu.py records $OUT/gpu_score.json: commit it as tests/data/gpu_score.json, and on the
-#      other card the same test then checks score and policy digest bitwise)
-#   2. carry [".device/mlflow"]: bash docs/gpu_session.sh mlflow    (issue 19 item 4: MLflow's client there; never run
-#      yet: the one machine of 2026-12-16 was taken back during this call). A machine that may not last: carry
-#      [".device/whl", ".device/mlflow"] and run `mlflow-lite` as the first call (no warp needed)
-#   3. bash docs/gpu_session.sh sim       (issue 18: the step after the options landed: 3.02e9 on an H200, 5.09e9 before on an H100)
+# Stages: first (= tests, loss, sim) | tests | loss | mlflow | calibrate | sim | train | tf32 | profile | paper | quick | batch | headline | study | compare | learn | best | diag | fidelity
+# Next visit, in this order (each line one device call, well under 10 minutes; the machine goes back 30 s after a
+# call, so have every command ready):
+#   0. carry [".device/whl", ".device/mlflow"]: bash docs/gpu_session.sh mlflow-lite   (issue 19 item 4 in one call, no
+#      warp: machines are often taken back after a call or two; docs/device_mlflow.sh fills .device/mlflow)
+#   1-3. the three boot calls of ../shared/device/README.md; call 3 ends with `bash docs/gpu_session.sh first`: the GPU
+#      tests (tests/test_evaluation_gpu.py records $OUT/gpu_score.json: commit it as tests/data/gpu_score.json, and on
+#      the other card the same test checks score and policy digest bitwise), the loss candidates (issue 18 items 1-2:
+#      native, torchrl's ClipPPOLoss, torch.compile), the simulator step (issue 18 item 3; 3.02e9 on an H200 after the
+#      Aerial Gym options, 5.09e9 before on an H100)
 #   4. CALIB_TIMEOUT=540 bash docs/gpu_session.sh calibrate --only ours,aerial_gym,discrete_rk4 evaluation=paper
 #      (issue 20: the paper protocol for the final candidates; resumes when rerun, a cut-off setting from its last
 #      halving boundary; on a later visit copy $OUT/calib here to .calib/ and carry [".calib"] with CALIB_IN=.calib)
@@ -27,6 +24,8 @@ set -o pipefail
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
 run() { "$@" 2>&1 | tr '\r' '\n' | grep -v "^Warp\|Module\|^     \"" | awk 'NR % 50 == 0 || !/epoch\/s|eval\/s/'; }
 case "$1" in
+  first)   # the first call after the boot: GPU tests (records gpu_score.json), the loss candidates, the simulator step
+           bash "$0" tests; bash "$0" loss; bash "$0" sim ;;
   tests)   run python3 -m pytest -q -m gpu tests -p no:cacheprovider | tee "$OUT/gpu_tests.txt" ;;
   sim)     run python3 -m hexdesign.apps.bench target=sim device=cuda 'sizes=[4096,65536,1048576]' steps=300 hydra.run.dir=/tmp/b_sim
            cp /tmp/b_sim/summary.json "$OUT/bench_sim.json" ;;                                        # issue 3
