@@ -126,3 +126,35 @@ def test_boundaries_that_are_not_the_pruners_rungs_are_refused(tmp_path, caplog)
     assert {t.state for t in r.counted("s")} == {TrialState.COMPLETE}
     with pytest.raises(ConfigError, match="must be one of"):
         make(tmp_path, st=[{**stages()[0], "pruner": "median"}])
+
+
+@pytest.mark.parametrize("pruned_in_model", [True, False])
+def test_the_gp_stage_fits_pruned_designs_at_the_value_their_pruner_saw(tmp_path, monkeypatch, pruned_in_model):
+    """optuna's GPSampler fits COMPLETE trials only; the gp stage (pruned_in_model, the default) also gives it each
+    pruned design at its last rung value, so it does not propose a pruned region again. The storage keeps them
+    PRUNED. Checked on what the GP is fitted on, at each of its suggestions in a real study."""
+    import optuna
+
+    fitted = []
+    real = optuna.samplers.GPSampler._sample_relative_impl
+
+    def spy(self, study, completed, running, space):
+        fitted.append(sorted((t.number, t.value) for t in completed))
+        return real(self, study, completed, running, space)
+
+    monkeypatch.setattr(optuna.samplers.GPSampler, "_sample_relative_impl", spy)
+    st = [{"name": "s", "kind": "gp", "budget": 12, "n_startup": 6, "pruner": "successive_halving", "pruned_in_model": pruned_in_model}]
+    r = make(tmp_path, st=st)
+    r.run()
+    pruned = r.trials("s", (TrialState.PRUNED,))
+    assert len(r.counted("s")) == 12 and pruned and fitted
+    last = fitted[-1]  # the last suggestion saw every trial finished before it
+    before_last = [t for t in r.counted("s") if t.number < max(n for n, _ in last) + 1]
+    seen = dict(last)
+    for t in before_last:
+        if t.state == TrialState.PRUNED and pruned_in_model:
+            assert seen[t.number] == t.intermediate_values[max(t.intermediate_values)]
+        elif t.state == TrialState.PRUNED:
+            assert t.number not in seen
+    assert any(t.number in seen for t in before_last if t.state == TrialState.PRUNED) == pruned_in_model
+    assert all(t.state == TrialState.PRUNED for t in pruned)  # read as complete, stored as pruned

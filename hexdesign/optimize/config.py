@@ -30,6 +30,9 @@ class StageConfig:
     pruner: str = "none"
     reduction_factor: int = 2
     budget_epochs: int = 0  # no design starts once the stage's finished ones trained this many run-epochs (0: no limit)
+    # gp: fit the GP on the designs a pruner stopped too, at the last value it saw (optuna's GP alone ignores
+    # pruned trials and proposes the pruned region again; TPE ranks them below the completed in any case)
+    pruned_in_model: bool = True
 
     def validate(self, prefix: str = "optimizer.stages[0]") -> None:
         STAGE_KINDS.check(f"{prefix}.kind", self.kind)
