@@ -77,7 +77,7 @@ class BenchConfig(PhysicsSetup):
     gain_repeats: int = 10  # target=gain: studies per configuration (feasible_only x multi-fidelity)
     gain_budget_epochs: int = 16000  # target=gain: each study's GPU-epoch budget (run-epochs)
     gain_dim: int = 6  # target=gain: dimension of the analytic objective
-    gain_sampler: str = "tpe"  # target=gain: the stage kind after the Sobol start (tpe | gp)
+    gain_sampler: str = "gp"  # target=gain: the stage kind after the Sobol start (gp: the paper's BO stage | tpe)
     gain_configs: List[str] = field(default_factory=lambda: ["baseline", "feasible_only", "multi_fidelity", "both"])  # target=gain
     seed: int = 0
     task: TaskConfig = field(default_factory=TaskConfig)

@@ -16,7 +16,7 @@ TINY_PPO = ["ppo.envs_per_seed=32", "ppo.minibatch_size=128", "ppo.hidden=[8,8]"
     (["target=policy"], "c_us_per_call"),
     (["target=batch", "batch_q=2", "evaluation.seeds=1", "evaluation.epochs=[1]", "evaluation.keep=[1]",
       "evaluation.ranking_episodes=4", "evaluation.final_episodes=4", *TINY_PPO], "speedup"),
-    (["target=gain", "gain_repeats=1", "gain_budget_epochs=2400", "gain_dim=3"], "rows"),
+    (["target=gain", "gain_repeats=1", "gain_budget_epochs=2400", "gain_dim=3", "gain_sampler=tpe"], "rows"),
     (["target=gain", "gain_repeats=1", "gain_budget_epochs=1600", "gain_dim=3", "gain_sampler=gp", "gain_configs=[baseline,both]"], "rows"),
 ])
 @pytest.mark.timeout(600)

@@ -4,7 +4,7 @@ The objective is FidelityAnalytic: the analytic objective with evaluation noise,
 hover (xi[0] < infeasible_below, never trained) and a fidelity dimension (each design trains `seeds`
 runs through halving boundaries; a value read early is biased and noisier). Each configuration
 (feasible_only on/off x pruner none/successive_halving) runs the same optimizer (a Sobol start, then
-TPE) on the same GPU-epoch budget, repeated with other seeds; the result is the TRUE value of the
+the sampler: GP by default, or TPE) on the same GPU-epoch budget, repeated with other seeds; the result is the TRUE value of the
 design each study would return (its best full-fidelity measurement) against the run-epochs spent.
 """
 

@@ -38,7 +38,7 @@ hydra:
         device=cpu                 cpu or cuda
         sizes=[4096,65536]         target=sim: environments; train_runs=[1,8,32]: target=train: runs together
         batch_q=8                  target=batch: designs in one simulation vs one after another
-        gain_repeats=10            target=gain: studies per configuration (feasible_only x multi-fidelity, CPU)
+        gain_repeats=10            target=gain: studies per configuration (feasible_only x multi-fidelity, CPU; gain_sampler=gp or tpe)
 
       Examples:
         hexdesign-bench target=repair
