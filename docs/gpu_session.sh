@@ -2,7 +2,7 @@
 # The GPU work the open issues still need, one stage per device call (each well under 10 minutes).
 # On the device machine, after ../shared/device/README.md's three boot calls:
 #   . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh <stage>      (results under $OUT)
-# Stages: first (= tests, loss, sim) | tests | loss | mlflow | calibrate | sim | train | tf32 | profile | paper | quick | batch | headline | study | compare | learn | best | diag | fidelity
+# Stages: first (= tests, loss, sim) | tests | loss | randomization | mlflow | calibrate | sim | train | tf32 | profile | paper | quick | batch | headline | study | compare | learn | best | diag | fidelity
 # Next visit, in this order (each line one device call, well under 10 minutes; the machine goes back 30 s after a
 # call, so have every command ready):
 #   0. carry [".device/whl", ".device/mlflow"]: bash docs/gpu_session.sh mlflow-lite   (issue 19 item 4 in one call, no
@@ -17,7 +17,7 @@
 #      halving boundary; on a later visit copy $OUT/calib here to .calib/ and carry [".calib"] with CALIB_IN=.calib)
 #   5.. bash docs/gpu_session.sh headline optimizer.feasible_only=true   (issue 21; resumes from the committed
 #      docs/results/study/paper_task_b.db, or a newer .study/paper_task_b.db carried with [".study"]; after the visit copy
-#      $OUT/paper_task_b.db to both). Then: fidelity (issue 17 item 3), compare=randomization (issue 20 item 3).
+#      $OUT/paper_task_b.db to both). Then: fidelity (issue 17 item 3), randomization (issue 20 item 3).
 # The headline study's storage travels: a visit's $OUT/paper_task_b.db goes to .study/ here (git-ignored,
 # copied to docs/results/study/ when committed) and comes back as the next call's carry [".study"].
 set -o pipefail
@@ -85,6 +85,14 @@ print('mlflow ok, run', t.log_evaluation('device check', [0.5], Outcome(1.0)))" 
                'optimizer.stages=[{name: bo, kind: gp, budget: 24, n_startup: 8},{name: cmaes, kind: cmaes, budget: 8, popsize: 8}]' \
                hydra.run.dir=/tmp/o_study                                                              # issue 5 (resumes when re-run)
            cp /tmp/o_study/summary.json /tmp/o_study/history.csv /tmp/o_study/best_so_far.png "$OUT/" ;;
+  randomization) shift  # issue 20 item 3: compare=randomization (baselines and the centre design trained with and without
+           # domain randomization, measured on the same scaled airframes); resumes each batch from its checkpoint, on a warm
+           # machine from /tmp/c_dr, on a new one from a carried DR_IN=<dir holding checkpoints/> (a visit's $OUT/dr)
+           mkdir -p /tmp/c_dr; [ -n "$DR_IN" ] && cp -rn "$DR_IN/checkpoints" /tmp/c_dr/ 2>/dev/null
+           run timeout -s INT ${DR_TIMEOUT:-560} python3 -m hexdesign.apps.compare compare=randomization compare.tracking.enabled=false "$@" \
+               hydra.run.dir=/tmp/c_dr
+           mkdir -p "$OUT/dr"; cp -r /tmp/c_dr/checkpoints "$OUT/dr/" 2>/dev/null
+           cp /tmp/c_dr/summary.md /tmp/c_dr/summary.csv /tmp/c_dr/results.csv "$OUT/" 2>/dev/null; true ;;
   compare) # the optimized design: the study stage's best when it ran on this machine, else the centre of the design space
            opt=(compare.optimized.study=null 'compare.optimized.xi=[0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5]')
            [ -f outputs/paper_task_b.db ] && opt=(compare.optimized.study=paper_task_b)
