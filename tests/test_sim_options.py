@@ -341,3 +341,25 @@ def test_calibration_table_sets_each_setting_beside_the_paper(tmp_path):
     body = [ln for ln in lines if ln.startswith("| ours") or ln.startswith("| aerial_gym")]
     assert body[0].startswith("| ours | 30.0 | 33.0 | 1.10 |") and body[1].startswith("| aerial_gym | 24.0 | 27.0 | 1.12 |")
     assert "`sim=aerial_gym motor=aerial_gym`" in body[1]
+
+
+@pytest.mark.parametrize("name", ["default", "drag", "latency", "randomization_second_order", "all"])
+def test_a_specialised_step_kernel_steps_as_the_generic_one_bit_for_bit(name):
+    """sim.specialize_kernel compiles only the paths the options use; the generic kernel (every path compiled in,
+    each checked at run time) must give the same state, outputs and random streams, step for step, with resets."""
+    motor_kw, sim_kw = ({}, {}) if name == "default" else OPTIONS[name]
+    cfg = dict(motor=MotorConfig(**motor_kw), task=TaskConfig(episode_s=0.3))
+    sims = [make_sim([random_airframe(np.random.default_rng(3), 6)] * 2, 32, sim=SimConfig(specialize_kernel=spec, **sim_kw), **cfg)
+            for spec in (True, False)]
+    assert sims[0]._step_kernel is not sims[1]._step_kernel or name == "all"
+    g = torch.Generator().manual_seed(4)
+    resets = 0
+    for _ in range(40):  # several episodes of 30 steps: resets and their per-episode draws included
+        a = torch.rand(64, 6, generator=g) * 2 - 1
+        for s in sims:
+            s.step(a)
+        records = [{**s.state_record(), "obs": s.obs, "reward": s.reward, "done": s.done, "final_obs": s.final_obs} for s in sims]
+        for k, v in records[0].items():
+            assert torch.equal(v, records[1][k]), k
+        resets += int(sims[0].done.sum())
+    assert resets >= 64  # every environment went through an episode end (time-outs at 30 steps, or crashes) and its reset

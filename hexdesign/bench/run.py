@@ -34,12 +34,14 @@ def run_sim(cfg, out: Path) -> dict:
     from hexdesign.bench.sim import bench_sim
 
     airframes = [build_airframe(load_option("design", n), cfg.airframe).airframe for n in cfg.designs]
-    log.info(f"{'n':>9} {'warp steps/s':>14} {'torch eager':>14} {'ratio':>7} {'GB/s':>8}")
+    other = "generic kernel" if cfg.sim.specialize_kernel else "specialised"
+    log.info(f"{'n':>9} {'warp steps/s':>14} {'torch eager':>14} {'ratio':>7} {'GB/s':>8} {other:>15}")
 
     def show(r):
         eager = f"{r['torch_eager_steps_per_s']:.3e}" if r["torch_eager_steps_per_s"] else "-"
         ratio = f"{r['speedup_vs_eager']:.1f}" if r["speedup_vs_eager"] else "-"
-        log.info(f"{r['n']:>9} {r['steps_per_s']:>14.3e} {eager:>14} {ratio:>7} {r['effective_GB_per_s']:>8.1f}")
+        log.info(f"{r['n']:>9} {r['steps_per_s']:>14.3e} {eager:>14} {ratio:>7} {r['effective_GB_per_s']:>8.1f} "
+                 f"{r['other_kernel_steps_per_s']:>15.3e}")
 
     rows = bench_sim(airframes, cfg.sizes, cfg.steps, cfg.device, cfg.task, cfg.motor, cfg.sim, cfg.eager_max_n, cfg.seed, show)
     return {"target": "sim", "device_name": _device_name(cfg.device), "designs": list(cfg.designs), "results": rows}

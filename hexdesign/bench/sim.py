@@ -1,7 +1,9 @@
-"""Simulation throughput: the fused warp step against the same step in plain torch eager ops."""
+"""Simulation throughput: the fused warp step against the same step in plain torch eager ops, and against the
+step kernel compiled the other way (specialised to the options' paths, or generic with every path in)."""
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -65,11 +67,17 @@ def bench_sim(airframes, sizes, steps, device, task, motor, sim_cfg, eager_max_n
         sim = Simulator(airframes, design_id, task, motor, sim_cfg, seed=seed)
         warp_rate = time_warp(sim, steps)
         eager_rate = time_torch_eager(sim, max(steps // 4, 5)) if n <= eager_max_n else None
+        # the same step with every optional path compiled in (sim.specialize_kernel=false), same run
+        generic = Simulator(airframes, design_id, task, motor, dataclasses.replace(sim_cfg, specialize_kernel=not sim_cfg.specialize_kernel),
+                            seed=seed)
+        other_rate = time_warp(generic, steps)
+        del generic
         b = bytes_per_env_step(sim.num_motors)
         rows.append({
             "n": n, "device": str(sim.device), "steps_per_s": warp_rate, "torch_eager_steps_per_s": eager_rate,
             "speedup_vs_eager": None if eager_rate is None else warp_rate / eager_rate,
             "bytes_per_env_step": b, "effective_GB_per_s": warp_rate * b / 1e9,
+            "specialized": sim_cfg.specialize_kernel, "other_kernel_steps_per_s": other_rate,  # specialised <-> generic
         })
         if progress:
             progress(rows[-1])

@@ -199,6 +199,9 @@ class SimConfig:
     cuda_graph: bool = True  # replay the step as a CUDA graph on GPUs
     fast_math: bool = True  # CUDA approximate math in the step kernel (~10 % faster on an H100; CPU builds are exact)
     block_dim: int = 256  # CUDA threads per block of the step kernel
+    # compile the step kernel with only the optional paths the options use (false: every path compiled in and
+    # checked at run time, one kernel for all options; the same steps bit for bit, BENCHMARKS.md compares them)
+    specialize_kernel: bool = True
     action_latency_steps: int = 0  # the motors receive the action of k control steps ago (per-environment ring buffer)
     damping: DampingConfig = field(default_factory=DampingConfig)
     drag: DragConfig = field(default_factory=DragConfig)

@@ -11,6 +11,8 @@ and output structs come from the field tables of hexdesign.sim.state.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import warp as wp
 
 from hexdesign.sim.state import N_DR_SCALES, OBS_DIM, OUTPUT_FIELDS, STATE_FIELDS, make_struct
@@ -200,6 +202,15 @@ def lag_decay(dt: float, tau: float, lag: int):
 
 
 @wp.func
+def first_order_step(n: float, cmd: float, decay_up: float, decay_down: float):
+    """One step of the first-order rotor lag toward cmd (decay per step: up when speeding up, else down)."""
+    decay = decay_down
+    if cmd > n:
+        decay = decay_up
+    return cmd + (n - cmd) * decay
+
+
+@wp.func
 def start_motors(st: EnvState, i: int, lo: float, hi: float, opt: SimOptions, rng: wp.uint32, n_motors: int):
     """An episode's motor state and per-episode draws: domain-randomization scales, latency, rotor speeds
     (n_min, or thrust uniform in [T_min, T_max]) and a ring buffer filled with the action that holds them."""
@@ -283,7 +294,37 @@ def observe_with(s: wp.vec3, p: wp.vec3, q: wp.quat, v: wp.vec3, w: wp.vec3, opt
     return observe(s, p, q, v, w)
 
 
-def _make_step_kernel(n_motors: int, fast_math: bool):
+class KernelFeatures(NamedTuple):
+    """Which optional paths a step kernel is compiled with. A path compiled out costs nothing; one compiled in
+    still checks its option at run time, so GENERIC (everything in) steps exactly as a specialised kernel.
+    Specialising keeps the common path's code (and registers) what the paper's model needs."""
+
+    second_order: bool = False  # the second-order rotor model (else first order)
+    randomization: bool = False  # per-episode scales of the airframe and motor time constants
+    latency: bool = False  # the action ring buffer
+    drag: bool = False
+    disturbance: bool = False
+    obs_noise: bool = False
+    damping: bool = False
+
+    @staticmethod
+    def of(motor: MotorParams, opt: SimOptions) -> KernelFeatures:
+        """The paths the options switched on (the reset kernel keeps every path: it runs once per episode)."""
+        return KernelFeatures(second_order=motor.kind != MOTOR_FIRST_ORDER, randomization=opt.dr_scales != 0,
+                              latency=opt.latency_slots > 1, drag=opt.drag != 0, disturbance=opt.dist_p > 0.0,
+                              obs_noise=opt.noise != 0, damping=opt.lin_damp != 1.0 or opt.ang_damp != 1.0)
+
+
+GENERIC = KernelFeatures(*([True] * len(KernelFeatures._fields)))
+
+
+def _make_step_kernel(n_motors: int, fast_math: bool, feat: KernelFeatures):
+    @wp.func
+    def observe_as_configured(s: wp.vec3, p: wp.vec3, q: wp.quat, v: wp.vec3, w: wp.vec3, opt: SimOptions, st: EnvState, i: int):
+        if wp.static(feat.obs_noise):
+            return observe_with(s, p, q, v, w, opt, st, i)
+        return observe(s, p, q, v, w)
+
     @wp.kernel(module="unique", module_options={"enable_backward": False, "fast_math": fast_math})
     def step_kernel(
         af: Airframes,
@@ -316,22 +357,24 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
         dec_up = motor.decay_up
         dec_down = motor.decay_down
         wn_d = motor.wn
-        if opt.dr_scales != 0:
-            m_d = m_d * st.dr_scale[0, i]
-            J = J * st.dr_scale[1, i]
-            Ji = Ji / st.dr_scale[1, i]
-            kf = kf * st.dr_scale[2, i]
-            cq = cq * st.dr_scale[3, i]
-            dec_up = lag_decay(opt.dt, opt.tau_up * st.dr_scale[4, i], opt.lag)
-            dec_down = lag_decay(opt.dt, opt.tau_down * st.dr_scale[4, i], opt.lag)
-            wn_d = motor.wn / st.dr_scale[4, i]  # the second-order model's time scale 1/wn scales alike
+        if wp.static(feat.randomization):
+            if opt.dr_scales != 0:
+                m_d = m_d * st.dr_scale[0, i]
+                J = J * st.dr_scale[1, i]
+                Ji = Ji / st.dr_scale[1, i]
+                kf = kf * st.dr_scale[2, i]
+                cq = cq * st.dr_scale[3, i]
+                dec_up = lag_decay(opt.dt, opt.tau_up * st.dr_scale[4, i], opt.lag)
+                dec_down = lag_decay(opt.dt, opt.tau_down * st.dr_scale[4, i], opt.lag)
+                wn_d = motor.wn / st.dr_scale[4, i]  # the second-order model's time scale 1/wn scales alike
         # action latency: write this action at head + 1 of the ring buffer, apply the one of `latency` steps ago
         slot_new = 0
         slot_old = 0
-        if opt.latency_slots > 1:
-            slot_new = (st.act_head[i] + 1) % opt.latency_slots
-            slot_old = (slot_new - st.latency[i] + opt.latency_slots) % opt.latency_slots
-            st.act_head[i] = slot_new
+        if wp.static(feat.latency):
+            if opt.latency_slots > 1:
+                slot_new = (st.act_head[i] + 1) % opt.latency_slots
+                slot_old = (slot_new - st.latency[i] + opt.latency_slots) % opt.latency_slots
+                st.act_head[i] = slot_new
 
         # --- motors and wrench (body frame, about the centre of mass)
         force = wp.vec3(0.0)
@@ -340,16 +383,16 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
         hi = af.n_max[d]
         for k in range(wp.static(n_motors)):  # unrolled: the motor count is a compile-time constant
             a = wp.clamp(actions[k, i], -1.0, 1.0)
-            if opt.latency_slots > 1:
-                st.act_buf[slot_new * n_motors + k, i] = a
-                a = st.act_buf[slot_old * n_motors + k, i]
+            if wp.static(feat.latency):
+                if opt.latency_slots > 1:
+                    st.act_buf[slot_new * n_motors + k, i] = a
+                    a = st.act_buf[slot_old * n_motors + k, i]
             cmd = lo + 0.5 * (a + 1.0) * (hi - lo)
             n = st.speed[k, i]
-            if motor.kind == MOTOR_FIRST_ORDER:
-                decay = dec_down
-                if cmd > n:
-                    decay = dec_up
-                n = cmd + (n - cmd) * decay
+            if wp.static(not feat.second_order):
+                n = first_order_step(n, cmd, dec_up, dec_down)
+            elif motor.kind == MOTOR_FIRST_ORDER:
+                n = first_order_step(n, cmd, dec_up, dec_down)
             else:
                 nd = st.speed_rate[k, i]
                 ndd = wn_d * wn_d * (cmd - n) - 2.0 * motor.zeta * wn_d * nd
@@ -367,40 +410,44 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
             torque = torque + wp.cross(af.motor_pos[d, k], f) - (af.motor_spin[d, k] * cq * thrust) * u
 
         # --- drag along the body axes and random pushes (body frame)
-        if opt.drag != 0:
-            vb = wp.quat_rotate_inv(q, v)
-            force = force - wp.cw_mul(opt.drag_lin, vb) \
-                - wp.cw_mul(opt.drag_quad, wp.cw_mul(wp.vec3(wp.abs(vb[0]), wp.abs(vb[1]), wp.abs(vb[2])), vb))
-            torque = torque - wp.cw_mul(opt.drag_ang_lin, w) \
-                - wp.cw_mul(opt.drag_ang_quad, wp.cw_mul(wp.vec3(wp.abs(w[0]), wp.abs(w[1]), wp.abs(w[2])), w))
-        if opt.dist_p > 0.0:
-            rng_d = st.rng_state[i]
-            push_f = wp.vec3(0.0)
-            push_t = wp.vec3(0.0)
-            if wp.randf(rng_d) < opt.dist_p:
-                push_f = wp.cw_mul(opt.dist_force, wp.vec3(wp.randf(rng_d, -1.0, 1.0), wp.randf(rng_d, -1.0, 1.0), wp.randf(rng_d, -1.0, 1.0)))
-                push_t = wp.cw_mul(opt.dist_torque, wp.vec3(wp.randf(rng_d, -1.0, 1.0), wp.randf(rng_d, -1.0, 1.0), wp.randf(rng_d, -1.0, 1.0)))
-            st.rng_state[i] = rng_d
-            force = force + push_f
-            torque = torque + push_t
-            for j in range(3):
-                out.disturbance[j, i] = push_f[j]
-                out.disturbance[3 + j, i] = push_t[j]
+        if wp.static(feat.drag):
+            if opt.drag != 0:
+                vb = wp.quat_rotate_inv(q, v)
+                force = force - wp.cw_mul(opt.drag_lin, vb) \
+                    - wp.cw_mul(opt.drag_quad, wp.cw_mul(wp.vec3(wp.abs(vb[0]), wp.abs(vb[1]), wp.abs(vb[2])), vb))
+                torque = torque - wp.cw_mul(opt.drag_ang_lin, w) \
+                    - wp.cw_mul(opt.drag_ang_quad, wp.cw_mul(wp.vec3(wp.abs(w[0]), wp.abs(w[1]), wp.abs(w[2])), w))
+        if wp.static(feat.disturbance):
+            if opt.dist_p > 0.0:
+                rng_d = st.rng_state[i]
+                push_f = wp.vec3(0.0)
+                push_t = wp.vec3(0.0)
+                if wp.randf(rng_d) < opt.dist_p:
+                    push_f = wp.cw_mul(opt.dist_force, wp.vec3(wp.randf(rng_d, -1.0, 1.0), wp.randf(rng_d, -1.0, 1.0), wp.randf(rng_d, -1.0, 1.0)))
+                    push_t = wp.cw_mul(opt.dist_torque, wp.vec3(wp.randf(rng_d, -1.0, 1.0), wp.randf(rng_d, -1.0, 1.0), wp.randf(rng_d, -1.0, 1.0)))
+                st.rng_state[i] = rng_d
+                force = force + push_f
+                torque = torque + push_t
+                for j in range(3):
+                    out.disturbance[j, i] = push_f[j]
+                    out.disturbance[3 + j, i] = push_t[j]
 
         # --- rigid body: midpoint rule for the body rates (the gyroscopic term makes explicit Euler
         # gain energy), semi-implicit Euler for translation, exact rotation for the new body rate;
         # PhysX-style damping of both velocities after the step's forces, before the rate clamp
         w_half = w + (0.5 * opt.dt) * (Ji * (torque - wp.cross(w, J * w)))
         w = w + opt.dt * (Ji * (torque - wp.cross(w_half, J * w_half)))
-        if opt.ang_damp != 1.0:
-            w = w * opt.ang_damp
+        if wp.static(feat.damping):
+            if opt.ang_damp != 1.0:
+                w = w * opt.ang_damp
         rate = wp.length(w)
         if rate > opt.max_rate:
             w = w * (opt.max_rate / rate)
         acc = wp.quat_rotate(q, force) / m_d + wp.vec3(0.0, 0.0, -9.81)
         v = v + opt.dt * acc
-        if opt.lin_damp != 1.0:
-            v = v * opt.lin_damp
+        if wp.static(feat.damping):
+            if opt.lin_damp != 1.0:
+                v = v * opt.lin_damp
         p = p0 + opt.dt * v
         q = quat_rotate_exp(q, w, opt.dt)
 
@@ -501,7 +548,7 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
             out.truncated[i] = wp.uint8(1)
 
         # observation of the post-step state (kept in final_obs for bootstrapping when the episode ends)
-        o = observe_with(s, p, q, v, w, opt, st, i)
+        o = observe_as_configured(s, p, q, v, w, opt, st, i)
 
         if term or trunc:
             for j in range(OBS_DIM):
@@ -517,7 +564,7 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
             step_no = 0
             n_cross = 0
             n_miss = 0
-            o = observe_with(s, p, q, v, w, opt, st, i)
+            o = observe_as_configured(s, p, q, v, w, opt, st, i)
 
         for j in range(OBS_DIM):
             out.obs[j, i] = o[j]
@@ -534,12 +581,12 @@ def _make_step_kernel(n_motors: int, fast_math: bool):
 _STEP_KERNELS: dict = {}
 
 
-def step_kernel_for(n_motors: int, fast_math: bool = False):
-    """The fused step kernel specialised (and unrolled) for a motor count; compiled once per variant.
-    fast_math selects CUDA's approximate math (no effect on CPU builds)."""
-    key = (n_motors, fast_math)
+def step_kernel_for(n_motors: int, fast_math: bool = False, features: KernelFeatures = GENERIC):
+    """The fused step kernel specialised (and unrolled) for a motor count and the optional paths it needs;
+    compiled once per variant. fast_math selects CUDA's approximate math (no effect on CPU builds)."""
+    key = (n_motors, fast_math, features)
     if key not in _STEP_KERNELS:
-        _STEP_KERNELS[key] = _make_step_kernel(n_motors, fast_math)
+        _STEP_KERNELS[key] = _make_step_kernel(n_motors, fast_math, features)
     return _STEP_KERNELS[key]
 
 

@@ -99,8 +99,10 @@ class Simulator:
         if self.num_envs == 0 or int(self.design_id.min()) < 0 or int(self.design_id.max()) >= self.num_designs:
             raise ValueError("design_id must index the given airframes")
         self.episode_steps = int(round(task.episode_s / sim.dt_s))
-        self._step_kernel = kernels.step_kernel_for(self.num_motors, sim.fast_math)
         self._alloc()
+        # the step kernel compiled with only the optional paths these options use (sim.specialize_kernel)
+        features = kernels.KernelFeatures.of(self._motor, self._opt) if sim.specialize_kernel else kernels.GENERIC
+        self._step_kernel = kernels.step_kernel_for(self.num_motors, sim.fast_math, features)
         self._graph = None
         self.reset(seed)
 
