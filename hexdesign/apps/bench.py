@@ -3,15 +3,13 @@ batch) or kill workers of a study and check its storage (target=chaos)."""
 
 from __future__ import annotations
 
-import hydra
 from omegaconf import DictConfig
 
-from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit
+from hexdesign.apps.common import hexdesign_app, load_config, run_dir
 from hexdesign.threads import apply_cpu_threads
 
 
-@hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="bench")
-@user_errors_exit
+@hexdesign_app("bench")
 def main(dcfg: DictConfig) -> None:
     # the library's core, imported here: `--help` and a refused input need no torch
     from hexdesign.bench.run import run_bench

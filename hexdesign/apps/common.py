@@ -16,7 +16,7 @@ from pathlib import Path
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
-import hexdesign.apps.help  # noqa: F401  (the resolver the apps' --help pages use)
+from hexdesign.apps.help import fast_help  # (and the resolver the apps' --help pages use)
 from hexdesign.checked_config import checked_config as load_config
 from hexdesign.errors import ConfigError, RunFailedError
 from hexdesign.files import write_json  # noqa: F401  (the apps' import of it)
@@ -84,6 +84,17 @@ def user_errors_exit(fn):
             sys.exit(1)
 
     return wrapper
+
+
+def hexdesign_app(config_name: str):
+    """An app's entry point: Hydra's main over hexdesign/conf/<config_name>.yaml, ConfigError and
+    RunFailedError as one line and an exit code (user_errors_exit), and a fast `--help` (help.fast_help)."""
+    import hydra
+
+    def decorate(fn):
+        return fast_help(config_name)(hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name=config_name)(user_errors_exit(fn)))
+
+    return decorate
 
 
 def _current_run_dir() -> Path | None:

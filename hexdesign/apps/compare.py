@@ -5,18 +5,16 @@ from __future__ import annotations
 
 import logging
 
-import hydra
 from omegaconf import DictConfig
 
-from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit
+from hexdesign.apps.common import hexdesign_app, load_config, run_dir
 from hexdesign.files import print_written
 from hexdesign.threads import apply_cpu_threads
 
 log = logging.getLogger(__name__)
 
 
-@hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="compare")
-@user_errors_exit
+@hexdesign_app("compare")
 def main(dcfg: DictConfig) -> None:
     # the library's core, imported here: `--help` and a refused input need no torch
     from hexdesign.studies.compare import for_display

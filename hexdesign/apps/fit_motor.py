@@ -4,16 +4,14 @@ from __future__ import annotations
 
 import logging
 
-import hydra
 from omegaconf import DictConfig
 
-from hexdesign.apps.common import CONFIG_PATH, load_config, run_dir, user_errors_exit
+from hexdesign.apps.common import hexdesign_app, load_config, run_dir
 
 log = logging.getLogger(__name__)
 
 
-@hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="fit_motor")
-@user_errors_exit
+@hexdesign_app("fit_motor")
 def main(dcfg: DictConfig) -> None:
     # the library's core, imported here: `--help` and a refused input need no torch
     from hexdesign.sim2real.fit_log import fit_motor_log

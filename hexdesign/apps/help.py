@@ -4,6 +4,8 @@ directory) shows up, and Hydra's structured-config schemas (`*_schema`) never do
 
 from __future__ import annotations
 
+import functools
+import sys
 from importlib import resources
 
 from omegaconf import OmegaConf
@@ -31,3 +33,39 @@ def _options_line(group: str) -> str:
 
 if not OmegaConf.has_resolver("hexdesign_options"):
     OmegaConf.register_new_resolver("hexdesign_options", _options_line)
+
+
+def render_help(config_name: str, overrides: list[str]) -> str:
+    """The app's `--help` page (hydra.help.template) composed with the overrides given next to `--help`.
+    Hydra's own `--help` renders the same template but first lists every config group of the search path
+    for variables the pages do not use ($APP_CONFIG_GROUPS), deep-copying the config store ~170 times (5 s)."""
+    import string
+
+    from hydra import compose, initialize_config_module
+
+    with initialize_config_module("hexdesign.conf", version_base="1.3"):
+        cfg = compose(config_name, overrides=overrides, return_hydra_config=True)
+        return string.Template(str(cfg.hydra.help.template)).safe_substitute()
+
+
+def fast_help(config_name: str):
+    """Decorate an app's Hydra main: `<app> --help [overrides]` prints render_help's page and exits 0; any
+    other command line (and `--hydra-help`) goes to Hydra as before. A page that cannot be composed here
+    falls back to Hydra's own `--help`, which reports the problem as it always has."""
+
+    def decorate(hydra_main):
+        @functools.wraps(hydra_main)
+        def main(*args, **kwargs):
+            argv = sys.argv[1:]
+            if args or kwargs or not ({"--help", "-h"} & set(argv)) or "--hydra-help" in argv:
+                return hydra_main(*args, **kwargs)
+            try:
+                page = render_help(config_name, [a for a in argv if not a.startswith("-")])
+            except Exception:  # noqa: BLE001 - Hydra renders (or refuses) it with its own messages
+                return hydra_main(*args, **kwargs)
+            print(page)
+            sys.exit(0)
+
+        return main
+
+    return decorate
