@@ -47,13 +47,13 @@ def test_the_fast_help_page_is_hydras_own_page(app, overrides):
     """`--help` is rendered by hexdesign.apps.help.fast_help (1.5 s instead of Hydra's 7.5 s); the page, with
     overrides after it too, must be the one Hydra's own `--help` renders (the undecorated main)."""
     hydras = subprocess.run([sys.executable, "-c", f"import sys; sys.argv = ['{app}', '--help', *{overrides!r}]; "
-                             f"import hexdesign.apps.{app} as m; m.main.__wrapped__()"], capture_output=True, text=True, timeout=300)
-    ours = subprocess.run([sys.executable, "-m", f"hexdesign.apps.{app}", "--help", *overrides], capture_output=True, text=True, timeout=300)
+                             f"import hexdesign.apps.{app} as m; m.main.__wrapped__()"], capture_output=True, text=True, timeout=240)
+    ours = subprocess.run([sys.executable, "-m", f"hexdesign.apps.{app}", "--help", *overrides], capture_output=True, text=True, timeout=120)
     assert hydras.returncode == ours.returncode == 0, hydras.stderr[-1500:] + ours.stderr[-1500:]
     assert ours.stdout == hydras.stdout and ours.stdout.startswith(f"hexdesign-{app}")
 
 
 def test_a_help_with_a_bad_override_goes_to_hydra_and_fails_as_it_did():
     r = subprocess.run([sys.executable, "-m", "hexdesign.apps.inspect", "--help", "design=nosuchdesign"], capture_output=True, text=True,
-                       timeout=300)
+                       timeout=240)
     assert r.returncode != 0 and "nosuchdesign" in r.stderr

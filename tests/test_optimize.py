@@ -39,7 +39,7 @@ def test_bo_then_cmaes_improve_on_the_sobol_points_and_cmaes_starts_at_the_best(
     first_gen = [r.xi_of(t) for t in r.trials("cmaes") if t.user_attrs["generation"] == 0]
     assert np.linalg.norm(np.mean(first_gen, 0) - r.xi_of(bo_best)) < 0.25
     assert {t.user_attrs["sampler"] for t in r.trials("sobol")} == {"QMCSampler"}
-    assert {t.user_attrs["sampler"] for t in r.trials("bo")} == {"GPSampler"}
+    assert {t.user_attrs["sampler"] for t in r.trials("bo")} == {"PrunedAwareGPSampler"}  # optuna's GP that also sees pruned designs
 
 
 def test_infeasible_designs_are_never_trained(tmp_path):
