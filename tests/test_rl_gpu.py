@@ -16,6 +16,8 @@ pytestmark = [pytest.mark.gpu, pytest.mark.skipif(not torch.cuda.is_available(),
 @pytest.mark.parametrize("fused_adam,loss_impl,compile_loss", [(False, "native", False), (True, "native", False), (True, "torchrl", False),
                                                              (True, "native", True)])
 def test_graphed_update_equals_eager_update(design_of, constants, fused_adam, loss_impl, compile_loss):
+    if compile_loss:
+        pytest.importorskip("triton", reason="torch.compile on CUDA needs triton")
     af = build_airframe(design_of("planar"), constants).airframe
     trainers = []
     for graph in (False, True):
