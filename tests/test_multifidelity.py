@@ -82,19 +82,24 @@ def test_batched_multi_fidelity_takes_the_decisions_of_one_design_at_a_time(tmp_
     assert any(d[1] == TrialState.PRUNED for d in runs[1].values())
 
 
-@pytest.mark.parametrize("phase,nth", [("rung", 7), ("rung", 12), ("evaluate", 6), ("telling", 9), ("told", 4)])
-def test_a_resumed_study_resumes_its_rungs(tmp_path, monkeypatch, phase, nth):
+@pytest.mark.parametrize("phase,nth,kind", [("rung", 7, "random"), ("rung", 12, "random"), ("evaluate", 6, "random"), ("telling", 9, "random"),
+                                            ("told", 4, "random"), ("rung", 12, "gp"), ("told", 9, "gp")])
+def test_a_resumed_study_resumes_its_rungs(tmp_path, monkeypatch, phase, nth, kind):
+    """Killed anywhere and resumed, a study takes an uninterrupted one's decisions; with the gp stage too, whose
+    model reads the pruned designs (a resumed GP must see the same pruned values as the uninterrupted one)."""
+    st = stages(kind=kind) if kind == "random" else [{**stages(kind=kind)[0], "n_startup": 5}]
     (tmp_path / "whole").mkdir()
-    whole = make(tmp_path / "whole")
+    whole = make(tmp_path / "whole", st=st)
     whole.run()
     kill_at(monkeypatch, phase, nth)
     obj = objective()
     with pytest.raises(Killed):
-        make(tmp_path, obj=obj).run()
+        make(tmp_path, obj=obj, st=st).run()
     monkeypatch.setattr(study_mod, "pause_point", lambda p: None)
-    r = make(tmp_path, obj=obj)
+    r = make(tmp_path, obj=obj, st=st)
     r.run()
     assert decisions(r) == decisions(whole)
+    assert any(d[1] == TrialState.PRUNED for d in decisions(whole).values())  # rungs really decided something
     assert not [t for t in r.study.get_trials(deepcopy=False) if t.state == TrialState.RUNNING]
 
 
