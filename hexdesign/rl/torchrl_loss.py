@@ -53,7 +53,8 @@ class StackedClipPPOLoss:
         actor = ProbabilisticActor(TensorDictModule(self.head, ["observation"], ["loc", "scale"]), in_keys=["loc", "scale"],
                                    distribution_class=IndependentNormal, return_log_prob=True)
         critic = ValueOperator(_Value(model), in_keys=["observation"])
-        self.loss = ClipPPOLoss(actor, critic, clip_epsilon=cfg.clip, entropy_bonus=cfg.entropy_coef > 0,
+        self.entropy_bonus = cfg.entropy_coef > 0
+        self.loss = ClipPPOLoss(actor, critic, clip_epsilon=cfg.clip, entropy_bonus=self.entropy_bonus,
                                 entropy_coeff=cfg.entropy_coef, critic_coeff=1.0, loss_critic_type="l2", clip_value=cfg.value_clip,
                                 normalize_advantage=False, functional=False, reduction="none")
         self.loss.set_keys(sample_log_prob="sample_log_prob")
@@ -67,5 +68,5 @@ class StackedClipPPOLoss:
                          "state_value": mb["value"][..., None]}, batch_size=[S, B])
         out = self.loss(td)
         per_run = lambda k: out[k].reshape(S, B).mean(1)
-        entropy = per_run("loss_entropy") if "loss_entropy" in out.keys() else None
+        entropy = per_run("loss_entropy") if self.entropy_bonus else None
         return per_run("loss_objective"), per_run("loss_critic"), entropy, self.head.last_loc
