@@ -530,3 +530,30 @@ def test_a_trainer_rebuilt_from_its_state_continues_exactly(planar):
     for k, v in straight.optim.state[straight.flat.param].items():
         assert torch.equal(v, resumed.optim.state[resumed.flat.param][k]), k
     assert torch.equal(straight.lr, resumed.lr) and torch.equal(straight._permutations(), resumed._permutations())
+
+
+def test_matmul_precision_holds_while_training_and_is_restored_after(planar, monkeypatch):
+    """ppo.matmul_precision is torch's process-wide setting: in force during the epoch's rollout and update (where
+    CUDA graphs capture their kernels), back to what it was after the epoch, also when the epoch raises; and the
+    default leaves training as it was (same weights as a trainer that never touches the setting)."""
+    from hexdesign.rl import ppo as ppo_module
+
+    seen = []
+    orig_update = ppo_module.BatchedPPO.update
+    monkeypatch.setattr(ppo_module.BatchedPPO, "update", lambda self, ro: seen.append(torch.get_float32_matmul_precision()) or orig_update(self, ro))
+    before = torch.get_float32_matmul_precision()
+    tr = tiny_trainer(planar, [1], tiny_cfg(matmul_precision="medium"))
+    tr.train_epoch()
+    assert seen == ["medium"] and torch.get_float32_matmul_precision() == before
+    monkeypatch.setattr(ppo_module.BatchedPPO, "update", lambda self, ro: 1 / 0)
+    with pytest.raises(ZeroDivisionError):
+        tr.train_epoch()
+    assert torch.get_float32_matmul_precision() == before
+    monkeypatch.setattr(ppo_module.BatchedPPO, "update", orig_update)
+    a, b = (tiny_trainer(planar, [5], tiny_cfg(**kw)) for kw in ({}, {"matmul_precision": "highest"}))
+    monkeypatch.setattr(ppo_module, "matmul_precision", lambda p: __import__("contextlib").nullcontext())
+    a.train_epoch()
+    monkeypatch.undo()
+    b.train_epoch()
+    for pa, pb in zip(a.model.parameters(), b.model.parameters()):
+        assert torch.equal(pa, pb)

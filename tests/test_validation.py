@@ -79,6 +79,7 @@ def refusal(app: str, *overrides: str) -> ConfigError:
     ("bench", "gain_configs=[both,nope]", "gain_configs[1]", "one of"),
     ("bench", "gain_configs=[both]", "gain_configs", "must include 'baseline'"),
     ("evaluate", "ppo.loss_impl=clip", "ppo.loss_impl", "'native' or 'torchrl'"),
+    ("evaluate", "ppo.matmul_precision=tf32", "ppo.matmul_precision", "highest, high, medium, got 'tf32'"),
     ("compare", "compare=smoke compare.repeats=0", "compare.repeats", "at least 1"),
     ("optimize", "reference_design=nosuch", "reference_design", "'nosuch' is not among the design options"),
     # names and fields a comparison would otherwise trip over only after its first trainings

@@ -9,6 +9,8 @@ from typing import List
 from hexdesign.errors import ConfigError
 from hexdesign.validation import at_least, finite, in_range, non_negative, positive
 
+MATMUL_PRECISIONS = ("highest", "high", "medium")  # torch.set_float32_matmul_precision's values
+
 
 @dataclass
 class PPOConfig:
@@ -56,6 +58,10 @@ class PPOConfig:
     # torch.compile the minibatch loss (inductor fuses its elementwise work and reductions, forward and backward);
     # compiled once per trainer on its first minibatch, then captured in the update's CUDA graph like the rest
     compile_loss: bool = False
+    # precision of float32 matrix products while training (torch.set_float32_matmul_precision, set for each epoch and
+    # restored after): "highest" is IEEE fp32; "high" lets CUDA use TF32 tensor cores (1.1-1.2x faster updates on an
+    # H100, BENCHMARKS.md); "medium" also allows bf16. Results then differ from "highest" in the last bits
+    matmul_precision: str = "highest"
     rollout_cuda_graph: bool = True  # on CUDA, replay each rollout's control steps (policy and simulation) as one CUDA graph
 
     def validate(self, prefix: str = "ppo") -> None:
@@ -68,6 +74,8 @@ class PPOConfig:
             raise ConfigError(f"{prefix}.kl_schedule", f"must be 'minibatch' or 'epoch', got '{self.kl_schedule}'")
         if self.loss_impl not in ("native", "torchrl"):
             raise ConfigError(f"{prefix}.loss_impl", f"must be 'native' or 'torchrl', got '{self.loss_impl}'")
+        if self.matmul_precision not in MATMUL_PRECISIONS:
+            raise ConfigError(f"{prefix}.matmul_precision", f"must be one of {', '.join(MATMUL_PRECISIONS)}, got '{self.matmul_precision}'")
         if not self.hidden:
             raise ConfigError(f"{prefix}.hidden", "needs at least one hidden layer")
         for i, h in enumerate(self.hidden):

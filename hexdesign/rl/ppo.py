@@ -16,6 +16,7 @@ torchrl's ClipPPOLoss over the stacked runs (`ppo.loss_impl=torchrl`) or the sam
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import torch
@@ -31,6 +32,19 @@ from hexdesign.sim.simulator import OBS_DIM, Simulator
 
 LOG_2PI = math.log(2 * math.pi)
 STATS = ("policy_loss", "value_loss", "kl")  # what each minibatch step reports, per run
+
+
+@contextmanager
+def matmul_precision(precision: str):
+    """torch's float32 matrix-product precision set to `precision` inside the block and restored after: a
+    process-wide setting, so one trainer's `ppo.matmul_precision` must not leak into the next evaluation's.
+    Under CUDA graphs the captured kernels keep the precision of their capture."""
+    before = torch.get_float32_matmul_precision()
+    torch.set_float32_matmul_precision(precision)
+    try:
+        yield
+    finally:
+        torch.set_float32_matmul_precision(before)
 
 
 def gaussian_log_prob(x, mu, log_std):
@@ -119,9 +133,10 @@ class BatchedPPO:
 
     def train_epoch(self) -> dict:
         t0 = self.timer.mark()
-        ro = self.rollout()
-        t1 = self.timer.mark()
-        stats = self.update(ro)
+        with matmul_precision(self.cfg.matmul_precision):
+            ro = self.rollout()
+            t1 = self.timer.mark()
+            stats = self.update(ro)
         self.timer.add("rollout", t0, t1)
         self.timer.add("update", t1, self.timer.mark())
         stats.update(rollout_stats(ro, self.sim.episode_steps))
