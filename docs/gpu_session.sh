@@ -10,7 +10,8 @@
 #   1-3. the three boot calls of ../shared/device/README.md; call 3 ends with `bash docs/gpu_session.sh first`: the GPU
 #      tests (tests/test_evaluation_gpu.py records $OUT/gpu_score.json: commit it as tests/data/gpu_score.json, and on
 #      the other card the same test checks score and policy digest bitwise), the loss candidates (issue 18 items 1-2:
-#      native, torchrl's ClipPPOLoss, each compiled, compiled + TF32), the simulator step (issue 18 item 3; 3.02e9 on an H200 after the
+#      native, torchrl's ClipPPOLoss, each compiled, compiled + TF32,
+#      autotuned + TF32), the simulator step (issue 18 item 3; 3.02e9 on an H200 after the
 #      Aerial Gym options, 5.09e9 before on an H100)
 #   4. CALIB_TIMEOUT=540 bash docs/gpu_session.sh calibrate --only ours,aerial_gym,discrete_rk4 evaluation=paper
 #      (issue 20: the paper protocol for the final candidates; resumes when rerun, a cut-off setting from its last
@@ -25,7 +26,7 @@ OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
 run() { "$@" 2>&1 | tr '\r' '\n' | grep -v "^Warp\|Module\|^     \"" | awk 'NR % 50 == 0 || !/epoch\/s|eval\/s/'; }
 case "$1" in
   first)   # the first call after the boot: GPU tests (records gpu_score.json), the loss candidates, the simulator step
-           bash "$0" tests; bash "$0" loss; bash "$0" sim ;;
+           bash "$0" tests; bash "$0" sim; bash "$0" loss ;;
   tests)   run python3 -m pytest -q -m gpu tests -p no:cacheprovider | tee "$OUT/gpu_tests.txt" ;;
   sim)     run python3 -m hexdesign.apps.bench target=sim device=cuda 'sizes=[4096,65536,1048576]' steps=300 hydra.run.dir=/tmp/b_sim
            cp /tmp/b_sim/summary.json "$OUT/bench_sim.json" ;;                                        # issue 3
@@ -37,14 +38,17 @@ case "$1" in
            TORCH_ALLOW_TF32_CUBLAS_OVERRIDE=1 run python3 -m hexdesign.apps.bench target=train device=cuda 'train_runs=[4,8]' hydra.run.dir=/tmp/b_tf32
            cp /tmp/b_fp32/summary.json "$OUT/bench_train_fp32.json"; cp /tmp/b_tf32/summary.json "$OUT/bench_train_tf32.json" ;;
   loss)    # issue 18 items 1-2: the native loss, torchrl's ClipPPOLoss over the stacked runs, each through torch.compile
-           # (inductor), and the compiled native loss with TF32 matrix products, each inside the captured update, same
-           # machine; one JSON of all variants ($OUT holds at most 8 files)
+           # (inductor), the compiled native loss with TF32 matrix products, and with inductor's GEMM autotuning (Triton
+           # templates with fused epilogues), each inside the captured update, same machine; one JSON of all variants,
+           # rewritten after each ($OUT holds at most 8 files; a call cut off keeps what it measured). LOSS_ONLY=a,b picks some
            for v in "native:ppo.loss_impl=native" "torchrl:ppo.loss_impl=torchrl" "compiled:ppo.compile_loss=true" \
-                    "torchrl_compiled:ppo.loss_impl=torchrl ppo.compile_loss=true" "compiled_tf32:ppo.compile_loss=true ppo.matmul_precision=high"; do
+                    "torchrl_compiled:ppo.loss_impl=torchrl ppo.compile_loss=true" "compiled_tf32:ppo.compile_loss=true ppo.matmul_precision=high" \
+                    "autotune_tf32:ppo.compile_loss=true ppo.compile_mode=max-autotune-no-cudagraphs ppo.matmul_precision=high"; do
+             [ -n "$LOSS_ONLY" ] && [[ ",$LOSS_ONLY," != *",${v%%:*},"* ]] && continue
              run python3 -m hexdesign.apps.bench target=train device=cuda 'train_runs=[4,8]' ${v#*:} hydra.run.dir=/tmp/b_loss_${v%%:*}
-           done
-           python3 -c "import json, glob, os; print(json.dumps({os.path.basename(d)[7:]: json.load(open(d + '/summary.json')) \
-for d in sorted(glob.glob('/tmp/b_loss_*')) if os.path.exists(d + '/summary.json')}, indent=1))" > "$OUT/bench_train_loss.json" ;;
+             python3 -c "import json, glob, os; print(json.dumps({os.path.basename(d)[7:]: json.load(open(d + '/summary.json')) \
+for d in sorted(glob.glob('/tmp/b_loss_*')) if os.path.exists(d + '/summary.json')}, indent=1))" > "$OUT/bench_train_loss.json"
+           done ;;
   mlflow)  # issue 19 item 4: MLflow's client from the carried .device/mlflow (docs/device_mlflow.sh), checked with a tracked run
            python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site .device/mlflow/*.whl
            run python3 -c "from hexdesign.tracking.config import TrackingConfig; from hexdesign.tracking.mlflow_tracker import MlflowTracker; \

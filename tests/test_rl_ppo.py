@@ -180,13 +180,13 @@ def test_torchrl_loss_trains_the_runs_as_the_native_loss_does(planar):
     torch.testing.assert_close(trainers[1].lr, trainers[0].lr, rtol=1e-5, atol=0)
 
 
-@pytest.mark.parametrize("loss_impl", ["native", "torchrl"])
-def test_a_compiled_loss_trains_the_runs_as_the_eager_loss_does(planar, loss_impl):
+@pytest.mark.parametrize("loss_impl,mode", [("native", "default"), ("torchrl", "default"), ("native", "max-autotune-no-cudagraphs")])
+def test_a_compiled_loss_trains_the_runs_as_the_eager_loss_does(planar, loss_impl, mode):
     """ppo.compile_loss=true (torch.compile of the minibatch loss, forward and backward through inductor) lands
     on the eager loss's weights and learning rates after two updates of 2 runs."""
     seeds = [3, 4]
     kw = dict(bounds_coef=0.3, smooth_temporal_coef=0.2, loss_impl=loss_impl)
-    trainers = [tiny_trainer(planar, seeds, tiny_cfg(compile_loss=c, **kw)) for c in (False, True)]
+    trainers = [tiny_trainer(planar, seeds, tiny_cfg(compile_loss=c, compile_mode=mode if c else "default", **kw)) for c in (False, True)]
     gen = torch.Generator().manual_seed(2)
     ro = synthetic_rollout(2, trainers[0].cfg.envs_per_seed, trainers[0].cfg.horizon, 6, gen)
     for tr in trainers:

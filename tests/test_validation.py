@@ -79,6 +79,8 @@ def refusal(app: str, *overrides: str) -> ConfigError:
     ("bench", "gain_configs=[both,nope]", "gain_configs[1]", "one of"),
     ("bench", "gain_configs=[both]", "gain_configs", "must include 'baseline'"),
     ("evaluate", "ppo.loss_impl=clip", "ppo.loss_impl", "'native' or 'torchrl'"),
+    ("evaluate", "ppo.compile_loss=true ppo.compile_mode=reduce-overhead", "ppo.compile_mode", "got 'reduce-overhead'"),
+    ("evaluate", "ppo.compile_mode=max-autotune-no-cudagraphs", "ppo.compile_mode", "needs ppo.compile_loss=true"),
     ("evaluate", "ppo.matmul_precision=tf32", "ppo.matmul_precision", "highest, high, medium, got 'tf32'"),
     ("compare", "compare=smoke compare.repeats=0", "compare.repeats", "at least 1"),
     ("optimize", "reference_design=nosuch", "reference_design", "'nosuch' is not among the design options"),

@@ -9,6 +9,7 @@ from typing import List
 from hexdesign.errors import ConfigError
 from hexdesign.validation import at_least, finite, in_range, non_negative, positive
 
+COMPILE_MODES = ("default", "max-autotune-no-cudagraphs")  # torch.compile modes that leave CUDA graphs to the trainer
 MATMUL_PRECISIONS = ("highest", "high", "medium")  # torch.set_float32_matmul_precision's values
 
 
@@ -58,6 +59,10 @@ class PPOConfig:
     # torch.compile the minibatch loss (inductor fuses its elementwise work and reductions, forward and backward);
     # compiled once per trainer on its first minibatch, then captured in the update's CUDA graph like the rest
     compile_loss: bool = False
+    # torch.compile's mode for it: "default", or "max-autotune-no-cudagraphs" (inductor times Triton GEMM templates
+    # with the bias and tanh fused into their epilogues; slower to compile). Modes with CUDA graphs of their own are
+    # not offered: the whole update is already one captured graph
+    compile_mode: str = "default"
     # precision of float32 matrix products while training (torch.set_float32_matmul_precision, set for each epoch and
     # restored after): "highest" is IEEE fp32; "high" lets CUDA use TF32 tensor cores (1.1-1.2x faster updates on an
     # H100, BENCHMARKS.md); "medium" also allows bf16. Results then differ from "highest" in the last bits
@@ -74,6 +79,10 @@ class PPOConfig:
             raise ConfigError(f"{prefix}.kl_schedule", f"must be 'minibatch' or 'epoch', got '{self.kl_schedule}'")
         if self.loss_impl not in ("native", "torchrl"):
             raise ConfigError(f"{prefix}.loss_impl", f"must be 'native' or 'torchrl', got '{self.loss_impl}'")
+        if self.compile_mode not in COMPILE_MODES:
+            raise ConfigError(f"{prefix}.compile_mode", f"must be one of {', '.join(COMPILE_MODES)}, got '{self.compile_mode}'")
+        if self.compile_mode != "default" and not self.compile_loss:
+            raise ConfigError(f"{prefix}.compile_mode", f"'{self.compile_mode}' needs ppo.compile_loss=true")
         if self.matmul_precision not in MATMUL_PRECISIONS:
             raise ConfigError(f"{prefix}.matmul_precision", f"must be one of {', '.join(MATMUL_PRECISIONS)}, got '{self.matmul_precision}'")
         if not self.hidden:

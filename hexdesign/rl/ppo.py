@@ -127,7 +127,7 @@ class BatchedPPO:
                         term=f(dtype=torch.bool), done=f(dtype=torch.bool), noise=torch.empty(S, T, E, M, device=self.device))
         self._mb = None  # the update's static inputs (samples, log-std, orders), allocated by the first update
         self._torchrl_loss = StackedClipPPOLoss(self.model, cfg) if cfg.loss_impl == "torchrl" else None
-        self._minibatch_loss = torch.compile(self.loss, dynamic=False) if cfg.compile_loss else self.loss
+        self._minibatch_loss = torch.compile(self.loss, dynamic=False, mode=cfg.compile_mode) if cfg.compile_loss else self.loss
         self._rollout = GraphedCall(self._collect, cfg.rollout_cuda_graph and cuda, self.device, "rollout")
         self._update = GraphedCall(self._passes, cfg.cuda_graph and cuda, self.device, "update", warmup_on_side_stream=True)
 
