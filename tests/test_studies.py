@@ -199,11 +199,15 @@ def test_compare_smoke_runs_and_its_report_opens_with_every_figure(tmp_path):
     assert "gap_to_best" in table
     md = (tmp_path / "cmp" / "summary.md").read_text()
     assert "nan" not in md.lower() and "fixed xi given in the configuration" in md
+    sig = pd.read_csv(tmp_path / "cmp" / "significance.csv").fillna({"field": ""})  # the optimized design against each baseline
+    assert set(sig["design"]) == {"planar", "franchi"} and (sig["optimized"] == "fixed_xi").all()
+    assert len(sig) == 2 * len(table) // 3 and "## Significance" in md and len(s["significance"]) == len(sig)
     # the report from the MLflow run id, as a user shares it
     make_report(app_config("report", [f"compare_run={s['mlflow_run_id']}", f"tracking_uri=sqlite:///{tmp_path}/ml.db"]), tmp_path / "rep")
     page = (tmp_path / "rep" / "report.html").read_text()
     assert page.count("<img") >= len([f for f in figs if f.endswith(".png")]) and "Motor poses" in page
     assert "<figcaption><b>bars.png</b>: Task performance per design" in page and ">nan<" not in page.lower()
+    assert "<h3>Significance</h3>" in page and "Mann-Whitney" in page
     assert "360.0" not in page.split("Motor poses")[1].split("</table>")[0]  # angles in [0, 360)
     assert (tmp_path / "rep" / "report.md").exists()
     if CHROMIUM is None:

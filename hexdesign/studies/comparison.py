@@ -27,6 +27,9 @@ from hexdesign.studies.compare import (
 from hexdesign.studies.compare_config import RANDOMIZED_SUFFIX, CompareConfig
 from hexdesign.studies.compare_designs import build_designs, optimized_xi
 from hexdesign.studies.poses import pose_table
+from hexdesign.studies.significance import NOTE as SIGNIFICANCE_NOTE
+from hexdesign.studies.significance import for_display as significance_display
+from hexdesign.studies.significance import significance_table
 
 
 @dataclass
@@ -78,6 +81,8 @@ def run_comparison(cfg: CompareConfig, out: Path, dcfg: DictConfig | None = None
     summary = summary_table(results)
     results.to_csv(out / "results.csv", index=False)
     summary.to_csv(out / "summary.csv", index=False)
+    significance = significance_table(results, cfg.optimized.name)
+    significance.to_csv(out / "significance.csv", index=False)
     xi, source = optimized_xi(cfg.optimized)
     md = ["# Comparison " + cfg.name, "", f"Design '{cfg.optimized.name}': {source}.", "", PCT_NOTE, "",
           for_display(summary).to_markdown(index=False, floatfmt=".2f"), ""]
@@ -85,6 +90,8 @@ def run_comparison(cfg: CompareConfig, out: Path, dcfg: DictConfig | None = None
     if smooth is not None and len(smooth):
         smooth.to_csv(out / "smoothing.csv", index=False)
         md += ["## Action smoothing", "", for_display(smooth).to_markdown(index=False, floatfmt=".2f"), ""]
+    if len(significance):
+        md += ["## Significance", "", SIGNIFICANCE_NOTE, "", significance_display(significance).to_markdown(index=False), ""]
     (out / "summary.md").write_text("\n".join(md))
     write_figures(cfg, out, airframes, summary, trained, tasks, make_evaluator)
     poses = {n: pose_table(b.airframe.layout).to_dict(orient="records") for n, b in built.items()}
@@ -100,5 +107,6 @@ def run_comparison(cfg: CompareConfig, out: Path, dcfg: DictConfig | None = None
         run_id = log_comparison(cfg.tracking, cfg.name, out, trained, built, {cfg.optimized.name: xi}, results,
                                 context={"evaluation": cfg.evaluation.name}, config_yaml=yaml)
     write_json(out / "summary.json", {"name": cfg.name, "designs": list(airframes), "tasks": cfg.tasks, "variants": cfg.variants,
-                                      "repeats": cfg.repeats, "mlflow_run_id": run_id, "table": summary.to_dict(orient="records")})
+                                      "repeats": cfg.repeats, "mlflow_run_id": run_id, "table": summary.to_dict(orient="records"),
+                                      "significance": significance.to_dict(orient="records")})
     return Comparison(summary, results, run_id)

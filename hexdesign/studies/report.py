@@ -10,6 +10,8 @@ from pathlib import Path
 import pandas as pd
 
 from hexdesign.studies.compare import PCT_NOTE, for_display
+from hexdesign.studies.significance import NOTE as SIGNIFICANCE_NOTE
+from hexdesign.studies.significance import for_display as significance_display
 
 CSS = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}table{border-collapse:collapse;font-size:13px}
 td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}th{background:#f3f3f3}img{max-width:100%;margin:.5em 0}
@@ -77,6 +79,13 @@ def build_report(compare_dir: Path, out_dir: Path, study_dir: Path | None = None
               f"<p>{html.escape(PCT_NOTE)}</p>", summary.to_html(index=False, float_format=lambda v: f"{v:.2f}", na_rep="")]
     md += ["## Comparison", "", f"Design {name}: {source}." if source else "", "", PCT_NOTE, "",
            summary.to_markdown(index=False, floatfmt=".2f"), ""]
+    sig_file = compare_dir / "significance.csv"
+    if sig_file.exists() and sig_file.stat().st_size > 1:  # an empty table: no optimized design among the results
+        sig = pd.read_csv(sig_file)
+        sig["field"] = sig["field"].fillna("")
+        sig = significance_display(sig)
+        parts += ["<h3>Significance</h3>", f"<p>{html.escape(SIGNIFICANCE_NOTE)}</p>", sig.to_html(index=False)]
+        md += ["### Significance", "", SIGNIFICANCE_NOTE, "", sig.to_markdown(index=False), ""]
     if (compare_dir / "smoothing.csv").exists():
         sm = for_display(pd.read_csv(compare_dir / "smoothing.csv"))
         parts += ["<h3>Action smoothing</h3>", sm.to_html(index=False, float_format=lambda v: f"{v:.2f}", na_rep="")]
