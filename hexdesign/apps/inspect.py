@@ -20,6 +20,7 @@ def main(dcfg: DictConfig) -> None:
     env = s["accel_envelope_mps2"]
     log.info(f"{s['design']}: mass {s['mass_kg']:.3f} kg, hover feasible {s['hover_feasible']}, "
           f"envelope +x {env['+x']:.1f} +y {env['+y']:.1f} +z {env['+z']:.1f} m/s^2, repair changed {s['repair']['changed']}")
+    log.info(f"  {s['thrust_directions']}")
     for reason in s["hover_infeasible_because"]:
         log.info(f"  not hover feasible: {reason}")
     print_written(run_dir())

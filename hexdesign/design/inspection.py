@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hexdesign.design.build import BuiltAirframe, build_airframe
+from hexdesign.design.describe import describe_layout
 from hexdesign.design.feasibility import allocation_rank, axis_envelope, is_hover_feasible, thrust_to_weight
 from hexdesign.design.hover_diagnosis import hover_reasons
 from hexdesign.files import write_json
@@ -25,6 +26,7 @@ def airframe_summary(cfg, built: BuiltAirframe) -> dict:
         "design": cfg.design.name,
         "xi": None if cfg.design.xi is None else list(cfg.design.xi),
         "motors": af.layout.to_json(),
+        "thrust_directions": describe_layout(af.layout),  # the motor axes in words
         "repair": built.repair.to_json(),
         "arm_lengths_m": built.arm_lengths.tolist(),
         "mass_kg": af.mass,

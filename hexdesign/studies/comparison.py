@@ -10,6 +10,7 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
+from hexdesign.design.describe import describe_layout
 from hexdesign.evaluation.halving import AirframeEvaluator
 from hexdesign.files import write_json
 from hexdesign.options import load_option
@@ -84,7 +85,9 @@ def run_comparison(cfg: CompareConfig, out: Path, dcfg: DictConfig | None = None
     significance = significance_table(results, cfg.optimized.name)
     significance.to_csv(out / "significance.csv", index=False)
     xi, source = optimized_xi(cfg.optimized)
-    md = ["# Comparison " + cfg.name, "", f"Design '{cfg.optimized.name}': {source}.", "", PCT_NOTE, "",
+    descriptions = {n: describe_layout(a.layout) for n, a in airframes.items()}
+    md = ["# Comparison " + cfg.name, "", f"Design '{cfg.optimized.name}': {source}.", "",
+          *[f"- {n}: {d}" for n, d in descriptions.items()], "", PCT_NOTE, "",
           for_display(summary).to_markdown(index=False, floatfmt=".2f"), ""]
     smooth = smoothing_table(summary, cfg.variants[0], "smooth") if "smooth" in cfg.variants and len(cfg.variants) > 1 else None
     if smooth is not None and len(smooth):
@@ -97,6 +100,7 @@ def run_comparison(cfg: CompareConfig, out: Path, dcfg: DictConfig | None = None
     poses = {n: pose_table(b.airframe.layout).to_dict(orient="records") for n, b in built.items()}
     write_json(out / "designs.json", {"optimized_xi": xi, "optimized_name": cfg.optimized.name, "optimized_source": source,
                                       "matched_arm_length_m": target_arm,
+                                      "thrust_directions": descriptions,
                                       "mass_kg": {n: a.mass for n, a in airframes.items()}, "poses": poses})
     (out / "compare_config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.structured(cfg) if dcfg is None else dcfg))
     run_id = None

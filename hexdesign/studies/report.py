@@ -97,6 +97,11 @@ def build_report(compare_dir: Path, out_dir: Path, study_dir: Path | None = None
               f"<p>xi = {html.escape(json.dumps([round(v, 4) for v in designs['optimized_xi']]))}; baselines matched to a mean arm length of "
               f"{designs['matched_arm_length_m']:.4f} m</p>"]
     md += [f"## Motor poses of the {name} design", "", poses.to_markdown(index=False), ""]
+    directions = designs.get("thrust_directions", {})
+    if directions:
+        items = [f"<li><b>{html.escape(n)}</b>: {html.escape(d)}</li>" for n, d in directions.items()]
+        parts += ["<h3>Where each design pushes</h3><ul>", *items, "</ul>"]
+        md += ["### Where each design pushes", "", *[f"- {n}: {d}" for n, d in directions.items()], ""]
     parts.append("<h2>Figures</h2>")
     for f in figures:
         parts.append(_img(f))
