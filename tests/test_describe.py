@@ -51,7 +51,8 @@ def test_sectors(angle, name):
 
 
 @pytest.mark.parametrize("thrust,arm,relation", [(10, 0, "outward"), (190, 0, "inward"), (90, 0, "counter-clockwise"), (-90, 0, "clockwise"),
-                                                 (250, 300, "clockwise"), (350, 300, "counter-clockwise"), (30, 300, "counter-clockwise"), (125, 300, "inward")])
+                                                 (250, 300, "clockwise"), (350, 300, "counter-clockwise"),
+                                                 (30, 300, "counter-clockwise"), (125, 300, "inward")])
 def test_arm_relations(thrust, arm, relation):
     assert arm_relation(thrust, arm) == relation
 
