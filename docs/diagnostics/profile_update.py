@@ -21,7 +21,9 @@ from hexdesign.rl.ppo import BatchedPPO
 from hexdesign.sim.simulator import Simulator
 from tests.conftest import compose_obj
 
-FAMILIES = (("gemm", ("gemm", "sm90", "cutlass", "ampere", "cublas")), ("warp step", ("step_kernel",)),
+# inductor's kernels (ppo.compile_loss): triton_tem = GEMM templates, triton_red/per = reductions, triton_poi = pointwise
+FAMILIES = (("gemm", ("gemm", "sm90", "cutlass", "ampere", "cublas", "triton_tem")), ("reduce", ("triton_red", "triton_per")),
+            ("elementwise", ("triton_poi",)), ("warp step", ("step_kernel",)),
             ("sort", ("sort", "radix", "Sort")), ("reduce", ("reduce", "Reduce")), ("index", ("index", "gather")),
             ("adam", ("adam", "Adam", "foreach", "Foreach")), ("elementwise", ("elementwise", "vectorized", "unrolled")))
 
