@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import optuna
@@ -248,6 +249,27 @@ def test_a_study_stored_before_the_reward_weights_existed_resumes_and_a_changed_
     check_same_objective(study, now, "memory")
     with pytest.raises(ConfigError, match="task.reward.gates"):
         check_same_objective(study, objective_settings(compose_cfg("optimize", ["experiment=smoke", "task.reward.gates=5"])), "memory")
+
+
+def test_the_committed_headline_study_resumes_under_its_gpu_session_command(tmp_path):
+    """docs/results/study/paper_task_b.db (the headline study, carried to every GPU visit) must resume under the
+    command docs/gpu_session.sh's `headline` stage runs, whatever was added to the settings since it was stored:
+    a field added without a legacy default (ADDED) or a place among the run-time options (IGNORED) would have the
+    visit refused after its boot. The speed options (ppo.loss_impl, compile_loss, ...) must not refuse it either."""
+    import shutil
+
+    from hexdesign.optimize.fingerprint import ATTR, check_same_objective, objective_settings
+    from tests.conftest import compose_cfg
+
+    db = tmp_path / "paper_task_b.db"
+    shutil.copy(Path(__file__).resolve().parents[1] / "docs" / "results" / "study" / "paper_task_b.db", db)
+    study = optuna.load_study(study_name="paper_task_b", storage=f"sqlite:///{db}")
+    stored = dict(study.user_attrs[ATTR])
+    headline = ["experiment=paper_task_b", "evaluation=quick", "tracking=none", "optimizer.batch_size=8", "optimizer.feasible_only=true"]
+    check_same_objective(study, objective_settings(compose_cfg("optimize", headline)), "the committed storage")
+    fast = ["ppo.loss_impl=torchrl", "ppo.compile_loss=true", "ppo.matmul_precision=high", "ppo.compile_mode=max-autotune-no-cudagraphs"]
+    check_same_objective(study, objective_settings(compose_cfg("optimize", headline + fast)), "the committed storage")
+    assert stored.items() <= study.user_attrs[ATTR].items()  # what was stored stays; only the missing defaults are added
 
 
 @pytest.mark.parametrize("experiment", ["analytic", "smoke", "paper_task_b"])

@@ -21,7 +21,10 @@ GROUPS = ("design", "airframe", "task", "motor", "ppo", "evaluation", "objective
 ADDED = ("motor.discretization", "motor.reset", "sim.action_latency_steps", "sim.damping", "sim.drag", "sim.disturbance",
          "sim.obs_noise", "sim.randomization", "task.reward")
 # how a run executes or is labelled, not what it measures
-IGNORED = ("design.xi", "objective.delay_s", "evaluation.name", "evaluation.log_every", "ppo.cuda_graph", "ppo.rollout_cuda_graph", "ppo.fused_adam")
+# (the PPO speed options compute the same loss and steps: tests/test_rl_ppo.py; TF32 products only change last bits,
+# as sim.fast_math does, which is not part of the objective either)
+IGNORED = ("design.xi", "objective.delay_s", "evaluation.name", "evaluation.log_every", "ppo.cuda_graph", "ppo.rollout_cuda_graph", "ppo.fused_adam",
+           "ppo.loss_impl", "ppo.compile_loss", "ppo.compile_mode", "ppo.matmul_precision")
 
 
 def _flatten(value, prefix: str, out: dict) -> None:

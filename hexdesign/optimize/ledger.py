@@ -64,6 +64,11 @@ COUNTERS = sa.Table(
     sa.Column("value", sa.Integer, nullable=False),
 )
 
+def design_digest(xi) -> str:
+    """The design's identity in the ledger (unique per study)."""
+    return hashlib.sha256(json.dumps([float(v) for v in xi]).encode()).hexdigest()
+
+
 _LIVE_TOKENS: set[str] = set()  # owners alive in this process (a runner that raised is not)
 
 
@@ -205,7 +210,7 @@ class Ledger:
     def set_trial(self, s: Slot, trial_id: int, design: dict) -> bool | None:
         """Store the slot's trial and design: True; False when the slot was taken over; None when another
         slot holds the same design (two samplers proposed one point: the caller draws again)."""
-        digest = hashlib.sha256(json.dumps([float(v) for v in design["xi"]]).encode()).hexdigest()
+        digest = design_digest(design["xi"])
         try:
             ok = self._update(self._mine(s), trial_id=trial_id, design=json.dumps(design), digest=digest)
         except sa.exc.IntegrityError:
@@ -272,6 +277,13 @@ class Ledger:
                         return got
             except sa.exc.IntegrityError:
                 pass  # another worker inserted the row first: read it again
+
+    def add_done(self, stage: str, slot: int, trial_id: int, design: dict, outcome: dict) -> None:
+        """A finished slot written whole (converting a study from before the ledger: hexdesign.optimize.migrate)."""
+        with self.engine.begin() as c:
+            c.execute(SLOTS.insert().values(study=self.study, stage=stage, slot=slot, state="done", claims=1, owner=None, lease=0.0,
+                                            interruptions=0, trial_id=trial_id, design=json.dumps(design),
+                                            outcome=json.dumps(outcome, default=str), digest=design_digest(design["xi"])))
 
     def has_rows(self) -> bool:
         with self.engine.connect() as c:

@@ -82,6 +82,12 @@ def open_study(cfg: OptimizerConfig, heartbeat_s: int = 60) -> optuna.Study:
     raise RuntimeError(f"could not open study '{cfg.study_name}' at {cfg.storage}")
 
 
+def ledger_of(study: optuna.Study, owner: Owner, grace_s: float) -> Ledger:
+    """The budget ledger of an RDB-stored study, in the study's own database."""
+    storage = study._storage
+    return Ledger(getattr(storage, "_backend", storage).engine, f"{study._study_id}:{study.study_name}", owner, grace_s=grace_s)
+
+
 def slot_seed(stage_seed: int, stage_index: int, slot: int = -1) -> int:
     """A seed per (stage, slot): two stages with the same seed, or two slots, never draw alike."""
     return int(np.random.SeedSequence([stage_seed, stage_index, slot + 1]).generate_state(1)[0])
@@ -161,8 +167,7 @@ class StudyRunner:
         self.on_result = on_result
         self.heartbeat_s = heartbeat_s
         self.owner = Owner.me()
-        self.ledger = Ledger(getattr(self.storage, "_backend", self.storage).engine, f"{self.study._study_id}:{cfg.study_name}", self.owner,
-                             grace_s=2.0 * heartbeat_s)
+        self.ledger = ledger_of(self.study, self.owner, grace_s=2.0 * heartbeat_s)
         self.poll_s = min(1.0, heartbeat_s / 4)
         # a study keeps the feasible_only it was started with (its trials' constraints must agree)
         started = self.ledger.once("feasible_only", lambda: bool(cfg.feasible_only) and not self.ledger.has_rows())
@@ -274,7 +279,9 @@ class StudyRunner:
     def _check_not_legacy(self) -> None:
         if not self.ledger.has_rows() and any("slot" not in t.user_attrs for t in self.trials(states=(TrialState.COMPLETE, TrialState.FAIL))):
             raise ConfigError("optimizer.study_name", f"study '{self.cfg.study_name}' in {self.cfg.storage} was written by a "
-                                                      "hexdesign without the budget ledger; start it under a new study_name")
+                                                      "hexdesign without the budget ledger; convert it (python -m hexdesign.optimize.migrate "
+                                                      f"--storage {self.cfg.storage} --study {self.cfg.study_name} --to <new storage>) or "
+                                                      "start it under a new study_name")
 
     # ------------------------------------------------------------------ recovery
     def _recover(self) -> dict:
