@@ -45,7 +45,8 @@ case "$1" in
                     "torchrl_compiled:ppo.loss_impl=torchrl ppo.compile_loss=true" "compiled_tf32:ppo.compile_loss=true ppo.matmul_precision=high" \
                     "autotune_tf32:ppo.compile_loss=true ppo.compile_mode=max-autotune-no-cudagraphs ppo.matmul_precision=high"; do
              [ -n "$LOSS_ONLY" ] && [[ ",$LOSS_ONLY," != *",${v%%:*},"* ]] && continue
-             run python3 -m hexdesign.apps.bench target=train device=cuda 'train_runs=[4,8]' ${v#*:} hydra.run.dir=/tmp/b_loss_${v%%:*}
+             run python3 -m hexdesign.apps.bench target=train device=cuda 'train_runs=[4,8]' train_reference=false ${v#*:} \
+                 hydra.run.dir=/tmp/b_loss_${v%%:*}
              python3 -c "import json, glob, os; print(json.dumps({os.path.basename(d)[7:]: json.load(open(d + '/summary.json')) \
 for d in sorted(glob.glob('/tmp/b_loss_*')) if os.path.exists(d + '/summary.json')}, indent=1))" > "$OUT/bench_train_loss.json"
            done ;;

@@ -67,6 +67,7 @@ class BenchConfig(PhysicsSetup):
     repair_designs: int = 50
     train_runs: List[int] = field(default_factory=lambda: [1, 8, 32])  # target=train: runs trained together
     train_epochs: int = 10  # target=train: timed epochs per row
+    train_reference: bool = True  # target=train on CUDA: also time each row without CUDA graphs (the same-run reference)
     batch_q: int = 8  # target=batch: designs evaluated together vs one after another
     chaos_storage: str = "sqlite"  # target=chaos: sqlite (a new file) | postgresql (a throwaway local server) | a database URL
     chaos_workers: int = 4  # target=chaos: concurrent workers of the study

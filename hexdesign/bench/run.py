@@ -72,7 +72,7 @@ def run_train(cfg, out: Path) -> dict:
         ref = f"{r['no_graphs_env_steps_per_s']:>12.3e} {r['speedup_vs_no_graphs']:>6.2f}" if r["speedup_vs_no_graphs"] else f"{'-':>12} {'-':>6}"
         log.info(f"{r['runs']:>5} {r['env_steps_per_s']:>12.3e} {r['rollout_s_per_epoch']:>16.4f} {r['update_s_per_epoch']:>15.4f} {ref}")
 
-    rows = bench_train(af, cfg.train_runs, cfg.train_epochs, cfg.task, cfg.motor, cfg.sim, cfg.ppo, show)
+    rows = bench_train(af, cfg.train_runs, cfg.train_epochs, cfg.task, cfg.motor, cfg.sim, cfg.ppo, show, reference=cfg.train_reference)
     return {"target": "train", "device_name": _device_name(cfg.device), "design": cfg.designs[0], "results": rows}
 
 

@@ -39,8 +39,9 @@ def _time_epochs(airframe, runs, epochs, task, motor, sim_cfg, ppo) -> tuple[flo
     return t_roll, t_upd, str(sim.device)
 
 
-def bench_train(airframe, runs_list, epochs, task, motor, sim_cfg, ppo, progress=None) -> list[dict]:
-    """On CUDA each row also times the same training without CUDA graphs (the same-run reference)."""
+def bench_train(airframe, runs_list, epochs, task, motor, sim_cfg, ppo, progress=None, reference: bool = True) -> list[dict]:
+    """On CUDA each row also times the same training without CUDA graphs (the same-run reference), unless
+    reference is off (comparing variants of the graphed path with each other: half the time)."""
     rows = []
     for runs in runs_list:
         t_roll, t_upd, device = _time_epochs(airframe, runs, epochs, task, motor, sim_cfg, ppo)
@@ -51,7 +52,7 @@ def bench_train(airframe, runs_list, epochs, task, motor, sim_cfg, ppo, progress
             "update_s_per_epoch": t_upd / epochs, "rollout_only_env_steps_per_s": steps / t_roll,
             "no_graphs_env_steps_per_s": None, "speedup_vs_no_graphs": None,
         }
-        if device.startswith("cuda") and (ppo.cuda_graph or ppo.rollout_cuda_graph):
+        if reference and device.startswith("cuda") and (ppo.cuda_graph or ppo.rollout_cuda_graph):
             eager = dataclasses.replace(ppo, cuda_graph=False, rollout_cuda_graph=False)
             r_roll, r_upd, _ = _time_epochs(airframe, runs, epochs, task, motor, sim_cfg, eager)
             row["no_graphs_env_steps_per_s"] = steps / (r_roll + r_upd)

@@ -37,6 +37,7 @@ hydra:
         target=sim                 sim (warp vs torch eager), train, repair, samplers, policy, batch, chaos, gain
         device=cpu                 cpu or cuda
         sizes=[4096,65536]         target=sim: environments; train_runs=[1,8,32]: target=train: runs together
+        train_reference=true       target=train on CUDA: also time each row without CUDA graphs
         batch_q=8                  target=batch: designs in one simulation vs one after another
         gain_repeats=10            target=gain: studies per configuration (feasible_only x multi-fidelity, CPU; gain_sampler=gp or tpe)
 
