@@ -99,7 +99,12 @@ def test_refusals_write_nothing(tmp_path):
     migrate_legacy_study(src, "legacy", f"sqlite:///{tmp_path}/new.db")
     with pytest.raises(ConfigError, match="already has budget slots"):
         migrate_legacy_study(f"sqlite:///{tmp_path}/new.db", "legacy", f"sqlite:///{tmp_path}/b.db")
-    assert not (tmp_path / "a.db").exists() and not (tmp_path / "b.db").exists() and (tmp_path / "taken.db").read_bytes() == b""
+    cma = optuna.load_study(study_name="legacy", storage=src)
+    cma.add_trial(create_trial(params=dict(zip(DIST, [0.6, 0.5, 0.5])), distributions=DIST, value=1.0,
+                               user_attrs={"stage": "cmaes", "generation": 0, "index": 0}))
+    with pytest.raises(ConfigError, match="CMA-ES trials"):
+        migrate_legacy_study(src, "legacy", f"sqlite:///{tmp_path}/d.db")
+    assert not any((tmp_path / f"{n}.db").exists() for n in "abd") and (tmp_path / "taken.db").read_bytes() == b""
     assert main(["--storage", src, "--study", "nope", "--to", f"sqlite:///{tmp_path}/c.db"]) == 2 and not (tmp_path / "c.db").exists()
 
 

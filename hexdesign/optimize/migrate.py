@@ -11,6 +11,7 @@ hold. The conversion copies the study, trial by trial and with the same numbers,
 - every completed trial gets the hover constraint (feasible or not, from its `feasible` tag) and, where it
   lacks one, its run-epochs from the stored evaluation protocol, so the study goes on with
   `optimizer.feasible_only` (constrained GP/TPE) and its cost counts the GPU-epochs spent before;
+- a study that reached a CMA-ES stage is refused (its generations would have to be rebuilt);
 - the study's own attributes (objective settings, reference score) are kept; the wall time of the legacy runs,
   which the old engine did not record, can be given (`--wall-s`, `--device`).
 
@@ -86,6 +87,10 @@ def _migrate(storage: str, study_name: str, target: str, wall_s: float | None, d
     trials = sorted(src.get_trials(deepcopy=False), key=lambda t: t.number)
     if any("slot" in t.user_attrs for t in trials):
         raise ConfigError("--study", f"study '{study_name}' in {storage} already has budget slots: it needs no conversion")
+    cma = sorted({t.user_attrs["stage"] for t in trials if "generation" in t.user_attrs})
+    if cma:  # its generations live in the ledger's write-once rows, which the old engine did not keep
+        raise ConfigError("--study", f"study '{study_name}' has CMA-ES trials (stage {', '.join(cma)}): they cannot be converted; "
+                                     "start the study anew")
     if study_name in {s.study_name for s in optuna.get_all_study_summaries(storage=target)}:
         raise ConfigError("--to", f"{target} already holds a study '{study_name}': give an empty storage")
     dst = optuna.create_study(study_name=study_name, storage=target, direction=src.direction)
