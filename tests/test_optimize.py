@@ -214,24 +214,29 @@ def test_objective_settings_cover_what_is_measured_and_skip_how_it_runs():
     assert objective_settings(compose_cfg("optimize", ["experiment=smoke", "evaluation.epochs=[10]"])) != base
 
 
+LATER_FIELDS = ("motor.discretization", "motor.reset", "sim.action_latency_steps", "sim.damping", "sim.drag", "sim.disturbance",
+                "sim.obs_noise", "sim.randomization", "task.reward")  # fields that joined the objective after studies existed
+
+
 def test_a_study_stored_before_a_field_existed_resumes_at_its_default_and_is_refused_off_it():
     """Fields added later (motor.discretization, sim.damping, ...) default to the behaviour from before they
     existed: the H100 task B study, stored without them, must resume under the defaults and only there."""
     from hexdesign.errors import ConfigError
-    from hexdesign.optimize.fingerprint import ADDED, ATTR, check_same_objective, objective_settings
+    from hexdesign.optimize.fingerprint import ATTR, check_same_objective, objective_defaults, objective_settings
     from tests.conftest import compose_cfg
 
-    now = objective_settings(compose_cfg("optimize", ["experiment=smoke"]))
-    old = {k: v for k, v in now.items() if not k.startswith(ADDED)}
+    dcfg = compose_cfg("optimize", ["experiment=smoke"])
+    now, defaults = objective_settings(dcfg), objective_defaults(dcfg)
+    old = {k: v for k, v in now.items() if not k.startswith(LATER_FIELDS)}
     assert len(old) < len(now) and any(k.startswith("sim.damping") for k in now) and "motor.discretization" in now
     study = optuna.create_study()
     study.set_user_attr(ATTR, old)
-    check_same_objective(study, now, "memory")  # resumes, and completes the stored settings
+    check_same_objective(study, now, "memory", defaults)  # resumes, and completes the stored settings
     assert study.user_attrs[ATTR] == now
     study.set_user_attr(ATTR, old)
-    off = objective_settings(compose_cfg("optimize", ["experiment=smoke", "sim.damping.linear_per_s=0.01", "motor.reset=uniform_thrust"]))
+    off_cfg = compose_cfg("optimize", ["experiment=smoke", "sim.damping.linear_per_s=0.01", "motor.reset=uniform_thrust"])
     with pytest.raises(ConfigError) as e:
-        check_same_objective(study, off, "memory")
+        check_same_objective(study, objective_settings(off_cfg), "memory", objective_defaults(off_cfg))
     assert e.value.field == "motor.reset" and "sim.damping.linear_per_s" in str(e.value)
     assert study.user_attrs[ATTR] == old  # a refusal changes nothing
 
@@ -239,26 +244,64 @@ def test_a_study_stored_before_a_field_existed_resumes_at_its_default_and_is_ref
 def test_a_study_stored_before_the_reward_weights_existed_resumes_and_a_changed_weight_is_refused():
     """task.reward.* joined the objective settings later: a study stored without them ran with the defaults."""
     from hexdesign.errors import ConfigError
-    from hexdesign.optimize.fingerprint import ATTR, check_same_objective, objective_settings
+    from hexdesign.optimize.fingerprint import ATTR, check_same_objective, objective_defaults, objective_settings
     from tests.conftest import compose_cfg
 
-    now = objective_settings(compose_cfg("optimize", ["experiment=smoke"]))
+    dcfg = compose_cfg("optimize", ["experiment=smoke"])
+    now = objective_settings(dcfg)
     assert "task.reward.gates" in now
     study = optuna.create_study()
     study.set_user_attr(ATTR, {k: v for k, v in now.items() if not k.startswith("task.reward.")})
-    check_same_objective(study, now, "memory")
+    check_same_objective(study, now, "memory", objective_defaults(dcfg))
+    changed = compose_cfg("optimize", ["experiment=smoke", "task.reward.gates=5"])
     with pytest.raises(ConfigError, match="task.reward.gates"):
-        check_same_objective(study, objective_settings(compose_cfg("optimize", ["experiment=smoke", "task.reward.gates=5"])), "memory")
+        check_same_objective(study, objective_settings(changed), "memory", objective_defaults(changed))
+
+
+def test_a_field_added_to_any_schema_later_needs_no_list_to_resume_old_studies(monkeypatch):
+    """The rule, not a list: a field added to a schema (here a new PPO setting) is accepted at its default by a study
+    stored before it existed, and refused off it, without anyone registering the field."""
+    import dataclasses
+
+    from hexdesign.errors import ConfigError
+    from hexdesign.optimize.fingerprint import ATTR, check_same_objective, objective_defaults, objective_settings
+    from hexdesign.rl import config as rl_config
+    from tests.conftest import compose_cfg
+
+    stored = objective_settings(compose_cfg("optimize", ["experiment=smoke"]))
+    newer = dataclasses.make_dataclass("PPOConfig", [("future_knob", float, dataclasses.field(default=0.5))], bases=(rl_config.PPOConfig,))
+    dcfg = compose_cfg("optimize", ["experiment=smoke"])
+    from omegaconf import OmegaConf
+
+    for value, accepted in ((0.5, True), (0.9, False)):
+        ppo = OmegaConf.merge(OmegaConf.structured(newer), OmegaConf.to_container(dcfg.ppo))
+        ppo.future_knob = value
+        cfg = OmegaConf.merge(dcfg, {})
+        OmegaConf.set_struct(cfg, False)
+        cfg.ppo = ppo
+        settings, defaults = objective_settings(cfg), objective_defaults(cfg)
+        assert settings["ppo.future_knob"] == json_of(value) and defaults["ppo.future_knob"] == "0.5"
+        study = optuna.create_study()
+        study.set_user_attr(ATTR, stored)
+        if accepted:
+            check_same_objective(study, settings, "memory", defaults)
+        else:
+            with pytest.raises(ConfigError, match="ppo.future_knob"):
+                check_same_objective(study, settings, "memory", defaults)
+
+
+def json_of(v) -> str:
+    return json.dumps(v, sort_keys=True)
 
 
 def test_the_committed_headline_study_resumes_under_its_gpu_session_command(tmp_path):
     """docs/results/study/paper_task_b.db (the headline study, carried to every GPU visit) must resume under the
     command docs/gpu_session.sh's `headline` stage runs, whatever was added to the settings since it was stored:
-    a field added without a legacy default (ADDED) or a place among the run-time options (IGNORED) would have the
-    visit refused after its boot. The speed options (ppo.loss_impl, compile_loss, ...) must not refuse it either."""
+    a field added off its schema default, or a run-time option missing from IGNORED, would have the visit refused
+    after its boot. The speed options (ppo.loss_impl, compile_loss, ...) must not refuse it either."""
     import shutil
 
-    from hexdesign.optimize.fingerprint import ATTR, check_same_objective, objective_settings
+    from hexdesign.optimize.fingerprint import ATTR, check_same_objective, objective_defaults, objective_settings
     from tests.conftest import compose_cfg
 
     db = tmp_path / "paper_task_b.db"
@@ -266,9 +309,10 @@ def test_the_committed_headline_study_resumes_under_its_gpu_session_command(tmp_
     study = optuna.load_study(study_name="paper_task_b", storage=f"sqlite:///{db}")
     stored = dict(study.user_attrs[ATTR])
     headline = ["experiment=paper_task_b", "evaluation=quick", "tracking=none", "optimizer.batch_size=8", "optimizer.feasible_only=true"]
-    check_same_objective(study, objective_settings(compose_cfg("optimize", headline)), "the committed storage")
-    fast = ["ppo.loss_impl=torchrl", "ppo.compile_loss=true", "ppo.matmul_precision=high", "ppo.compile_mode=max-autotune-no-cudagraphs"]
-    check_same_objective(study, objective_settings(compose_cfg("optimize", headline + fast)), "the committed storage")
+    for overrides in (headline, headline + ["ppo.loss_impl=torchrl", "ppo.compile_loss=true", "ppo.matmul_precision=high",
+                                            "ppo.compile_mode=max-autotune-no-cudagraphs"]):
+        dcfg = compose_cfg("optimize", overrides)
+        check_same_objective(study, objective_settings(dcfg), "the committed storage", objective_defaults(dcfg))
     assert stored.items() <= study.user_attrs[ATTR].items()  # what was stored stays; only the missing defaults are added
 
 

@@ -16,10 +16,6 @@ from hexdesign.errors import ConfigError
 ATTR = "objective_settings"
 GROUPS = ("design", "airframe", "task", "motor", "ppo", "evaluation", "objective", "repair_seed", "sim.dt_s", "sim.max_body_rate_rad_s",
           "sim.action_latency_steps", "sim.damping", "sim.drag", "sim.disturbance", "sim.obs_noise", "sim.randomization")
-# Fields added after studies already existed, each with a default that reproduces the behaviour from before it
-# existed: a stored study that lacks one resumes when the field is at that default (and is refused otherwise).
-ADDED = ("motor.discretization", "motor.reset", "sim.action_latency_steps", "sim.damping", "sim.drag", "sim.disturbance",
-         "sim.obs_noise", "sim.randomization", "task.reward")
 # how a run executes or is labelled, not what it measures
 # (the PPO speed options compute the same loss and steps: tests/test_rl_ppo.py; TF32 products only change last bits,
 # as sim.fast_math does, which is not part of the objective either)
@@ -45,26 +41,43 @@ def objective_settings(dcfg: DictConfig) -> dict[str, str]:
     return out
 
 
-def _added_defaults() -> dict[str, str]:
-    """The dataclass default of every field under ADDED, flattened as objective_settings stores it."""
-    from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
+def _schema_default(node) -> DictConfig | None:
+    """The dataclass defaults of a config node's own schema (None for an untyped node or one without defaults)."""
+    cls = OmegaConf.get_type(node)
+    if cls is None or cls is dict:
+        return None
+    try:
+        return OmegaConf.structured(cls)
+    except Exception:  # noqa: BLE001 - a schema with required fields has no default to compare with
+        return None
 
-    defaults = OmegaConf.create({"motor": OmegaConf.structured(MotorConfig()), "sim": OmegaConf.structured(SimConfig()),
-                                 "task": OmegaConf.structured(TaskConfig())})
+
+def objective_defaults(dcfg: DictConfig) -> dict[str, str]:
+    """Every objective field's schema default, flattened as objective_settings stores it. The rule for a field added
+    to a schema later: its default reproduces the behaviour from before it existed, so a study stored without the
+    field resumes when the field is at its default (and is refused otherwise). No list of added fields to keep."""
     out: dict[str, str] = {}
-    for key in ADDED:
-        node = OmegaConf.select(defaults, key)
-        _flatten(OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node, key, out)
+    for key in GROUPS:
+        node = OmegaConf.select(dcfg, key)
+        parent_key, _, leaf = key.rpartition(".")
+        if isinstance(node, DictConfig):
+            default = _schema_default(node)
+        else:
+            parent = _schema_default(OmegaConf.select(dcfg, parent_key) if parent_key else dcfg)
+            default = parent[leaf] if parent is not None and leaf in parent else None
+        if default is not None:
+            _flatten(OmegaConf.to_container(default, resolve=True) if isinstance(default, DictConfig) else default, key, out)
     return out
 
 
-def check_same_objective(study: optuna.Study, settings: dict[str, str], storage: str) -> None:
-    """Store the settings on a new study; on a resumed one, raise if any of them changed."""
+def check_same_objective(study: optuna.Study, settings: dict[str, str], storage: str, defaults: dict[str, str] | None = None) -> None:
+    """Store the settings on a new study; on a resumed one, raise if any of them changed. defaults
+    (objective_defaults): a field the stored settings lack is accepted at its default (it was added since)."""
     stored = study.user_attrs.get(ATTR)
     if stored is None:
         study.set_user_attr(ATTR, settings)
         return
-    legacy = _added_defaults()
+    legacy = defaults or {}
     known_before = [k for k in settings if k not in stored and legacy.get(k) == settings[k]]
     changed = [k for k in sorted(set(stored) | set(settings)) if stored.get(k) != settings.get(k) and k not in known_before]
     if changed:

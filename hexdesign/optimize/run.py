@@ -18,7 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from hexdesign.files import write_json
-from hexdesign.optimize.fingerprint import check_same_objective, objective_settings
+from hexdesign.optimize.fingerprint import check_same_objective, objective_defaults, objective_settings
 from hexdesign.optimize.history import history_frame, result_line, shown
 from hexdesign.optimize.objective import Outcome
 from hexdesign.optimize.objectives import make_objective
@@ -65,7 +65,7 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
     # feasible_only's hover check, here where the designs are drawn (a launcher's jobs evaluate them elsewhere)
     feasible = getattr(objective, "feasible_design", None) or (make_objective(cfg, out).feasible_design if cfg.optimizer.feasible_only else None)
     runner = StudyRunner(objective, cfg.optimizer, cfg.design.dim, heartbeat_s=cfg.heartbeat_s, feasible=feasible)
-    check_same_objective(runner.study, objective_settings(dcfg), cfg.optimizer.storage)  # before anything is written
+    check_same_objective(runner.study, objective_settings(dcfg), cfg.optimizer.storage, objective_defaults(dcfg))  # before anything is written
     bar = tqdm(total=sum(s.budget for s in cfg.optimizer.stages), desc=f"study {cfg.optimizer.study_name}", unit="eval",
                dynamic_ncols=True, initial=len(runner.trials()))
     runner.on_result = lambda ev: (bar.update(1), bar.set_postfix(stage=ev.stage, best=shown(runner.best())))
