@@ -16,9 +16,9 @@
 #   4. CALIB_TIMEOUT=540 bash docs/gpu_session.sh calibrate --only ours,aerial_gym,discrete_rk4 evaluation=paper
 #      (issue 20: the paper protocol for the final candidates; resumes when rerun, a cut-off setting from its last
 #      halving boundary; on a later visit copy $OUT/calib here to .calib/ and carry [".calib"] with CALIB_IN=.calib)
-#   5.. bash docs/gpu_session.sh headline optimizer.feasible_only=true   (issue 21; resumes from the committed
-#      docs/results/study/paper_task_b.db, or a newer .study/paper_task_b.db carried with [".study"]; after the visit copy
-#      $OUT/paper_task_b.db to both). Then: fidelity (issue 17 item 3), randomization (issue 20 item 3).
+#   5.. bash docs/gpu_session.sh headline   (issue 21; resumes from the committed docs/results/study/paper_task_b.db,
+#      converted to the budget ledger on 2026-12-16 and so with feasible_only, or a newer .study/paper_task_b.db carried
+#      with [".study"]; after the visit copy $OUT/paper_task_b.db to both; tests/test_migrate.py checks it resumes). Then: fidelity (issue 17 item 3), randomization (issue 20 item 3).
 # The headline study's storage travels: a visit's $OUT/paper_task_b.db goes to .study/ here (git-ignored,
 # copied to docs/results/study/ when committed) and comes back as the next call's carry [".study"].
 set -o pipefail
