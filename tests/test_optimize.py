@@ -91,6 +91,31 @@ def _study_in(out, tmp_path, *extra):
     return run_study(app_config("optimize", _analytic(tmp_path, *extra)), out)
 
 
+def test_ctrl_c_ends_in_one_line_and_the_same_command_resumes(tmp_path):
+    """SIGINT (Ctrl-C, `timeout -s INT` on the GPU visits) mid-study: one line naming how to go on, exit code 130, no
+    traceback; what finished stays and the same command completes the budgets."""
+    cmd = _optimize_cmd(tmp_path, "objective.delay_s=0.3", f"hydra.run.dir={tmp_path}/run1")
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    study = lambda: optuna.load_study(study_name="analytic", storage=f"sqlite:///{tmp_path}/study.db")
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        time.sleep(0.5)
+        try:
+            if len(study().get_trials(states=(optuna.trial.TrialState.COMPLETE,))) >= 5:
+                break
+        except Exception:
+            pass
+    p.send_signal(signal.SIGINT)
+    err = p.communicate(timeout=120)[1]
+    assert p.returncode == 130 and "Traceback" not in err, err[-3000:]
+    assert err.strip().splitlines()[-1].startswith("interrupted: nothing finished is lost") and f"hydra.run.dir={tmp_path}/run1" in err
+    done = len(study().get_trials(states=(optuna.trial.TrialState.COMPLETE,)))
+    assert 5 <= done < 44
+    r = subprocess.run(_optimize_cmd(tmp_path, f"hydra.run.dir={tmp_path}/run2"), capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and "resumed study 'analytic'" in r.stdout, r.stderr[-3000:]
+    assert len(study().get_trials(states=(optuna.trial.TrialState.COMPLETE,))) == 44
+
+
 def test_kill_9_then_resume_loses_and_repeats_nothing(tmp_path):
     cmd = _optimize_cmd(tmp_path, "objective.delay_s=0.3", f"hydra.run.dir={tmp_path}/run1")
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)

@@ -69,7 +69,8 @@ def remove_hydra_files(run: Path | None) -> None:
 
 def user_errors_exit(fn):
     """Turn a ConfigError into one line on stderr and exit code 2 (no traceback), leaving no run folder behind;
-    an evaluation that went non-finite into one line and exit code 1 (and no result files)."""
+    an evaluation that went non-finite into one line and exit code 1 (and no result files); Ctrl-C (SIGINT, also
+    `timeout -s INT`) into one line saying how to go on and exit code 130."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
@@ -82,6 +83,11 @@ def user_errors_exit(fn):
         except RunFailedError as e:  # the run was valid but failed (non-finite, an export beyond its tolerance): its log stays, no result is written
             print(f"error: {e}", file=sys.stderr)
             sys.exit(1)
+        except KeyboardInterrupt:
+            run = _current_run_dir()
+            print("interrupted: nothing finished is lost; the same command resumes a study, and an evaluation or comparison "
+                  f"from its last halving boundary when run again in the same folder (hydra.run.dir={run})", file=sys.stderr)
+            sys.exit(130)
 
     return wrapper
 
