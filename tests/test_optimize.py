@@ -116,6 +116,37 @@ def test_ctrl_c_ends_in_one_line_and_the_same_command_resumes(tmp_path):
     assert len(study().get_trials(states=(optuna.trial.TrialState.COMPLETE,))) == 44
 
 
+def test_ctrl_c_inside_a_database_write_still_records_the_run_and_ends_as_an_interrupt(tmp_path):
+    """Ctrl-C can land while a connection holds SQLite's write lock (inside optuna's or MLflow's commit); its frame,
+    kept alive by the interrupt's traceback, would hold the lock while the run's bookkeeping waits on it (120 s, then
+    a database error in place of the interrupt). The run must record its time and end as an interrupt, at once."""
+    import sqlite3
+
+    from hexdesign.optimize.run import RUN_TIME, run_study
+    from tests.conftest import compose_obj
+
+    db = tmp_path / "study.db"
+
+    class InterruptedInCommit(AnalyticObjective):
+        calls = 0
+
+        def evaluate(self, xs, names=None):
+            type(self).calls += 1
+            if type(self).calls == 3:
+                held = sqlite3.connect(db)  # only this frame refers to it
+                held.execute("BEGIN IMMEDIATE")  # the write lock, as inside a commit
+                raise KeyboardInterrupt
+            return super().evaluate(xs)
+
+    cfg = compose_obj("optimize", ["experiment=analytic", "tracking=none", f"optimizer.storage=sqlite:///{db}", "heartbeat_s=1"])
+    t0 = time.time()
+    with pytest.raises(KeyboardInterrupt):
+        run_study(cfg, tmp_path / "run", objective=InterruptedInCommit(dim=cfg.design.dim))
+    assert time.time() - t0 < 60
+    runs = [v for k, v in optuna.load_study(study_name="analytic", storage=f"sqlite:///{db}").user_attrs.items() if k.startswith(RUN_TIME)]
+    assert [r["status"] for r in runs] == ["KILLED"] and (tmp_path / "run" / "history.csv").exists()
+
+
 def test_kill_9_then_resume_loses_and_repeats_nothing(tmp_path):
     cmd = _optimize_cmd(tmp_path, "objective.delay_s=0.3", f"hydra.run.dir={tmp_path}/run1")
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)

@@ -7,6 +7,8 @@ is one design of a study evaluated alone (role=evaluate, a launcher job), writte
 
 from __future__ import annotations
 
+import gc
+import logging
 import os
 import socket
 import time
@@ -26,6 +28,8 @@ from hexdesign.optimize.reference import reference_value
 from hexdesign.optimize.storage import check_storage
 from hexdesign.optimize.study import StudyRunner
 from hexdesign.validation import validate_tree
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -79,16 +83,20 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
         runner.tracker = tracker
     status, reference, t_start = "FAILED", None, time.perf_counter()
     files = [out / "history.csv"]
+    interrupted = False
     try:
         reference = reference_value(cfg, runner.study, out, tracker)
         runner.run()
         status = "FINISHED"
     except KeyboardInterrupt:
-        status = "KILLED"
-        raise
+        # raised again after the bookkeeping below: by then the interrupted frames are gone, and with them any
+        # database connection Ctrl-C caught mid-transaction (its lock would block the bookkeeping for minutes)
+        status, interrupted = "KILLED", True
     finally:
+        if interrupted:
+            gc.collect()
         bar.close()
-        record_run_time(runner.study, time.perf_counter() - t_start, cfg.sim.device, status)
+        best_effort("the run time", record_run_time, runner.study, time.perf_counter() - t_start, cfg.sim.device, status)
         hist = history_frame(runner)
         hist.to_csv(out / "history.csv", index=False)
         if len(hist):
@@ -96,7 +104,9 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
 
             files.append(plot_best_so_far(hist, out / "best_so_far.png", reference, cfg.reference_design or ""))
         if tracker:
-            tracker.finish(status, [out / "history.csv", out / "best_so_far.png"])
+            best_effort("the MLflow run's end", tracker.finish, status, [out / "history.csv", out / "best_so_far.png"])
+    if interrupted:
+        raise KeyboardInterrupt
     best = runner.best()  # the best feasible design
     summary = {
         "study": cfg.optimizer.study_name, "storage": cfg.optimizer.storage,
@@ -119,6 +129,16 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
     elsewhere = [f"study {cfg.optimizer.study_name} in {cfg.optimizer.storage}"]
     elsewhere += [f"MLflow runs in {cfg.tracking.tracking_uri}"] if tracker else []
     return StudyResult(summary, line, files, elsewhere)
+
+
+def best_effort(what: str, fn, *args):
+    """Bookkeeping after a study's run (its wall time, the MLflow run's end) that must not hide how the run ended:
+    a failure is one warning; the study itself is in its storage either way."""
+    try:
+        return fn(*args)
+    except Exception as e:  # noqa: BLE001 - reported, never raised over the run's own outcome
+        log.warning("could not record %s (%s: %s); the study in its storage is intact", what, type(e).__name__, str(e).splitlines()[0][:200])
+        return None
 
 
 RUN_TIME = "run_time:"  # study user attributes, one per run of the study (worker, visit): its wall time and device
