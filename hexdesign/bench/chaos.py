@@ -40,6 +40,10 @@ def _stages_override(stages: list[dict]) -> str:
     return "optimizer.stages=[" + ",".join("{" + ", ".join(f"{k}: {v}" for k, v in s.items()) + "}" for s in stages) + "]"
 
 
+SIGNALS = {"kill": "kill -9", "int": "SIGINT"}  # how a worker is stopped, as the log names it
+INT_GRACE_S = 60  # seconds an interrupted worker has to end by itself
+
+
 @dataclass
 class _Worker:
     index: int
@@ -51,7 +55,13 @@ class _Worker:
 
 class Chaos:
     def __init__(self, storage: str, out: Path, workers: int, evaluations: int, kills: int, seed: int,
-                 delay_s: float, heartbeat_s: int, tracking: bool = True, log=print, random_until: float = 0.8):
+                 delay_s: float, heartbeat_s: int, tracking: bool = True, log=print, random_until: float = 0.8, how: str = "kill"):
+        """how: "kill" (SIGKILL to the worker's process group: nothing of it runs on) or "int" (SIGINT, Ctrl-C: the
+        worker must end by itself within INT_GRACE_S with exit code 130; one that does not counts in bad_interrupts)."""
+        if how not in SIGNALS:
+            raise ValueError(f"how must be one of {sorted(SIGNALS)}, got {how!r}")
+        self.how = how
+        self.bad_interrupts: list = []
         self.storage, self.out, self.n_workers, self.kills_wanted = storage, Path(out), workers, kills
         self.stages = chaos_stages(evaluations)
         self.rng = np.random.default_rng(seed)
@@ -101,11 +111,22 @@ class Chaos:
 
     def _kill(self, w: _Worker, how: str) -> None:
         held = self._held_by(w.proc.pid)
-        os.killpg(w.proc.pid, signal.SIGKILL)
-        w.proc.wait()
+        if self.how == "int":
+            os.kill(w.proc.pid, signal.SIGINT)
+            try:
+                rc = w.proc.wait(timeout=INT_GRACE_S)
+            except subprocess.TimeoutExpired:
+                os.killpg(w.proc.pid, signal.SIGKILL)
+                w.proc.wait()
+                rc = "hung"
+            if rc != 130:
+                self.bad_interrupts.append(rc)
+        else:
+            os.killpg(w.proc.pid, signal.SIGKILL)
+            w.proc.wait()
         stage = held[0] if held else "none held"
         self.kills.append({"how": how, "after_s": round(time.time() - self.t0, 2), "stage": stage})
-        self.log(f"kill -9 #{len(self.kills)} ({how}, slot of stage {stage}) at {time.time() - self.t0:.1f} s")
+        self.log(f"{SIGNALS[self.how]} #{len(self.kills)} ({how}, slot of stage {stage}) at {time.time() - self.t0:.1f} s")
 
     def _ledger(self):
         import sqlalchemy as sa
@@ -178,6 +199,7 @@ class Chaos:
         return {**self.check(), "wall_s": round(wall, 1), "workers": self.n_workers, "kills": len(self.kills),
                 "kills_by_how": dict(Counter(k["how"] for k in self.kills)),
                 "kills_by_stage": dict(Counter(k["stage"] for k in self.kills)), "unexpected_exits": len(self.unexpected_exits),
+                "signal": SIGNALS[self.how], "bad_interrupts": self.bad_interrupts,
                 "worker_starts": self.spawned, "delay_s": self.delay_s, "heartbeat_s": self.heartbeat_s,
                 "stages": self.stages}
 

@@ -121,6 +121,8 @@ def run_chaos(cfg, out: Path) -> dict:
     for name, low in (("chaos_workers", 1), ("chaos_evaluations", 12), ("chaos_kills", 0), ("chaos_heartbeat_s", 1)):
         if getattr(cfg, name) < low:
             raise ConfigError(name, f"must be >= {low}, got {getattr(cfg, name)}")
+    if cfg.chaos_signal not in ("kill", "int"):
+        raise ConfigError("chaos_signal", f"must be kill or int, got '{cfg.chaos_signal}'")
     if not cfg.chaos_delay_s >= 0:
         raise ConfigError("chaos_delay_s", f"must be >= 0, got {cfg.chaos_delay_s}")
     out = out / "chaos"
@@ -135,14 +137,15 @@ def run_chaos(cfg, out: Path) -> dict:
         else:
             raise ConfigError("chaos_storage", f"must be sqlite, postgresql or a database URL, got '{cfg.chaos_storage}'")
         chaos = Chaos(storage, out, cfg.chaos_workers, cfg.chaos_evaluations, cfg.chaos_kills, cfg.seed, cfg.chaos_delay_s,
-                      cfg.chaos_heartbeat_s, log=log.info)
+                      cfg.chaos_heartbeat_s, log=log.info, how=cfg.chaos_signal)
         res = chaos.run()
     log.info(f"{'storage':>12} {'workers':>8} {'evaluations':>12} {'kills':>6} {'lost':>5} {'repeated':>9} {'orphaned':>9} "
              f"{'overshoot':>10} {'wall s':>7}")
     log.info(f"{backend.split(' (')[0][:12]:>12} {res['workers']:>8} {res['evaluations']:>12} {res['kills']:>6} {res['lost']:>5} "
           f"{res['repeated']:>9} {res['orphaned']:>9} {res['overshoot']:>10} {res['wall_s']:>7.0f}")
     res = {"target": "chaos", "device_name": _device_name("cpu"), "storage": backend, **res}
-    res["ok"] = all(res[k] == 0 for k in ("lost", "repeated", "orphaned", "overshoot", "unexpected_exits")) and res["kills"] >= cfg.chaos_kills
+    res["ok"] = all(res[k] == 0 for k in ("lost", "repeated", "orphaned", "overshoot", "unexpected_exits")) and not res["bad_interrupts"] \
+        and res["kills"] >= cfg.chaos_kills
     log.info("chaos: " + ("all 0: nothing lost, repeated, orphaned or overshot" if res["ok"] else "FAILED (see summary.json)"))
     return res
 
