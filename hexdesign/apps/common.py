@@ -74,6 +74,9 @@ def user_errors_exit(fn):
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
+        from hexdesign import interrupts
+
+        interrupts.install()
         try:
             return fn(*args, **kwargs)
         except ConfigError as e:

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from hexdesign import interrupts
 from hexdesign.design.airframe import Airframe
 from hexdesign.design.feasibility import is_hover_feasible
 from hexdesign.errors import NonFiniteError
@@ -189,6 +190,7 @@ class AirframeEvaluator:
             window, n_window = 0.0, 0  # curve fields summed since the last logged point (on the device)
             sums = torch.zeros(len(LOSS_FIELDS) + len(STATE_FIELDS), trainer.S, device=trainer.device)
             for _ in range(epochs):
+                interrupts.check()  # a Ctrl-C whose KeyboardInterrupt was swallowed (hexdesign.interrupts)
                 stats = trainer.train_epoch()
                 sums += torch.stack([stats[k] for k in (*LOSS_FIELDS, *STATE_FIELDS)])
                 for j in run_design:

@@ -43,6 +43,7 @@ from optuna.storages import RDBStorage
 from optuna.trial import FrozenTrial, TrialState
 from scipy.stats import qmc
 
+from hexdesign import interrupts
 from hexdesign.errors import ConfigError
 from hexdesign.optimize.config import OptimizerConfig, StageConfig
 from hexdesign.optimize.faults import pause_point
@@ -264,6 +265,7 @@ class StudyRunner:
                          "%d results recovered, %d orphan trials closed", self.cfg.study_name, report["done"],
                          report["retry"], report["told"], report["orphans"])
             while True:
+                interrupts.check()  # a Ctrl-C whose KeyboardInterrupt was swallowed (hexdesign.interrupts)
                 jobs = self._claim()
                 if jobs is None:
                     break
