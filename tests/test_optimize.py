@@ -84,6 +84,18 @@ def _optimize_cmd(tmp_path, *extra):
     return [sys.executable, "-m", "hexdesign.apps.optimize", *_analytic(tmp_path, *extra)]
 
 
+def _wait_for_complete(study, n: int, timeout_s: float = 120) -> None:
+    """Until the study (a callable loading it) has n COMPLETE trials, or timeout_s passed (the storage may not exist yet)."""
+    deadline = time.time() + timeout_s
+    while time.time() < deadline:
+        time.sleep(0.5)
+        try:
+            if len(study().get_trials(states=(optuna.trial.TrialState.COMPLETE,))) >= n:
+                return
+        except Exception:
+            pass
+
+
 def _study_in(out, tmp_path, *extra):
     from hexdesign.checked_config import app_config
     from hexdesign.optimize.run import run_study
@@ -97,14 +109,7 @@ def test_ctrl_c_ends_in_one_line_and_the_same_command_resumes(tmp_path):
     cmd = _optimize_cmd(tmp_path, "objective.delay_s=0.3", f"hydra.run.dir={tmp_path}/run1")
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     study = lambda: optuna.load_study(study_name="analytic", storage=f"sqlite:///{tmp_path}/study.db")
-    deadline = time.time() + 120
-    while time.time() < deadline:
-        time.sleep(0.5)
-        try:
-            if len(study().get_trials(states=(optuna.trial.TrialState.COMPLETE,))) >= 5:
-                break
-        except Exception:
-            pass
+    _wait_for_complete(study, 5)
     p.send_signal(signal.SIGINT)
     err = p.communicate(timeout=120)[1]
     assert p.returncode == 130 and "Traceback" not in err, err[-3000:]
@@ -151,14 +156,7 @@ def test_kill_9_then_resume_loses_and_repeats_nothing(tmp_path):
     cmd = _optimize_cmd(tmp_path, "objective.delay_s=0.3", f"hydra.run.dir={tmp_path}/run1")
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     study = lambda: optuna.load_study(study_name="analytic", storage=f"sqlite:///{tmp_path}/study.db")
-    deadline = time.time() + 120
-    while time.time() < deadline:
-        time.sleep(0.5)
-        try:
-            if len(study().get_trials(states=(optuna.trial.TrialState.COMPLETE,))) >= 10:
-                break
-        except Exception:
-            pass
+    _wait_for_complete(study, 10)
     os.killpg(p.pid, signal.SIGKILL)
     p.wait()
     done_before = {t.number: (t.params, t.value) for t in study().get_trials(states=(optuna.trial.TrialState.COMPLETE,))}
