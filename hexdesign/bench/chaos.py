@@ -236,10 +236,11 @@ def check_storage(storage: str, study_name: str, stages: list[dict], mlflow_db: 
     import optuna
     from optuna.trial import TrialState
 
+    from hexdesign.optimize.study import counts_in_budget
+
     trials = optuna.load_study(study_name=study_name, storage=storage).get_trials(deepcopy=False)
     # rejected: feasible_only's draws that cannot hover, told to the samplers, never evaluated or counted
-    counted = [t for t in trials if (t.state in (TrialState.COMPLETE, TrialState.PRUNED) and not t.user_attrs.get("rejected"))
-               or (t.state == TrialState.FAIL and "error" in t.user_attrs)]
+    counted = [t for t in trials if counts_in_budget(t)]
     per_stage = Counter(t.user_attrs.get("stage") for t in counted)
     budgets = {s["name"]: s["budget"] for s in stages}
     designs = Counter(tuple(sorted(t.params.items())) for t in counted)

@@ -115,14 +115,14 @@ def run_batch(cfg, out: Path) -> dict:
 def run_chaos(cfg, out: Path) -> dict:
     from contextlib import nullcontext
 
-    from hexdesign.bench.chaos import Chaos
+    from hexdesign.bench.chaos import SIGNALS, Chaos
     from hexdesign.bench.postgres import ThrowawayPostgres
 
     for name, low in (("chaos_workers", 1), ("chaos_evaluations", 12), ("chaos_kills", 0), ("chaos_heartbeat_s", 1)):
         if getattr(cfg, name) < low:
             raise ConfigError(name, f"must be >= {low}, got {getattr(cfg, name)}")
-    if cfg.chaos_signal not in ("kill", "int"):
-        raise ConfigError("chaos_signal", f"must be kill or int, got '{cfg.chaos_signal}'")
+    if cfg.chaos_signal not in SIGNALS:
+        raise ConfigError("chaos_signal", f"must be one of {', '.join(SIGNALS)}, got '{cfg.chaos_signal}'")
     if not cfg.chaos_delay_s >= 0:
         raise ConfigError("chaos_delay_s", f"must be >= 0, got {cfg.chaos_delay_s}")
     out = out / "chaos"

@@ -35,7 +35,7 @@ from hexdesign.errors import ConfigError
 from hexdesign.optimize.fingerprint import ATTR
 from hexdesign.optimize.ledger import Owner
 from hexdesign.optimize.objective import Outcome
-from hexdesign.optimize.study import CONSTRAINT, ledger_of, param_names
+from hexdesign.optimize.study import CONSTRAINT, counts_in_budget, ledger_of, param_names
 
 
 def run_epochs_of(settings: dict) -> int | None:
@@ -51,13 +51,6 @@ def run_epochs_of(settings: dict) -> int | None:
         total += alive * e
         alive = k
     return int(total)
-
-
-def _counted(t: FrozenTrial) -> bool:
-    """What the engine counts against a stage's budget (StudyRunner.counted)."""
-    if t.user_attrs.get("rejected"):
-        return False
-    return t.state in (TrialState.COMPLETE, TrialState.PRUNED) or (t.state == TrialState.FAIL and "error" in t.user_attrs)
 
 
 def migrate_legacy_study(storage: str, study_name: str, target: str, wall_s: float | None = None, device: str | None = None) -> dict:
@@ -110,7 +103,7 @@ def _migrate(storage: str, study_name: str, target: str, wall_s: float | None, d
             if per_eval is not None and "run_epochs" not in user:
                 user["run_epochs"] = per_eval if user.get("feasible", True) else 0
         slot = None
-        if _counted(t) and user.get("stage"):
+        if counts_in_budget(t) and user.get("stage"):
             slot = next_slot[user["stage"]]
             next_slot[user["stage"]] += 1
             user.update(slot=slot, claim=1)

@@ -83,6 +83,14 @@ def open_study(cfg: OptimizerConfig, heartbeat_s: int = 60) -> optuna.Study:
     raise RuntimeError(f"could not open study '{cfg.study_name}' at {cfg.storage}")
 
 
+def counts_in_budget(t: FrozenTrial) -> bool:
+    """An evaluation that counts against its stage's budget: completed, pruned or broken (FAIL with an `error`);
+    never a rejected draw (feasible_only) or an interrupted, duplicate or given-up trial without an error."""
+    if t.user_attrs.get("rejected"):
+        return False
+    return t.state in (TrialState.COMPLETE, TrialState.PRUNED) or (t.state == TrialState.FAIL and "error" in t.user_attrs)
+
+
 def ledger_of(study: optuna.Study, owner: Owner, grace_s: float) -> Ledger:
     """The budget ledger of an RDB-stored study, in the study's own database."""
     storage = study._storage
@@ -206,10 +214,9 @@ class StudyRunner:
         return [t for t in ts if (stage is None or t.user_attrs.get("stage") == stage) and not t.user_attrs.get("rejected")]
 
     def counted(self, stage: str) -> list:
-        """Evaluations that count against a stage's budget: completed, pruned and broken ones."""
-        done = self.trials(stage, (TrialState.COMPLETE, TrialState.PRUNED))
-        broken = [t for t in self.trials(stage, (TrialState.FAIL,)) if "error" in t.user_attrs]
-        return sorted(done + broken, key=lambda t: t.number)
+        """Evaluations that count against a stage's budget (counts_in_budget), in trial order."""
+        ts = self.study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL))
+        return sorted((t for t in ts if t.user_attrs.get("stage") == stage and counts_in_budget(t)), key=lambda t: t.number)
 
     def feasible(self) -> list:
         """Completed trials of designs that can fly (an infeasible design scores 0 untrained, which
