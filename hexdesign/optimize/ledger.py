@@ -313,4 +313,6 @@ class Lease:
     def __exit__(self, *exc):
         _LIVE_TOKENS.discard(self.ledger.owner.token)
         self.stop.set()
-        self.thread.join()
+        # not waiting out a refresh stuck on a lock (Ctrl-C inside a write of this process holds it until the interrupted
+        # frames are gone): the thread is a daemon, and a late refresh matches none of the slots given back by then
+        self.thread.join(timeout=max(1.0, 2 * self.interval))
