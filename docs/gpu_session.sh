@@ -7,7 +7,9 @@
 # call, so have every command ready):
 #   0. carry [".device/whl", ".device/mlflow"]: bash docs/gpu_session.sh mlflow-lite   (issue 19 item 4 in one call, no
 #      warp: machines are often taken back after a call or two; docs/device_mlflow.sh fills .device/mlflow)
-#   1-3. the three boot calls of ../shared/device/README.md; call 3 ends with `bash docs/gpu_session.sh first`: the GPU
+#   1-2. the two boot calls of docs/device_boot2.sh (warp repacked with xz; ../shared/device/README.md's three calls
+#      work too): call 1 carry [".device/whl", ".device/b1"] `bash .device/b1/boot.sh`; call 2 carry [".device/b2"]
+#      `bash .device/b2/boot.sh && . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh first`: the GPU
 #      tests (tests/test_evaluation_gpu.py records $OUT/gpu_score.json: commit it as tests/data/gpu_score.json, and on
 #      the other card the same test checks score and policy digest bitwise), the loss candidates (issue 18 items 1-2:
 #      native, torchrl's ClipPPOLoss, each compiled, compiled + TF32,
