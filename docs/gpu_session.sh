@@ -5,11 +5,11 @@
 # Stages: first (= tests, loss, sim) | tests | loss | randomization | mlflow | calibrate | sim | train | tf32 | profile | paper | quick | batch | headline | study | compare | learn | best | diag | fidelity
 # Next visit, in this order (each line one device call, well under 10 minutes; the machine goes back 30 s after a
 # call, so have every command ready):
-#   0. carry [".device/whl", ".device/mlflow"]: bash docs/gpu_session.sh mlflow-lite   (issue 19 item 4 in one call, no
-#      warp: machines are often taken back after a call or two; docs/device_mlflow.sh fills .device/mlflow)
-#   1-2. the two boot calls of docs/device_boot2.sh (warp repacked with xz; ../shared/device/README.md's three calls
-#      work too): call 1 carry [".device/whl", ".device/b1"] `bash .device/b1/boot.sh`; call 2 carry [".device/b2"]
-#      `bash .device/b2/boot.sh && . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh first`: the GPU
+#   1-2. the two boot calls of docs/device_boot2.sh (warp and MLflow repacked with xz; ../shared/device/README.md's three
+#      calls work too, MLflow then carried on its own: [".device/whl", ".device/mlflow"] and mlflow-lite):
+#      call 1 carry [".device/b1"] `bash .device/b1/boot.sh && bash docs/gpu_session.sh mlflow-lite` (issue 19 item 4,
+#      no warp needed: machines are often taken back after a call or two);
+#      call 2 carry [".device/b2"] `bash .device/b2/boot.sh && . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh first`: the GPU
 #      tests (tests/test_evaluation_gpu.py records $OUT/gpu_score.json: commit it as tests/data/gpu_score.json, and on
 #      the other card the same test checks score and policy digest bitwise), the loss candidates (issue 18 items 1-2:
 #      native, torchrl's ClipPPOLoss, each compiled, compiled + TF32,
@@ -53,13 +53,14 @@ case "$1" in
 for d in sorted(glob.glob('/tmp/b_loss_*')) if os.path.exists(d + '/summary.json')}, indent=1))" > "$OUT/bench_train_loss.json"
            done ;;
   mlflow)  # issue 19 item 4: MLflow's client from the carried .device/mlflow (docs/device_mlflow.sh), checked with a tracked run
-           python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site .device/mlflow/*.whl
+           [ -d .device/mlflow ] && python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site .device/mlflow/*.whl
            run python3 -c "from hexdesign.tracking.config import TrackingConfig; from hexdesign.tracking.mlflow_tracker import MlflowTracker; \
 from hexdesign.optimize.objective import Outcome; t = MlflowTracker(TrackingConfig(tracking_uri='sqlite:///outputs/mlflow.db', artifact_root='outputs/mlartifacts')); \
 print('mlflow ok, run', t.log_evaluation('device check', [0.5], Outcome(1.0)))" | tee "$OUT/mlflow_check.txt" ;;
   mlflow-lite) # issue 19 item 4 on a machine that got no further than its first call: MLflow's client and a tracked
-           # (analytic) study, from .device/whl + .device/mlflow alone (carry both; no warp needed), in one call
-           python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site .device/whl/*.whl .device/mlflow/*.whl
+           # (analytic) study, no warp needed; after docs/device_boot2.sh's call 1 (its /tmp/site), or from .device/whl +
+           # .device/mlflow carried (pip-installed here)
+           [ -d .device/whl ] && python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site .device/whl/*.whl .device/mlflow/*.whl
            export PYTHONPATH=/tmp/site:$PWD:$PWD/plugins${PYTHONPATH:+:$PYTHONPATH}
            bash "$0" mlflow
            run python3 -m hexdesign.apps.optimize experiment=analytic tracking.tracking_uri=sqlite:///$OUT/mlflow.db tracking.artifact_root=/tmp/art \
