@@ -86,11 +86,16 @@ print('mlflow ok, run', t.log_evaluation('device check', [0.5], Outcome(1.0)))" 
            mkdir -p /tmp/calib; [ -n "$CALIB_IN" ] && cp -rn "$CALIB_IN/calibration" /tmp/calib/ 2>/dev/null
            run timeout 580 python3 docs/diagnostics/calibrate.py --out /tmp/calib --jobs 3 --timeout ${CALIB_TIMEOUT:-520} "$@"
            mkdir -p "$OUT/calib"; cp -r /tmp/calib/calibration "$OUT/calib/"; cp /tmp/calib/calibration.md /tmp/calib/calibration.csv "$OUT/" 2>/dev/null; true ;;
-  headline) shift  # issue 21: the paper's task B study at quick, 8 designs trained together, across visits (storage in .study/)
+  headline) shift  # issue 21: the paper's task B study at quick, 8 designs trained together, across visits (storage in .study/);
+           # tracked in MLflow where its client is here (docs/device_boot2.sh): outputs/mlflow.db and its artifacts travel
+           # packed as $OUT/mlflow.tgz, back as .study/mlflow.tgz
            mkdir -p outputs; [ -f outputs/paper_task_b.db ] || cp "$(ls -t .study/paper_task_b.db docs/results/study/paper_task_b.db 2>/dev/null | head -1)" outputs/
-           run timeout -s INT ${STUDY_TIMEOUT:-520} python3 -m hexdesign.apps.optimize experiment=paper_task_b evaluation=quick tracking=none \
+           trk=tracking=none; python3 -c "import mlflow" 2>/dev/null && trk=tracking=mlflow
+           [ -f .study/mlflow.tgz ] && [ ! -f outputs/mlflow.db ] && tar -xzf .study/mlflow.tgz
+           run timeout -s INT ${STUDY_TIMEOUT:-520} python3 -m hexdesign.apps.optimize experiment=paper_task_b evaluation=quick $trk \
                optimizer.batch_size=8 heartbeat_s=20 hydra.run.dir=/tmp/o_headline "$@"
            cp outputs/paper_task_b.db "$OUT/"; cp /tmp/o_headline/summary.json /tmp/o_headline/history.csv /tmp/o_headline/best_so_far.png "$OUT/" 2>/dev/null
+           [ -f outputs/mlflow.db ] && tar -czf "$OUT/mlflow.tgz" outputs/mlflow.db outputs/mlartifacts 2>/dev/null
            true ;;
   study)   run python3 -m hexdesign.apps.optimize experiment=paper_task_b evaluation=quick tracking=none optimizer.batch_size=8 \
                'optimizer.stages=[{name: bo, kind: gp, budget: 24, n_startup: 8},{name: cmaes, kind: cmaes, budget: 8, popsize: 8}]' \
