@@ -90,6 +90,34 @@ def test_an_evaluation_stopped_in_every_stage_resumes_to_the_same_result(evaluat
     assert [comparable(r) for r in resumed] == straight and counted == []
 
 
+def test_a_resumed_evaluation_tells_its_caller_every_boundary_again(evaluator, airframes, tmp_path):
+    """A study retries an interrupted batch under new trials, which hold none of the first attempt's rung reports: the
+    resumed evaluation asks `stop` again for every boundary passed before the kill (a design pruned there included),
+    in the first order, with the first scores, and keeps the decisions taken; the result is the straight run's."""
+    def recorder():
+        calls = []
+
+        def stop(j, epochs, score):
+            calls.append((j, epochs, score))
+            return j == 1 and epochs == 3  # franchi stopped at the first boundary
+
+        return stop, calls
+
+    stop, straight_calls = recorder()
+    straight = [comparable(r) for r in evaluator.evaluate_many(airframes, stop=stop)]
+    assert [c[:2] for c in straight_calls] == [(0, 3), (1, 3), (0, 5)] and straight[1]["pruned"]
+    for killed_after, replayed in ((4, 2), (6, 3)):  # inside the second stage (one boundary passed), the third (both)
+        ckpt = tmp_path / f"k{killed_after}.pt"
+        with pytest.raises(Stop):
+            evaluator.evaluate_many(airframes, progress=stop_after(killed_after), checkpoint=ckpt, stop=recorder()[0])
+        stop, calls = recorder()
+        # a replayed boundary answered "stop" changes nothing: the decision taken there stands
+        resumed = [comparable(r) for r in evaluator.evaluate_many(
+            airframes, checkpoint=ckpt, stop=lambda *a, stop=stop, calls=calls, n=replayed: stop(*a) or len(calls) <= n)]
+        assert calls == straight_calls, killed_after
+        assert resumed == straight, killed_after
+
+
 def test_a_checkpoint_of_another_evaluation_is_ignored_and_replaced(evaluator, airframes, tmp_path, caplog):
     ckpt = tmp_path / "c.pt"
     with pytest.raises(Stop):
@@ -226,6 +254,49 @@ def test_a_retried_study_batch_resumes_from_its_checkpoint_and_removes_it_once_r
         assert {k: v for k, v in a.metrics.items() if k != "wall_time_s"} == {k: v for k, v in b.metrics.items() if k != "wall_time_s"}
         assert a.curves == b.curves
     assert not list((tmp_path / "ckpt").glob("*.pt"))  # recorded: the checkpoint is gone
+
+
+def test_a_study_retrying_a_batch_from_its_checkpoint_keeps_every_rung_on_record(tmp_path, design_of, constants, monkeypatch):
+    """Multi-fidelity with checkpoints: killed in the second stage after a boundary was reported, the retried batch
+    (new trials) continues from its checkpoint and its trials still hold every rung value the pruner compares;
+    the storage ends as the uninterrupted study's."""
+    from hexdesign.optimize.airframe_objective import AirframeObjective
+    from hexdesign.optimize.config import OptimizerConfig, StageConfig
+    from hexdesign.optimize.study import StudyRunner
+    from hexdesign.rl.ppo import BatchedPPO
+    from tests.test_multifidelity import decisions
+
+    ev = AirframeEvaluator(TaskConfig(gate_size_m=1.5, jump_probability=0.0), MotorConfig(), SimConfig(),
+                           tiny_cfg(envs_per_seed=16, minibatch_size=32), replace(PROTOCOL, seeds=2, epochs=[2, 2, 1], keep=[2, 1, 1]))
+
+    def runner(folder):
+        obj = AirframeObjective(design_of("hex15"), constants, ev, tmp_path / folder / "art", render=False, checkpoint_dir=tmp_path / folder / "ckpt")
+        cfg = OptimizerConfig(stages=[StageConfig(name="s", kind="sobol", budget=2, pruner="successive_halving", reduction_factor=2)],
+                              storage=f"sqlite:///{tmp_path / folder}/o.db", study_name="mf", batch_size=2)
+        return StudyRunner(obj, cfg, 15, heartbeat_s=1)
+
+    (tmp_path / "straight").mkdir()
+    straight = runner("straight")
+    straight.run()
+    epochs, train_epoch = [], BatchedPPO.train_epoch
+
+    def dies_in_the_second_stage(self):
+        epochs.append(self.epoch)
+        if len(epochs) == 3:
+            raise Killed
+        return train_epoch(self)
+
+    (tmp_path / "killed").mkdir()
+    monkeypatch.setattr(BatchedPPO, "train_epoch", dies_in_the_second_stage)
+    with pytest.raises(Killed):
+        runner("killed").run()
+    monkeypatch.undo()
+    resumed = runner("killed")
+    resumed.run()
+    assert decisions(resumed) == decisions(straight)
+    assert len(resumed.counted("s")) == 2
+    for t in resumed.counted("s"):  # each design reached the first boundary (at 2 epochs) and holds it
+        assert 2 in t.intermediate_values and "completed_rung_0" in t.system_attrs, t.number
 
 
 STUDY = ["experiment=smoke", "tracking=none", "optimizer.stages=[{name: s, kind: sobol, budget: 2}]", "reference_design=null",

@@ -142,7 +142,10 @@ class AirframeEvaluator:
         checkpoint: a file written at every stage boundary (hexdesign.evaluation.checkpoint); when it holds
         this evaluation's last boundary, the evaluation continues from there (bitwise the same result on the CPU).
         stop(j, epochs, score) -> True ends airframe j at a boundary before the last stage (multi-fidelity
-        across designs): asked for each airframe still training, in order, with its best run's score."""
+        across designs): asked for each airframe still training, in order, with its best run's score. Resumed from a
+        checkpoint, the boundaries passed before it are told to stop again, in the same order and with the same
+        scores, their answers ignored (the decisions taken stand): the caller, whose records of the interrupted
+        attempt may be gone (a study retries under a new trial), sees every boundary once per attempt."""
         t_start = time.perf_counter()
         results: list[EvaluationResult | None] = [None] * len(airframes)
         feasible = []
@@ -171,6 +174,8 @@ class AirframeEvaluator:
             for j, stopped in saved.get("stopped", []):  # designs a pruner stopped at an earlier boundary
                 results[j] = EvaluationResult(**stopped)
                 feasible.remove(j)
+            if stop is not None:
+                replay_boundaries(stop, p.epochs, saved, results)
             if not feasible:
                 return results
             first_stage, run_design, run_seed, survivors = saved["next_stage"], saved["run_design"], saved["run_seed"], saved["survivors"]
@@ -183,7 +188,8 @@ class AirframeEvaluator:
             if sim is None:  # killed after the last stage: only the final measurement is left
                 model = BatchedPPO.model_from_state(saved["trainer"], airframes[feasible[0]].n_motors, cfg).to(self.sim_cfg.device)
                 best_model = model.select(torch.as_tensor(survivors, device=model.log_std.device))
-            log.info("resuming the evaluation from %s: stage %d of %d, epoch %d", checkpoint, first_stage + 1, n_stages, saved["trainer"]["epoch"])
+            log.info("resuming the evaluation from %s: %s, epoch %d", checkpoint, f"stage {first_stage + 1} of {n_stages}"
+                     if first_stage < n_stages else "only the final measurement left", saved["trainer"]["epoch"])
         for stage in range(first_stage, n_stages):
             epochs, keep = p.epochs[stage], p.keep[stage]
             t0 = time.perf_counter()
@@ -262,6 +268,23 @@ class AirframeEvaluator:
                 policy=policy_state(one, s, self.ppo.obs_clip), run_epochs=sum(v["epochs"] for (d, _), v in records.items() if d == j),
             )
         return results
+
+
+def replay_boundaries(stop, epochs: list[int], saved: dict, results: list) -> None:
+    """Tell `stop` the boundaries a checkpoint's evaluation passed (before the last stage), boundary by boundary and
+    design by design as they were first asked, each with the design's best run's score there; answers ignored."""
+    seeds: dict[int, list] = {}
+    for j, _, record in saved.get("records", []):
+        seeds.setdefault(j, []).append(record)
+    for j, r in enumerate(results):  # a pruned design's records travel with its result
+        if r is not None and r.pruned:
+            seeds[j] = r.seeds
+    steps = np.cumsum(epochs)[:-1]
+    for b in range(min(int(saved["next_stage"]), len(steps))):
+        for j in sorted(seeds):
+            scores = [rec["task_performance"][b] for rec in seeds[j] if len(rec["task_performance"]) > b]
+            if scores:
+                stop(j, int(steps[b]), max(scores))
 
 
 def stopped_state(results: list) -> list:

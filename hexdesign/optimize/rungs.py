@@ -4,8 +4,10 @@ optuna pruner (successive halving, i.e. ASHA, or Hyperband) decides whether the 
 
 The pruner sees the study without the trials that hold no evaluation of their own: feasible_only's
 rejected draws and the FAIL trials of interrupted or duplicate draws (an interrupted design is
-evaluated again under a new trial; its first trial's rung values would otherwise count twice). So a
-resumed study, whose rung values are all in the storage, takes the decisions an uninterrupted one takes.
+evaluated again under a new trial; its first trial's rung values would otherwise count twice). The new
+trial gets them again: an evaluation resumed from its checkpoint reports the boundaries it had passed
+(`halving.replay_boundaries`, the decisions taken standing). So a resumed study, whose rung values are all
+in the storage, takes the decisions an uninterrupted one takes.
 """
 
 from __future__ import annotations
