@@ -15,7 +15,8 @@ statement, atomic on SQLite and PostgreSQL alike:
   whose acquisition maximum both found) cannot both keep it.
 - ``hexdesign_once(study, key)``: values written once (CMA-ES start point, each generation's points).
 - ``hexdesign_counters(study, key)``: counters advanced by compare-and-swap (the next Sobol index of a
-  stage that rejects infeasible points: concurrent workers never draw one index twice).
+  stage that rejects infeasible points: concurrent workers never draw one index twice), each index taken
+  stored under its holder's key in ``hexdesign_once`` in the same transaction (a retry draws the same).
 
 Slot states: ``claimed`` (being drawn or evaluated) -> ``telling`` (outcome durable) -> ``done``.
 """
@@ -63,6 +64,10 @@ COUNTERS = sa.Table(
     sa.Column("key", sa.String(256), primary_key=True),
     sa.Column("value", sa.Integer, nullable=False),
 )
+
+class _Moved(Exception):
+    """A compare-and-swap that found the value moved (rolls its transaction back)."""
+
 
 def design_digest(xi) -> str:
     """The design's identity in the ledger (unique per study)."""
@@ -262,21 +267,27 @@ class Ledger:
             return json.loads(c.execute(sa.select(ONCE.c.value).where(ONCE.c.study == self.study, ONCE.c.key == key)).scalar())
 
     # ------------------------------------------------------------------ counters
-    def next_index(self, key: str) -> int:
-        """The counter's value, advanced by one in the same compare-and-swap: each caller gets its own index."""
-        where = sa.and_(COUNTERS.c.study == self.study, COUNTERS.c.key == key)
+    def reserve_index(self, counter: str, key: str) -> int:
+        """The counter index reserved under `key`: the first call takes the counter's value and advances it, and
+        stores it under key, in ONE transaction (a worker killed in between burns no index: a retry of the slot
+        reads the same one); concurrent callers with other keys never get one index twice."""
+        where = sa.and_(COUNTERS.c.study == self.study, COUNTERS.c.key == counter)
         while True:
             with self.engine.connect() as c:
+                held = c.execute(sa.select(ONCE.c.value).where(ONCE.c.study == self.study, ONCE.c.key == key)).scalar()
                 got = c.execute(sa.select(COUNTERS.c.value).where(where)).scalar()
+            if held is not None:
+                return json.loads(held)
             try:
                 with self.engine.begin() as c:
                     if got is None:
-                        c.execute(COUNTERS.insert().values(study=self.study, key=key, value=1))
-                        return 0
-                    if c.execute(COUNTERS.update().where(where, COUNTERS.c.value == got).values(value=got + 1)).rowcount == 1:
-                        return got
-            except sa.exc.IntegrityError:
-                pass  # another worker inserted the row first: read it again
+                        c.execute(COUNTERS.insert().values(study=self.study, key=counter, value=1))
+                    elif c.execute(COUNTERS.update().where(where, COUNTERS.c.value == got).values(value=got + 1)).rowcount != 1:
+                        raise _Moved  # another worker advanced it first: roll back, read again
+                    c.execute(ONCE.insert().values(study=self.study, key=key, value=json.dumps(0 if got is None else got)))
+                return 0 if got is None else got
+            except (sa.exc.IntegrityError, _Moved):
+                pass  # the counter's row inserted or advanced by another worker, or key reserved meanwhile: read again
 
     def add_done(self, stage: str, slot: int, trial_id: int, design: dict, outcome: dict) -> None:
         """A finished slot written whole (converting a study from before the ledger: hexdesign.optimize.migrate)."""

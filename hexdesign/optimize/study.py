@@ -213,6 +213,10 @@ class StudyRunner:
         ts = self.study.get_trials(deepcopy=False, states=states)
         return [t for t in ts if (stage is None or t.user_attrs.get("stage") == stage) and not t.user_attrs.get("rejected")]
 
+    def running(self) -> list:
+        """Every RUNNING trial, rejected draws included (one whose worker died while telling its rejection)."""
+        return self.study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+
     def counted(self, stage: str) -> list:
         """Evaluations that count against a stage's budget (counts_in_budget), in trial order."""
         ts = self.study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL))
@@ -296,7 +300,7 @@ class StudyRunner:
     def _recover(self) -> dict:
         """Free every slot of a dead owner and close its trials; tell the outcomes made durable."""
         report = {"done": 0, "retry": 0, "told": 0, "orphans": 0}
-        running = self.trials(states=(TrialState.RUNNING,))
+        running = self.running()
         for stage in self.cfg.stages:
             slots = self.ledger.slots(stage.name)
             report["done"] += sum(s.state == "done" for s in slots.values())
@@ -328,7 +332,7 @@ class StudyRunner:
 
     def _close_stale(self, stage: str, s: Slot, running=None) -> int:
         """End FAIL `interrupted` the RUNNING trials of earlier claims of slot s."""
-        running = self.trials(states=(TrialState.RUNNING,)) if running is None else running
+        running = self.running() if running is None else running
         told = (s.outcome or {}).get("trial_id")
         mine = [t for t in running if t.user_attrs.get("stage") == stage and t.user_attrs.get("slot") == s.slot
                 and t.user_attrs.get("claim", 0) < s.claims and t._trial_id != told]
@@ -411,7 +415,7 @@ class StudyRunner:
             if design is None and stage.kind == "cmaes":
                 design = self._cma_design(stage, s.slot)
             elif design is None and STAGE_KINDS.get(stage.kind).sobol_slot(stage, s.slot):
-                design = self._sobol_design(i, stage) if self.feasible_only else \
+                design = self._sobol_design(i, stage, s.slot) if self.feasible_only else \
                     {"xi": sobol_point(self.dim, stage.seed + i, s.slot), "sampler": "QMCSampler"}
             elif design is None and stage.kind == "random" and self.feasible_only:
                 design = self._random_design(i, stage, s.slot)
@@ -432,10 +436,11 @@ class StudyRunner:
             out.append(job)
         return out
 
-    def _sobol_design(self, i: int, stage: StageConfig) -> dict:
-        """The next Sobol points of the stage's counter until one hovers (each index drawn once, by one worker)."""
+    def _sobol_design(self, i: int, stage: StageConfig, slot: int) -> dict:
+        """The next Sobol points of the stage's counter until one hovers (each index drawn once, by one worker); the
+        slot's n-th try keeps its index in the ledger, so a retry of the slot tests the same points."""
         for rejected in range(self.cfg.max_rejections):
-            k = self.ledger.next_index(f"sobol:{stage.name}")
+            k = self.ledger.reserve_index(f"sobol:{stage.name}", f"sobol:{stage.name}:{slot}:{rejected}")
             xi = sobol_point(self.dim, stage.seed + i, k)
             if self._passes(xi):
                 return {"xi": xi, "sampler": "QMCSampler", "sobol_index": k, "rejected_before": rejected}
@@ -496,6 +501,7 @@ class StudyRunner:
         the worst feasible value so far (no cliff of zeros for the GP's model of the objective)."""
         values = [t.value for t in self.feasible()]
         self.storage.set_trial_user_attr(trial_id, "rejected", True)
+        pause_point("reject")  # killed here, the trial is RUNNING and rejected: recovery ends it like any other
         self.storage.set_trial_user_attr(trial_id, "feasible", False)
         self.storage.set_trial_system_attr(trial_id, CONSTRAINT, 1.0)
         self.storage.set_trial_state_values(trial_id, TrialState.COMPLETE, [min(values) if values else 0.0])
