@@ -291,9 +291,11 @@ def test_a_study_retrying_a_batch_from_its_checkpoint_keeps_every_rung_on_record
     with pytest.raises(Killed):
         runner("killed").run()
     monkeypatch.undo()
+    (tmp_path / "killed" / "ckpt" / "batch-given-up.pt").write_bytes(b"")  # a batch given up after its last interruption
     resumed = runner("killed")
     resumed.run()
     assert decisions(resumed) == decisions(straight)
+    assert not list((tmp_path / "killed" / "ckpt").iterdir())  # the study ended: no checkpoint is left behind
     assert len(resumed.counted("s")) == 2
     for t in resumed.counted("s"):  # each design reached the first boundary (at 2 epochs) and holds it
         assert 2 in t.intermediate_values and "completed_rung_0" in t.system_attrs, t.number

@@ -133,6 +133,7 @@ def test_a_design_interrupted_every_time_ends_as_one_counted_failure(tmp_path):
     r.run()
     failed = r.counted("sobol")
     assert len(failed) == 2 and all("interrupted 5 times" in t.user_attrs["error"] for t in failed)
+    assert {s.trial_id for s in r.ledger.slots("sobol").values()} == {t._trial_id for t in failed}  # each slot points at its FAIL
 
 
 class InterruptsSome(Counting):

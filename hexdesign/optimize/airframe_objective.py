@@ -111,6 +111,13 @@ class AirframeObjective:
         return outcomes
 
 
+    def discard_checkpoints(self) -> None:
+        """Remove the batches' checkpoints left behind (a batch given up after its last interruption): the study ended."""
+        if self.checkpoint_dir is not None:
+            for f in Path(self.checkpoint_dir).glob("batch-*.pt"):
+                f.unlink(missing_ok=True)
+
+
 def batch_key(xs: list) -> str:
     """A name for a batch of designs (in order), the same for a retry of it."""
     return hashlib.sha256(json.dumps([[float(v) for v in x] for x in xs]).encode()).hexdigest()[:20]

@@ -224,6 +224,13 @@ class Ledger:
             s.trial_id, s.design = trial_id, design
         return ok
 
+    def set_trial_id(self, s: Slot, trial_id: int) -> bool:
+        """Point the slot at its trial without a design (a slot given up before one was drawn)."""
+        if self._update(self._mine(s), trial_id=trial_id):
+            s.trial_id = trial_id
+            return True
+        return False
+
     def to_telling(self, s: Slot, outcome: dict) -> bool:
         """Make the outcome durable; False when the slot was taken over (this worker was given up)."""
         if self._update(self._mine(s), state="telling", outcome=json.dumps(outcome, default=str)):

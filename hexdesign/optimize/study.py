@@ -285,6 +285,8 @@ class StudyRunner:
                     continue
                 self._evaluate(jobs)
             self._recover()  # close what a worker that died meanwhile left behind
+            if hasattr(self.objective, "discard_checkpoints"):  # every slot done: a given-up batch's checkpoint is not needed
+                self.objective.discard_checkpoints()
         best = self.best()
         log.info("study '%s': every stage finished; %s", self.cfg.study_name,
                  "no feasible design" if best is None else f"best {best.value:.4g} (trial {best.number})")
@@ -530,6 +532,7 @@ class StudyRunner:
         attrs = {"stage": job.stage.name, "slot": job.slot.slot, "claim": job.slot.claims, "owner": self.owner.token,
                  "sampler": (job.slot.design or {}).get("sampler", "none")}
         job.trial_id = self._create(attrs, xi)
+        self.ledger.set_trial_id(job.slot, job.trial_id)  # the slot points at the FAIL that counts
         job.number, job.xi = self.storage.get_trial_number_from_id(job.trial_id), np.array(xi)
         self._finish(job, Outcome(None, error=f"interrupted {job.slot.interruptions} times (the worker died or the job was cancelled each time)"))
 
