@@ -242,9 +242,10 @@ def test_a_retried_study_batch_resumes_from_its_checkpoint_and_removes_it_once_r
         return train_epoch(self)
 
     monkeypatch.setattr(BatchedPPO, "train_epoch", dies_in_the_second_stage)
+    saves = []
     with pytest.raises(Killed):
-        make("first").evaluate(xs, names=["trial-0002", "trial-0003"])
-    assert len(list((tmp_path / "ckpt").glob("batch-*.pt"))) == 1
+        make("first").evaluate(xs, names=["trial-0002", "trial-0003"], on_saved=lambda: saves.append(1))
+    assert len(list((tmp_path / "ckpt").glob("batch-*.pt"))) == 1 and saves == [1]  # the study hears of the kept boundary
     epochs.clear()
     monkeypatch.setattr(BatchedPPO, "train_epoch", lambda self: epochs.append(self.epoch) or train_epoch(self))
     retried = make("retry").evaluate(xs, names=["trial-0004", "trial-0005"])  # the study's retry: new trial numbers

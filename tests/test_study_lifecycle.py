@@ -136,6 +136,28 @@ def test_a_design_interrupted_every_time_ends_as_one_counted_failure(tmp_path):
     assert {s.trial_id for s in r.ledger.slots("sobol").values()} == {t._trial_id for t in failed}  # each slot points at its FAIL
 
 
+def test_a_design_that_keeps_a_checkpoint_each_time_is_never_given_up(tmp_path):
+    """Preempted more often than MAX_INTERRUPTIONS, but each attempt keeps a checkpoint (progress): the slot goes on
+    until its evaluation finishes; an attempt that keeps nothing counts toward giving up again."""
+    from hexdesign.optimize.study import MAX_INTERRUPTIONS
+
+    class Preempted(Counting):
+        attempts = 0
+
+        def evaluate(self, xs, names=None, on_saved=None):
+            self.attempts += 1
+            if self.attempts <= 2 * MAX_INTERRUPTIONS:
+                on_saved()  # a halving boundary reached and kept, then the job is preempted
+                return [Outcome(None, interrupted=True) for _ in xs]
+            return super().evaluate(xs)
+
+    obj = Preempted(dim=3)
+    r = make(tmp_path, objective=obj, stages=[{"name": "sobol", "kind": "sobol", "budget": 1}])
+    r.run()
+    (t,) = r.counted("sobol")
+    assert t.state == TrialState.COMPLETE and obj.attempts == 2 * MAX_INTERRUPTIONS + 1
+
+
 class InterruptsSome(Counting):
     """Every third design's first evaluation is cut off (a cancelled job): retried, never counted."""
 

@@ -134,7 +134,7 @@ class AirframeEvaluator:
         return self._sim([airframes[j] for j in run_design], self.ppo.envs_per_seed, self.protocol.first_seed + 100 * stage, training=True)
 
     def evaluate_many(self, airframes: list[Airframe], progress=None, seed_offsets: list[int] | None = None,
-                      checkpoint: Path | None = None, stop=None) -> list[EvaluationResult]:
+                      checkpoint: Path | None = None, stop=None, on_saved=None) -> list[EvaluationResult]:
         """Sequential halving for several airframes at once: all their runs train in one simulation,
         and each airframe keeps its own best runs at every stage. seed_offsets[j] shifts airframe j's
         seeds (repeated trainings of one design are entries with different offsets).
@@ -145,7 +145,8 @@ class AirframeEvaluator:
         across designs): asked for each airframe still training, in order, with its best run's score. Resumed from a
         checkpoint, the boundaries passed before it are told to stop again, in the same order and with the same
         scores, their answers ignored (the decisions taken stand): the caller, whose records of the interrupted
-        attempt may be gone (a study retries under a new trial), sees every boundary once per attempt."""
+        attempt may be gone (a study retries under a new trial), sees every boundary once per attempt.
+        on_saved() is called after each checkpoint is written: work a kill from then on no longer loses."""
         t_start = time.perf_counter()
         results: list[EvaluationResult | None] = [None] * len(airframes)
         feasible = []
@@ -238,6 +239,8 @@ class AirframeEvaluator:
             if not feasible:  # every airframe stopped
                 if checkpoint is not None:
                     checkpoints.save(checkpoint, {"fingerprint": fp, "next_stage": n_stages, "stopped": stopped_state(results)})
+                    if on_saved:
+                        on_saved()
                 return results
             if stage < n_stages - 1:
                 run_design, run_seed = [run_design[r] for r in survivors], [run_seed[r] for r in survivors]
@@ -250,6 +253,8 @@ class AirframeEvaluator:
                     "records": [[j, s, r] for (j, s), r in records.items()], "curves": [[j, s, c] for (j, s), c in curves.items()],
                     "env_steps": env_steps, "timings": timings, "elapsed_s": time.perf_counter() - t_start, "trainer": trainer.state_dict(),
                     "stopped": stopped_state(results)})
+                if on_saved:
+                    on_saved()
         best_runs = survivors  # one per airframe after the last stage (keep[-1] == 1), in design order
         device = best_model.log_std.device
         t0 = time.perf_counter()

@@ -89,9 +89,10 @@ class AirframeObjective:
     def final_step(self) -> int:
         return int(sum(self.evaluator.protocol.epochs))
 
-    def evaluate(self, xs: list, names: list[str] | None = None, rungs: list | None = None) -> list[Outcome]:
+    def evaluate(self, xs: list, names: list[str] | None = None, rungs: list | None = None, on_saved=None) -> list[Outcome]:
         """names: a folder name per design (the study passes `trial-<number>`); without, a hash of xi.
-        rungs: per design, report(epochs, score) -> True to stop it at a halving boundary."""
+        rungs: per design, report(epochs, score) -> True to stop it at a halving boundary.
+        on_saved(): called each time the batch's checkpoint is written (the study's progress on an interrupted slot)."""
         names = list(names) if names is not None else [None] * len(xs)
         built = [guarded(lambda x: Outcome(0.0, params={"built": self._build(x)}), x) for x in xs]
         ok = [i for i, b in enumerate(built) if b.value is not None]
@@ -99,7 +100,7 @@ class AirframeObjective:
         stop = None if rungs is None else (lambda jj, epochs, score: rungs[ok[jj]](epochs, score))
         try:
             results = self.evaluator.evaluate_many([built[i].params["built"].airframe for i in ok], stop=stop,
-                                                   **({"checkpoint": ckpt} if ckpt else {}))
+                                                   **({"checkpoint": ckpt, "on_saved": on_saved} if ckpt else {}))
         except Exception:  # noqa: BLE001 - the batch failed together: evaluate one by one to isolate the culprit
             results = [None] * len(ok)
         outcomes = list(built)

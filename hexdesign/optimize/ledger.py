@@ -224,6 +224,13 @@ class Ledger:
             s.trial_id, s.design = trial_id, design
         return ok
 
+    def made_progress(self, s: Slot) -> bool:
+        """The slot's evaluation kept work (a checkpoint): its interruptions so far no longer count toward giving up."""
+        if self._update(self._mine(s), interruptions=0):
+            s.interruptions = 0
+            return True
+        return False
+
     def set_trial_id(self, s: Slot, trial_id: int) -> bool:
         """Point the slot at its trial without a design (a slot given up before one was drawn)."""
         if self._update(self._mine(s), trial_id=trial_id):

@@ -28,6 +28,7 @@ never in a budget; rejected trials are never counted, best or told to CMA-ES.
 
 from __future__ import annotations
 
+import inspect
 import logging
 import time
 import warnings
@@ -57,7 +58,7 @@ optuna.logging.set_verbosity(optuna.logging.WARNING)
 # GP/QMC samplers and ask-style trials are supported uses; their notices are noise here
 warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
 
-MAX_INTERRUPTIONS = 5  # a design interrupted this often (a worker it kills every time) ends FAIL
+MAX_INTERRUPTIONS = 5  # a design interrupted this often in a row without a new checkpoint (a worker it kills every time) ends FAIL
 DATABASES = ("sqlite", "postgresql", "mysql")
 
 
@@ -168,6 +169,7 @@ class StudyRunner:
                 else:
                     log.warning("stage '%s': the evaluation has no halving boundary, so its pruner stops no design", st.name)
         self.objective, self.cfg, self.dim = objective, cfg, dim
+        self._tells_saves = "on_saved" in inspect.signature(objective.evaluate).parameters
         self.names = param_names(dim)
         self.dists = {n: FloatDistribution(0.0, 1.0) for n in self.names}
         self.study = open_study(cfg, heartbeat_s)
@@ -612,10 +614,10 @@ class StudyRunner:
         pause_point("evaluate")
         xs, names = [job.xi for job in jobs], [f"trial-{job.number:04d}" for job in jobs]
         pruner = self.pruners.get(jobs[0].stage.name)
-        if pruner is None:
-            outcomes = self.objective.evaluate(xs, names=names)
-        else:
-            outcomes = self.objective.evaluate(xs, names=names, rungs=[self._rung_reporter(job, pruner) for job in jobs])
+        kw = {} if pruner is None else {"rungs": [self._rung_reporter(job, pruner) for job in jobs]}
+        if self._tells_saves:  # a kept checkpoint is progress: a preempted slot that advances is never given up
+            kw["on_saved"] = lambda: [self.ledger.made_progress(job.slot) for job in jobs]
+        outcomes = self.objective.evaluate(xs, names=names, **kw)
         for job, o in zip(jobs, outcomes):
             self._finish(job, o)
 
