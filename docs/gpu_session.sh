@@ -15,10 +15,11 @@
 #      native, torchrl's ClipPPOLoss, each compiled, compiled + TF32,
 #      autotuned + TF32), the simulator step (issue 18 item 3; 3.02e9 on an H200 after the
 #      Aerial Gym options, 5.09e9 before on an H100)
-#   4. CALIB_TIMEOUT=540 bash docs/gpu_session.sh calibrate --only ours,aerial_gym,discrete_rk4 evaluation=paper
+#   3. (warm, carry nothing; each later call starts `. /tmp/hexdesign-env.sh &&`)
+#      CALIB_TIMEOUT=540 bash docs/gpu_session.sh calibrate --only ours,aerial_gym,discrete_rk4 evaluation=paper
 #      (issue 20: the paper protocol for the final candidates; resumes when rerun, a cut-off setting from its last
 #      halving boundary; on a later visit copy $OUT/calib here to .calib/ and carry [".calib"] with CALIB_IN=.calib)
-#   5.. bash docs/gpu_session.sh headline   (issue 21; resumes from the committed docs/results/study/paper_task_b.db,
+#   4.. bash docs/gpu_session.sh headline   (issue 21; tracked in MLflow, its store back as $OUT/mlflow.tgz -> .study/; resumes from the committed docs/results/study/paper_task_b.db,
 #      converted to the budget ledger on 2026-12-16 and so with feasible_only, or a newer .study/paper_task_b.db carried
 #      with [".study"]; after the visit copy $OUT/paper_task_b.db to both; tests/test_migrate.py checks it resumes). Then: fidelity (issue 17 item 3), randomization (issue 20 item 3).
 # The headline study's storage travels: a visit's $OUT/paper_task_b.db goes to .study/ here (git-ignored,
