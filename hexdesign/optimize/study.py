@@ -13,12 +13,15 @@ the slot ledger (hexdesign.optimize.ledger), one SQL statement per decision:
   outcome is made durable in the slot before it is told; a slot whose owner died (same host: pid
   gone; any host: lease expired) is taken over by one worker: a drawn design is retried with the
   same params, a durable outcome is told, the dead worker's RUNNING trials end FAIL `interrupted`;
-- an evaluation cut off before it was judged (Outcome.interrupted) is retried the same way.
+- an evaluation cut off before it was judged (Outcome.interrupted) is retried the same way, from its last
+  halving checkpoint; a slot interrupted MAX_INTERRUPTIONS times in a row without keeping a new
+  checkpoint (the objective's `on_saved`) ends FAIL and counts.
 
 With optimizer.feasible_only (the default) every design is checked for hover (after repair, in
 milliseconds) where its slot's design is drawn, and only one that passes is stored and evaluated:
 Random by rejection from the slot's own generator, Sobol by rejection with the index taken from a
-per-stage counter of the ledger (compare-and-swap: no index is drawn twice), GP and TPE by telling
+per-stage counter of the ledger (compare-and-swap: no index is drawn twice) and reserved for the slot's try in
+the same transaction (a retry tests the same points), GP and TPE by telling
 each rejected point as a COMPLETE trial marked `rejected` with the constraint `hover` = 1 (optuna's
 constrained GP and c-TPE then avoid the region; every told trial carries `hover`), CMA-ES by drawing
 an infeasible candidate again inside the generation's one computation (as pycma's ask_and_eval does).
