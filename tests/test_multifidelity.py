@@ -82,12 +82,16 @@ def test_batched_multi_fidelity_takes_the_decisions_of_one_design_at_a_time(tmp_
     assert any(d[1] == TrialState.PRUNED for d in runs[1].values())
 
 
-@pytest.mark.parametrize("phase,nth,kind", [("rung", 7, "random"), ("rung", 12, "random"), ("evaluate", 6, "random"), ("telling", 9, "random"),
-                                            ("told", 4, "random"), ("rung", 12, "gp"), ("told", 9, "gp")])
-def test_a_resumed_study_resumes_its_rungs(tmp_path, monkeypatch, phase, nth, kind):
+@pytest.mark.parametrize("phase,nth,kind,pruner", [
+    ("rung", 7, "random", "successive_halving"), ("rung", 12, "random", "successive_halving"),
+    ("evaluate", 6, "random", "successive_halving"), ("telling", 9, "random", "successive_halving"),
+    ("told", 4, "random", "successive_halving"), ("rung", 12, "gp", "successive_halving"), ("told", 9, "gp", "successive_halving"),
+    ("evaluate", 2, "random", "hyperband"), ("rung", 5, "random", "hyperband"), ("evaluate", 7, "random", "hyperband")])
+def test_a_resumed_study_resumes_its_rungs(tmp_path, monkeypatch, phase, nth, kind, pruner):
     """Killed anywhere and resumed, a study takes an uninterrupted one's decisions; with the gp stage too, whose
-    model reads the pruned designs (a resumed GP must see the same pruned values as the uninterrupted one)."""
-    st = stages(kind=kind) if kind == "random" else [{**stages(kind=kind)[0], "n_startup": 5}]
+    model reads the pruned designs (a resumed GP must see the same pruned values as the uninterrupted one); with
+    Hyperband too, whose brackets must not move with the trial numbers a kill shifts (a retry is a new trial)."""
+    st = stages(pruner=pruner, kind=kind) if kind == "random" else [{**stages(pruner=pruner, kind=kind)[0], "n_startup": 5}]
     (tmp_path / "whole").mkdir()
     whole = make(tmp_path / "whole", st=st)
     whole.run()

@@ -6,12 +6,14 @@ The pruner sees the study without the trials that hold no evaluation of their ow
 rejected draws and the FAIL trials of interrupted or duplicate draws (an interrupted design is
 evaluated again under a new trial; its first trial's rung values would otherwise count twice). The new
 trial gets them again: an evaluation resumed from its checkpoint reports the boundaries it had passed
-(`halving.replay_boundaries`, the decisions taken standing). So a resumed study, whose rung values are all
-in the storage, takes the decisions an uninterrupted one takes.
+(`halving.replay_boundaries`, the decisions taken standing), and Hyperband draws a trial's bracket from its
+stage and slot (`SlotHyperbandPruner`), not from its trial number, which a kill shifts. So a resumed study,
+whose rung values are all in the storage, takes the decisions an uninterrupted one takes.
 """
 
 from __future__ import annotations
 
+import binascii
 import copy
 
 import optuna
@@ -37,11 +39,29 @@ def check_rungs(stage: StageConfig, steps: list[int], final: int, prefix: str) -
     return True
 
 
+class SlotHyperbandPruner(optuna.pruners.HyperbandPruner):
+    """optuna's Hyperband with each trial's bracket drawn from its stage and budget slot, not its trial number: a
+    retried design is a new trial, and every trial a kill leaves behind shifts the numbers of all later ones,
+    which would move them to other brackets and change decisions an uninterrupted study takes."""
+
+    def _get_bracket_id(self, study: optuna.Study, trial) -> int:
+        if len(self._pruners) == 0:
+            return 0
+        slot = trial.user_attrs.get("slot")
+        key = f"{study.study_name}_{trial.number}" if slot is None else f"{study.study_name}_{trial.user_attrs.get('stage')}_{slot}"
+        n = binascii.crc32(key.encode()) % self._total_trial_allocation_budget
+        for bracket_id, budget in enumerate(self._trial_allocation_budgets):
+            n -= budget
+            if n < 0:
+                return bracket_id
+        return len(self._trial_allocation_budgets) - 1
+
+
 def make_pruner(stage: StageConfig, steps: list[int], final: int) -> optuna.pruners.BasePruner:
     if stage.pruner == "successive_halving":
         return optuna.pruners.SuccessiveHalvingPruner(min_resource=steps[0], reduction_factor=stage.reduction_factor,
                                                       min_early_stopping_rate=0)
-    return optuna.pruners.HyperbandPruner(min_resource=steps[0], max_resource=final, reduction_factor=stage.reduction_factor)
+    return SlotHyperbandPruner(min_resource=steps[0], max_resource=final, reduction_factor=stage.reduction_factor)
 
 
 def holds_rungs(t) -> bool:
