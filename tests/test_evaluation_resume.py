@@ -222,6 +222,22 @@ class Killed(BaseException):
     """Stands for SIGKILL inside a study's evaluation: not an Exception, so nothing catches it on the way out."""
 
 
+def dies_at_epoch(monkeypatch, n: int, epochs: list):
+    """BatchedPPO.train_epoch records each epoch in `epochs` and raises Killed at the n-th call; the original returned."""
+    from hexdesign.rl.ppo import BatchedPPO
+
+    train_epoch = BatchedPPO.train_epoch
+
+    def dies(self):
+        epochs.append(self.epoch)
+        if len(epochs) == n:
+            raise Killed
+        return train_epoch(self)
+
+    monkeypatch.setattr(BatchedPPO, "train_epoch", dies)
+    return train_epoch
+
+
 def test_a_retried_study_batch_resumes_from_its_checkpoint_and_removes_it_once_recorded(tmp_path, design_of, constants, monkeypatch):
     from hexdesign.optimize.airframe_objective import AirframeObjective
     from hexdesign.rl.ppo import BatchedPPO
@@ -233,15 +249,8 @@ def test_a_retried_study_batch_resumes_from_its_checkpoint_and_removes_it_once_r
     xs = [planar, (0.4 + 0.2 * torch.rand(15, generator=rng)).tolist()]
     make = lambda folder: AirframeObjective(design_of("hex15"), constants, ev, tmp_path / folder, render=False, checkpoint_dir=tmp_path / "ckpt")
     straight = make("straight").evaluate(xs, names=["trial-0000", "trial-0001"])
-    epochs, train_epoch = [], BatchedPPO.train_epoch
-
-    def dies_in_the_second_stage(self):
-        epochs.append(self.epoch)
-        if len(epochs) == 3:
-            raise Killed
-        return train_epoch(self)
-
-    monkeypatch.setattr(BatchedPPO, "train_epoch", dies_in_the_second_stage)
+    epochs = []
+    train_epoch = dies_at_epoch(monkeypatch, 3, epochs)  # in the second stage
     saves = []
     with pytest.raises(Killed):
         make("first").evaluate(xs, names=["trial-0002", "trial-0003"], on_saved=lambda: saves.append(1))
@@ -264,7 +273,6 @@ def test_a_study_retrying_a_batch_from_its_checkpoint_keeps_every_rung_on_record
     from hexdesign.optimize.airframe_objective import AirframeObjective
     from hexdesign.optimize.config import OptimizerConfig, StageConfig
     from hexdesign.optimize.study import StudyRunner
-    from hexdesign.rl.ppo import BatchedPPO
     from tests.test_multifidelity import decisions
 
     ev = AirframeEvaluator(TaskConfig(gate_size_m=1.5, jump_probability=0.0), MotorConfig(), SimConfig(),
@@ -279,16 +287,8 @@ def test_a_study_retrying_a_batch_from_its_checkpoint_keeps_every_rung_on_record
     (tmp_path / "straight").mkdir()
     straight = runner("straight")
     straight.run()
-    epochs, train_epoch = [], BatchedPPO.train_epoch
-
-    def dies_in_the_second_stage(self):
-        epochs.append(self.epoch)
-        if len(epochs) == 3:
-            raise Killed
-        return train_epoch(self)
-
     (tmp_path / "killed").mkdir()
-    monkeypatch.setattr(BatchedPPO, "train_epoch", dies_in_the_second_stage)
+    dies_at_epoch(monkeypatch, 3, [])  # in the second stage, after the first boundary was reported
     with pytest.raises(Killed):
         runner("killed").run()
     monkeypatch.undo()

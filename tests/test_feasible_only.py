@@ -81,20 +81,26 @@ def test_feasible_sobol_points_are_the_sequence_without_the_infeasible_ones(tmp_
     assert [[t.params[n] for n in r.names] for t in r.counted("sobol")] == feasible
 
 
-@pytest.mark.parametrize("nth", [1, 2, 3, 5])
-def test_a_worker_killed_after_drawing_a_sobol_point_loses_no_point(tmp_path, monkeypatch, nth):
-    """Killed between drawing its slot's point and storing it (`ask`), a retry draws the same point: the study
-    evaluates the feasible sequence an uninterrupted one evaluates, no index burned."""
+def killed_then_resumed(tmp_path, monkeypatch, stages, phase: str, nth: int):
+    """The study killed at the nth arrival at `phase`, then run to its end by a new worker (returned)."""
     import hexdesign.optimize.study as study_mod
     from tests.test_study_lifecycle import Killed, kill_at
 
-    stages = [{"name": "sobol", "kind": "sobol", "budget": 6}]
-    kill_at(monkeypatch, "ask", nth)
+    kill_at(monkeypatch, phase, nth)
     with pytest.raises(Killed):
         make(tmp_path, stages).run()
     monkeypatch.setattr(study_mod, "pause_point", lambda p: None)
     r = make(tmp_path, stages)
     r.run()
+    return r
+
+
+@pytest.mark.parametrize("nth", [1, 2, 3, 5])
+def test_a_worker_killed_after_drawing_a_sobol_point_loses_no_point(tmp_path, monkeypatch, nth):
+    """Killed between drawing its slot's point and storing it (`ask`), a retry draws the same point: the study
+    evaluates the feasible sequence an uninterrupted one evaluates, no index burned."""
+    stages = [{"name": "sobol", "kind": "sobol", "budget": 6}]
+    r = killed_then_resumed(tmp_path, monkeypatch, stages, "ask", nth)
     ks = [k for k in range(64) if sobol_point(3, 0, k)[0] >= HALF][:6]
     assert [[t.params[n] for n in r.names] for t in r.counted("sobol")] == [sobol_point(3, 0, k) for k in ks]
     assert rejected_on_slots(r, "sobol") == ks[-1] + 1 - 6  # every infeasible index before them, each counted once
@@ -104,16 +110,8 @@ def test_a_worker_killed_after_drawing_a_sobol_point_loses_no_point(tmp_path, mo
 def test_a_worker_killed_while_telling_a_rejection_leaves_no_trial_running(tmp_path, monkeypatch, kind, nth):
     """Killed between tagging a suggestion rejected and completing it (`reject`), the trial is RUNNING and rejected:
     the resumed study ends it FAIL `interrupted` like any trial of a dead worker, and fills its budget exactly."""
-    import hexdesign.optimize.study as study_mod
-    from tests.test_study_lifecycle import Killed, kill_at
-
     stages = [{"name": "s", "kind": kind, "budget": 5, "n_startup": 0 if kind == "tpe" else 2}]
-    kill_at(monkeypatch, "reject", nth)
-    with pytest.raises(Killed):
-        make(tmp_path, stages).run()
-    monkeypatch.setattr(study_mod, "pause_point", lambda p: None)
-    r = make(tmp_path, stages)
-    r.run()
+    r = killed_then_resumed(tmp_path, monkeypatch, stages, "reject", nth)
     trials = r.study.get_trials(deepcopy=False)
     assert not [t.number for t in trials if t.state in (TrialState.RUNNING, TrialState.WAITING)]
     assert [t.state for t in trials if t.user_attrs.get("rejected") and t.user_attrs.get("interrupted")] == [TrialState.FAIL]
