@@ -74,6 +74,7 @@ class BenchConfig(PhysicsSetup):
     chaos_evaluations: int = 200  # target=chaos: the study's budget (sobol 40 %, gp 20 %, cmaes 40 %)
     chaos_kills: int = 20  # target=chaos: kill -9 of a worker (half at random instants, half inside named phases)
     chaos_signal: str = "kill"  # target=chaos: kill (SIGKILL) or int (SIGINT, Ctrl-C: each worker must end by itself with exit code 130)
+    chaos_variant: str = "stages"  # target=chaos: stages (sobol -> gp -> cmaes) | multifidelity (batches of 3, pruners, feasible_only rejections)
     chaos_delay_s: float = 0.3  # target=chaos: seconds per analytic evaluation
     chaos_heartbeat_s: int = 1  # target=chaos: the workers' heartbeat_s
     gain_repeats: int = 10  # target=gain: studies per configuration (feasible_only x multi-fidelity)
@@ -179,7 +180,8 @@ class PlayConfig(PhysicsSetup):
 
 @dataclass
 class ObjectiveConfig:
-    """What the study maximises: `airframe` (train and measure) or `analytic` (tests of the optimizer)."""
+    """What the study maximises: `airframe` (train and measure), `analytic` (tests of the optimizer) or `fidelity`
+    (the analytic objective trained through halving boundaries: tests of multi-fidelity across designs)."""
 
     kind: str = "airframe"  # a name in hexdesign.optimize.objectives.OBJECTIVES
     optimum: float = 0.7  # analytic: location of the maximum (every coordinate)
@@ -187,10 +189,20 @@ class ObjectiveConfig:
     nan_above: float = 2.0  # analytic: xi[0] above this returns NaN (a broken evaluation)
     raise_above: float = 2.0  # analytic: xi[0] above this raises
     delay_s: float = 0.0  # analytic: seconds per evaluation (fault tests)
+    epochs: List[int] = field(default_factory=lambda: [100, 100, 200])  # fidelity: epochs per halving stage (boundaries between)
+    seeds: int = 2  # fidelity: runs per design (run-epochs = seeds x epochs)
+    noise: float = 0.5  # fidelity: evaluation noise (its sd at the end; more when read early)
+    bias: float = 2.0  # fidelity: how far below its true value a design reads at the start
+    noise_seed: int = 0  # fidelity: the noise's seed (a value is a function of design, fidelity and this seed)
 
     def validate(self, prefix: str = "objective") -> None:
         OBJECTIVES.check(f"{prefix}.kind", self.kind)
         non_negative(f"{prefix}.delay_s", self.delay_s)
+        if not self.epochs or any(int(e) < 1 for e in self.epochs):
+            raise ConfigError(f"{prefix}.epochs", f"must be a non-empty list of epochs >= 1, got {list(self.epochs)}")
+        at_least(f"{prefix}.seeds", self.seeds, 1)
+        non_negative(f"{prefix}.noise", self.noise)
+        non_negative(f"{prefix}.bias", self.bias)
 
 
 @dataclass

@@ -45,3 +45,16 @@ def test_sampler_timings_cover_every_stage_kind():
 def test_an_unknown_target_is_named():
     r = subprocess.run([sys.executable, "-m", "hexdesign.apps.bench", "target=nope"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "target" in r.stderr
+
+
+@pytest.mark.parametrize("override,field", [("chaos_variant=nope", "chaos_variant"), ("chaos_signal=term", "chaos_signal"),
+                                            ("chaos_evaluations=5", "chaos_evaluations")])
+def test_a_bad_chaos_setting_is_named_before_any_worker_starts(tmp_path, override, field):
+    from hexdesign.bench.run import run_bench
+    from hexdesign.checked_config import app_config
+    from hexdesign.errors import ConfigError
+
+    with pytest.raises(ConfigError) as e:
+        run_bench(app_config("bench", ["target=chaos", override]), tmp_path)
+    assert e.value.field == field and override.split("=")[1] in str(e.value)
+    assert not (tmp_path / "chaos").exists()

@@ -1,19 +1,23 @@
 """The chaos benchmark, short: 4 workers of one study, kill -9 (or Ctrl-C) at random instants and inside named
 phases, each restarted; the storage must end with nothing lost, repeated, orphaned or overshot.
-Against SQLite and a real PostgreSQL server."""
+Against SQLite and a real PostgreSQL server; and the multi-fidelity variant (batches, pruners, rejections)."""
 
+import pytest
 
-from hexdesign.bench.chaos import Chaos
+from hexdesign.bench.chaos import Chaos, variant_phases
+from hexdesign.optimize.faults import PHASES
 from tests.study_postgres import fresh_database, postgres_url  # noqa: F401
 
 
-def _chaos(storage, out, how="kill"):
-    res = Chaos(storage, out, workers=4, evaluations=24, kills=6, seed=0, delay_s=0.3, heartbeat_s=1, log=lambda m: None,
-                random_until=0.4, how=how).run(timeout_s=500)  # random kills early: a restarted worker needs seconds to reach its phase
+def _chaos(storage, out, how="kill", variant="stages", workers=4, kills=6, seed=0):
+    # random kills early: a restarted worker needs seconds to reach its phase
+    res = Chaos(storage, out, workers=workers, evaluations=24, kills=kills, seed=seed, delay_s=0.3, heartbeat_s=1, log=lambda m: None,
+                random_until=0.4, how=how, variant=variant).run(timeout_s=500)
     zeros = {k: res[k] for k in ("lost", "repeated", "orphaned", "overshoot", "unexpected_exits",
                                  "mlflow_runs_left_running", "complete_without_finished_mlflow_run")}
     assert zeros == dict.fromkeys(zeros, 0), res
-    assert res["kills"] >= 6 and res["per_stage"] == {"sobol": 10, "gp": 5, "cmaes": 9}, res
+    per_stage = {"sobol": 10, "gp": 5, "cmaes": 9} if variant == "stages" else {"sobol": 10, "tpe": 14}
+    assert res["kills"] >= kills and res["per_stage"] == per_stage, res
     assert res["bad_interrupts"] == [], res  # with SIGINT: every worker ended by itself with exit code 130
     return res
 
@@ -30,3 +34,18 @@ def test_chaos_with_ctrl_c_on_sqlite(tmp_path):
 
 def test_chaos_on_postgresql(tmp_path, fresh_database):  # noqa: F811  (the fixture, imported)
     _chaos(fresh_database, tmp_path)
+
+
+def test_chaos_of_a_multi_fidelity_study_with_rejections_on_sqlite(tmp_path):
+    """Batches of 3 trained through halving boundaries under two pruners, with feasible_only rejecting draws that
+    cannot hover: kills inside `rung` and `reject` too. Pruned designs count in the budget like complete ones."""
+    res = _chaos(f"sqlite:///{tmp_path}/study.db", tmp_path, variant="multifidelity", workers=3, kills=10, seed=2)
+    assert res["pruned"] > 0 and res["rejected_draws_told"] > 0, res
+    assert res["phases_killed"], res
+
+
+def test_each_variant_is_killed_in_the_phases_its_workers_pass():
+    assert set(variant_phases("stages")) | set(variant_phases("multifidelity")) == set(PHASES)
+    assert "generation" not in variant_phases("multifidelity") and {"rung", "reject"} <= set(variant_phases("multifidelity"))
+    with pytest.raises(ValueError, match="variant must be one of"):
+        Chaos("sqlite://", "/tmp", 1, 12, 0, 0, 0.0, 1, variant="nope")

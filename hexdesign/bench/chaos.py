@@ -1,9 +1,12 @@
 """The chaos benchmark: workers of one study killed with SIGKILL at random instants and at every
 named phase of an evaluation, each restarted at once; then the storage is checked.
 
-Each worker is `python -m hexdesign.apps.optimize experiment=analytic` (sobol -> gp -> cmaes on one
-storage). Half the kills land at a random instant (at random points of the study's progress, so each
-stage gets its share), half inside a named phase: the worker restarted after a random kill is armed
+Each worker is `python -m hexdesign.apps.optimize experiment=analytic`, one of two variants on one storage:
+`stages` (sobol -> gp -> cmaes, one design at a time) or `multifidelity` (batches of 3 designs trained through
+halving boundaries, a successive-halving pruner on the Sobol stage and Hyperband on TPE, 60 % of the space
+unable to hover and so rejected by feasible_only: the phases `reject` and `rung` are reached too).
+Half the kills land at a random instant (at random points of the study's progress, so each stage gets its
+share), half inside a named phase: the worker restarted after a random kill is armed
 with HEXDESIGN_PAUSE_AT (hexdesign.optimize.faults), parks there and is killed there. At the end:
 lost (budget slots never evaluated), repeated (one design evaluated twice), orphaned (trials left
 RUNNING or WAITING), overshoot (evaluations beyond a stage's budget): all must be 0.
@@ -25,6 +28,16 @@ import numpy as np
 from hexdesign.optimize.faults import PHASES
 
 STUDY = "chaos"
+VARIANTS = ("stages", "multifidelity")
+MF_BATCH = 3  # multifidelity: designs asked and trained together
+MF_INFEASIBLE_BELOW = 0.6  # multifidelity: xi[0] below this cannot hover (the optimum, 0.7, near the edge: TPE draws past it)
+
+
+def variant_phases(variant: str) -> tuple[str, ...]:
+    """The named phases a variant's workers pass (each one is killed at)."""
+    if variant == "stages":
+        return tuple(p for p in PHASES if p not in ("reject", "rung"))
+    return tuple(p for p in PHASES if p != "generation")  # no CMA-ES stage
 
 
 def chaos_stages(evaluations: int) -> list[dict]:
@@ -34,6 +47,14 @@ def chaos_stages(evaluations: int) -> list[dict]:
             {"name": "gp", "kind": "gp", "budget": gp, "seed": 0},
             {"name": "cmaes", "kind": "cmaes", "budget": evaluations - sobol - gp, "popsize": 8 if evaluations >= 60 else 4,
              "sigma0": 0.2, "seed": 0}]
+
+
+def multifidelity_stages(evaluations: int) -> list[dict]:
+    """sobol 40 % under successive halving, tpe 60 % under Hyperband (its first 4 points Sobol)."""
+    sobol = round(0.4 * evaluations)
+    return [{"name": "sobol", "kind": "sobol", "budget": sobol, "seed": 0, "pruner": "successive_halving", "reduction_factor": 2},
+            {"name": "tpe", "kind": "tpe", "budget": evaluations - sobol, "seed": 0, "n_startup": 4, "pruner": "hyperband",
+             "reduction_factor": 2}]
 
 
 def _stages_override(stages: list[dict]) -> str:
@@ -55,22 +76,26 @@ class _Worker:
 
 class Chaos:
     def __init__(self, storage: str, out: Path, workers: int, evaluations: int, kills: int, seed: int,
-                 delay_s: float, heartbeat_s: int, tracking: bool = True, log=print, random_until: float = 0.8, how: str = "kill"):
+                 delay_s: float, heartbeat_s: int, tracking: bool = True, log=print, random_until: float = 0.8, how: str = "kill",
+                 variant: str = "stages"):
         """how: "kill" (SIGKILL to the worker's process group: nothing of it runs on) or "int" (SIGINT, Ctrl-C: the
         worker must end by itself within INT_GRACE_S with exit code 130; one that does not counts in bad_interrupts)."""
         if how not in SIGNALS:
             raise ValueError(f"how must be one of {sorted(SIGNALS)}, got {how!r}")
-        self.how = how
+        if variant not in VARIANTS:
+            raise ValueError(f"variant must be one of {list(VARIANTS)}, got {variant!r}")
+        self.how, self.variant = how, variant
+        self.phases = variant_phases(variant)
         self.bad_interrupts: list = []
         self.storage, self.out, self.n_workers, self.kills_wanted = storage, Path(out), workers, kills
-        self.stages = chaos_stages(evaluations)
+        self.stages = chaos_stages(evaluations) if variant == "stages" else multifidelity_stages(evaluations)
         self.rng = np.random.default_rng(seed)
         self.delay_s, self.heartbeat_s, self.tracking, self.log = delay_s, heartbeat_s, tracking, log
         self.random_until = random_until  # random kills up to this fraction of the study: later ones leave no time for the phase kill after them
         self.kills: list[dict] = []
         self.unexpected_exits: list[int] = []
         self.spawned = 0
-        self.phases_left = [p for p in PHASES]  # every phase is hit once before any twice
+        self.phases_left = list(self.phases)  # every phase is hit once before any twice
         self.out.mkdir(parents=True, exist_ok=True)
 
     # ------------------------------------------------------------------ workers
@@ -78,6 +103,9 @@ class Chaos:
         cmd = [sys.executable, "-m", "hexdesign.apps.optimize", "experiment=analytic", f"optimizer.storage={self.storage}",
                f"optimizer.study_name={STUDY}", f"objective.delay_s={self.delay_s}", f"heartbeat_s={self.heartbeat_s}",
                _stages_override(self.stages), f"hydra.run.dir={self.out}/runs/{n:03d}"]
+        if self.variant == "multifidelity":
+            cmd += ["objective=fidelity", f"objective.infeasible_below={MF_INFEASIBLE_BELOW}", f"optimizer.batch_size={MF_BATCH}",
+                    "optimizer.feasible_only=true"]
         if self.tracking:
             cmd += ["tracking=mlflow", f"tracking.tracking_uri=sqlite:///{self.out}/mlflow.db", f"tracking.artifact_root={self.out}/mlartifacts"]
         return cmd
@@ -88,7 +116,7 @@ class Chaos:
         if not after_random or len(self.kills) + self._armed_count() >= self.kills_wanted:
             return None
         if not self.phases_left:
-            self.phases_left = list(PHASES)
+            self.phases_left = list(self.phases)
         phase = self.phases_left.pop(int(self.rng.integers(len(self.phases_left))))
         return f"{phase}:1"
 
@@ -199,7 +227,8 @@ class Chaos:
         return {**self.check(), "wall_s": round(wall, 1), "workers": self.n_workers, "kills": len(self.kills),
                 "kills_by_how": dict(Counter(k["how"] for k in self.kills)),
                 "kills_by_stage": dict(Counter(k["stage"] for k in self.kills)), "unexpected_exits": len(self.unexpected_exits),
-                "signal": SIGNALS[self.how], "bad_interrupts": self.bad_interrupts,
+                "signal": SIGNALS[self.how], "bad_interrupts": self.bad_interrupts, "variant": self.variant,
+                "phases_killed": sorted({k["how"][6:] for k in self.kills if k["how"].startswith("phase ")}),
                 "worker_starts": self.spawned, "delay_s": self.delay_s, "heartbeat_s": self.heartbeat_s,
                 "stages": self.stages}
 
@@ -257,6 +286,7 @@ def check_storage(storage: str, study_name: str, stages: list[dict], mlflow_db: 
         "interrupted_trials": len(interrupted),
         "interrupted_by_stage": dict(Counter(t.user_attrs.get("stage", "?") for t in interrupted)),
         "failed_evaluations": sum(t.state == TrialState.FAIL for t in counted),
+        "pruned": sum(t.state == TrialState.PRUNED for t in counted),
         "duplicate_draws_dropped": sum(bool(t.user_attrs.get("duplicate")) for t in trials),
         "rejected_draws_told": sum(bool(t.user_attrs.get("rejected")) for t in trials),
     }
@@ -267,5 +297,6 @@ def check_storage(storage: str, study_name: str, stages: list[dict], mlflow_db: 
         runs = c.search_runs([c.get_experiment_by_name("hexdesign").experiment_id], max_results=50000)
         finished = {int(r.data.tags["hexdesign.trial"]) for r in runs if r.info.status == "FINISHED" and "hexdesign.trial" in r.data.tags}
         out["mlflow_runs_left_running"] = sum(r.info.status == "RUNNING" and "hexdesign.trial" in r.data.tags for r in runs)
-        out["complete_without_finished_mlflow_run"] = sum(t.state == TrialState.COMPLETE and t.number not in finished for t in counted)
+        out["complete_without_finished_mlflow_run"] = sum(t.state in (TrialState.COMPLETE, TrialState.PRUNED) and t.number not in finished
+                                                          for t in counted)
     return out

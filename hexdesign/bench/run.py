@@ -115,7 +115,7 @@ def run_batch(cfg, out: Path) -> dict:
 def run_chaos(cfg, out: Path) -> dict:
     from contextlib import nullcontext
 
-    from hexdesign.bench.chaos import SIGNALS, Chaos
+    from hexdesign.bench.chaos import SIGNALS, VARIANTS, Chaos
     from hexdesign.bench.postgres import ThrowawayPostgres
 
     for name, low in (("chaos_workers", 1), ("chaos_evaluations", 12), ("chaos_kills", 0), ("chaos_heartbeat_s", 1)):
@@ -123,6 +123,8 @@ def run_chaos(cfg, out: Path) -> dict:
             raise ConfigError(name, f"must be >= {low}, got {getattr(cfg, name)}")
     if cfg.chaos_signal not in SIGNALS:
         raise ConfigError("chaos_signal", f"must be one of {', '.join(SIGNALS)}, got '{cfg.chaos_signal}'")
+    if cfg.chaos_variant not in VARIANTS:
+        raise ConfigError("chaos_variant", f"must be one of {', '.join(VARIANTS)}, got '{cfg.chaos_variant}'")
     if not cfg.chaos_delay_s >= 0:
         raise ConfigError("chaos_delay_s", f"must be >= 0, got {cfg.chaos_delay_s}")
     out = out / "chaos"
@@ -137,7 +139,7 @@ def run_chaos(cfg, out: Path) -> dict:
         else:
             raise ConfigError("chaos_storage", f"must be sqlite, postgresql or a database URL, got '{cfg.chaos_storage}'")
         chaos = Chaos(storage, out, cfg.chaos_workers, cfg.chaos_evaluations, cfg.chaos_kills, cfg.seed, cfg.chaos_delay_s,
-                      cfg.chaos_heartbeat_s, log=log.info, how=cfg.chaos_signal)
+                      cfg.chaos_heartbeat_s, log=log.info, how=cfg.chaos_signal, variant=cfg.chaos_variant)
         res = chaos.run()
     log.info(f"{'storage':>12} {'workers':>8} {'evaluations':>12} {'kills':>6} {'lost':>5} {'repeated':>9} {'orphaned':>9} "
              f"{'overshoot':>10} {'wall s':>7}")

@@ -3,8 +3,10 @@
 Inactive unless HEXDESIGN_PAUSE_AT is set (``phase`` or ``phase:n``, the n-th arrival at that phase,
 default the first). On arrival the worker writes its pid to HEXDESIGN_PAUSE_FILE and sleeps until it
 is killed. Phases, in the order an evaluation passes them: claim (slot claimed, nothing drawn), generation (CMA-ES: before a
-generation's points are written), ask (inside the sampler), created (trial written, evaluation not
-started), mlflow_start, evaluate, telling (outcome durable, nothing told), mlflow_end, tell, told.
+generation's points are written), ask (inside the sampler), reject (feasible_only: a draw that cannot hover
+marked rejected, not yet told), created (trial written, evaluation not started), mlflow_start, evaluate, rung
+(a halving boundary reached, its value not yet reported to the pruner), telling (outcome durable, nothing
+told), mlflow_end, tell, told.
 """
 
 from __future__ import annotations
@@ -12,7 +14,8 @@ from __future__ import annotations
 import os
 import time
 
-PHASES = ("claim", "generation", "ask", "created", "mlflow_start", "evaluate", "telling", "mlflow_end", "tell", "told")
+PHASES = ("claim", "generation", "ask", "reject", "created", "mlflow_start", "evaluate", "rung", "telling", "mlflow_end", "tell",
+          "told")
 _arrivals: dict[str, int] = {}
 
 

@@ -143,12 +143,15 @@ class FidelityAnalytic(AnalyticObjective):
             else:
                 alive.append(j)
                 self.trained += 1
+        legs = len(self.epochs)
         for step in self.rung_steps():  # every design of the batch at one boundary, in batch order
+            time.sleep(self.delay_s * len(alive) / legs)  # training up to the boundary (delay_s per design in all)
             for j in list(alive):
                 v = self.value_at(xs[j], step)
                 if rungs is not None and rungs[j](step, v):
                     out[j] = Outcome(v, pruned=True, metrics={"run_epochs": self.seeds * step, "true_value": self.true_value(xs[j])})
                     alive.remove(j)
+        time.sleep(self.delay_s * len(alive) / legs)
         for j in alive:
             out[j] = Outcome(self.value_at(xs[j], self.final_step()),
                              metrics={"run_epochs": self.seeds * self.final_step(), "true_value": self.true_value(xs[j])})

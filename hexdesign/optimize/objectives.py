@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hexdesign.optimize.objective import AnalyticObjective
+from hexdesign.optimize.objective import AnalyticObjective, FidelityAnalytic
 from hexdesign.registry import Registry
 
 # kind -> builder(cfg: OptimizeConfig, out: the run directory) -> an objective (`evaluate(xs, names)`)
@@ -39,6 +39,15 @@ def analytic_objective(cfg, out: Path) -> AnalyticObjective:
     o = cfg.objective
     return AnalyticObjective(dim=cfg.design.dim, optimum=o.optimum, infeasible_below=o.infeasible_below, nan_above=o.nan_above,
                              raise_above=o.raise_above, delay_s=o.delay_s)
+
+
+@OBJECTIVES.register("fidelity")
+def fidelity_objective(cfg, out: Path) -> FidelityAnalytic:
+    """The analytic objective read at halving boundaries, for multi-fidelity studies without a GPU (chaos, gain)."""
+    o = cfg.objective
+    return FidelityAnalytic(dim=cfg.design.dim, optimum=o.optimum, infeasible_below=o.infeasible_below, nan_above=o.nan_above,
+                            raise_above=o.raise_above, delay_s=o.delay_s, epochs=tuple(int(e) for e in o.epochs), seeds=o.seeds,
+                            noise=o.noise, bias=o.bias, noise_seed=o.noise_seed)
 
 
 def make_objective(cfg, out: Path):
