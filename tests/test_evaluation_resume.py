@@ -253,7 +253,7 @@ def test_a_retried_study_batch_resumes_from_its_checkpoint_and_removes_it_once_r
     train_epoch = dies_at_epoch(monkeypatch, 3, epochs)  # in the second stage
     saves = []
     with pytest.raises(Killed):
-        make("first").evaluate(xs, names=["trial-0002", "trial-0003"], on_saved=lambda: saves.append(1))
+        make("first").evaluate(xs, names=["trial-0002", "trial-0003"], on_saved=saves.append)
     assert len(list((tmp_path / "ckpt").glob("batch-*.pt"))) == 1 and saves == [1]  # the study hears of the kept boundary
     epochs.clear()
     monkeypatch.setattr(BatchedPPO, "train_epoch", lambda self: epochs.append(self.epoch) or train_epoch(self))

@@ -147,7 +147,7 @@ def test_a_design_that_keeps_a_checkpoint_each_time_is_never_given_up(tmp_path):
         def evaluate(self, xs, names=None, on_saved=None):
             self.attempts += 1
             if self.attempts <= 2 * MAX_INTERRUPTIONS:
-                on_saved()  # a halving boundary reached and kept, then the job is preempted
+                on_saved(self.attempts)  # one more halving boundary reached and kept, then the job is preempted
                 return [Outcome(None, interrupted=True) for _ in xs]
             return super().evaluate(xs)
 
@@ -156,6 +156,27 @@ def test_a_design_that_keeps_a_checkpoint_each_time_is_never_given_up(tmp_path):
     r.run()
     (t,) = r.counted("sobol")
     assert t.state == TrialState.COMPLETE and obj.attempts == 2 * MAX_INTERRUPTIONS + 1
+
+
+def test_a_design_that_keeps_the_same_boundary_each_time_is_given_up(tmp_path):
+    """Each attempt starts over and is preempted after keeping its first boundary (the batch's partners changed, so the
+    checkpoint did not match): no attempt gets further than the first, so the slot ends FAIL after MAX_INTERRUPTIONS."""
+    from hexdesign.optimize.study import MAX_INTERRUPTIONS
+
+    class StartsOver(Counting):
+        attempts = 0
+
+        def evaluate(self, xs, names=None, on_saved=None):
+            self.attempts += 1
+            on_saved(1)
+            return [Outcome(None, interrupted=True) for _ in xs]
+
+    obj = StartsOver(dim=3)
+    r = make(tmp_path, objective=obj, stages=[{"name": "sobol", "kind": "sobol", "budget": 1}])
+    r.run()
+    (t,) = r.counted("sobol")
+    assert t.state == TrialState.FAIL and "interrupted 5 times" in t.user_attrs["error"]
+    assert obj.attempts == MAX_INTERRUPTIONS  # (before: each attempt's boundary 1 reset the count, and it never ended)
 
 
 class InterruptsSome(Counting):

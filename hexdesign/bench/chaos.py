@@ -63,6 +63,7 @@ def _stages_override(stages: list[dict]) -> str:
 
 SIGNALS = {"kill": "kill -9", "int": "SIGINT"}  # how a worker is stopped, as the log names it
 INT_GRACE_S = 60  # seconds an interrupted worker has to end by itself
+PHASE_PATIENCE = 3  # rounds (a batch per worker) the study may finish while an armed worker has not reached its phase
 
 
 @dataclass
@@ -72,6 +73,7 @@ class _Worker:
     pause_file: Path
     armed: str | None
     number: int = 0
+    armed_at_done: int = 0  # slots done when it was started: an armed worker that sees `patience` more is killed anyway
 
 
 class Chaos:
@@ -86,6 +88,7 @@ class Chaos:
             raise ValueError(f"variant must be one of {list(VARIANTS)}, got {variant!r}")
         self.how, self.variant = how, variant
         self.phases = variant_phases(variant)
+        self.patience = PHASE_PATIENCE * workers * (MF_BATCH if variant == "multifidelity" else 1)  # in slots done
         self.bad_interrupts: list = []
         self.storage, self.out, self.n_workers, self.kills_wanted = storage, Path(out), workers, kills
         self.stages = chaos_stages(evaluations) if variant == "stages" else multifidelity_stages(evaluations)
@@ -94,6 +97,7 @@ class Chaos:
         self.random_until = random_until  # random kills up to this fraction of the study: later ones leave no time for the phase kill after them
         self.kills: list[dict] = []
         self.unexpected_exits: list[int] = []
+        self.phases_not_reached: list[str] = []
         self.spawned = 0
         self.phases_left = list(self.phases)  # every phase is hit once before any twice
         self.out.mkdir(parents=True, exist_ok=True)
@@ -135,7 +139,7 @@ class Chaos:
         log = open(self.out / f"worker-{n:03d}.log", "w")
         proc = subprocess.Popen(self._cmd(n), env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
         log.close()
-        return _Worker(index, proc, pause, armed, n)
+        return _Worker(index, proc, pause, armed, n, self._done() if armed else 0)
 
     def _kill(self, w: _Worker, how: str) -> None:
         held = self._held_by(w.proc.pid)
@@ -207,7 +211,11 @@ class Chaos:
                 if w.armed and w.proc.poll() == 0 and not w.pause_file.exists():
                     at.insert(0, self._done() + 1)  # it finished before reaching its phase: a random kill instead
                     w.armed = None
-                if w.pause_file.exists():
+                if w.armed and w.proc.poll() is None and not w.pause_file.exists() and self._done() - w.armed_at_done >= self.patience:
+                    self.phases_not_reached.append(w.armed.split(":")[0])  # its phase did not come (no rejection, no rung): now
+                    self._kill(w, f"random instant, {w.armed.split(':')[0]} not reached")
+                    self.workers[k] = self._spawn(w.index, after_random=True)
+                elif w.pause_file.exists():
                     self._kill(w, "phase " + w.pause_file.read_text().split()[1])
                     self.workers[k] = self._spawn(w.index)
                 elif (rc := w.proc.poll()) is not None and rc != 0:
@@ -228,6 +236,7 @@ class Chaos:
                 "kills_by_how": dict(Counter(k["how"] for k in self.kills)),
                 "kills_by_stage": dict(Counter(k["stage"] for k in self.kills)), "unexpected_exits": len(self.unexpected_exits),
                 "signal": SIGNALS[self.how], "bad_interrupts": self.bad_interrupts, "variant": self.variant,
+                "phases_not_reached": self.phases_not_reached,
                 "phases_killed": sorted({k["how"][6:] for k in self.kills if k["how"].startswith("phase ")}),
                 "worker_starts": self.spawned, "delay_s": self.delay_s, "heartbeat_s": self.heartbeat_s,
                 "stages": self.stages}

@@ -146,7 +146,8 @@ class AirframeEvaluator:
         checkpoint, the boundaries passed before it are told to stop again, in the same order and with the same
         scores, their answers ignored (the decisions taken stand): the caller, whose records of the interrupted
         attempt may be gone (a study retries under a new trial), sees every boundary once per attempt.
-        on_saved() is called after each checkpoint is written: work a kill from then on no longer loses."""
+        on_saved(stages_done) is called after each checkpoint is written (halving stages done): work a kill from then on
+        no longer loses."""
         t_start = time.perf_counter()
         results: list[EvaluationResult | None] = [None] * len(airframes)
         feasible = []
@@ -240,7 +241,7 @@ class AirframeEvaluator:
                 if checkpoint is not None:
                     checkpoints.save(checkpoint, {"fingerprint": fp, "next_stage": n_stages, "stopped": stopped_state(results)})
                     if on_saved:
-                        on_saved()
+                        on_saved(n_stages)
                 return results
             if stage < n_stages - 1:
                 run_design, run_seed = [run_design[r] for r in survivors], [run_seed[r] for r in survivors]
@@ -254,7 +255,7 @@ class AirframeEvaluator:
                     "env_steps": env_steps, "timings": timings, "elapsed_s": time.perf_counter() - t_start, "trainer": trainer.state_dict(),
                     "stopped": stopped_state(results)})
                 if on_saved:
-                    on_saved()
+                    on_saved(stage + 1)
         best_runs = survivors  # one per airframe after the last stage (keep[-1] == 1), in design order
         device = best_model.log_std.device
         t0 = time.perf_counter()

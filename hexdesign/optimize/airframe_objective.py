@@ -92,7 +92,7 @@ class AirframeObjective:
     def evaluate(self, xs: list, names: list[str] | None = None, rungs: list | None = None, on_saved=None) -> list[Outcome]:
         """names: a folder name per design (the study passes `trial-<number>`); without, a hash of xi.
         rungs: per design, report(epochs, score) -> True to stop it at a halving boundary.
-        on_saved(): called each time the batch's checkpoint is written (the study's progress on an interrupted slot)."""
+        on_saved(stages_done): called each time the batch's checkpoint is written (the study's progress on an interrupted slot)."""
         names = list(names) if names is not None else [None] * len(xs)
         built = [guarded(lambda x: Outcome(0.0, params={"built": self._build(x)}), x) for x in xs]
         ok = [i for i, b in enumerate(built) if b.value is not None]

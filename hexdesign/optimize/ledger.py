@@ -224,12 +224,26 @@ class Ledger:
             s.trial_id, s.design = trial_id, design
         return ok
 
-    def made_progress(self, s: Slot) -> bool:
-        """The slot's evaluation kept work (a checkpoint): its interruptions so far no longer count toward giving up."""
-        if self._update(self._mine(s), interruptions=0):
-            s.interruptions = 0
-            return True
-        return False
+    def made_progress(self, s: Slot, stages_done: int) -> bool:
+        """The slot's evaluation kept a checkpoint after `stages_done` halving stages. Further than any attempt of the
+        slot got before, its interruptions so far no longer count toward giving up; the same boundary again (a retry
+        whose batch had other partners starts over) is no progress. False when not reset (or taken over)."""
+        where = sa.and_(COUNTERS.c.study == self.study, COUNTERS.c.key == f"progress:{s.stage}:{s.slot}")
+        try:
+            with self.engine.begin() as c:
+                best = c.execute(sa.select(COUNTERS.c.value).where(where)).scalar()
+                if best is not None and stages_done <= best:
+                    return False
+                if c.execute(SLOTS.update().where(self._mine(s)).values(interruptions=0)).rowcount != 1:
+                    return False
+                if best is None:
+                    c.execute(COUNTERS.insert().values(study=self.study, key=f"progress:{s.stage}:{s.slot}", value=int(stages_done)))
+                else:
+                    c.execute(COUNTERS.update().where(where).values(value=int(stages_done)))
+        except sa.exc.IntegrityError:  # a worker that took the slot over recorded it first
+            return False
+        s.interruptions = 0
+        return True
 
     def set_trial_id(self, s: Slot, trial_id: int) -> bool:
         """Point the slot at its trial without a design (a slot given up before one was drawn)."""

@@ -14,8 +14,8 @@ the slot ledger (hexdesign.optimize.ledger), one SQL statement per decision:
   gone; any host: lease expired) is taken over by one worker: a drawn design is retried with the
   same params, a durable outcome is told, the dead worker's RUNNING trials end FAIL `interrupted`;
 - an evaluation cut off before it was judged (Outcome.interrupted) is retried the same way, from its last
-  halving checkpoint; a slot interrupted MAX_INTERRUPTIONS times in a row without keeping a new
-  checkpoint (the objective's `on_saved`) ends FAIL and counts.
+  halving checkpoint; a slot interrupted MAX_INTERRUPTIONS times in a row without a checkpoint further
+  than any of its attempts kept before (the objective's `on_saved(stages_done)`) ends FAIL and counts.
 
 With optimizer.feasible_only (the default) every design is checked for hover (after repair, in
 milliseconds) where its slot's design is drawn, and only one that passes is stored and evaluated:
@@ -619,7 +619,7 @@ class StudyRunner:
         pruner = self.pruners.get(jobs[0].stage.name)
         kw = {} if pruner is None else {"rungs": [self._rung_reporter(job, pruner) for job in jobs]}
         if self._tells_saves:  # a kept checkpoint is progress: a preempted slot that advances is never given up
-            kw["on_saved"] = lambda: [self.ledger.made_progress(job.slot) for job in jobs]
+            kw["on_saved"] = lambda stages_done: [self.ledger.made_progress(job.slot, stages_done) for job in jobs]
         outcomes = self.objective.evaluate(xs, names=names, **kw)
         for job, o in zip(jobs, outcomes):
             self._finish(job, o)
