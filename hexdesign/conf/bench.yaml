@@ -40,6 +40,7 @@ hydra:
         train_reference=true       target=train on CUDA: also time each row without CUDA graphs
         batch_q=8                  target=batch: designs in one simulation vs one after another
         gain_repeats=10            target=gain: studies per configuration (feasible_only x multi-fidelity, CPU; gain_sampler=gp or tpe)
+        chaos_variant=stages       target=chaos: stages (sobol -> gp -> cmaes) or multifidelity (batches, pruners, rejections)
 
       Examples:
         hexdesign-bench target=repair
