@@ -40,7 +40,7 @@ def test_every_built_kind_validates_against_its_registry():
     from hexdesign.sim.motor_model import MOTOR_MODELS
 
     assert STAGE_KINDS.names() == ["sobol", "random", "tpe", "gp", "cmaes"]
-    assert OBJECTIVES.names() == ["airframe", "analytic"] and MOTOR_MODELS.names() == ["first_order", "second_order"]
+    assert OBJECTIVES.names() == ["airframe", "analytic", "fidelity"] and MOTOR_MODELS.names() == ["first_order", "second_order"]
     assert set(BENCH_TARGETS.names()) == {"sim", "repair", "train", "policy", "samplers", "batch", "chaos", "gain"}
 
 

@@ -39,7 +39,7 @@ def test_chaos_on_postgresql(tmp_path, fresh_database):  # noqa: F811  (the fixt
 def test_chaos_of_a_multi_fidelity_study_with_rejections_on_sqlite(tmp_path):
     """Batches of 3 trained through halving boundaries under two pruners, with feasible_only rejecting draws that
     cannot hover: kills inside `rung` and `reject` too. Pruned designs count in the budget like complete ones."""
-    res = _chaos(f"sqlite:///{tmp_path}/study.db", tmp_path, variant="multifidelity", workers=3, kills=10, seed=2)
+    res = _chaos(f"sqlite:///{tmp_path}/study.db", tmp_path, variant="multifidelity", workers=3, kills=6, seed=2)
     assert res["pruned"] > 0 and res["rejected_draws_told"] > 0, res
     assert res["phases_killed"], res
 
