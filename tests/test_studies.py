@@ -144,6 +144,44 @@ def test_each_batch_of_a_comparison_keeps_its_own_checkpoint(tmp_path, design_of
               lambda task, ppo, variant=None: FakeEvaluator(), repeats=2, checkpoint_dir=tmp_path)
     assert [f.name for f in files] == ["default-task_a.pt", "default-task_b.pt", "default+dr-task_a.pt", "default+dr-task_b.pt"]
     assert all(f.parent == tmp_path for f in files)
+    files.clear()
+    train_all({"planar": af, "franchi": af}, {"task_b": TaskConfig()}, {"default": None}, lambda task, ppo, variant=None: FakeEvaluator(),
+              repeats=2, checkpoint_dir=tmp_path, batching="per_design")
+    assert [f.name for f in files] == ["default-task_b-planar.pt", "default-task_b-franchi.pt"]
+
+
+def test_a_comparison_per_design_gives_each_design_its_result_alone_and_resumes_each(tmp_path, design_of, constants, monkeypatch):
+    """per_design trains each design's repeats as a batch of their own: each design gets the result it gets compared
+    alone (CPU, bitwise; in one batch of all, the simulator's random streams follow a run's place in the batch), and a
+    comparison killed in its second batch keeps the first batch's training and resumes the second from its boundary."""
+    from hexdesign.design.build import build_airframe
+    from hexdesign.evaluation.config import EvaluationConfig
+    from hexdesign.evaluation.halving import AirframeEvaluator
+    from hexdesign.rl.ppo import BatchedPPO
+    from hexdesign.sim.config import MotorConfig, SimConfig
+    from tests.rlutil import tiny_cfg
+    from tests.test_evaluation_resume import Killed, dies_at_epoch
+
+    protocol = EvaluationConfig(name="tiny", seeds=2, epochs=[2, 2], keep=[1, 1], ranking_episodes=16, final_episodes=32)
+    designs = {n: build_airframe(design_of(n), constants).airframe for n in ("planar", "franchi")}
+    ev = lambda task, ppo, variant=None: AirframeEvaluator(TaskConfig(gate_size_m=1.5, jump_probability=0.0), MotorConfig(), SimConfig(),
+                                                           tiny_cfg(envs_per_seed=16, minibatch_size=32), protocol)
+    run = lambda batching, folder, names=tuple(designs): [
+        (t.design, t.repeat, t.result.task_performance, t.result.seeds) for t in
+        train_all({n: designs[n] for n in names}, {"task_b": TaskConfig()}, {"default": None}, ev, repeats=2,
+                  checkpoint_dir=tmp_path / folder, batching=batching)]
+    per_design = run("per_design", "p")
+    assert per_design == run("together", "planar", ["planar"]) + run("together", "franchi", ["franchi"])
+    assert run("together", "t") != per_design  # (the comparison is not vacuous: batched together, franchi's streams differ)
+    epochs = []
+    train_epoch = dies_at_epoch(monkeypatch, sum(protocol.epochs) + protocol.epochs[0] + 1, epochs)  # franchi's 2nd stage
+    with pytest.raises(Killed):
+        run("per_design", "k")
+    assert sorted(f.name for f in (tmp_path / "k").glob("*.pt")) == ["default-task_b-franchi.pt", "default-task_b-planar.pt"]
+    epochs.clear()
+    monkeypatch.setattr(BatchedPPO, "train_epoch", lambda self: epochs.append(self.epoch) or train_epoch(self))
+    assert run("per_design", "k") == per_design
+    assert epochs == list(range(protocol.epochs[0], sum(protocol.epochs)))  # planar not again, franchi from its boundary
 
 
 def test_each_figure_draws_from_a_tiny_fixture(tmp_path, design_of, constants):

@@ -86,6 +86,7 @@ def refusal(app: str, *overrides: str) -> ConfigError:
     ("evaluate", "ppo.compile_mode=max-autotune-no-cudagraphs", "ppo.compile_mode", "needs ppo.compile_loss=true"),
     ("evaluate", "ppo.matmul_precision=tf32", "ppo.matmul_precision", "highest, high, medium, got 'tf32'"),
     ("compare", "compare=smoke compare.repeats=0", "compare.repeats", "at least 1"),
+    ("compare", "compare=smoke compare.batching=each", "compare.batching", "['together', 'per_design'], got 'each'"),
     ("optimize", "reference_design=nosuch", "reference_design", "'nosuch' is not among the design options"),
     # names and fields a comparison would otherwise trip over only after its first trainings
     ("compare", "compare=smoke compare.baselines=[planar,nosuch]", "compare.baselines", "['nosuch'] is not among the design options"),

@@ -13,7 +13,7 @@ from hexdesign.design.airframe import Airframe
 from hexdesign.evaluation.halving import AirframeEvaluator
 from hexdesign.rl.networks import ActorCritic
 from hexdesign.sim.config import TaskConfig
-from hexdesign.studies.compare_config import AIRFRAME_FIELDS, SensitivityConfig
+from hexdesign.studies.compare_config import AIRFRAME_FIELDS, BATCHINGS, SensitivityConfig
 
 
 def scaled_task(task: TaskConfig, name: str, scale: float) -> TaskConfig:
@@ -39,22 +39,31 @@ class Trained:
 
 
 def train_all(designs: dict, tasks: dict, variants: dict, make_evaluator, repeats: int, progress=None,
-              checkpoint_dir: Path | None = None) -> list[Trained]:
-    """Every design x variant x training task, `repeats` times; repeats and designs train together.
-    checkpoint_dir: each (variant, task) batch keeps its halving checkpoint there, so a comparison run again
-    after a kill continues every batch from its last stage boundary (hexdesign.evaluation.checkpoint)."""
+              checkpoint_dir: Path | None = None, batching: str = "together") -> list[Trained]:
+    """Every design x variant x training task, `repeats` times. batching: `together` trains every design's repeats
+    in one batch per (variant, task); `per_design` one batch per design, so that each halving stage of a large
+    comparison fits a bounded job, and each design gets the result it gets compared alone (the simulator's random
+    streams follow a run's place in its batch: the two batchings draw alike, not the same numbers).
+    checkpoint_dir: each batch keeps its halving checkpoint there (`<variant>-<task>.pt`, per design
+    `<variant>-<task>-<design>.pt`), so a comparison run again after a kill continues every batch from its last
+    stage boundary (hexdesign.evaluation.checkpoint)."""
+    if batching not in BATCHINGS:
+        raise ValueError(f"batching must be one of {BATCHINGS}, got {batching!r}")
     out = []
     names = list(designs)
+    groups = [names] if batching == "together" else [[n] for n in names]
     for vname in variants:
         for tname, task in tasks.items():
             ev = make_evaluator(task, variants[vname], vname)
-            afs = [designs[n] for n in names for _ in range(repeats)]
-            offsets = [1000 * r for _ in names for r in range(repeats)]
-            resume = {} if checkpoint_dir is None else {"checkpoint": Path(checkpoint_dir) / f"{vname}-{tname}.pt"}
-            results = ev.evaluate_many(afs, progress, seed_offsets=offsets, **resume)
-            for k, res in enumerate(results):
-                n, r = names[k // repeats], k % repeats
-                out.append(Trained(n, vname, tname, r, designs[n], res.policy, res))
+            for group in groups:
+                afs = [designs[n] for n in group for _ in range(repeats)]
+                offsets = [1000 * r for _ in group for r in range(repeats)]
+                stem = f"{vname}-{tname}" + ("" if batching == "together" else f"-{group[0]}")
+                resume = {} if checkpoint_dir is None else {"checkpoint": Path(checkpoint_dir) / f"{stem}.pt"}
+                results = ev.evaluate_many(afs, progress, seed_offsets=offsets, **resume)
+                for k, res in enumerate(results):
+                    n, r = group[k // repeats], k % repeats
+                    out.append(Trained(n, vname, tname, r, designs[n], res.policy, res))
     return out
 
 

@@ -12,9 +12,10 @@ from hexdesign.evaluation.config import EvaluationConfig
 from hexdesign.optimize.storage import check_storage_url
 from hexdesign.sim.config import TaskConfig
 from hexdesign.tracking.config import TrackingConfig
-from hexdesign.validation import at_least, positive
+from hexdesign.validation import at_least, one_of, positive
 
 AIRFRAME_FIELDS = ("mass", "inertia", "k_f", "c_q")  # what the sensitivity study may scale of an airframe
+BATCHINGS = ("together", "per_design")  # compare.batching: how the trainings of one (variant, task) are grouped
 RANDOMIZED_SUFFIX = "+dr"  # a variant <ppo>+dr trains with sim.randomization; the others train the nominal airframe
 
 
@@ -52,6 +53,10 @@ class CompareConfig(PhysicsSetup):
     variants: List[str] = field(default_factory=lambda: ["default"])  # ppo configs, e.g. [default, smooth]; <ppo>+dr trains with sim.randomization
     ppo_overrides: List[str] = field(default_factory=list)  # applied to every variant, e.g. [envs_per_seed=512]
     repeats: int = 8
+    # together: every design's repeats in one batch per (variant, task), fastest on a GPU; per_design: one batch per
+    # design, so each halving stage of a large comparison fits a job of bounded length (e.g. the paper protocol
+    # with 4 repeats: 32 runs a batch), each design scores as it does compared alone, each batch resumes on its own
+    batching: str = "together"
     cross_task: bool = True
     measure_episodes: int = 4096  # episodes per policy for cross-task and sensitivity evaluations
     sensitivity: SensitivityConfig = field(default_factory=SensitivityConfig)
@@ -61,6 +66,7 @@ class CompareConfig(PhysicsSetup):
     def validate(self, prefix: str = "compare") -> None:
         for name in ("repeats", "measure_episodes"):
             at_least(f"{prefix}.{name}", getattr(self, name), 1)
+        one_of(f"{prefix}.batching", self.batching, BATCHINGS)
         for name in ("tasks", "variants"):
             if not getattr(self, name):
                 raise ConfigError(f"{prefix}.{name}", "needs at least one entry")

@@ -74,10 +74,10 @@ def run_comparison(cfg: CompareConfig, out: Path, dcfg: DictConfig | None = None
     nominal = replace(cfg.sim, randomization=RandomizationConfig())  # variants without +dr train the nominal airframe
     make_evaluator = lambda task, ppo, variant="": AirframeEvaluator(task, cfg.motor, cfg.sim if variant.endswith(RANDOMIZED_SUFFIX) else nominal,
                                                                      ppo or PPOConfig(), cfg.evaluation)
-    total = len(variants) * len(tasks) * sum(cfg.evaluation.epochs)
+    total = len(variants) * len(tasks) * sum(cfg.evaluation.epochs) * (len(airframes) if cfg.batching == "per_design" else 1)
     with tqdm(total=total, desc=f"compare {cfg.name}", unit="epoch", dynamic_ncols=True) as bar:
         trained = train_all(airframes, tasks, variants, make_evaluator, cfg.repeats, progress=lambda tr, st: bar.update(1),
-                            checkpoint_dir=out / "checkpoints")  # the same hydra.run.dir resumes a killed comparison
+                            checkpoint_dir=out / "checkpoints", batching=cfg.batching)  # the same hydra.run.dir resumes a killed comparison
     results = compare_table(trained, tasks, make_evaluator, cfg.measure_episodes, cfg.cross_task, cfg.sensitivity)
     summary = summary_table(results)
     results.to_csv(out / "results.csv", index=False)
