@@ -2,7 +2,7 @@
 # The GPU work the open issues still need, one stage per device call (each well under 10 minutes).
 # On the device machine, after ../shared/device/README.md's three boot calls:
 #   . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh <stage>      (results under $OUT)
-# Stages: first (= tests, loss, sim) | tests | loss | randomization | mlflow | calibrate | sim | train | tf32 | profile | paper | quick | batch | headline | study | compare | learn | best | diag | fidelity
+# Stages: first (= tests, loss, sim) | tests | loss | randomization | mlflow | calibrate | sim | train | tf32 | profile | paper | quick | batch | headline | paper-compare | study | compare | learn | best | diag | fidelity
 # Next visit, in this order (each line one device call, well under 10 minutes; the machine goes back 30 s after a
 # call, so have every command ready):
 #   1-2. the two boot calls of docs/device_boot2.sh (warp and MLflow repacked with xz; ../shared/device/README.md's three
@@ -22,6 +22,8 @@
 #   4.. bash docs/gpu_session.sh headline   (issue 21; tracked in MLflow, its store back as $OUT/mlflow.tgz -> .study/; resumes from the committed docs/results/study/paper_task_b.db,
 #      converted to the budget ledger on 2026-12-16 and so with feasible_only, or a newer .study/paper_task_b.db carried
 #      with [".study"]; after the visit copy $OUT/paper_task_b.db to both; tests/test_migrate.py checks it resumes). Then: fidelity (issue 17 item 3), randomization (issue 20 item 3).
+#   when the headline study is done: paper-compare (issue 21 item 3; about 2 calls per design on an H100; a visit's
+#      $OUT/compare.tgz goes to .compare/ here and comes back with carry [".compare", ".study"])
 # The headline study's storage travels: a visit's $OUT/paper_task_b.db goes to .study/ here (git-ignored,
 # copied to docs/results/study/ when committed) and comes back as the next call's carry [".study"].
 set -o pipefail
@@ -98,6 +100,17 @@ print('mlflow ok, run', t.log_evaluation('device check', [0.5], Outcome(1.0)))" 
            cp outputs/paper_task_b.db "$OUT/"; cp /tmp/o_headline/summary.json /tmp/o_headline/history.csv /tmp/o_headline/best_so_far.png "$OUT/" 2>/dev/null
            [ -f outputs/mlflow.db ] && tar -czf "$OUT/mlflow.tgz" outputs/mlflow.db outputs/mlartifacts 2>/dev/null
            true ;;
+  paper-compare) shift  # issue 21 item 3: the paper's §IV on task B at the paper protocol (8 seeds, 800/800/3200), R = 4, one batch
+           # per design (32 runs, so each halving stage fits a call); run it again until summary.md comes back: it resumes from
+           # /tmp/c_paper on a warm machine, or on a new one from a carried .compare/compare.tgz (a visit's $OUT/compare.tgz);
+           # the optimized design is the headline study's best (run it when the study is done: a new best starts over)
+           mkdir -p /tmp/c_paper outputs; [ -f .compare/compare.tgz ] && [ ! -d /tmp/c_paper/checkpoints ] && tar -xzf .compare/compare.tgz -C /tmp/c_paper
+           [ -f outputs/paper_task_b.db ] || cp "$(ls -t .study/paper_task_b.db docs/results/study/paper_task_b.db 2>/dev/null | head -1)" outputs/
+           run timeout -s INT ${COMPARE_TIMEOUT:-540} python3 -m hexdesign.apps.compare compare=paper 'compare.tasks=[task_b]' compare.repeats=${REPEATS:-4} \
+               compare.batching=per_design compare.evaluation.name=paper compare.evaluation.seeds=8 'compare.evaluation.keep=[6,4,1]' \
+               compare.cross_task=false compare.sensitivity.enabled=false compare.tracking.enabled=false hydra.run.dir=/tmp/c_paper "$@"
+           tar -czf "$OUT/compare.tgz" -C /tmp/c_paper checkpoints 2>/dev/null
+           cp /tmp/c_paper/summary.md /tmp/c_paper/summary.csv /tmp/c_paper/significance.csv /tmp/c_paper/results.csv "$OUT/" 2>/dev/null; true ;;
   study)   run python3 -m hexdesign.apps.optimize experiment=paper_task_b evaluation=quick tracking=none optimizer.batch_size=8 \
                'optimizer.stages=[{name: bo, kind: gp, budget: 24, n_startup: 8},{name: cmaes, kind: cmaes, budget: 8, popsize: 8}]' \
                hydra.run.dir=/tmp/o_study                                                              # issue 5 (resumes when re-run)
