@@ -27,7 +27,7 @@ from hexdesign.rl.config import PPOConfig
 from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
 from hexdesign.sim.devices import check_device
 from hexdesign.tracking.config import TrackingConfig
-from hexdesign.validation import at_least, join, non_negative, one_of, positive
+from hexdesign.validation import at_least, at_most, check_episode_steps, finite, join, non_negative, one_of, positive
 
 
 @dataclass
@@ -42,6 +42,7 @@ class InspectConfig:
     def validate(self, prefix: str = "") -> None:
         at_least(join(prefix, "repair_seed"), self.repair_seed, 0)
         at_least(join(prefix, "envelope_directions"), self.envelope_directions, 4)
+        at_most(join(prefix, "envelope_directions"), self.envelope_directions, 4096, "directions per plane of the plot, one LP each")
         check_design(self.design, self.airframe)
 
 
@@ -92,7 +93,10 @@ class BenchConfig(PhysicsSetup):
 
         BENCH_TARGETS.check(join(prefix, "target"), self.target)
         check_device(join(prefix, "device"), self.device, usable=False)
+        check_episode_steps(self.task, self.sim)
         for name in ("sizes", "train_runs"):
+            if not getattr(self, name):
+                raise ConfigError(join(prefix, name), "needs at least one entry (a row of the table)")
             for i, n in enumerate(getattr(self, name)):
                 at_least(join(prefix, f"{name}[{i}]"), n, 1)
         for name in ("steps", "train_epochs", "batch_q", "repair_designs", "gain_repeats", "gain_budget_epochs", "gain_dim"):
@@ -101,6 +105,15 @@ class BenchConfig(PhysicsSetup):
         at_least(join(prefix, "seed"), self.seed, 0)
         if not self.designs:
             raise ConfigError(join(prefix, "designs"), "needs at least one design")
+        from hexdesign.options import load_option, option_names
+
+        known = option_names("design")
+        for i, name in enumerate(self.designs):
+            if name not in known:
+                raise ConfigError(join(prefix, f"designs[{i}]"), f"'{name}' is not among the design options {known}")
+            if hasattr(load_option("design", name), "dim"):
+                raise ConfigError(join(prefix, f"designs[{i}]"), f"'{name}' is an encoding; the benchmarks fly fixed designs "
+                                                                  "(planar, franchi, shen, rajappa, planar_quad)")
         if self.gain_sampler not in ("tpe", "gp"):
             raise ConfigError(join(prefix, "gain_sampler"), f"must be 'tpe' or 'gp', got '{self.gain_sampler}'")
         from hexdesign.bench.gain import CONFIGS
@@ -109,6 +122,8 @@ class BenchConfig(PhysicsSetup):
         for i, name in enumerate(self.gain_configs):
             if name not in known:
                 raise ConfigError(join(prefix, f"gain_configs[{i}]"), f"must be one of {known}, got '{name}'")
+        if len(set(self.gain_configs)) != len(self.gain_configs):
+            raise ConfigError(join(prefix, "gain_configs"), f"must not name one twice, got {list(self.gain_configs)}")
         if "baseline" not in self.gain_configs:
             raise ConfigError(join(prefix, "gain_configs"), f"must include 'baseline' (the reference of the gain), got {list(self.gain_configs)}")
 
@@ -125,8 +140,7 @@ class TrainingSetup(PhysicsSetup):
 
     def validate(self, prefix: str = "") -> None:
         at_least(join(prefix, "repair_seed"), self.repair_seed, 0)
-        if self.task.episode_s / self.sim.dt_s < 1:
-            raise ConfigError("sim.dt_s", f"{self.sim.dt_s} s is longer than the episode (task.episode_s = {self.task.episode_s} s)")
+        check_episode_steps(self.task, self.sim)
 
 
 @dataclass
@@ -164,6 +178,8 @@ class PlayConfig(PhysicsSetup):
 
     def validate(self, prefix: str = "") -> None:
         at_least(join(prefix, "episodes"), self.episodes, 1)
+        at_most(join(prefix, "episodes"), self.episodes, 4096, "episodes flown side by side, each drawn")
+        check_episode_steps(self.task, self.sim)
         at_least(join(prefix, "seed"), self.seed, 0)
         at_least(join(prefix, "repair_seed"), self.repair_seed, 0)
         at_least(join(prefix, "fps"), self.fps, 1)
@@ -198,6 +214,9 @@ class ObjectiveConfig:
     def validate(self, prefix: str = "objective") -> None:
         OBJECTIVES.check(f"{prefix}.kind", self.kind)
         non_negative(f"{prefix}.delay_s", self.delay_s)
+        at_most(f"{prefix}.delay_s", self.delay_s, 3600, "an hour per stand-in evaluation")
+        for name in ("optimum", "infeasible_below", "nan_above", "raise_above"):
+            finite(f"{prefix}.{name}", getattr(self, name))
         if not self.epochs or any(int(e) < 1 for e in self.epochs):
             raise ConfigError(f"{prefix}.epochs", f"must be a non-empty list of epochs >= 1, got {list(self.epochs)}")
         at_least(f"{prefix}.seeds", self.seeds, 1)
@@ -220,6 +239,7 @@ class OptimizeConfig(TrainingSetup):
         super().validate(prefix)
         one_of(join(prefix, "role"), self.role, ("study", "evaluate"))
         at_least(join(prefix, "heartbeat_s"), self.heartbeat_s, 1)
+        at_most(join(prefix, "heartbeat_s"), self.heartbeat_s, 86400, "a day: a dead worker's slots wait 2 x this")
         if not hasattr(self.design, "dim"):
             raise ConfigError("design", f"the optimizer needs an encoding (hex15, quad10), got the fixed design '{self.design.name}'")
         check_design(self.design, self.airframe, needs_xi=self.role == "evaluate")
@@ -230,6 +250,11 @@ class OptimizeConfig(TrainingSetup):
             if self.reference_design not in known:
                 raise ConfigError(join(prefix, "reference_design"), f"'{self.reference_design}' is not among the design options {known} "
                                                                     "(or null: no reference)")
+            from hexdesign.options import load_option
+
+            if hasattr(load_option("design", self.reference_design), "dim"):
+                raise ConfigError(join(prefix, "reference_design"), f"'{self.reference_design}' is an encoding; the reference is a fixed "
+                                                                    "design (planar, franchi, shen, rajappa, planar_quad) or null")
 
 
 def register(group: str | None, name: str, node) -> None:

@@ -15,3 +15,7 @@ class RunFailedError(RuntimeError):
 
 class NonFiniteError(RunFailedError):
     """An evaluation whose states, losses or weights went NaN or infinite: a failure, never a score."""
+
+
+class RepairFailedError(RunFailedError):
+    """A layout the collision repair could not make collision-free (e.g. propellers too large for the arms)."""

@@ -13,13 +13,25 @@ from typing import Any
 
 from hexdesign.errors import ConfigError
 
+FLOAT32_MAX = 3.4028234663852886e38  # the simulator and the policy run in float32: a larger value becomes inf there
+
 
 def _number(field: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(field, f"must be a number, got {value!r}")
     if not math.isfinite(value):
         raise ConfigError(field, f"must be finite, got {value}")
+    if abs(value) > FLOAT32_MAX:
+        raise ConfigError(field, f"must be finite in float32 (at most 3.4e38 in size, what the simulator computes in), got {value}")
     return float(value)
+
+
+def at_most(field: str, value, high: float, why: str) -> float:
+    """A typo guard: value <= high, with the reason for the bound in the message."""
+    v = _number(field, value)
+    if v > high:
+        raise ConfigError(field, f"must be at most {high:g} ({why}), got {value}")
+    return v
 
 
 def finite(field: str, value) -> float:
@@ -55,6 +67,16 @@ def at_least(field: str, value, low: int) -> int:
     if value < low:
         raise ConfigError(field, f"must be at least {low}, got {value}")
     return value
+
+
+def check_episode_steps(task, sim) -> None:
+    """An episode of at least one simulation step (task.episode_s against sim.dt_s)."""
+    if task.episode_s / sim.dt_s < 1:
+        raise ConfigError("sim.dt_s", f"{sim.dt_s} s is longer than the episode (task.episode_s = {task.episode_s} s)")
+    steps = int(task.episode_s / sim.dt_s)
+    if sim.latency_slots > steps:  # every action would reach the motors after the episode ended
+        raise ConfigError("sim.action_latency_steps", f"{sim.action_latency_steps} steps (+ up to {sim.randomization.latency_extra_steps[1]} "
+                                                      f"randomized) is not below the episode's {steps} steps, got {sim.latency_slots - 1}")
 
 
 def vector(field: str, value, length: int, check=finite) -> list[float]:

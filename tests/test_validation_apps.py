@@ -38,6 +38,26 @@ def test_a_refused_setting_leaves_no_run_folder(tmp_path, app, override, field):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize("app,override", [("inspect", "design=null"), ("evaluate", "airframe="), ("optimize", "task=~")])
+def test_a_group_given_no_option_is_one_line_not_hydras_traceback(tmp_path, app, override):
+    line = refused_with_one_line(run_app(app, tmp_path, override), override.split("=")[0])
+    assert "choose one of the" in line and list(tmp_path.iterdir()) == []
+
+
+def test_a_layout_the_repair_cannot_fix_is_one_line_and_no_traceback(constants, design_of):
+    """Propellers of 0.9 m on the paper's arms: no collision-free layout; a RunFailedError (the apps: one line, exit 1)."""
+    from dataclasses import replace
+
+    from hexdesign.design.build import design_layout
+    from hexdesign.design.repair import repair
+    from hexdesign.errors import RepairFailedError, RunFailedError
+
+    big = replace(constants, propeller_diameter_m=0.9)
+    with pytest.raises(RepairFailedError, match=r"propellers of 0.9 m.*airframe.propeller_diameter_m") as e:
+        repair(design_layout(design_of("planar"), big), big, maxiter=5, popsize=4)
+    assert isinstance(e.value, RunFailedError) and "\n" not in str(e.value)
+
+
 @pytest.mark.skipif(torch.cuda.is_available(), reason="needs a machine without CUDA")
 @pytest.mark.parametrize("app", ["evaluate", "optimize"])
 def test_cuda_without_a_gpu_is_one_line_before_any_work(tmp_path, app):

@@ -95,13 +95,35 @@ def user_errors_exit(fn):
     return wrapper
 
 
+def refuse_empty_groups(argv: list[str]) -> None:
+    """`design=null` (or `design=`) names no option of a group: Hydra's defaults list fails on it with a traceback,
+    before any of our checks; one line and exit code 2 instead."""
+    from hexdesign.options import option_names
+
+    groups = {p.name for p in Path(__file__).resolve().parents[1].joinpath("conf").iterdir() if p.is_dir() and not p.name.startswith("_")}
+    for arg in argv:
+        group, eq, value = arg.partition("=")
+        if eq and group in groups - {"schema"} and value.strip() in ("", "null", "None", "~"):
+            print(f"error: {group}: choose one of the {group} options {option_names(group)}, got {value.strip() or 'nothing'}",
+                  file=sys.stderr)
+            sys.exit(2)
+
+
 def hexdesign_app(config_name: str):
     """An app's entry point: Hydra's main over hexdesign/conf/<config_name>.yaml, ConfigError and
     RunFailedError as one line and an exit code (user_errors_exit), and a fast `--help` (help.fast_help)."""
     import hydra
 
     def decorate(fn):
-        return fast_help(config_name)(hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name=config_name)(user_errors_exit(fn)))
+        main = fast_help(config_name)(hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name=config_name)(user_errors_exit(fn)))
+
+        @functools.wraps(main)
+        def checked(*args, **kwargs):
+            if not args and not kwargs:
+                refuse_empty_groups(sys.argv[1:])
+            return main(*args, **kwargs)
+
+        return checked
 
     return decorate
 

@@ -9,7 +9,7 @@ import numpy as np
 
 from hexdesign.design.poses import MotorLayout
 from hexdesign.errors import ConfigError
-from hexdesign.validation import non_negative, positive, vector
+from hexdesign.validation import at_most, non_negative, positive, vector
 
 GRAVITY = 9.81
 
@@ -79,6 +79,7 @@ class AirframeConstants:
             positive(f"{prefix}.{name}", getattr(self, name))
         for name in ("arm_density_kg_per_m", "propeller_margin_m", "speed_min_rps"):
             non_negative(f"{prefix}.{name}", getattr(self, name))
+        at_most(f"{prefix}.propeller_diameter_m", self.propeller_diameter_m, 1.0, "metres: the HQProp Duct-T75 is 0.075")
         if self.speed_min_rps >= self.speed_max_rps:
             raise ConfigError(f"{prefix}.speed_min_rps", f"must be below speed_max_rps = {self.speed_max_rps}, got {self.speed_min_rps}")
 

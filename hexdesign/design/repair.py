@@ -16,6 +16,7 @@ from scipy.optimize import NonlinearConstraint, differential_evolution
 
 from hexdesign.design.airframe import AirframeConstants
 from hexdesign.design.poses import MotorLayout, mirror_points
+from hexdesign.errors import RepairFailedError
 
 TOUCH_TOL_M = 1e-6
 
@@ -165,4 +166,5 @@ def repair(layout: MotorLayout, c: AirframeConstants, seed: int = 0, maxiter: in
             return RepairResult(layout.translated(t), t, worst, True, initial)
         movable = movable | {scene._encoded(k) for key, d in remaining.items() if d > TOUCH_TOL_M for k in key if k != "cage"}
         reach = min(2.0 * reach, 0.5)
-    raise RuntimeError(f"repair found no collision-free layout (remaining penetration {worst:.2e} m)")
+    raise RepairFailedError(f"repair found no collision-free layout (remaining penetration {worst:.2e} m, propellers of "
+                            f"{c.propeller_diameter_m:g} m, cage {list(c.cage_size_m)} m): check airframe.propeller_diameter_m and the arms")

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 from typing import List
 
 from hexdesign.errors import ConfigError
-from hexdesign.validation import at_least
+from hexdesign.validation import at_least, at_most
 
 
 @dataclass
@@ -27,12 +27,13 @@ class EvaluationConfig:
         if len(self.epochs) != len(self.keep) or not self.epochs:
             raise ConfigError(f"{prefix}.keep", f"needs one entry per stage in epochs ({len(self.epochs)}), got {len(self.keep)}")
         at_least(f"{prefix}.seeds", self.seeds, 1)
+        at_most(f"{prefix}.seeds", self.seeds, 1024, "runs per design trained together")
         at_least(f"{prefix}.log_every", self.log_every, 1)
         at_least(f"{prefix}.first_seed", self.first_seed, 0)
         at_least(f"{prefix}.ranking_episodes", self.ranking_episodes, 1)
         at_least(f"{prefix}.final_episodes", self.final_episodes, 1)
         for i, e in enumerate(self.epochs):
-            at_least(f"{prefix}.epochs[{i}]", e, 0)
+            at_least(f"{prefix}.epochs[{i}]", e, 1)  # a stage that trains nothing ranks untrained policies
         alive = self.seeds
         for i, k in enumerate(self.keep):
             if not 1 <= k <= alive:

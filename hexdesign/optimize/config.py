@@ -8,7 +8,7 @@ from typing import List
 from hexdesign.errors import ConfigError
 from hexdesign.optimize.stages import STAGE_KINDS
 from hexdesign.optimize.storage import check_storage_url
-from hexdesign.validation import at_least, in_range
+from hexdesign.validation import at_least, at_most, in_range
 
 PRUNERS = ("none", "successive_halving", "hyperband")  # optuna's pruners a stage may use across designs
 
@@ -35,6 +35,8 @@ class StageConfig:
     pruned_in_model: bool = True
 
     def validate(self, prefix: str = "optimizer.stages[0]") -> None:
+        if not str(self.name).strip() or "/" in str(self.name):
+            raise ConfigError(f"{prefix}.name", f"must be a non-empty name without '/' (its trials carry it), got {self.name!r}")
         STAGE_KINDS.check(f"{prefix}.kind", self.kind)
         for name in ("budget", "patience", "n_startup", "popsize", "seed", "budget_epochs"):
             at_least(f"{prefix}.{name}", getattr(self, name), 0)
@@ -65,7 +67,10 @@ class OptimizerConfig:
             raise ConfigError(f"{prefix}.stages", f"stage names must be unique, got {names}")
         for i, s in enumerate(self.stages):
             s.validate(f"{prefix}.stages[{i}]")
+        if all(s.budget == 0 for s in self.stages):
+            raise ConfigError(f"{prefix}.stages", f"every stage has budget 0 ({', '.join(names)}): the study would evaluate nothing")
         at_least(f"{prefix}.batch_size", self.batch_size, 1)
+        at_most(f"{prefix}.batch_size", self.batch_size, 1024, "designs trained together in one simulation")
         at_least(f"{prefix}.max_rejections", self.max_rejections, 1)
         if not self.study_name.strip():
             raise ConfigError(f"{prefix}.study_name", "must not be empty")

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from typing import List
 
 from hexdesign.errors import ConfigError
-from hexdesign.validation import at_least, finite, in_range, non_negative, positive
+from hexdesign.validation import at_least, at_most, finite, in_range, non_negative, positive
 
 COMPILE_MODES = ("default", "max-autotune-no-cudagraphs")  # torch.compile modes that leave CUDA graphs to the trainer
 MATMUL_PRECISIONS = ("highest", "high", "medium")  # torch.set_float32_matmul_precision's values
@@ -71,8 +71,9 @@ class PPOConfig:
 
     def validate(self, prefix: str = "ppo") -> None:
         batch = self.envs_per_seed * self.horizon
-        if self.envs_per_seed <= 0 or self.horizon <= 0:
-            raise ConfigError(f"{prefix}.envs_per_seed", "envs_per_seed and horizon must be positive")
+        at_least(f"{prefix}.envs_per_seed", self.envs_per_seed, 1)
+        at_most(f"{prefix}.envs_per_seed", self.envs_per_seed, 1 << 20, "environments per run; the paper's is 8,192")
+        at_least(f"{prefix}.horizon", self.horizon, 1)
         if self.minibatch_size <= 0 or batch % self.minibatch_size:
             raise ConfigError(f"{prefix}.minibatch_size", f"must divide envs_per_seed * horizon = {batch}, got {self.minibatch_size}")
         if self.kl_schedule not in ("minibatch", "epoch"):

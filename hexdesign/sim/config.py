@@ -40,6 +40,8 @@ class RewardConfig:
         for name in ("progress", "path", "no_progress", "no_progress_margin_m", "body_rate", "body_rate_free_rad_s", "tilt", "heading",
                      "crash", "gates"):
             finite(f"{prefix}.{name}", getattr(self, name))
+        for name in ("no_progress_margin_m", "body_rate_free_rad_s"):  # free allowances: a negative one penalises the hover itself
+            non_negative(f"{prefix}.{name}", getattr(self, name))
         in_range(f"{prefix}.tilt_free_deg", self.tilt_free_deg, 0.0, 180.0)
 
 

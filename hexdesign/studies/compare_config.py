@@ -12,7 +12,7 @@ from hexdesign.evaluation.config import EvaluationConfig
 from hexdesign.optimize.storage import check_storage_url
 from hexdesign.sim.config import TaskConfig
 from hexdesign.tracking.config import TrackingConfig
-from hexdesign.validation import at_least, one_of, positive
+from hexdesign.validation import at_least, at_most, check_episode_steps, one_of, positive
 
 AIRFRAME_FIELDS = ("mass", "inertia", "k_f", "c_q")  # what the sensitivity study may scale of an airframe
 BATCHINGS = ("together", "per_design")  # compare.batching: how the trainings of one (variant, task) are grouped
@@ -66,6 +66,8 @@ class CompareConfig(PhysicsSetup):
     def validate(self, prefix: str = "compare") -> None:
         for name in ("repeats", "measure_episodes"):
             at_least(f"{prefix}.{name}", getattr(self, name), 1)
+        at_most(f"{prefix}.repeats", self.repeats, 1000, "trainings per design; the paper's is 8")
+        at_most(f"{prefix}.measure_episodes", self.measure_episodes, 10_000_000, "episodes per policy and variation")
         one_of(f"{prefix}.batching", self.batching, BATCHINGS)
         for name in ("tasks", "variants"):
             if not getattr(self, name):
@@ -74,7 +76,69 @@ class CompareConfig(PhysicsSetup):
             raise ConfigError(f"{prefix}.optimized", "give xi, or study and storage of an optimization study")
         if self.optimized.storage is not None:
             check_storage_url(self.optimized.storage, f"{prefix}.optimized.storage")
+        self.check_names(prefix)
         self.check_choices(prefix)
+        self.check_options(prefix)
+        self.check_episodes(prefix)
+
+    def check_names(self, prefix: str) -> None:
+        """The names the tables, figures and files are keyed by: one design per name, each a file name."""
+        o = self.optimized
+        if not str(o.name).strip() or "/" in str(o.name):
+            raise ConfigError(f"{prefix}.optimized.name", f"must be a non-empty name without '/' (its figures are files), got {o.name!r}")
+        if o.name in self.baselines:
+            raise ConfigError(f"{prefix}.optimized.name", f"'{o.name}' is also a baseline's name {self.baselines}: one would replace "
+                                                          "the other; name the optimized design otherwise")
+        if not self.baselines:
+            raise ConfigError(f"{prefix}.baselines", "needs at least one baseline to compare the optimized design with")
+        for fld in ("baselines", "variants", "tasks"):
+            names = getattr(self, fld)
+            if len(set(names)) != len(names):
+                raise ConfigError(f"{prefix}.{fld}", f"must not name one twice, got {list(names)}")
+
+    def check_options(self, prefix: str) -> None:
+        """The optimized design's encoding and xi, and every PPO variant with the overrides: refused before any work,
+        with the compare field named (not the group's field the option composes to)."""
+        from hexdesign.options import load_option, option_names
+
+        o = self.optimized
+        if o.encoding not in option_names("design"):
+            raise ConfigError(f"{prefix}.optimized.encoding", f"'{o.encoding}' is not among the design options {option_names('design')}")
+        enc = load_option("design", o.encoding)
+        if not hasattr(enc, "dim"):
+            raise ConfigError(f"{prefix}.optimized.encoding", f"'{o.encoding}' is a fixed design; the optimized design is a point of an "
+                                                              "encoding (hex15, quad10)")
+        if o.xi is not None and len(o.xi) != enc.dim:
+            raise ConfigError(f"{prefix}.optimized.xi", f"encoding '{o.encoding}' has {enc.dim} coordinates, got {len(o.xi)}")
+        for v in self.variants:
+            name = v.removesuffix(RANDOMIZED_SUFFIX)
+            try:
+                load_option("ppo", name, self.ppo_overrides).validate("ppo")
+            except ConfigError as e:
+                raise ConfigError(f"{prefix}.ppo_overrides", f"{self.ppo_overrides} on variant '{name}': {e}") from None
+            except Exception as e:  # noqa: BLE001 - Hydra's grammar or an unknown key: one line naming the setting
+                first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+                raise ConfigError(f"{prefix}.ppo_overrides", f"{self.ppo_overrides} on variant '{name}': {first}") from None
+
+    def check_episodes(self, prefix: str) -> None:
+        """Each compared task, and each task the sensitivity study scales, must be a valid task of at least one step."""
+        from hexdesign.options import load_option
+
+        tasks = {n: load_option("task", n) for n in self.tasks}
+        variations = [(n, t, "", 1.0) for n, t in tasks.items()]
+        s = self.sensitivity
+        if s.enabled:
+            from hexdesign.studies.compare import scaled_task
+
+            variations += [(s.task, scaled_task(tasks[s.task], f, k), f, k) for f in s.fields for k in s.scales if k != 1.0]
+        for name, task, fld, scale in variations:
+            where = f"{prefix}.sensitivity.scales" if fld else f"{prefix}.tasks"
+            what = f"task '{name}'" + (f" with {fld} x {scale:g}" if fld else "")
+            try:
+                task.validate("task")
+                check_episode_steps(task, self.sim)
+            except ConfigError as e:
+                raise ConfigError(where, f"{what}: {e}") from None
 
     def check_choices(self, prefix: str) -> None:
         """Names and fields that would fail only after the first trainings: refused before any work."""

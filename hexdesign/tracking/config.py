@@ -23,7 +23,10 @@ class TrackingConfig:
         if not self.experiment.strip():
             raise ConfigError(f"{prefix}.experiment", "must not be empty")
         scheme = self.tracking_uri.split("://", 1)[0] if "://" in self.tracking_uri else ""
-        if scheme and scheme.split("+")[0] not in MLFLOW_SCHEMES:
+        if scheme in ("", "file"):  # MLflow 3's folder store is in maintenance mode: it refuses new runs (after the training)
+            raise ConfigError(f"{prefix}.tracking_uri", f"must be a database URL (sqlite:///outputs/mlflow.db, postgresql://...) or an "
+                                                        f"MLflow server (http://host:5000), got {self.tracking_uri!r}")
+        if scheme.split("+")[0] not in MLFLOW_SCHEMES:
             from hexdesign.optimize.storage import check_storage_url
 
             check_storage_url(self.tracking_uri, f"{prefix}.tracking_uri")
