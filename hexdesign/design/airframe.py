@@ -45,7 +45,8 @@ class MassOverride:
         if ov.mass_kg is not None:
             positive(f"{prefix}.mass_kg", ov.mass_kg)
         if ov.com_m is not None:
-            vector(f"{prefix}.com_m", ov.com_m, 3)
+            for i, v in enumerate(vector(f"{prefix}.com_m", ov.com_m, 3)):
+                at_most(f"{prefix}.com_m[{i}]", abs(v), 10.0, "metres from the body origin, in size")
         if ov.inertia_kgm2 is not None:
             j = ov.inertia_kgm2
             try:
@@ -75,6 +76,8 @@ class AirframeConstants:
 
     def validate(self, prefix: str = "airframe") -> None:
         vector(f"{prefix}.cage_size_m", self.cage_size_m, 3, positive)
+        for i, v in enumerate(self.cage_size_m):
+            at_most(f"{prefix}.cage_size_m[{i}]", v, 10.0, "metres: the paper's cage is 0.09 x 0.06 x 0.09")
         for name in ("cage_mass_kg", "motor_mass_kg", "propeller_diameter_m", "airflow_length_factor", "k_f", "c_q", "speed_max_rps"):
             positive(f"{prefix}.{name}", getattr(self, name))
         for name in ("arm_density_kg_per_m", "propeller_margin_m", "speed_min_rps"):

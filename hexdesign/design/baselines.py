@@ -9,7 +9,7 @@ import numpy as np
 
 from hexdesign.design.poses import MotorAngles, MotorLayout
 from hexdesign.errors import ConfigError
-from hexdesign.validation import finite, positive
+from hexdesign.validation import at_most, finite, positive
 
 
 @dataclass
@@ -38,6 +38,7 @@ class BaselineDesign:
         if not self.motors:
             raise ConfigError(prefix, f"'{self.name}' has no motors (a design config lists them; the baseline schema alone is no design)")
         positive(f"{prefix}.r_m", self.r_m)
+        at_most(f"{prefix}.r_m", self.r_m, 10.0, "metres from the body origin to a motor")
         if self.arm_length_m is not None:
             positive(f"{prefix}.arm_length_m", self.arm_length_m)
         for i, m in enumerate(self.motors):
