@@ -167,3 +167,13 @@ def test_the_gp_stage_fits_pruned_designs_at_the_value_their_pruner_saw(tmp_path
             assert t.number not in seen
     assert any(t.number in seen for t in before_last if t.state == TrialState.PRUNED) == pruned_in_model
     assert all(t.state == TrialState.PRUNED for t in pruned)  # read as complete, stored as pruned
+
+
+def test_a_broken_design_of_a_fidelity_batch_fails_alone():
+    """objective=fidelity honours raise_above and nan_above as the analytic objective does: that design's outcome is a
+    failure with its reason, its batch partners are trained and scored."""
+    obj = FidelityAnalytic(dim=3, raise_above=0.9, nan_above=0.8)
+    ok, nan, crash = obj.evaluate([[0.5, 0.5, 0.5], [0.85, 0.5, 0.5], [0.95, 0.5, 0.5]])
+    assert ok.value == obj.value_at([0.5, 0.5, 0.5], obj.final_step()) and ok.error is None
+    assert nan.value is None and "non-finite" in nan.error
+    assert crash.value is None and "simulated crash" in crash.error

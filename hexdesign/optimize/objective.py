@@ -140,6 +140,8 @@ class FidelityAnalytic(AnalyticObjective):
         for j, x in enumerate(xs):
             if np.asarray(x, float)[0] < self.infeasible_below:
                 out[j] = Outcome(0.0, feasible=False, metrics={"run_epochs": 0})
+            elif np.asarray(x, float)[0] > min(self.raise_above, self.nan_above):  # a broken evaluation, as AnalyticObjective's
+                out[j] = guarded(self._one, x)
             else:
                 alive.append(j)
                 self.trained += 1
