@@ -200,11 +200,11 @@ class ObjectiveConfig:
     (the analytic objective trained through halving boundaries: tests of multi-fidelity across designs)."""
 
     kind: str = "airframe"  # a name in hexdesign.optimize.objectives.OBJECTIVES
-    optimum: float = 0.7  # analytic: location of the maximum (every coordinate)
-    infeasible_below: float = 0.05  # analytic: xi[0] below this is 'infeasible'
-    nan_above: float = 2.0  # analytic: xi[0] above this returns NaN (a broken evaluation)
-    raise_above: float = 2.0  # analytic: xi[0] above this raises
-    delay_s: float = 0.0  # analytic: seconds per evaluation (fault tests)
+    optimum: float = 0.7  # analytic, fidelity: location of the maximum (every coordinate)
+    infeasible_below: float = 0.05  # analytic, fidelity: xi[0] below this is 'infeasible'
+    nan_above: float = 2.0  # analytic, fidelity: xi[0] above this returns NaN (a broken evaluation)
+    raise_above: float = 2.0  # analytic, fidelity: xi[0] above this raises
+    delay_s: float = 0.0  # analytic, fidelity: seconds per evaluation (fault tests)
     epochs: List[int] = field(default_factory=lambda: [100, 100, 200])  # fidelity: epochs per halving stage (boundaries between)
     seeds: int = 2  # fidelity: runs per design (run-epochs = seeds x epochs)
     noise: float = 0.5  # fidelity: evaluation noise (its sd at the end; more when read early)
