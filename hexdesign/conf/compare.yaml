@@ -32,6 +32,7 @@ hydra:
         hexdesign-compare compare=smoke
         hexdesign-compare compare=paper compare.optimized.study=paper_task_b
 
-      Writes: summary.md, summary.csv, results.csv, designs.json, figures/ (PNG and SVG), an MLflow run.
+      Writes: summary.md, summary.csv, summary.json, results.csv, significance.csv, smoothing.csv (with variant smooth),
+        designs.json, figures/ (PNG and SVG), checkpoints/ (to resume), an MLflow run.
       Every field with its value: hexdesign-compare [overrides] --cfg job. Hydra's own flags: --hydra-help.
       Files go to the run directory: outputs/<date>/<time>, or hydra.run.dir=<dir>.

@@ -52,6 +52,7 @@ hydra:
         hexdesign-optimize experiment=smoke
         hexdesign-optimize experiment=paper_task_b evaluation=quick
 
-      Writes: summary.json, history.csv, best_so_far.png, evaluations/, the study in optimizer.storage, MLflow runs.
+      Writes: summary.json, history.csv, best_so_far.png, evaluations/, the study in optimizer.storage (and its halving
+        checkpoints beside a SQLite file, <name>-checkpoints/), MLflow runs (artifacts in tracking.artifact_root).
       Every field with its value: hexdesign-optimize [overrides] --cfg job. Hydra's own flags: --hydra-help.
       Files go to the run directory: outputs/<date>/<time>, or hydra.run.dir=<dir>.

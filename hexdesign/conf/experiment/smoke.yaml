@@ -1,7 +1,8 @@
 # @package _global_
 # The README's main job: a complete BO -> CMA-ES study with real PPO evaluations on 2 CPU cores
-# (~4 minutes). Each evaluation trains two seeds on the smoke task and keeps the better; the planar
-# reference is evaluated too. Most random hex15 designs cannot hover and score 0 untrained.
+# (about 8 minutes). Each evaluation trains two seeds on the smoke task and keeps the better; the planar
+# reference is evaluated too. Only designs that can hover are proposed (optimizer.feasible_only): most
+# random hex15 designs cannot, and are drawn again before any training.
 # Only group choices (`override`): a group named on the command line (evaluation=quick, optimizer=tpe,
 # ppo=smooth) replaces the preset's choice whole; the preset names the study and its storage.
 defaults:
