@@ -228,7 +228,8 @@ class Ledger:
         """The slot's evaluation kept a checkpoint after `stages_done` halving stages. Further than any attempt of the
         slot got before, its interruptions so far no longer count toward giving up; the same boundary again (a retry
         whose batch had other partners starts over) is no progress. False when not reset (or taken over)."""
-        where = sa.and_(COUNTERS.c.study == self.study, COUNTERS.c.key == f"progress:{s.stage}:{s.slot}")
+        key = f"progress:{s.stage}:{s.slot}"
+        where = sa.and_(COUNTERS.c.study == self.study, COUNTERS.c.key == key)
         try:
             with self.engine.begin() as c:
                 best = c.execute(sa.select(COUNTERS.c.value).where(where)).scalar()
@@ -237,7 +238,7 @@ class Ledger:
                 if c.execute(SLOTS.update().where(self._mine(s)).values(interruptions=0)).rowcount != 1:
                     return False
                 if best is None:
-                    c.execute(COUNTERS.insert().values(study=self.study, key=f"progress:{s.stage}:{s.slot}", value=int(stages_done)))
+                    c.execute(COUNTERS.insert().values(study=self.study, key=key, value=int(stages_done)))
                 else:
                     c.execute(COUNTERS.update().where(where).values(value=int(stages_done)))
         except sa.exc.IntegrityError:  # a worker that took the slot over recorded it first

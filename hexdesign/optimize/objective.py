@@ -138,9 +138,10 @@ class FidelityAnalytic(AnalyticObjective):
         out: list[Outcome | None] = [None] * len(xs)
         alive = []
         for j, x in enumerate(xs):
-            if np.asarray(x, float)[0] < self.infeasible_below:
+            x0 = float(np.asarray(x, float)[0])
+            if x0 < self.infeasible_below:
                 out[j] = Outcome(0.0, feasible=False, metrics={"run_epochs": 0})
-            elif np.asarray(x, float)[0] > min(self.raise_above, self.nan_above):  # a broken evaluation, as AnalyticObjective's
+            elif x0 > min(self.raise_above, self.nan_above):  # a broken evaluation, as AnalyticObjective's
                 out[j] = guarded(self._one, x)
             else:
                 alive.append(j)

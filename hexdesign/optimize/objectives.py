@@ -34,20 +34,23 @@ def checkpoint_dir(opt, out: Path) -> Path:
     return Path(out) / "evaluations" / "checkpoints"
 
 
+def _analytic_fields(cfg) -> dict:
+    o = cfg.objective
+    return dict(dim=cfg.design.dim, optimum=o.optimum, infeasible_below=o.infeasible_below, nan_above=o.nan_above,
+                raise_above=o.raise_above, delay_s=o.delay_s)
+
+
 @OBJECTIVES.register("analytic")
 def analytic_objective(cfg, out: Path) -> AnalyticObjective:
-    o = cfg.objective
-    return AnalyticObjective(dim=cfg.design.dim, optimum=o.optimum, infeasible_below=o.infeasible_below, nan_above=o.nan_above,
-                             raise_above=o.raise_above, delay_s=o.delay_s)
+    return AnalyticObjective(**_analytic_fields(cfg))
 
 
 @OBJECTIVES.register("fidelity")
 def fidelity_objective(cfg, out: Path) -> FidelityAnalytic:
     """The analytic objective read at halving boundaries, for multi-fidelity studies without a GPU (chaos, gain)."""
     o = cfg.objective
-    return FidelityAnalytic(dim=cfg.design.dim, optimum=o.optimum, infeasible_below=o.infeasible_below, nan_above=o.nan_above,
-                            raise_above=o.raise_above, delay_s=o.delay_s, epochs=tuple(int(e) for e in o.epochs), seeds=o.seeds,
-                            noise=o.noise, bias=o.bias, noise_seed=o.noise_seed)
+    return FidelityAnalytic(**_analytic_fields(cfg), epochs=tuple(int(e) for e in o.epochs), seeds=o.seeds, noise=o.noise, bias=o.bias,
+                            noise_seed=o.noise_seed)
 
 
 def make_objective(cfg, out: Path):
