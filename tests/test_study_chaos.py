@@ -49,3 +49,29 @@ def test_each_variant_is_killed_in_the_phases_its_workers_pass():
     assert "generation" not in variant_phases("multifidelity") and {"rung", "reject"} <= set(variant_phases("multifidelity"))
     with pytest.raises(ValueError, match="variant must be one of"):
         Chaos("sqlite://", "/tmp", 1, 12, 0, 0, 0.0, 1, variant="nope")
+
+
+def test_a_spare_worker_waits_at_the_start_gate_and_takes_its_arming_from_it(tmp_path):
+    """The chaos benchmark's restarts are spares held at faults.start_gate: waiting until released, then armed
+    with the phase the gate file names (none when it is empty); without HEXDESIGN_START_GATE the gate is open."""
+    import os
+    import subprocess
+    import sys
+    import time
+
+    code = "from hexdesign.optimize.faults import start_gate; import os; start_gate(); print(os.environ.get('HEXDESIGN_PAUSE_AT'))"
+    for arming in ("tell:1", ""):
+        gate = tmp_path / f"gate{arming[:4]}"
+        env = {k: v for k, v in os.environ.items() if k != "HEXDESIGN_PAUSE_AT"} | {"HEXDESIGN_START_GATE": str(gate)}
+        proc = subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, text=True)
+        deadline = time.time() + 60
+        while not (tmp_path / f"{gate.name}.ready").exists():
+            assert time.time() < deadline and proc.poll() is None
+            time.sleep(0.05)
+        time.sleep(0.5)
+        assert proc.poll() is None  # held
+        gate.write_text(arming)
+        out, _ = proc.communicate(timeout=60)
+        assert proc.returncode == 0 and out.strip() == (arming or "None")
+    env = {k: v for k, v in os.environ.items() if k not in ("HEXDESIGN_PAUSE_AT", "HEXDESIGN_START_GATE")}
+    assert subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60).stdout.strip() == "None"

@@ -7,7 +7,9 @@ halving boundaries, a successive-halving pruner on the Sobol stage and Hyperband
 unable to hover and so rejected by feasible_only: the phases `reject` and `rung` are reached too).
 Half the kills land at a random instant (at random points of the study's progress, so each stage gets its
 share), half inside a named phase: the worker restarted after a random kill is armed
-with HEXDESIGN_PAUSE_AT (hexdesign.optimize.faults), parks there and is killed there. At the end:
+with HEXDESIGN_PAUSE_AT (hexdesign.optimize.faults), parks there and is killed there. A restart is a spare
+worker started beforehand and held at faults.start_gate (imports done, study not opened): it enters the study
+the instant it is released, so a loaded machine's slow imports cannot let the study end before its kills. At the end:
 lost (budget slots never evaluated), repeated (one design evaluated twice), orphaned (trials left
 RUNNING or WAITING), overshoot (evaluations beyond a stage's budget): all must be 0.
 """
@@ -63,7 +65,8 @@ def _stages_override(stages: list[dict]) -> str:
 
 SIGNALS = {"kill": "kill -9", "int": "SIGINT"}  # how a worker is stopped, as the log names it
 INT_GRACE_S = 60  # seconds an interrupted worker has to end by itself
-PHASE_PATIENCE = 3  # rounds (a batch per worker) the study may finish while an armed worker has not reached its phase
+PHASE_PATIENCE = 3  # rounds (a batch per worker) the study may finish while an armed worker in it has not reached its phase
+SPARES = 2  # workers waiting at the start gate, imports done, for the next restarts
 
 
 @dataclass
@@ -73,7 +76,18 @@ class _Worker:
     pause_file: Path
     armed: str | None
     number: int = 0
-    armed_at_done: int = 0  # slots done when it was started: an armed worker that sees `patience` more is killed anyway
+    armed_at_done: int | None = None  # slots done when it entered the study: an armed worker that sees `patience` more is killed anyway
+
+
+@dataclass
+class _Spare:
+    proc: subprocess.Popen
+    number: int
+    pause_file: Path
+    gate: Path
+
+    def ready(self) -> bool:
+        return Path(f"{self.gate}.ready").exists()
 
 
 class Chaos:
@@ -98,7 +112,7 @@ class Chaos:
         self.kills: list[dict] = []
         self.unexpected_exits: list[int] = []
         self.phases_not_reached: list[str] = []
-        self.spawned = 0
+        self.spawned, self.started = 0, 0  # processes launched (spares included), workers released into the study
         self.phases_left = list(self.phases)  # every phase is hit once before any twice
         self.out.mkdir(parents=True, exist_ok=True)
 
@@ -127,19 +141,36 @@ class Chaos:
     def _armed_count(self) -> int:
         return sum(w.armed is not None and w.proc.poll() is None and not w.pause_file.exists() for w in self.workers)
 
-    def _spawn(self, index: int, after_random: bool = False) -> _Worker:
+    def _launch(self) -> _Spare:
+        """A worker process held at the start gate until `_spawn` releases it."""
         n = self.spawned
         self.spawned += 1
-        pause = self.out / f"pause-{n:03d}"
-        armed = self._arm(after_random)
-        env = {**os.environ, "HEXDESIGN_PAUSE_FILE": str(pause)}
+        spare = _Spare(None, n, self.out / f"pause-{n:03d}", self.out / f"gate-{n:03d}")
+        env = {**os.environ, "HEXDESIGN_PAUSE_FILE": str(spare.pause_file), "HEXDESIGN_START_GATE": str(spare.gate)}
         env.pop("HEXDESIGN_PAUSE_AT", None)
-        if armed:
-            env["HEXDESIGN_PAUSE_AT"] = armed
         log = open(self.out / f"worker-{n:03d}.log", "w")
-        proc = subprocess.Popen(self._cmd(n), env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+        spare.proc = subprocess.Popen(self._cmd(n), env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
         log.close()
-        return _Worker(index, proc, pause, armed, n, self._done() if armed else 0)
+        return spare
+
+    def _spawn(self, index: int, after_random: bool = False) -> _Worker:
+        """Release a spare (one already at the gate if any), armed after a random kill; launch the next spare."""
+        ready = [s for s in self.spares if s.ready()]
+        spare = (ready or self.spares)[0]
+        self.spares.remove(spare)
+        self.spares.append(self._launch())
+        armed = self._arm(after_random)
+        (tmp := Path(f"{spare.gate}.tmp")).write_text(armed or "")
+        os.replace(tmp, spare.gate)  # the spare reads its arming only once the gate file is whole
+        self.started += 1
+        return _Worker(index, spare.proc, spare.pause_file, armed, spare.number)
+
+    def _stop_spares(self) -> None:
+        for s in self.spares:
+            if s.proc.poll() is None:
+                os.killpg(s.proc.pid, signal.SIGKILL)
+            s.proc.wait()
+        self.spares = []
 
     def _kill(self, w: _Worker, how: str) -> None:
         held = self._held_by(w.proc.pid)
@@ -190,11 +221,18 @@ class Chaos:
         self._init_study()
         self.t0 = time.time()
         self.workers: list[_Worker] = []
+        self.spares = [self._launch() for _ in range(self.n_workers + SPARES)]
         for i in range(self.n_workers):
             self.workers.append(self._spawn(i))
         total = sum(st["budget"] for st in self.stages)
         # random kills at random points of the study's progress (done slots), so every stage gets its share
         at = sorted(self.rng.uniform(0.02, self.random_until, size=self.kills_wanted - self.kills_wanted // 2) * total)
+        try:
+            return self._run(timeout_s, at)
+        finally:
+            self._stop_spares()
+
+    def _run(self, timeout_s: float, at: list) -> dict:
         finished = 0
         while finished < len(self.workers):
             if time.time() - self.t0 > timeout_s:
@@ -211,7 +249,10 @@ class Chaos:
                 if w.armed and w.proc.poll() == 0 and not w.pause_file.exists():
                     at.insert(0, self._done() + 1)  # it finished before reaching its phase: a random kill instead
                     w.armed = None
-                if w.armed and w.proc.poll() is None and not w.pause_file.exists() and self._done() - w.armed_at_done >= self.patience:
+                if w.armed and w.armed_at_done is None and self._in_study(w):
+                    w.armed_at_done = self._done()  # its patience starts in the study
+                if (w.armed and w.armed_at_done is not None and w.proc.poll() is None and not w.pause_file.exists()
+                        and self._done() - w.armed_at_done >= self.patience):
                     self.phases_not_reached.append(w.armed.split(":")[0])  # its phase did not come (no rejection, no rung): now
                     self._kill(w, f"random instant, {w.armed.split(':')[0]} not reached")
                     self.workers[k] = self._spawn(w.index, after_random=True)
@@ -238,7 +279,7 @@ class Chaos:
                 "signal": SIGNALS[self.how], "bad_interrupts": self.bad_interrupts, "variant": self.variant,
                 "phases_not_reached": self.phases_not_reached,
                 "phases_killed": sorted({k["how"][6:] for k in self.kills if k["how"].startswith("phase ")}),
-                "worker_starts": self.spawned, "delay_s": self.delay_s, "heartbeat_s": self.heartbeat_s,
+                "worker_starts": self.started, "delay_s": self.delay_s, "heartbeat_s": self.heartbeat_s,
                 "stages": self.stages}
 
     def _in_study(self, w: _Worker) -> bool:

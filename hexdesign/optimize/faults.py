@@ -7,6 +7,9 @@ generation's points are written), ask (inside the sampler), reject (feasible_onl
 marked rejected, not yet told), created (trial written, evaluation not started), mlflow_start, evaluate, rung
 (a halving boundary reached, its value not yet reported to the pruner), telling (outcome durable, nothing
 told), mlflow_end, tell, told.
+
+`start_gate` holds a spare worker of the chaos benchmark before it opens its study (its imports done), so a
+restart after a kill enters the study at once however slow the machine's imports are.
 """
 
 from __future__ import annotations
@@ -36,3 +39,19 @@ def pause_point(phase: str) -> None:
         os.replace(path + ".tmp", path)
     while True:
         time.sleep(3600)
+
+
+def start_gate() -> None:
+    """Inactive unless HEXDESIGN_START_GATE is set: write ``<gate>.ready``, wait until the gate file exists, and take
+    its text (when not empty) as the HEXDESIGN_PAUSE_AT this worker is armed with."""
+    gate = os.environ.get("HEXDESIGN_START_GATE")
+    if not gate:
+        return
+    with open(gate + ".ready", "w") as f:
+        f.write(f"{os.getpid()}\n")
+    while not os.path.exists(gate):
+        time.sleep(0.02)
+    with open(gate) as f:
+        spec = f.read().strip()
+    if spec:
+        os.environ["HEXDESIGN_PAUSE_AT"] = spec

@@ -20,6 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from hexdesign.files import write_json
+from hexdesign.optimize.faults import start_gate
 from hexdesign.optimize.fingerprint import check_same_objective, objective_defaults, objective_settings
 from hexdesign.optimize.history import history_frame, result_line, shown
 from hexdesign.optimize.objective import Outcome
@@ -63,6 +64,7 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
     validate_tree(cfg)  # again here: the sweeper builds cfg itself (its jobs check their own devices)
     dcfg = OmegaConf.structured(cfg) if dcfg is None else dcfg
     out = Path(out)
+    start_gate()  # the chaos benchmark's spare workers wait here, the study not yet opened
     _prepare_storages(cfg)
     out.mkdir(parents=True, exist_ok=True)
     objective = make_objective(cfg, out) if objective is None else objective
