@@ -13,9 +13,13 @@ def write_json(path: Path, data) -> Path:
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; the file gets the mode open() would give it
-    with os.fdopen(fd, "w") as f:
-        json.dump(data, f, indent=2, default=_jsonable)
-    os.replace(tmp, path)
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(data, f, indent=2, default=_jsonable)
+        os.replace(tmp, path)
+    except BaseException:  # a value JSON cannot hold, Ctrl-C: no half-written temporary file stays behind
+        Path(tmp).unlink(missing_ok=True)
+        raise
     return path
 
 

@@ -29,6 +29,24 @@ def test_summary_json_gets_the_mode_open_would_give(tmp_path):
     assert stat.S_IMODE(p.stat().st_mode) == stat.S_IMODE((tmp_path / "other.txt").stat().st_mode) == 0o644
 
 
+@pytest.mark.parametrize("failure", ["unserializable", "ctrl_c"])
+def test_a_failed_json_write_leaves_the_old_file_and_no_temporary_one(tmp_path, monkeypatch, failure):
+    """Written whole or not at all: a value JSON cannot hold, or Ctrl-C in the middle of json.dump, leaves the file
+    as it was and no hidden `.summary.json.*` beside it (written_files does not list hidden files)."""
+    write_json(tmp_path / "summary.json", {"a": 1})
+    data = {"a": 2, "b": object()}
+    if failure == "ctrl_c":
+        def interrupted(*a, **k):
+            a[1].write('{"a": 2,')
+            raise KeyboardInterrupt
+        monkeypatch.setattr(json, "dump", interrupted)
+        data = {"a": 2}
+    with pytest.raises(KeyboardInterrupt if failure == "ctrl_c" else TypeError):
+        write_json(tmp_path / "summary.json", data)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["summary.json"]
+    assert json.loads((tmp_path / "summary.json").read_text()) == {"a": 1}
+
+
 def test_written_files_lists_every_file_and_summarises_deep_folders(tmp_path):
     for rel in ["summary.json", "figures/bars.png", "evaluations/trial-0001/summary.json", "evaluations/trial-0001/render.png",
                 ".hydra/config.yaml", "inspect.log"]:

@@ -166,7 +166,7 @@ def test_torchrl_clip_ppo_loss_over_stacked_runs_equals_the_native_loss_with_eve
 def test_torchrl_loss_trains_the_runs_as_the_native_loss_does(planar):
     """Three updates of 3 runs with ppo.loss_impl=torchrl land on the native loss's weights and learning rates."""
     seeds = [11, 12, 13]
-    cfg = dict(bounds_coef=0.3, entropy_coef=0.01, smooth_temporal_coef=0.2)
+    cfg = dict(bounds_coef=0.3, entropy_coef=0.01, smooth_temporal_coef=0.2, smooth_spatial_coef=0.1)
     trainers = [tiny_trainer(planar, seeds, tiny_cfg(loss_impl=impl, **cfg)) for impl in ("native", "torchrl")]
     gen = torch.Generator().manual_seed(5)
     ro = synthetic_rollout(3, trainers[0].cfg.envs_per_seed, trainers[0].cfg.horizon, 6, gen)
@@ -208,7 +208,7 @@ def test_loss_impl_refuses_an_unknown_name():
 
 @pytest.mark.parametrize("variant", ["plain", "caps", "kl_per_epoch", "foreach_adam"])
 def test_a_run_updated_inside_the_batch_equals_the_same_run_alone(planar, variant):
-    kw = {"plain": {}, "caps": dict(smooth_temporal_coef=0.3, smooth_spatial_coef=0.0), "kl_per_epoch": dict(kl_schedule="epoch"),
+    kw = {"plain": {}, "caps": dict(smooth_temporal_coef=0.3, smooth_spatial_coef=0.2), "kl_per_epoch": dict(kl_schedule="epoch"),
           "foreach_adam": dict(fused_adam=False)}[variant]
     cfg = tiny_cfg(**kw)
     seeds = [11, 12, 13]

@@ -87,6 +87,10 @@ def user_errors_exit(fn):
             print(f"error: {e}", file=sys.stderr)
             sys.exit(1)
         except KeyboardInterrupt:
+            # the interrupt may have stopped a library between two updates of its own objects (matplotlib's
+            # CallbackRegistry.connect, found by tests/test_compare_resume.py): on the way out their finalizers may fail;
+            # Python would print each as "Exception ignored ... Traceback" after the line below, which is no news
+            sys.unraisablehook = lambda unraisable: None
             run = _current_run_dir()
             print("interrupted: nothing finished is lost; the same command resumes a study, and an evaluation or comparison "
                   f"from its last halving boundary when run again in the same folder (hydra.run.dir={run})", file=sys.stderr)

@@ -226,6 +226,10 @@ class BatchedPPO:
         }
         if ro.next_obs is not None:
             fields["next_obs"] = ro.next_obs.reshape(S, n, OBS_DIM)
+        if self.cfg.smooth_spatial_coef > 0:  # CAPS's observation perturbation: each run's from its own generator (see loss)
+            fields["obs_noise"] = torch.empty(S, n, OBS_DIM, device=self.device)
+            for r, g in enumerate(self.generators):
+                fields["obs_noise"][r].normal_(generator=g)
         if self._mb is None:
             columns, start = {}, 0
             for k, v in fields.items():  # width-1 fields become (S, B) views of the gathered minibatch
@@ -299,7 +303,11 @@ class BatchedPPO:
             if cfg.smooth_temporal_coef > 0:
                 loss = loss + cfg.smooth_temporal_coef * (mu - m.actor(mb["next_obs"])).norm(dim=-1).mean(1)
             if cfg.smooth_spatial_coef > 0:
-                near = mb["obs"] + cfg.smooth_spatial_sigma * torch.randn_like(mb["obs"])
+                # the perturbation update() drew for each sample from its run's generator (one per sample and update, the
+                # same in every pass): reproducible, restored with the generators on resume, the same in a batch as alone;
+                # only a minibatch built without it (a direct call) draws from torch's global generator
+                noise = mb["obs_noise"] if "obs_noise" in mb else torch.randn_like(mb["obs"])
+                near = mb["obs"] + cfg.smooth_spatial_sigma * noise
                 loss = loss + cfg.smooth_spatial_coef * (mu - m.actor(near)).norm(dim=-1).mean(1)
         with torch.no_grad():
             kl = gaussian_kl(mb["mu"], mb["log_std"], mu, log_std).mean(1)
