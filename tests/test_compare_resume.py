@@ -178,7 +178,8 @@ def _check_resumed(out: Path, ref: Straight) -> None:
 
 
 @pytest.mark.timeout(1200)
-@pytest.mark.parametrize("batching", ["together", pytest.param("per_design", marks=pytest.mark.slow)])  # (per design: the two below)
+@pytest.mark.slow  # in CI the Ctrl-C test below resumes a comparison (per design)
+@pytest.mark.parametrize("batching", BATCHINGS)
 def test_a_comparison_killed_after_a_boundary_resumes_to_the_same_results(batching, straight, tmp_path):
     """SIGKILLed at a random instant after its first halving boundary (in training, or in the measurements, the figures or
     the writing), the same command in the same folder resumes from the checkpoints and ends with the straight run's results."""
