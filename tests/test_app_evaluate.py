@@ -30,7 +30,7 @@ def test_evaluate_writes_summary_policy_and_curves(tmp_path, capsys):
     stderr = capsys.readouterr().err
     s = json.loads((tmp_path / "summary.json").read_text())
     for key in ["task_performance", "gates_crossed_mean", "gates_missed_mean", "crash_rate", "hover_feasible", "seeds",
-                "env_steps", "wall_time_s", "device", "untrained"]:
+                "env_steps", "wall_time_s", "device", "untrained", "software"]:
         assert key in s, key
     assert s["env_steps"] == (2 * 2 + 1 * 2) * 32 * 16
     assert [x["seed"] for x in s["seeds"]] == [0, 1] and sum(x["kept"] for x in s["seeds"]) == 1

@@ -221,6 +221,9 @@ def test_compare_smoke_runs_and_its_report_opens_with_every_figure(tmp_path):
                                           f"compare.tracking.artifact_root={tmp_path}/art"])["compare"], tmp_path / "cmp")
     s = json.loads((tmp_path / "cmp" / "summary.json").read_text())
     assert s["designs"] == ["fixed_xi", "planar", "franchi"] and s["mlflow_run_id"]
+    from hexdesign import provenance
+
+    assert s["software"] == provenance.software()  # the package set that produced the comparison
     import mlflow
 
     mlflow.set_tracking_uri(f"sqlite:///{tmp_path}/ml.db")  # one child run per design x task x variant x repeat, the study's schema

@@ -12,6 +12,7 @@ mlflow = pytest.importorskip("mlflow")  # the GPU image has no MLflow unless doc
 from mlflow.exceptions import MlflowException  # noqa: E402
 from mlflow.tracking import MlflowClient  # noqa: E402
 
+from hexdesign import provenance
 from hexdesign.design.poses import MotorAngles, MotorLayout
 from hexdesign.optimize.objective import Outcome
 from hexdesign.tracking import schema
@@ -57,6 +58,8 @@ def test_child_runs_carry_context_components_poses_status_curves_config_and_comm
     assert row["params.encoding"] == "hex15" and row["params.study"] == "s1" and row["params.trial"] == "7"
     assert row["tags.hexdesign.status"] == "feasible" and row["metrics.task_performance"] == 12.5
     assert len(row["tags.mlflow.source.git.commit"]) == 40  # the checkout this test runs from
+    assert json.loads(row["tags.hexdesign.software"]) == provenance.software()  # the package set that ran (and its id)
+    assert row["tags.hexdesign.software_id"] == provenance.software_id(provenance.software())
     c = MlflowClient(tracking.tracking_uri)
     hist = c.get_metric_history(rid, "curve.reward")  # the kept seed's curve, stepped by epoch
     assert [m.step for m in hist] == list(range(1, 301)) and hist[-1].value == pytest.approx(3 + 3.0)

@@ -10,6 +10,7 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
+from hexdesign import provenance
 from hexdesign.design.build import build_airframe
 from hexdesign.evaluation.halving import AirframeEvaluator, EvaluationResult
 from hexdesign.files import write_json
@@ -72,6 +73,7 @@ def evaluate_airframe(cfg, out: Path, config_yaml: str | None = None) -> Airfram
         "untrained": {"task_performance": float(untrained.task_performance[0]), "gates_crossed_mean": float(untrained.gates_crossed[0]),
                       "episodes": untrained.episodes},
         "mass_kg": built.airframe.mass,
+        "software": provenance.software(),  # the package set (hexdesign/provenance.py): same set, same CPU result
     }
     files = [write_json(out / "summary.json", summary)]
     if result.policy is not None:

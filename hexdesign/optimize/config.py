@@ -8,8 +8,9 @@ from typing import List
 from hexdesign.errors import ConfigError
 from hexdesign.optimize.stages import STAGE_KINDS
 from hexdesign.optimize.storage import check_storage_url
-from hexdesign.validation import at_least, at_most, in_range
+from hexdesign.validation import at_least, at_most, in_range, one_of
 
+SOFTWARE_CHANGE = ("warn", "refuse")  # optimizer.on_software_change
 PRUNERS = ("none", "successive_halving", "hyperband")  # optuna's pruners a stage may use across designs
 
 
@@ -58,6 +59,9 @@ class OptimizerConfig:
     # every stage proposes only designs that pass the hover check after repair (rejected draws cost no budget)
     feasible_only: bool = True
     max_rejections: int = 1000  # feasible_only: draws per design before the study stops with an error
+    # a study resumed under other package versions (torch, optuna, ...: hexdesign/provenance.py), whose trainings may
+    # then score differently in the last bits: warn (name the packages, go on) or refuse (stop before anything runs)
+    on_software_change: str = "warn"
 
     def validate(self, prefix: str = "optimizer") -> None:
         if not self.stages:
@@ -72,6 +76,7 @@ class OptimizerConfig:
         at_least(f"{prefix}.batch_size", self.batch_size, 1)
         at_most(f"{prefix}.batch_size", self.batch_size, 1024, "designs trained together in one simulation")
         at_least(f"{prefix}.max_rejections", self.max_rejections, 1)
+        one_of(f"{prefix}.on_software_change", self.on_software_change, SOFTWARE_CHANGE)
         if not self.study_name.strip():
             raise ConfigError(f"{prefix}.study_name", "must not be empty")
         check_storage_url(self.storage, f"{prefix}.storage")

@@ -2,18 +2,26 @@
 
 A study resumed under other settings (another evaluation protocol, task, PPO or airframe constants)
 would rank task performances that are not comparable; the driver refuses that and names the fields.
+The package set each run used is stored too (`software:<id>`): a resume under other versions is named
+in a warning, or refused with `optimizer.on_software_change=refuse`.
 """
 
 from __future__ import annotations
 
 import json
+import logging
+import time
 
 import optuna
 from omegaconf import DictConfig, OmegaConf
 
+from hexdesign import provenance
 from hexdesign.errors import ConfigError
 
+log = logging.getLogger(__name__)
+
 ATTR = "objective_settings"
+SOFTWARE = "software:"  # study user attributes, one per package set that ran the study: its versions, when first used
 GROUPS = ("design", "airframe", "task", "motor", "ppo", "evaluation", "objective", "repair_seed", "sim.dt_s", "sim.max_body_rate_rad_s",
           "sim.action_latency_steps", "sim.damping", "sim.drag", "sim.disturbance", "sim.obs_noise", "sim.randomization")
 # how a run executes or is labelled, not what it measures
@@ -88,3 +96,30 @@ def check_same_objective(study: optuna.Study, settings: dict[str, str], storage:
                                       "optimizer.storage, or the study's own settings.")
     if known_before:  # record the fields' values, so the study's settings are complete from now on
         study.set_user_attr(ATTR, {**stored, **{k: settings[k] for k in known_before}})
+
+
+def study_software(study: optuna.Study) -> dict[str, dict]:
+    """The package sets that have run a study: software id -> its record (versions, git commit, `first_used`)."""
+    return {k.removeprefix(SOFTWARE): v for k, v in study.user_attrs.items() if k.startswith(SOFTWARE)}
+
+
+def check_same_software(study: optuna.Study, on_change: str, storage: str, sw: dict[str, str] | None = None) -> str:
+    """Record this run's package set on the study and return its id. A resumed study whose runs all used other sets
+    is told apart: a warning that names every package changed since the latest set, or (on_change='refuse') a
+    ConfigError before anything is recorded or run."""
+    sw = provenance.software() if sw is None else sw
+    sid = provenance.software_id(sw)
+    known = study_software(study)
+    if known and sid not in known:
+        latest = max(known.values(), key=lambda r: r.get("first_used", ""))
+        changed = "; ".join(provenance.differences({k: v for k, v in latest.items() if k != "first_used"}, sw))
+        if on_change == "refuse":
+            raise ConfigError("optimizer.on_software_change", f"study '{study.study_name}' in {storage} ran with other package "
+                                                              f"versions ({changed}); its evaluations from now on could score differently. "
+                                                              "Install those versions, use another optimizer.study_name, or pass "
+                                                              "optimizer.on_software_change=warn to go on.")
+        log.warning("study '%s' ran with other package versions until now (%s): evaluations from here on may score differently "
+                    "in the last bits; each trial names its package set (history.csv's software column)", study.study_name, changed)
+    if sid not in known:
+        study.set_user_attr(SOFTWARE + sid, {**sw, "first_used": time.strftime("%Y-%m-%dT%H:%M:%S")})
+    return sid

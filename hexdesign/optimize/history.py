@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-COLUMNS = ["evaluation", "trial", "stage", "sampler", "task_performance", "feasible", "pruned", "run_epochs"]
+COLUMNS = ["evaluation", "trial", "stage", "sampler", "task_performance", "feasible", "pruned", "run_epochs", "software"]
 
 
 def history_frame(runner) -> pd.DataFrame:
@@ -15,7 +15,8 @@ def history_frame(runner) -> pd.DataFrame:
     done = runner.trials(states=(TrialState.COMPLETE, TrialState.PRUNED))
     rows = [{"evaluation": i + 1, "trial": t.number, "stage": t.user_attrs.get("stage"), "sampler": t.user_attrs.get("sampler"),
              "task_performance": t.value, "feasible": t.user_attrs.get("feasible", True), "pruned": t.state == TrialState.PRUNED,
-             "run_epochs": t.user_attrs.get("run_epochs", 0)}
+             "run_epochs": t.user_attrs.get("run_epochs", 0),
+             "software": t.user_attrs.get("software")}  # the package set that told it (hexdesign/provenance.py); None before 2026-12-17
             for i, t in enumerate(sorted(done, key=lambda t: t.datetime_complete))]
     df = pd.DataFrame(rows, columns=COLUMNS)
     df["gpu_epochs"] = df["run_epochs"].cumsum()  # run-epochs trained by the end of each evaluation

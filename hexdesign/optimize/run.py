@@ -19,9 +19,10 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
+from hexdesign import provenance
 from hexdesign.files import write_json
 from hexdesign.optimize.faults import start_gate
-from hexdesign.optimize.fingerprint import check_same_objective, objective_defaults, objective_settings
+from hexdesign.optimize.fingerprint import check_same_objective, check_same_software, objective_defaults, objective_settings, study_software
 from hexdesign.optimize.history import history_frame, result_line, shown
 from hexdesign.optimize.objective import Outcome
 from hexdesign.optimize.objectives import make_objective
@@ -72,6 +73,7 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
     feasible = getattr(objective, "feasible_design", None) or (make_objective(cfg, out).feasible_design if cfg.optimizer.feasible_only else None)
     runner = StudyRunner(objective, cfg.optimizer, cfg.design.dim, heartbeat_s=cfg.heartbeat_s, feasible=feasible)
     check_same_objective(runner.study, objective_settings(dcfg), cfg.optimizer.storage, objective_defaults(dcfg))  # before anything is written
+    runner.software_id = check_same_software(runner.study, cfg.optimizer.on_software_change, cfg.optimizer.storage)
     bar = tqdm(total=sum(s.budget for s in cfg.optimizer.stages), desc=f"study {cfg.optimizer.study_name}", unit="eval",
                dynamic_ncols=True, initial=len(runner.trials()))
     runner.on_result = lambda ev: (bar.update(1), bar.set_postfix(stage=ev.stage, best=shown(runner.best())))
@@ -121,6 +123,8 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
         "n_failed": sum(len([t for t in runner.counted(s.name) if t.value is None]) for s in cfg.optimizer.stages),
         "reference": {"design": cfg.reference_design, "task_performance": reference},
         **runner.search_report(),  # feasible_only's rejected draws (never in a budget)
+        # the package set of this run, and every set that has run the study (id -> versions; history.csv's software column)
+        "software": provenance.software(), "software_sets": study_software(runner.study),
     }
     summary["cost"] = study_cost(runner.study, summary)
     if tracker and tracker.parent:

@@ -179,6 +179,7 @@ class StudyRunner:
         self.storage = self.study._storage
         self.tracker = tracker
         self.on_result = on_result
+        self.software_id: str | None = None  # the package set each told trial names (run_study sets it: provenance)
         self.heartbeat_s = heartbeat_s
         self.owner = Owner.me()
         self.ledger = ledger_of(self.study, self.owner, grace_s=2.0 * heartbeat_s)
@@ -356,7 +357,7 @@ class StudyRunner:
         if self.tracker and job.run and not self.tracker.is_ended(job.run):
             self.tracker.end_evaluation(job.run, outcome, self._best_with(outcome))
         log.info("%s: a dead worker's result, recovered", _named(job))
-        self._tell(job, outcome)
+        self._tell(job, outcome, o.get("software"))  # the package set of the worker that evaluated it
         self._close_stale(stage.name, t)
         return 1
 
@@ -653,7 +654,7 @@ class StudyRunner:
         if self.feasible_only and job.slot.design is not None:  # the draws this design cost, for MLflow and the summary
             o.metrics["rejected_before"] = int(job.slot.design.get("rejected_before", 0))
         # the curves stay out of the ledger row (MLflow has them; a recovered outcome is logged without them)
-        durable = {**o.to_dict(), "trial_id": job.trial_id, "number": job.number, "run": job.run}
+        durable = {**o.to_dict(), "trial_id": job.trial_id, "number": job.number, "run": job.run, "software": self.software_id}
         if not self.ledger.to_telling(job.slot, durable):
             log.warning("%s: another worker took this slot over; its evaluation is the one recorded", _named(job))
             if self.tracker and job.run:  # another worker took this slot over; its retry is the one recorded
@@ -664,12 +665,13 @@ class StudyRunner:
         if self.tracker and job.run:
             self.tracker.end_evaluation(job.run, o, self._best_with(o))
         pause_point("mlflow_end")
-        self._tell(job, o)
+        self._tell(job, o, self.software_id)
 
-    def _tell(self, job: _Job, o: Outcome) -> None:
+    def _tell(self, job: _Job, o: Outcome, software: str | None) -> None:
         try:
             epochs = {"run_epochs": int(o.metrics["run_epochs"])} if "run_epochs" in o.metrics else {}
-            for k, v in {"feasible": o.feasible, **epochs, **({"error": o.error[:2000]} if o.error else {})}.items():
+            sw = {"software": software} if software else {}
+            for k, v in {"feasible": o.feasible, **epochs, **sw, **({"error": o.error[:2000]} if o.error else {})}.items():
                 self.storage.set_trial_user_attr(job.trial_id, k, v)
             if self.feasible_only:
                 self.storage.set_trial_system_attr(job.trial_id, CONSTRAINT, 0.0 if o.feasible else 1.0)

@@ -10,6 +10,7 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
+from hexdesign import provenance
 from hexdesign.design.describe import describe_layout
 from hexdesign.evaluation.halving import AirframeEvaluator
 from hexdesign.files import write_json
@@ -112,5 +113,5 @@ def run_comparison(cfg: CompareConfig, out: Path, dcfg: DictConfig | None = None
                                 context={"evaluation": cfg.evaluation.name}, config_yaml=yaml)
     write_json(out / "summary.json", {"name": cfg.name, "designs": list(airframes), "tasks": cfg.tasks, "variants": cfg.variants,
                                       "repeats": cfg.repeats, "mlflow_run_id": run_id, "table": summary.to_dict(orient="records"),
-                                      "significance": significance.to_dict(orient="records")})
+                                      "significance": significance.to_dict(orient="records"), "software": provenance.software()})
     return Comparison(summary, results, run_id)

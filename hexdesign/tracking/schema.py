@@ -18,7 +18,6 @@ from __future__ import annotations
 import functools
 import json
 import math
-import subprocess
 import sys
 from pathlib import Path
 
@@ -111,16 +110,15 @@ def outcome_params(outcome) -> dict[str, str]:
 
 @functools.lru_cache(maxsize=1)
 def source_tags() -> dict[str, str]:
-    """MLflow's source tags: the git commit of the checkout the code runs from (a wheel: the version only)."""
+    """MLflow's source tags: the git commit of the checkout the code runs from (a wheel: the version only), and the
+    package set that ran (hexdesign.provenance: `hexdesign.software` as JSON, `hexdesign.software_id` to filter on)."""
+    from hexdesign import provenance
+
+    sw = provenance.software()
     tags = {"mlflow.source.type": "LOCAL", "mlflow.source.name": Path(sys.argv[0]).name or "hexdesign",
-            "hexdesign.version": hexdesign.__version__}
-    root = Path(hexdesign.__file__).resolve().parents[1]
-    try:
-        git = lambda *a: subprocess.run(["git", "-C", str(root), *a], capture_output=True, text=True, timeout=10)
-        commit = git("rev-parse", "HEAD")
-        if commit.returncode == 0 and len(commit.stdout.strip()) == 40:
-            tags["mlflow.source.git.commit"] = commit.stdout.strip()
-            tags["hexdesign.git_dirty"] = str(bool(git("status", "--porcelain", "--untracked-files=no").stdout.strip())).lower()
-    except (OSError, subprocess.SubprocessError):
-        pass
+            "hexdesign.version": hexdesign.__version__, "hexdesign.software": json.dumps(sw, sort_keys=True),
+            "hexdesign.software_id": provenance.software_id(sw)}
+    if sw.get("git"):
+        tags["mlflow.source.git.commit"] = sw["git"].removesuffix("+dirty")
+        tags["hexdesign.git_dirty"] = str(sw["git"].endswith("+dirty")).lower()
     return tags
