@@ -6,6 +6,7 @@ image's Python): the same versions installed here stand in for them. Prints "mlf
     python3 docs/diagnostics/device_imports.py          (after bash docs/device_mlflow.sh; run by it)
 """
 import importlib.metadata as md
+import importlib.util
 import re
 import subprocess
 import sys
@@ -17,6 +18,10 @@ image = {"torch","numpy","scipy","pandas","matplotlib","pytest","onnx","onnxrunt
 import glob
 import os
 
+missing = [n for n in ("google.protobuf", "mlflow", "torch") if importlib.util.find_spec(n.split(".")[0]) is None
+           or (n == "google.protobuf" and importlib.util.find_spec(n) is None)]
+if missing:  # the image's own packages stand in from this machine: without them the rehearsal proves nothing
+    sys.exit(f"rehearsal not run: {', '.join(missing)} not installed here; `pip install -e \".[test]\"` first, then again")
 scratch = tempfile.mkdtemp()
 pure = [w for w in glob.glob(".device/mlflow/*.whl") if w.endswith("-none-any.whl")]
 subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", f"{scratch}/site", *pure], check=True)
