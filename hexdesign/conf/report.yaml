@@ -1,4 +1,4 @@
-# hexdesign-report compare_dir=<dir> | compare_run=<MLflow run id> [study_dir=<hexdesign-optimize run>]
+# hexdesign-report study_dir=<hexdesign-optimize run> | compare_dir=<dir> | compare_run=<MLflow run id> (a study and a comparison together too)
 defaults:
   - report_schema
   - _self_
@@ -11,17 +11,19 @@ hydra:
   help:
     app_name: hexdesign-report
     template: |-
-      hexdesign-report: One self-contained HTML page (and Markdown) of a comparison and, optionally, its study.
+      hexdesign-report: One self-contained HTML page (and Markdown) of a design study, a comparison, or both.
 
       Usage: hexdesign-report [group=option ...] [field=value ...]
 
       Main fields:
+        study_dir=DIR              a hexdesign-optimize run directory: the study's result, cost, best-so-far curve,
+                                   best evaluations and best design (poses, render, envelope)
         compare_dir=DIR            a hexdesign-compare run directory ...
         compare_run=RUN_ID         ... or the MLflow run id of one (with tracking_uri=sqlite:///outputs/mlflow.db)
-        study_dir=DIR              a hexdesign-optimize run directory: adds the study and its best-so-far curve
         title="hexdesign report"
 
       Examples:
+        hexdesign-report study_dir=outputs/<optimize run>
         hexdesign-report compare_dir=outputs/<compare run> study_dir=outputs/<optimize run>
 
       Writes: report.html, report.md.

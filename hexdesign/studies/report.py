@@ -1,4 +1,4 @@
-"""One self-contained HTML page (and Markdown) of a comparison and, optionally, its study."""
+"""One self-contained HTML page (and Markdown) of a design study, a comparison, or both."""
 
 from __future__ import annotations
 
@@ -26,10 +26,15 @@ CAPTIONS = {
     "trajectories": "One episode of each design's kept policy on the first task, seen from above, with the gates.",
     "envelopes": "Largest acceleration at zero torque in each coordinate plane (gravity included); a design that cannot hover "
                  "has none and is named as such.",
+    "envelope": "Largest acceleration at zero torque in each coordinate plane (gravity included).",
     "render": "The airframe from three sides: cage, arms, propeller discs (blue CCW, green CW) and thrust directions.",
     "best_so_far": "Every evaluation of the design study in the order it finished (crosses: designs that cannot hover, scored 0 "
                    "untrained), the best feasible design so far, the optimizer's stages shaded and the reference design's score.",
 }
+
+
+POSES_NOTE = ("r: distance from the centre [m]; φ, θ: azimuth and elevation of the motor position; α: tilt of the thrust "
+              "axis from vertical; γ: its azimuth (all degrees, φ and γ in [0, 360)).")
 
 
 def caption(stem: str) -> str:
@@ -56,23 +61,53 @@ def study_sentence(st: dict) -> str:
     return head
 
 
-def build_report(compare_dir: Path, out_dir: Path, study_dir: Path | None = None, title: str = "hexdesign report") -> tuple[Path, Path]:
+def study_section(study_dir: Path) -> tuple[list[str], list[str]]:
+    """A design study's part of the page (HTML parts, Markdown lines): its result, cost and software, the best-so-far
+    curve, its best evaluations, and the best design (poses, where it pushes, render and envelope) when its trial
+    folder is in the run directory (a study run by several workers keeps each trial's files with its worker)."""
+    from hexdesign.studies.study_page import best_design, cost_sentence, leaders
+
+    st = json.loads((study_dir / "summary.json").read_text())
+    line = study_sentence(st)
+    head = (f"study {st['study']}: {line}; evaluations {json.dumps(st['n_evaluations'])}, {st.get('n_infeasible', 0)} of them cannot "
+            f"hover, {sum((st.get('n_pruned') or {}).values())} stopped at a halving boundary, "
+            f"{sum((st.get('n_rejected') or {}).values())} draws rejected before training")
+    parts, md = ["<h2>Study</h2>", f"<p>{html.escape(head)}</p>"], ["## Study", "", head, ""]
+    cost = cost_sentence(st)
+    if cost:
+        parts.append(f"<p>{html.escape(cost)}</p>")
+        md += [cost, ""]
+    if (study_dir / "best_so_far.png").exists():
+        parts.append(_img(study_dir / "best_so_far.png"))
+        md += ["![best so far](best_so_far.png)", "", caption("best_so_far"), ""]
+    if (study_dir / "history.csv").exists():
+        top = leaders(pd.read_csv(study_dir / "history.csv"))
+        if len(top):
+            parts += ["<h3>Best evaluations</h3>", top.to_html(index=False, float_format=lambda v: f"{v:.2f}", na_rep="")]
+            md += ["### Best evaluations", "", top.to_markdown(index=False, floatfmt=".2f"), ""]
+    best = best_design(study_dir, st)
+    if best is not None:
+        parts += [f"<h3>The best design (trial {st['best_trial']})</h3>", f"<p>{html.escape(best.directions)}</p>",
+                  best.poses.to_html(index=False), *[_img(f) for f in best.figures]]
+        md += [f"### The best design (trial {st['best_trial']})", "", best.directions, "", best.poses.to_markdown(index=False), "",
+               *[f"![{f.stem}]({f.relative_to(study_dir)})" for f in best.figures], ""]
+    sw = st.get("software")
+    if sw:
+        text = "software: " + ", ".join(f"{k} {v}" for k, v in sw.items())
+        parts.append(f"<p><small>{html.escape(text)}</small></p>")
+        md += [text, ""]
+    return parts, md
+
+
+def comparison_section(compare_dir: Path) -> tuple[list[str], list[str]]:
+    """A comparison's part of the page (HTML parts, Markdown lines): its table, significance, poses and figures."""
     table = pd.read_csv(compare_dir / "summary.csv")
     table["field"] = table["field"].fillna("")  # "" is the unscaled task (CSV reads it back as missing)
     summary = for_display(table)
     designs = json.loads((compare_dir / "designs.json").read_text())
     figures = sorted((compare_dir / "figures").glob("*.png"))
-    parts = [f"<h1>{html.escape(title)}</h1>"]
-    md = [f"# {title}", ""]
-    if study_dir is not None and (study_dir / "summary.json").exists():
-        st = json.loads((study_dir / "summary.json").read_text())
-        line = study_sentence(st)
-        parts += ["<h2>Study</h2>", f"<p>study <b>{html.escape(str(st['study']))}</b>: {html.escape(line)}; evaluations "
-                  f"{html.escape(json.dumps(st['n_evaluations']))}, {st.get('n_infeasible', 0)} of them cannot hover</p>"]
-        md += ["## Study", "", f"study {st['study']}: {line}; evaluations {st['n_evaluations']}, {st.get('n_infeasible', 0)} cannot hover", ""]
-        if (study_dir / "best_so_far.png").exists():
-            parts.append(_img(study_dir / "best_so_far.png"))
-            md += ["![best so far](best_so_far.png)", "", caption("best_so_far"), ""]
+    parts: list[str] = []
+    md: list[str] = []
     name = designs.get("optimized_name", next(iter(designs["poses"])))
     source = designs.get("optimized_source", "")
     parts += ["<h2>Comparison</h2>", f"<p>Design <b>{html.escape(name)}</b>: {html.escape(source)}.</p>" if source else "",
@@ -91,9 +126,7 @@ def build_report(compare_dir: Path, out_dir: Path, study_dir: Path | None = None
         parts += ["<h3>Action smoothing</h3>", sm.to_html(index=False, float_format=lambda v: f"{v:.2f}", na_rep="")]
         md += ["### Action smoothing", "", sm.to_markdown(index=False, floatfmt=".2f"), ""]
     poses = pd.DataFrame(designs["poses"][name])
-    parts += [f"<h2>Motor poses of the {html.escape(name)} design</h2>",
-              "<p>r: distance from the centre [m]; φ, θ: azimuth and elevation of the motor position; α: tilt of the thrust "
-              "axis from vertical; γ: its azimuth (all degrees, φ and γ in [0, 360)).</p>", poses.to_html(index=False),
+    parts += [f"<h2>Motor poses of the {html.escape(name)} design</h2>", f"<p>{html.escape(POSES_NOTE)}</p>", poses.to_html(index=False),
               f"<p>xi = {html.escape(json.dumps([round(v, 4) for v in designs['optimized_xi']]))}; baselines matched to a mean arm length of "
               f"{designs['matched_arm_length_m']:.4f} m</p>"]
     md += [f"## Motor poses of the {name} design", "", poses.to_markdown(index=False), ""]
@@ -110,6 +143,18 @@ def build_report(compare_dir: Path, out_dir: Path, study_dir: Path | None = None
     if cfg.exists():
         parts += ["<h2>Configuration</h2>", f"<pre>{html.escape(cfg.read_text())}</pre>"]
         md += ["", "## Configuration", "", "```yaml", cfg.read_text(), "```"]
+    return parts, md
+
+
+def build_report(compare_dir: Path | None, out_dir: Path, study_dir: Path | None = None, title: str = "hexdesign report") -> tuple[Path, Path]:
+    """report.html (self-contained: figures inline) and report.md in out_dir, of a study, a comparison, or both."""
+    parts = [f"<h1>{html.escape(title)}</h1>"]
+    md = [f"# {title}", ""]
+    for section, src in ((study_section, study_dir), (comparison_section, compare_dir)):
+        if src is not None:
+            p, m = section(src)
+            parts += p
+            md += m
     out_dir.mkdir(parents=True, exist_ok=True)
     page = out_dir / "report.html"
     page.write_text(f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title><style>{CSS}</style></head>"

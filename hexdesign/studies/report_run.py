@@ -1,4 +1,5 @@
-"""`hexdesign-report`'s core: find the comparison (a run directory or an MLflow run) and build its page."""
+"""`hexdesign-report`'s core: find the study and the comparison (run directories, or a comparison's MLflow run) and build
+their page."""
 
 from __future__ import annotations
 
@@ -14,13 +15,24 @@ from hexdesign.errors import ConfigError
 class ReportConfig:
     compare_dir: Optional[str] = None  # a hexdesign-compare run directory ...
     compare_run: Optional[str] = None  # ... or its MLflow run id
-    study_dir: Optional[str] = None  # optional hexdesign-optimize run directory (best-so-far curve)
+    study_dir: Optional[str] = None  # a hexdesign-optimize run directory: the study alone, or beside the comparison
     tracking_uri: str = "sqlite:///outputs/mlflow.db"
     title: str = "hexdesign report"
 
 
-def comparison_dir(cfg: ReportConfig) -> Path:
-    """The comparison's files: its run directory, or its MLflow artifacts downloaded to a temporary folder."""
+def study_dir(cfg: ReportConfig) -> Path | None:
+    """The study's run directory (its summary.json, history.csv, best_so_far.png), refused when it is not one."""
+    if not cfg.study_dir:
+        return None
+    src = Path(cfg.study_dir)
+    if not (src / "summary.json").exists() or "n_evaluations" not in (src / "summary.json").read_text():
+        raise ConfigError("study_dir", f"{src} is not a hexdesign-optimize run (no study summary.json there)")
+    return src
+
+
+def comparison_dir(cfg: ReportConfig) -> Path | None:
+    """The comparison's files: its run directory, or its MLflow artifacts downloaded to a temporary folder; None
+    when only a study is reported."""
     if cfg.compare_dir:
         src = Path(cfg.compare_dir)
         if not (src / "summary.csv").exists():
@@ -33,11 +45,15 @@ def comparison_dir(cfg: ReportConfig) -> Path:
             return Path(mlflow.artifacts.download_artifacts(run_id=cfg.compare_run, tracking_uri=cfg.tracking_uri, dst_path=tempfile.mkdtemp()))
         except Exception as e:  # noqa: BLE001
             raise ConfigError("compare_run", f"cannot fetch the artifacts of MLflow run '{cfg.compare_run}' ({type(e).__name__})") from None
-    raise ConfigError("compare_dir", "give compare_dir=<hexdesign-compare run> or compare_run=<MLflow run id>")
+    if cfg.study_dir:
+        return None
+    raise ConfigError("compare_dir", "give study_dir=<hexdesign-optimize run>, compare_dir=<hexdesign-compare run> or "
+                                     "compare_run=<MLflow run id>, or a study and a comparison together")
 
 
 def make_report(cfg: ReportConfig, out: Path) -> tuple[Path, Path]:
     """report.html and report.md in out."""
     from hexdesign.studies.report import build_report  # pandas and the comparison code: not needed to compose configs
 
-    return build_report(comparison_dir(cfg), Path(out), Path(cfg.study_dir) if cfg.study_dir else None, cfg.title)
+    study = study_dir(cfg)  # refused before anything is fetched or written
+    return build_report(comparison_dir(cfg), Path(out), study, cfg.title)

@@ -1,0 +1,95 @@
+"""hexdesign-report of a design study alone: its result, cost, best evaluations and best design; bad folders refused."""
+
+import json
+import math
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from hexdesign.studies.study_page import leaders
+
+
+@pytest.fixture(scope="module")
+def study_run(tmp_path_factory):
+    """An analytic study's run folder, its best trial's folder filled as an airframe study fills it (the franchi
+    hexarotor inspected: summary.json with its motors, render.png, envelope.png)."""
+    from hexdesign.checked_config import app_config
+    from hexdesign.design.inspection import inspect_airframe
+    from hexdesign.optimize.run import run_study
+
+    tmp = tmp_path_factory.mktemp("study")
+    res = run_study(app_config("optimize", ["experiment=analytic", "tracking=none", f"optimizer.storage=sqlite:///{tmp}/s.db",
+                                            "optimizer.stages=[{name: sobol, kind: sobol, budget: 14}]"]), tmp / "run")
+    inspected = inspect_airframe(app_config("inspect", ["design=franchi"]), tmp / "run" / "evaluations" / f"trial-{res.summary['best_trial']:04d}")
+    return tmp / "run", res.summary, inspected
+
+
+def _md_table(md: str, heading: str) -> pd.DataFrame:
+    """The first Markdown table after a heading of report.md (numbers as numbers)."""
+    lines = md.split(heading, 1)[1].splitlines()
+    start = next(i for i, ln in enumerate(lines) if ln.startswith("|"))
+    rows = [ln for ln in lines[start:] if ln.startswith("|")][: next((i for i, ln in enumerate(lines[start:]) if not ln.startswith("|")), None)]
+    cells = [[c.strip() for c in ln.strip("|").split("|")] for ln in rows]
+    df = pd.DataFrame(cells[2:], columns=cells[0])
+    for c in df:
+        try:
+            df[c] = pd.to_numeric(df[c])
+        except ValueError:
+            pass
+    return df
+
+
+def _report(*overrides, cwd=None):
+    return subprocess.run([sys.executable, "-m", "hexdesign.apps.report", *overrides], capture_output=True, text=True, timeout=300, cwd=cwd)
+
+
+def test_a_studys_page_holds_its_result_its_best_evaluations_and_its_best_design(study_run, tmp_path):
+    run, summary, inspected = study_run
+    r = _report(f"study_dir={run}", f"hydra.run.dir={tmp_path}/rep")
+    assert r.returncode == 0, r.stderr[-2000:]
+    page, md = (tmp_path / "rep" / "report.html").read_text(), (tmp_path / "rep" / "report.md").read_text()
+    assert f"best {summary['best_task_performance']:.2f} (trial {summary['best_trial']}, feasible)" in page
+    assert "cost: 1 run(s)" in page and "s on cpu" in page and f"torch {summary['software']['torch']}" in page
+    # the best evaluations: the 10 best of 14, best first, as history.csv has them
+    hist = pd.read_csv(run / "history.csv")
+    table = _md_table(md, "### Best evaluations")
+    assert len(table) == 10 and list(table["trial"]) == list(hist.sort_values("task_performance", ascending=False)["trial"][:10])
+    assert table["trial"][0] == summary["best_trial"]
+    # the best design: its poses against MotorLayout.to_angles (another implementation), in words, with its figures
+    poses = _md_table(md, "### The best design")
+    angles = inspected.built.airframe.layout.to_angles()
+    assert list(poses["alpha_deg"]) == pytest.approx([math.degrees(a.alpha) for a in angles], abs=0.06)
+    assert list(poses["r_m"]) == pytest.approx([a.r for a in angles], abs=1e-4)
+    assert inspected.summary["thrust_directions"] in page
+    assert page.count("<img") == 3 and "render.png" in page and "envelope.png" in page  # best so far, render, envelope
+    assert "## Study" in md and "### The best design" in md and "## Comparison" not in md
+
+
+def test_a_study_without_its_best_trials_folder_gets_a_page_without_the_design(study_run, tmp_path):
+    """A trial evaluated by another worker keeps its files in that worker's run folder: the page says the rest."""
+    run, summary, _ = study_run
+    (tmp_path / "copy").mkdir()
+    for f in ("summary.json", "history.csv", "best_so_far.png"):
+        (tmp_path / "copy" / f).write_bytes((run / f).read_bytes())
+    r = _report(f"study_dir={tmp_path}/copy", f"hydra.run.dir={tmp_path}/rep")
+    assert r.returncode == 0, r.stderr[-2000:]
+    page = (tmp_path / "rep" / "report.html").read_text()
+    assert "Best evaluations" in page and "The best design" not in page and page.count("<img") == 1
+
+
+@pytest.mark.parametrize("bad,field", [("study_dir={tmp}/nowhere", "study_dir"), ("study_dir={tmp}", "study_dir"), ("title=x", "compare_dir")])
+def test_a_folder_that_is_no_study_or_no_folder_at_all_is_refused_in_one_line_and_nothing_is_written(tmp_path, bad, field):
+    (tmp_path / "summary.json").write_text(json.dumps({"name": "a comparison's summary, not a study's"}))
+    r = _report(bad.format(tmp=tmp_path), f"hydra.run.dir={tmp_path}/rep")
+    assert r.returncode == 2 and r.stderr.strip().splitlines()[-1].startswith(f"error: {field}: "), r.stderr[-2000:]
+    assert not (tmp_path / "rep").exists()
+
+
+def test_results_rank_before_pruned_and_infeasible_designs_whatever_their_value():
+    h = pd.DataFrame({"trial": [0, 1, 2, 3, 4], "stage": "bo", "sampler": "s", "task_performance": [5.0, 50.0, 0.0, 7.0, 40.0],
+                      "feasible": [True, True, False, True, True], "pruned": [False, True, False, False, False], "run_epochs": 1})
+    top = leaders(h, n=4)
+    assert list(top["trial"]) == [4, 3, 0, 1] and list(top["note"]) == ["", "", "", "stopped at a boundary"]
+    assert list(leaders(h)["note"])[-1] == "cannot hover"
