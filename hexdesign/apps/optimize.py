@@ -23,6 +23,7 @@ def main(dcfg: DictConfig):
         return evaluate_design(cfg, run_dir()).to_dict()
     result = run_study(cfg, run_dir(), dcfg=dcfg)
     log.info("%s", result.line)
+    log.info("its page: hexdesign-report study_dir=%s", run_dir())
     print_written(run_dir(), result.elsewhere)
     return result.summary
 
