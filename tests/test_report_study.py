@@ -79,12 +79,22 @@ def test_a_study_without_its_best_trials_folder_gets_a_page_without_the_design(s
     assert "Best evaluations" in page and "The best design" not in page and page.count("<img") == 1
 
 
-@pytest.mark.parametrize("bad,field", [("study_dir={tmp}/nowhere", "study_dir"), ("study_dir={tmp}", "study_dir"), ("title=x", "compare_dir")])
-def test_a_folder_that_is_no_study_or_no_folder_at_all_is_refused_in_one_line_and_nothing_is_written(tmp_path, bad, field):
+def test_a_folder_that_is_no_study_is_refused_in_one_line_and_nothing_is_written(tmp_path):
+    r = _report(f"study_dir={tmp_path}/nowhere", f"hydra.run.dir={tmp_path}/rep")
+    assert r.returncode == 2 and r.stderr.strip().splitlines()[-1].startswith("error: study_dir: "), r.stderr[-2000:]
+    assert "is not a hexdesign-optimize run" in r.stderr and not (tmp_path / "rep").exists()
+
+
+@pytest.mark.parametrize("bad,field", [("study_dir={tmp}", "study_dir"), ("title=x", "compare_dir")])
+def test_a_comparisons_folder_as_a_study_or_nothing_to_report_is_refused_by_name(tmp_path, bad, field):
+    from hexdesign.checked_config import app_config
+    from hexdesign.errors import ConfigError
+    from hexdesign.studies.report_run import make_report
+
     (tmp_path / "summary.json").write_text(json.dumps({"name": "a comparison's summary, not a study's"}))
-    r = _report(bad.format(tmp=tmp_path), f"hydra.run.dir={tmp_path}/rep")
-    assert r.returncode == 2 and r.stderr.strip().splitlines()[-1].startswith(f"error: {field}: "), r.stderr[-2000:]
-    assert not (tmp_path / "rep").exists()
+    with pytest.raises(ConfigError) as refused:
+        make_report(app_config("report", [bad.format(tmp=tmp_path)]), tmp_path / "rep")
+    assert refused.value.field == field and not (tmp_path / "rep").exists()
 
 
 def test_results_rank_before_pruned_and_infeasible_designs_whatever_their_value():
