@@ -8,6 +8,7 @@ import difflib
 from hydra import compose, initialize_config_module
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig, ListConfig, OmegaConf, open_dict
+from omegaconf.errors import MissingMandatoryValue
 
 from hexdesign.errors import ConfigError
 from hexdesign.validation import join, validate_tree
@@ -61,7 +62,11 @@ def checked_config(dcfg: DictConfig):
         node = dcfg.copy()
         with open_dict(node):
             del node["hydra"]
-    cfg = OmegaConf.to_object(node)
+    try:
+        cfg = OmegaConf.to_object(node)
+    except MissingMandatoryValue as e:  # a field marked ??? in its config (play's policy, export's run, ...)
+        key = e.full_key or str(e.key)
+        raise ConfigError(key, f"is required: give {key}=<value> (`--help` says what it takes)") from None
     for path, device in device_fields(cfg):  # first: nothing else matters on a machine that cannot run
         check_device(path, device)
     validate_tree(cfg)

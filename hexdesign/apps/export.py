@@ -7,6 +7,7 @@ import logging
 from omegaconf import DictConfig
 
 from hexdesign.apps.common import hexdesign_app, load_config, run_dir
+from hexdesign.files import print_written
 
 log = logging.getLogger(__name__)
 
@@ -17,7 +18,7 @@ def main(dcfg: DictConfig) -> None:
     from hexdesign.sim2real.deploy import export_policy
     cfg = load_config(dcfg)
     log.info("%s", export_policy(cfg, run_dir()).line(cfg.tolerance))
-    print(f"wrote {run_dir()}")
+    print_written(run_dir())
 
 
 if __name__ == "__main__":

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 
 from omegaconf import DictConfig
 
 from hexdesign.apps.common import hexdesign_app, load_config, run_dir
+from hexdesign.files import print_written
 
 log = logging.getLogger(__name__)
 
@@ -17,7 +19,8 @@ def main(dcfg: DictConfig) -> None:
     from hexdesign.sim2real.fit_log import fit_motor_log
     fit = fit_motor_log(load_config(dcfg), run_dir())
     log.info("%s", fit.line())
-    print(f"wrote {', '.join(map(str, fit.files))}")
+    out = run_dir().resolve()
+    print_written(run_dir(), [str(f) for f in fit.files if out not in Path(f).resolve().parents])  # one a line, as every app
 
 
 if __name__ == "__main__":

@@ -50,8 +50,9 @@ def render_help(config_name: str, overrides: list[str]) -> str:
 
 def fast_help(config_name: str):
     """Decorate an app's Hydra main: `<app> --help [overrides]` prints render_help's page and exits 0; any
-    other command line (and `--hydra-help`) goes to Hydra as before. A page that cannot be composed here
-    falls back to Hydra's own `--help`, which reports the problem as it always has."""
+    other command line (and `--hydra-help`) goes to Hydra as before. Overrides that do not compose (`design=nosuch
+    --help`) give the page without them, then one line saying why, and exit code 2 (Hydra's own `--help` fails there
+    with a traceback)."""
 
     def decorate(hydra_main):
         @functools.wraps(hydra_main)
@@ -59,10 +60,18 @@ def fast_help(config_name: str):
             argv = sys.argv[1:]
             if args or kwargs or not ({"--help", "-h"} & set(argv)) or "--hydra-help" in argv:
                 return hydra_main(*args, **kwargs)
+            overrides = [a for a in argv if not a.startswith("-")]
             try:
-                page = render_help(config_name, [a for a in argv if not a.startswith("-")])
-            except Exception:  # noqa: BLE001 - Hydra renders (or refuses) it with its own messages
-                return hydra_main(*args, **kwargs)
+                page = render_help(config_name, overrides)
+            except Exception as e:  # noqa: BLE001 - an override that does not compose: the plain page, then why, exit 2
+                try:
+                    page = render_help(config_name, [])
+                except Exception:  # noqa: BLE001 - Hydra renders (or refuses) it with its own messages
+                    return hydra_main(*args, **kwargs)
+                print(page)
+                reason = " ".join(str(e).split(" Config search path")[0].split())[:300] or type(e).__name__
+                print(f"error: {' '.join(overrides)}: {reason}", file=sys.stderr)
+                sys.exit(2)
             print(page)
             sys.exit(0)
 

@@ -57,6 +57,10 @@ def migrate_legacy_study(storage: str, study_name: str, target: str, wall_s: flo
     """Copy study `study_name` of `storage` into `target` with its ledger (see the module docstring); returns what
     was converted. Refuses a study that already has slots, and a target that already holds the study. A SQLite
     target must not exist yet: it is written beside and renamed into place when complete (never half a study)."""
+    from hexdesign.optimize.storage import check_storage
+
+    check_storage(storage, "--storage", must_exist=True)  # only read: a missing source is refused, never created
+    check_storage(target, "--to")
     if target.startswith("sqlite:///"):
         path = Path(target.removeprefix("sqlite:///"))
         if path.exists():

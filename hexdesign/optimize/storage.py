@@ -32,25 +32,68 @@ def check_storage_url(url: str, field: str = "optimizer.storage") -> None:
     _url(url, field)
 
 
-def check_storage(url: str, field: str = "optimizer.storage", timeout_s: float = CONNECT_TIMEOUT_S, database_only: bool = False) -> None:
-    """Refuse a storage that cannot serve a study; a missing SQLite file is fine (optuna creates it).
-    database_only: pass URLs that are no database (an MLflow tracking URI may be a folder or an http server)."""
-    if database_only and ("://" not in url or url.split("://", 1)[0].split("+")[0] in MLFLOW_SCHEMES):
+def check_storage(url: str, field: str = "optimizer.storage", timeout_s: float = CONNECT_TIMEOUT_S, database_only: bool = False,
+                  must_exist: bool = False) -> None:
+    """Refuse a storage that cannot serve a study; a missing SQLite file is fine (optuna creates it) unless
+    must_exist (a storage only read: a comparison's study, a migration's source, an MLflow run looked up), and its
+    folder must be one that can be made. database_only: an MLflow tracking URI, which may also be a folder or an
+    http(s) server (a server must answer its /health page)."""
+    scheme = url.split("://", 1)[0].split("+")[0] if "://" in url else ""
+    if database_only and scheme in ("http", "https"):
+        _check_mlflow_server(url, field, timeout_s)
+        return
+    if database_only and (not scheme or scheme in MLFLOW_SCHEMES):
         return
     u = _url(url, field)
     if u.get_backend_name() == "sqlite":
-        _check_sqlite(u.database, field)
+        _check_sqlite(u.database, field, must_exist)
     else:
         _check_server(u, field, timeout_s)
 
 
-def _check_sqlite(database: str | None, field: str) -> None:
+def _check_mlflow_server(url: str, field: str, timeout_s: float) -> None:
+    """An MLflow tracking server that does not answer is refused now (MLflow's client would retry for minutes, and
+    only after the training)."""
+    import urllib.error
+    import urllib.request
+
+    try:
+        with urllib.request.urlopen(url.rstrip("/") + "/health", timeout=timeout_s) as r:  # noqa: S310 - the user's own server
+            if r.status >= 500:
+                raise ConfigError(field, f"the MLflow server at {url} answers {r.status} on /health")
+    except urllib.error.HTTPError as e:
+        if e.code >= 500:
+            raise ConfigError(field, f"the MLflow server at {url} answers {e.code} on /health") from None
+    except (urllib.error.URLError, OSError, ValueError) as e:
+        reason = getattr(e, "reason", e)
+        raise ConfigError(field, f"the MLflow server at {url} does not answer ({reason})") from None
+
+
+def _creatable(path: Path, field: str) -> None:
+    """The folder of a file still to be created: its nearest existing ancestor must be a folder we may write in."""
+    import os
+
+    parent = path.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ConfigError(field, f"cannot create {path}: {parent} is a file, not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ConfigError(field, f"cannot create {path}: {parent} is not writable")
+
+
+def _check_sqlite(database: str | None, field: str, must_exist: bool = False) -> None:
     if not database or database == ":memory:" or database.startswith("file:"):
         return
     path = Path(database)
     if path.is_dir():
         raise ConfigError(field, f"{path} is a directory, not an SQLite database file")
-    if not path.exists() or path.stat().st_size == 0:  # SQLite takes an empty file for an empty database
+    if must_exist and not path.exists():
+        raise ConfigError(field, f"{path} does not exist (nothing is read from a storage that is not there, nor created)")
+    if not path.exists():
+        _creatable(path, field)
+        return
+    if path.stat().st_size == 0:  # SQLite takes an empty file for an empty database
         return
     with open(path, "rb") as f:
         if f.read(len(SQLITE_HEADER)) != SQLITE_HEADER:

@@ -24,6 +24,10 @@ def load_policy_state(source: str, tracking_uri: str | None = None, field: str =
     if not path.exists():
         if path.suffix == ".pt" or "/" in source:
             raise ConfigError(field, f"no such policy file: {source}")
+        if tracking_uri:  # a store that is not there is refused, not created empty by the lookup
+            from hexdesign.optimize.storage import check_storage
+
+            check_storage(tracking_uri, "tracking_uri", database_only=True, must_exist=True)
         try:
             import mlflow
 

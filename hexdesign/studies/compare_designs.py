@@ -22,7 +22,7 @@ def optimized_xi(o: OptimizedDesign) -> tuple[list, str]:
 
     from hexdesign.optimize.storage import check_storage
 
-    check_storage(o.storage, "compare.optimized.storage")  # a damaged file or a silent server: one line, nothing written
+    check_storage(o.storage, "compare.optimized.storage", must_exist=True)  # missing, damaged or silent: one line, nothing written
     try:
         trials = optuna.load_study(study_name=o.study, storage=o.storage).get_trials(states=(TrialState.COMPLETE,))
     except KeyError as e:

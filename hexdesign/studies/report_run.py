@@ -41,6 +41,10 @@ def comparison_dir(cfg: ReportConfig) -> Path | None:
     if cfg.compare_run:
         import mlflow
 
+        from hexdesign.optimize.storage import check_storage
+
+        check_storage(cfg.tracking_uri, "tracking_uri", database_only=True, must_exist=True)  # never created by the lookup
+
         try:
             return Path(mlflow.artifacts.download_artifacts(run_id=cfg.compare_run, tracking_uri=cfg.tracking_uri, dst_path=tempfile.mkdtemp()))
         except Exception as e:  # noqa: BLE001

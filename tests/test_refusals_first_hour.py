@@ -1,0 +1,117 @@
+"""What a new user tries first and gets wrong (a newcomer's audit, 2026-12-17): a required argument left out, a
+storage that is not there, a path under a file, a silent MLflow server, `--help` with a bad option. Each is one
+line naming the field, exit code 2, and nothing written: no run folder, no database file created by the lookup."""
+
+from __future__ import annotations
+
+import http.server
+import socket
+import threading
+
+import pytest
+
+from hexdesign.errors import ConfigError
+from hexdesign.optimize.storage import check_storage
+from tests.test_validation_apps import refused_with_one_line, run_app
+
+
+def _closed_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]  # nothing listens there once the socket is closed
+
+
+@pytest.fixture
+def health_server():
+    """A local HTTP server whose /health answers with the status in `codes[0]` (an MLflow server stands in)."""
+    codes = [200]
+
+    class Health(http.server.BaseHTTPRequestHandler):
+        def do_GET(self):  # noqa: N802 - http.server's name
+            self.send_response(codes[0] if self.path == "/health" else 404)
+            self.end_headers()
+            self.wfile.write(b"OK")
+
+        def log_message(self, *a):
+            pass
+
+    srv = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Health)
+    threading.Thread(target=srv.serve_forever, daemon=True).start()
+    yield f"http://127.0.0.1:{srv.server_address[1]}", codes
+    srv.shutdown()
+
+
+def test_a_required_argument_left_out_is_one_line_and_no_run_folder(tmp_path):
+    refused_with_one_line(run_app("play", tmp_path), "policy")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("app,field", [("export", "run"), ("fit_motor", "data"), ("play", "policy")])
+def test_every_required_field_is_named_in_process_too(app, field):
+    from hexdesign.checked_config import app_config
+
+    with pytest.raises(ConfigError) as missing:
+        app_config(app, [])
+    assert missing.value.field == field and "is required" in str(missing.value)
+
+
+def test_a_run_folder_under_a_file_is_one_line(tmp_path):
+    (tmp_path / "afile").write_text("x")
+    refused_with_one_line(run_app("inspect", tmp_path, f"hydra.run.dir={tmp_path}/afile/run"), "hydra.run.dir")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
+
+
+def test_help_with_an_option_that_does_not_exist_prints_the_page_then_why(tmp_path):
+    r = run_app("inspect", tmp_path, "design=nosuch", "--help")
+    assert r.returncode == 2 and "hexdesign-inspect" in r.stdout and "Traceback" not in r.stderr
+    assert r.stderr.strip().splitlines() == [r.stderr.strip()] and "design=nosuch" in r.stderr and "franchi" in r.stderr
+
+
+def test_a_silent_mlflow_server_is_refused_before_any_training(tmp_path):
+    r = run_app("evaluate", tmp_path, "design=planar", "evaluation=smoke", f"tracking.tracking_uri=http://127.0.0.1:{_closed_port()}")
+    assert "does not answer" in refused_with_one_line(r, "tracking.tracking_uri")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_mlflow_server_is_probed_on_its_health_page(health_server):
+    url, codes = health_server
+    check_storage(url, "tracking.tracking_uri", database_only=True)  # answers 200
+    codes[0] = 401  # behind a login: it answers, MLflow's client takes it from there
+    check_storage(url, "tracking.tracking_uri", database_only=True)
+    codes[0] = 503
+    with pytest.raises(ConfigError, match="answers 503"):
+        check_storage(url, "tracking.tracking_uri", database_only=True)
+    with pytest.raises(ConfigError, match="does not answer"):
+        check_storage(f"http://127.0.0.1:{_closed_port()}", "tracking.tracking_uri", database_only=True, timeout_s=2)
+
+
+def test_a_storage_only_read_must_exist_and_one_to_create_needs_a_folder(tmp_path):
+    with pytest.raises(ConfigError, match="does not exist"):
+        check_storage(f"sqlite:///{tmp_path}/none.db", "compare.optimized.storage", must_exist=True)
+    check_storage(f"sqlite:///{tmp_path}/new/deeper/study.db", "optimizer.storage")  # optuna creates it and its folders
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(ConfigError, match="is a file, not a folder"):
+        check_storage(f"sqlite:///{tmp_path}/afile/study.db", "optimizer.storage")
+    with pytest.raises(ConfigError, match="is a file, not a folder"):
+        check_storage(f"sqlite:///{tmp_path}/afile/m.db", "tracking.tracking_uri", database_only=True)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
+
+
+def test_lookups_in_a_store_that_is_not_there_create_nothing(tmp_path):
+    """A policy by MLflow run id, a comparison's study, a migration's source: MLflow and optuna would each create the
+    missing database (and its tables) before finding nothing in it."""
+    from hexdesign.optimize.migrate import migrate_legacy_study
+    from hexdesign.sim2real.export import load_policy_state
+    from hexdesign.studies.compare_config import OptimizedDesign
+    from hexdesign.studies.compare_designs import optimized_xi
+
+    with pytest.raises(ConfigError) as e:
+        load_policy_state("abc123", f"sqlite:///{tmp_path}/mlflow.db", field="policy")
+    assert e.value.field == "tracking_uri"
+    with pytest.raises(ConfigError) as e:
+        optimized_xi(OptimizedDesign(study="s", storage=f"sqlite:///{tmp_path}/study.db"))
+    assert e.value.field == "compare.optimized.storage"
+    with pytest.raises(ConfigError) as e:
+        migrate_legacy_study(f"sqlite:///{tmp_path}/old.db", "s", f"sqlite:///{tmp_path}/new.db")
+    assert e.value.field == "--storage"
+    assert list(tmp_path.iterdir()) == []
