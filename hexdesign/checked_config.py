@@ -30,10 +30,29 @@ def refuse_unknown_keys(node, prefix: str = "") -> None:
             continue
         path = join(prefix, str(key))
         if known is not None and key not in known:
-            near = difflib.get_close_matches(str(key), sorted(known), n=1)
-            raise ConfigError(path, f"no such setting{f' (did you mean {join(prefix, near[0])}?)' if near else ''}: "
-                                    f"{schema.__name__} has {', '.join(sorted(known))}")
+            raise unknown_setting(prefix, str(key), known, schema.__name__)
         refuse_unknown_keys(node._get_node(key), path)
+
+
+def unknown_setting(prefix: str, key: str, known, schema_name: str) -> ConfigError:
+    """`<prefix.key>: no such setting (did you mean <nearest>?): <Schema> has ...`, for `+key=` and `key=` alike."""
+    near = difflib.get_close_matches(key, sorted(known), n=1)
+    return ConfigError(join(prefix, key), f"no such setting{f' (did you mean {join(prefix, near[0])}?)' if near else ''}: "
+                                          f"{schema_name} has {', '.join(sorted(known))}")
+
+
+def unknown_override(e: Exception) -> ConfigError | None:
+    """Hydra's refusal of `field=value` for a field its config does not have ("Could not override 'x'. To append to
+    your config use +x=..."), as the ConfigError `+field=value` gets; None for any other composition error."""
+    cause = e.__cause__
+    parent = getattr(cause, "parent_node", None)
+    key = getattr(cause, "full_key", None)
+    if not str(e).startswith("Could not override") or not isinstance(parent, DictConfig) or not key:
+        return None
+    schema = getattr(cause, "object_type", None)
+    known = [str(k) for k in parent.keys() if k != "hydra"]
+    prefix, _, leaf = str(key).rpartition(".")
+    return unknown_setting(prefix, leaf, known, getattr(schema, "__name__", "the config"))
 
 
 def device_fields(node, prefix: str = ""):

@@ -115,3 +115,27 @@ def test_lookups_in_a_store_that_is_not_there_create_nothing(tmp_path):
         migrate_legacy_study(f"sqlite:///{tmp_path}/old.db", "s", f"sqlite:///{tmp_path}/new.db")
     assert e.value.field == "--storage"
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_typo_without_plus_is_our_one_line_with_the_nearest_field(tmp_path):
+    """Hydra alone says `Could not override 'airframe.k_ff'. To append to your config use +airframe.k_ff=1` (exit 1)."""
+    line = refused_with_one_line(run_app("evaluate", tmp_path, "evaluation=smoke", "airframe.k_ff=1"), "airframe.k_ff")
+    assert "did you mean airframe.k_f?" in line and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("override,field,near", [("evaluation.seed=3", "evaluation.seed", "evaluation.seeds"),
+                                                 ("sim.fast_mat=true", "sim.fast_mat", "sim.fast_math"), ("nosuch=1", "nosuch", None)])
+def test_hydras_refusal_of_a_missing_field_becomes_the_config_error_plus_gets(override, field, near):
+    from hydra import compose, initialize_config_module
+    from hydra.errors import ConfigCompositionException
+
+    from hexdesign.checked_config import unknown_override
+    from hexdesign.options import CONF_MODULE
+
+    with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"), pytest.raises(ConfigCompositionException) as e:
+        compose("evaluate", overrides=[override])
+    err = unknown_override(e.value)
+    assert err.field == field and (f"did you mean {near}?" in str(err) if near else "did you mean" not in str(err))
+    with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"), pytest.raises(ConfigCompositionException) as other:
+        compose("evaluate", overrides=["design=nosuch"])
+    assert unknown_override(other.value) is None  # Hydra's own message stays for everything else

@@ -125,6 +125,37 @@ def refuse_empty_groups(argv: list[str]) -> None:
             sys.exit(2)
 
 
+def refuse_unknown_overrides() -> None:
+    """`airframe.k_ff=1` (a field that does not exist, given without `+`) as one line naming the nearest field and exit
+    code 2, as `+airframe.k_ff=1` is; Hydra's own message (exit 1) suggests the `+` instead. Hydra reports a failed
+    composition inside `hydra._internal.utils.run_and_report`: the refusal wraps what it runs (Hydra 1.3; any other
+    error goes on to Hydra's reporting as before; tests/test_refusals_first_hour.py)."""
+    import hydra._internal.utils as hydra_utils
+    from hydra.errors import ConfigCompositionException
+
+    from hexdesign.checked_config import unknown_override
+
+    report = hydra_utils.run_and_report
+    if getattr(report, "refuses_unknown_overrides", False):
+        return
+
+    def refusing(func):
+        try:
+            return func()
+        except ConfigCompositionException as e:
+            err = unknown_override(e)
+            if err is None:
+                raise
+            print(f"error: {err}", file=sys.stderr)
+            sys.exit(2)
+
+    def run_and_report(func):
+        return report(lambda: refusing(func))
+
+    run_and_report.refuses_unknown_overrides = True
+    hydra_utils.run_and_report = run_and_report
+
+
 def hexdesign_app(config_name: str):
     """An app's entry point: Hydra's main over hexdesign/conf/<config_name>.yaml, ConfigError and
     RunFailedError as one line and an exit code (user_errors_exit), and a fast `--help` (help.fast_help)."""
@@ -137,6 +168,7 @@ def hexdesign_app(config_name: str):
         def checked(*args, **kwargs):
             if not args and not kwargs:
                 refuse_empty_groups(sys.argv[1:])
+                refuse_unknown_overrides()
             return main(*args, **kwargs)
 
         return checked
