@@ -139,3 +139,19 @@ def test_hydras_refusal_of_a_missing_field_becomes_the_config_error_plus_gets(ov
     with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"), pytest.raises(ConfigCompositionException) as other:
         compose("evaluate", overrides=["design=nosuch"])
     assert unknown_override(other.value) is None  # Hydra's own message stays for everything else
+
+
+def test_a_baseline_asked_for_at_arms_too_short_for_its_propellers_says_what_it_got(design_of, constants, caplog):
+    """0.01 m arms put the planar hexarotor's propellers over each other: the repair pushes them out, and says so."""
+    import logging
+
+    import numpy as np
+
+    from hexdesign.design.build import build_airframe
+
+    with caplog.at_level(logging.WARNING):
+        short = build_airframe(design_of("planar", "design.arm_length_m=0.01"), constants)
+        matched = build_airframe(design_of("planar", "design.arm_length_m=0.12"), constants)
+    said = [r.getMessage() for r in caplog.records if "design.arm_length_m" in r.getMessage()]
+    assert len(said) == 1 and "0.01" in said[0] and f"{np.mean(short.arm_lengths):.4f} m" in said[0]
+    assert np.mean(short.arm_lengths) > 0.03 and np.mean(matched.arm_lengths) == pytest.approx(0.12, abs=5e-4)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from typing import Union
 
@@ -14,6 +15,8 @@ from hexdesign.design.encoding import DesignEncoding
 from hexdesign.design.mass import arm_lengths, mass_properties
 from hexdesign.design.repair import RepairResult, repair
 from hexdesign.errors import ConfigError
+
+log = logging.getLogger(__name__)
 
 DesignSpec = Union[DesignEncoding, BaselineDesign]
 
@@ -95,4 +98,20 @@ def build_airframe(design: DesignSpec, constants: AirframeConstants, repair_seed
         speed_min_rps=constants.speed_min_rps,
         speed_max_rps=constants.speed_max_rps,
     )
+    _say_if_repair_moved_the_arms(design, props.arm_lengths)
     return BuiltAirframe(af, fixed, props.arm_lengths)
+
+
+ARM_LENGTH_TOLERANCE_M = 5e-4  # a repaired baseline's mean arm length this far from design.arm_length_m is said
+
+
+def _say_if_repair_moved_the_arms(design: DesignSpec, lengths) -> None:
+    """A baseline asked for at a mean arm length so short that its propellers overlap (each other or the cage) is
+    pushed out by the repair: it then flies at another arm length than asked, which a warning says (the airframe's
+    summary has the lengths it got: `arm_lengths_m`)."""
+    if not isinstance(design, BaselineDesign) or design.arm_length_m is None:
+        return
+    got = float(np.mean(lengths))
+    if abs(got - design.arm_length_m) > ARM_LENGTH_TOLERANCE_M:
+        log.warning("design.arm_length_m=%g: '%s' would overlap its propellers there; the repair moved its motors out to a "
+                    "mean arm length of %.4f m", design.arm_length_m, design.name, got)
