@@ -95,7 +95,8 @@ def test_sequential_halving_keeps_the_runs_ranked_best(planar, monkeypatch, trai
 
 
 def test_training_curves_are_means_over_each_logging_window(planar, monkeypatch):
-    """A curve point is the mean of the epochs since the previous point, per run, restarting at each stage."""
+    """A curve point is the mean of the epochs since the previous point, per run, restarting at each stage; each
+    stage's last epochs make a point of their own."""
     proto = EvaluationConfig(seeds=2, epochs=[6, 4], keep=[1, 1], ranking_episodes=2, final_episodes=2, log_every=3)
     ev = AirframeEvaluator(TaskConfig(), MotorConfig(), SimConfig(), tiny_cfg(envs_per_seed=8, horizon=2, minibatch_size=16), proto)
 
@@ -108,8 +109,13 @@ def test_training_curves_are_means_over_each_logging_window(planar, monkeypatch)
     monkeypatch.setattr(ev, "measure_runs", lambda afs, model, episodes, seed: EpisodeStats(*[torch.zeros(len(afs))] * 4, episodes))
     res = ev.evaluate(planar)
     seed0 = [(pt["epoch"], pt["reward"]) for pt in res.curves["0"]]
-    assert seed0 == [(3, 2.0), (6, 5.0), (9, 8.0)]  # means of 1-3, 4-6, then 7-9 (epoch 10 ends the stage early)
+    assert seed0 == [(3, 2.0), (6, 5.0), (9, 8.0), (10, 10.0)]  # means of 1-3, 4-6, 7-9, then the stage's last epoch alone
     assert [pt["crossed"] for pt in res.curves["1"]] == [102.0, 105.0]  # seed 1 trains in stage 1 only
+    # a run shorter than log_every still has a curve: one point at each stage's end
+    proto_short = EvaluationConfig(seeds=1, epochs=[2, 2], keep=[1, 1], ranking_episodes=2, final_episodes=2, log_every=5)
+    short = AirframeEvaluator(TaskConfig(), MotorConfig(), SimConfig(), tiny_cfg(envs_per_seed=8, horizon=2, minibatch_size=16), proto_short)
+    monkeypatch.setattr(short, "measure_runs", lambda afs, model, episodes, seed: EpisodeStats(*[torch.zeros(len(afs))] * 4, episodes))
+    assert [(pt["epoch"], pt["reward"], pt["stage"]) for pt in short.evaluate(planar).curves["0"]] == [(2, 1.5, 0), (4, 3.5, 1)]
 
 
 def test_infeasible_airframe_scores_zero_without_training(design_of, constants, monkeypatch):

@@ -27,7 +27,7 @@ from hexdesign.sim.simulator import Simulator
 
 log = logging.getLogger(__name__)
 
-# logged every log_every epochs as means over the epochs since the last point: one epoch's 16-step rollout
+# logged every log_every epochs (and at each stage's end) as means over the epochs since the last point: one epoch's 16-step rollout
 # alone aliases with the episodes, which stay in phase across environments once nothing crashes
 CURVE_FIELDS = ("reward", "crossed", "missed", "crashes", "gate_distance")
 # summed over each stage's epochs (a NaN or infinity survives the sum) and checked once at the stage's end
@@ -197,14 +197,16 @@ class AirframeEvaluator:
             t0 = time.perf_counter()
             window, n_window = 0.0, 0  # curve fields summed since the last logged point (on the device)
             sums = torch.zeros(len(LOSS_FIELDS) + len(STATE_FIELDS), trainer.S, device=trainer.device)
-            for _ in range(epochs):
+            for i in range(epochs):
                 interrupts.check()  # a Ctrl-C whose KeyboardInterrupt was swallowed (hexdesign.interrupts)
                 stats = trainer.train_epoch()
                 sums += torch.stack([stats[k] for k in (*LOSS_FIELDS, *STATE_FIELDS)])
                 for j in run_design:
                     env_steps[j] += trainer.E * cfg.horizon
                 window, n_window = window + torch.stack([stats[k] for k in CURVE_FIELDS], 1), n_window + 1
-                if trainer.epoch % p.log_every == 0:  # one device-to-host copy for every run and field
+                # one device-to-host copy for every run and field; a stage's last epochs are a point too (shorter
+                # than log_every: a run shorter than log_every still has its curve)
+                if trainer.epoch % p.log_every == 0 or i == epochs - 1:
                     logged = torch.cat([trainer.lr[:, None], window / n_window], 1).tolist()
                     window, n_window = 0.0, 0
                     for key, row in zip(zip(run_design, run_seed), logged):
