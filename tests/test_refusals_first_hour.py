@@ -155,3 +155,18 @@ def test_a_baseline_asked_for_at_arms_too_short_for_its_propellers_says_what_it_
     said = [r.getMessage() for r in caplog.records if "design.arm_length_m" in r.getMessage()]
     assert len(said) == 1 and "0.01" in said[0] and f"{np.mean(short.arm_lengths):.4f} m" in said[0]
     assert np.mean(short.arm_lengths) > 0.03 and np.mean(matched.arm_lengths) == pytest.approx(0.12, abs=5e-4)
+
+
+@pytest.mark.parametrize("overrides,warned", [([], True), (["evaluation=quick"], True), (["evaluation=smoke"], False),
+                                              (["evaluation=paper", "ppo.envs_per_seed=64", "ppo.minibatch_size=1024"], False)])
+def test_the_papers_protocol_on_the_cpu_is_said_before_it_starts(overrides, warned, caplog):
+    """`hexdesign-evaluate design=planar` alone is the paper's protocol on the CPU: days on 2 cores, so it says so."""
+    import logging
+
+    from hexdesign.checked_config import app_config
+    from hexdesign.evaluation.single import warn_if_days_on_the_cpu
+
+    with caplog.at_level(logging.WARNING):
+        warn_if_days_on_the_cpu(app_config("evaluate", overrides))
+    said = [r.getMessage() for r in caplog.records if "on the CPU" in r.getMessage()]
+    assert bool(said) == warned and (not said or "evaluation=smoke" in said[0])

@@ -35,9 +35,9 @@ hydra:
         tracking:   ${hexdesign_options:tracking}
 
       Main fields:
-        evaluation=smoke           protocol: smoke (CPU, minutes), quick (GPU, ~1 min), paper (GPU, the paper's)
+        evaluation=smoke           protocol: smoke (CPU, minutes), quick (GPU, ~1 min), paper (GPU, the paper's: the default)
         evaluation.seeds=8 evaluation.epochs=[800,800,3200] evaluation.keep=[6,4,1]   its fields
-        sim.device=cuda            cpu or cuda[:N]
+        sim.device=cuda            cpu (the default) or cuda[:N]
         sim.cpu_threads=0          torch threads on the CPU: 0 = one per process, N = N (at most the usable cores)
         ppo.envs_per_seed=8192     parallel environments per training run
         baseline_episodes=1024     episodes of the untrained policy, measured for comparison

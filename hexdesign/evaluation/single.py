@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import logging
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,6 +17,7 @@ from hexdesign.evaluation.halving import AirframeEvaluator, EvaluationResult
 from hexdesign.files import write_json
 from hexdesign.sim.devices import device_name
 
+log = logging.getLogger(__name__)
 
 @dataclass
 class AirframeEvaluation:
@@ -49,6 +51,22 @@ def progress_bar(bar: tqdm, horizon: int):
     return progress
 
 
+# environment-epochs (runs x epochs x environments) beyond which a CPU evaluation is said to take hours or more:
+# 20x evaluation=smoke's 921,600 (minutes on 2 cores); quick has 39 million, paper 197 million
+CPU_ENV_EPOCHS = 20_000_000
+
+
+def warn_if_days_on_the_cpu(cfg) -> None:
+    """The default protocol is the paper's (a GPU's work) and the default device the CPU: a user who names neither
+    is told, before hours of training, which protocol is the CPU's."""
+    p = cfg.evaluation
+    run_epochs = sum(k * e for k, e in zip([p.seeds, *p.keep[:-1]], p.epochs))  # runs trained in each stage x its epochs
+    work = run_epochs * cfg.ppo.envs_per_seed
+    if cfg.sim.device == "cpu" and work > CPU_ENV_EPOCHS:
+        log.warning("evaluation=%s on the CPU: %s run-epochs of %s environments each, hours to days here; evaluation=smoke "
+                    "is the CPU's protocol (minutes), sim.device=cuda the GPU's", p.name, f"{run_epochs:,}", f"{cfg.ppo.envs_per_seed:,}")
+
+
 def evaluate_airframe(cfg, out: Path, config_yaml: str | None = None) -> AirframeEvaluation:
     """cfg: an EvaluateConfig. Writes summary.json, and with a trained policy policy.pt and training_curves.png/csv."""
     from hexdesign.viz.training import curves_frame, plot_training_curves
@@ -59,6 +77,7 @@ def evaluate_airframe(cfg, out: Path, config_yaml: str | None = None) -> Airfram
         from hexdesign.tracking.runs import prepare_store
 
         prepare_store(cfg.tracking)  # a store that cannot serve: refused now, not after the training
+    warn_if_days_on_the_cpu(cfg)
     built = build_airframe(cfg.design, cfg.airframe, repair_seed=cfg.repair_seed)
     evaluator = AirframeEvaluator(cfg.task, cfg.motor, cfg.sim, cfg.ppo, cfg.evaluation)
     p = cfg.evaluation
