@@ -39,6 +39,7 @@ def test_evaluate_writes_summary_policy_and_curves(tmp_path, capsys):
     policy = torch.load(tmp_path / "policy.pt", weights_only=True)
     assert policy["seed"] == kept["seed"] and policy["actor.weights.0"].shape == (15, 16)
     assert "obs_norm.mean" in policy and (tmp_path / "training_curves.png").stat().st_size > 5000
+    assert (tmp_path / "render.png").stat().st_size > 5000 and (tmp_path / "envelope.png").stat().st_size > 5000  # the airframe
     assert "it/s" in stderr or "epoch/s" in stderr  # the progress bar
     curves = pd.read_csv(tmp_path / "training_curves.csv")
     assert set(curves.seed) == {0, 1} and len(curves) == 4 + 2  # every epoch logged: 2 runs x 2, then 1 x 2

@@ -234,7 +234,8 @@ def test_hexdesign_evaluate_is_one_tracked_run_with_its_policy_as_pt_and_onnx(tm
     s = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert row["metrics.task_performance"] == pytest.approx(s["task_performance"]) and row["tags.hexdesign.status"] == "feasible"
     c = MlflowClient(f"sqlite:///{tmp_path}/ml.db")
-    assert {a.path for a in c.list_artifacts(row.run_id)} >= {"policy.pt", "policy.onnx", "summary.json", "training_curves.png", "config.yaml"}
+    assert {a.path for a in c.list_artifacts(row.run_id)} >= {"policy.pt", "policy.onnx", "summary.json", "training_curves.png", "config.yaml",
+                                                             "render.png", "envelope.png"}  # the airframe, as a study's trials have it
     assert len(c.get_metric_history(row.run_id, "curve.reward")) == 4  # the kept seed: 2 + 2 epochs, every one logged
     onnx = c.download_artifacts(row.run_id, "policy.onnx", str(tmp_path))
     obs = torch.randn(8, 15)

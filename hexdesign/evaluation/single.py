@@ -68,7 +68,9 @@ def warn_if_days_on_the_cpu(cfg) -> None:
 
 
 def evaluate_airframe(cfg, out: Path, config_yaml: str | None = None) -> AirframeEvaluation:
-    """cfg: an EvaluateConfig. Writes summary.json, and with a trained policy policy.pt and training_curves.png/csv."""
+    """cfg: an EvaluateConfig. Writes summary.json, render.png and envelope.png (the airframe, as a study's trial
+    folder has them), and with a trained policy policy.pt and training_curves.png/csv."""
+    from hexdesign.viz.airframe import plot_envelopes, render_airframe
     from hexdesign.viz.training import curves_frame, plot_training_curves
 
     out = Path(out)
@@ -94,7 +96,9 @@ def evaluate_airframe(cfg, out: Path, config_yaml: str | None = None) -> Airfram
         "mass_kg": built.airframe.mass,
         "software": provenance.software(),  # the package set (hexdesign/provenance.py): same set, same CPU result
     }
-    files = [write_json(out / "summary.json", summary)]
+    files = [write_json(out / "summary.json", summary),
+             render_airframe(built.airframe, cfg.airframe.cage_size_m, cfg.airframe.propeller_radius_m, out / "render.png"),
+             plot_envelopes({cfg.design.name: built.airframe}, out / "envelope.png", 36)]
     if result.policy is not None:
         torch.save(result.policy, out / "policy.pt")
         ends = list(itertools.accumulate(p.epochs))
@@ -107,8 +111,8 @@ def evaluate_airframe(cfg, out: Path, config_yaml: str | None = None) -> Airfram
 
         from hexdesign.tracking.runs import log_single_evaluation, training_context
 
-        kept = {n: out / f for n, f in (("summary", "summary.json"), ("policy", "policy.pt"), ("curves", "training_curves.png"),
-                                        ("curves_csv", "training_curves.csv"))}
+        kept = {n: out / f for n, f in (("summary", "summary.json"), ("render", "render.png"), ("envelope", "envelope.png"),
+                                        ("policy", "policy.pt"), ("curves", "training_curves.png"), ("curves_csv", "training_curves.csv"))}
         run_id = log_single_evaluation(cfg.tracking, f"evaluate-{cfg.design.name}", cfg.design, built, result, context=training_context(cfg),
                                        artifacts=kept, config_yaml=config_yaml or OmegaConf.to_yaml(OmegaConf.structured(cfg)))
     return AirframeEvaluation(result, summary, files, run_id)
