@@ -13,6 +13,7 @@ import hexdesign
 from hexdesign import provenance
 from hexdesign.errors import ConfigError
 from hexdesign.optimize.fingerprint import SOFTWARE, study_software
+from tests.study_postgres import fresh_database, postgres_url  # noqa: F401 - fixtures
 
 
 def test_the_record_names_the_installed_versions_and_the_checkouts_commit():
@@ -98,3 +99,31 @@ def test_an_unknown_policy_is_refused_by_name(tmp_path):
         app_config("optimize", _overrides(tmp_path, 2, "optimizer.on_software_change=maybe"))
     assert bad.value.field == "optimizer.on_software_change" and "'maybe'" in str(bad.value)
 
+
+
+@pytest.mark.parametrize("backend", ["sqlite", "postgresql"])
+def test_workers_starting_together_record_one_set_and_none_fails(tmp_path, backend, request):
+    """Eight workers open a new study at the same instant and each records its (same) package set: concurrent inserts
+    of one attribute key meet its unique constraint, which optuna's set_user_attr takes as written by the other."""
+    import threading
+
+    from hexdesign.optimize.fingerprint import check_same_software
+
+    storage = f"sqlite:///{tmp_path}/s.db" if backend == "sqlite" else request.getfixturevalue("fresh_database")
+    optuna.create_study(study_name="s", storage=storage)
+    studies = [optuna.load_study(study_name="s", storage=storage) for _ in range(8)]
+    gate, errors, ids = threading.Barrier(8), [], []
+
+    def worker(study):
+        gate.wait()
+        try:
+            ids.append(check_same_software(study, "refuse", storage))
+        except Exception as e:  # noqa: BLE001 - collected, the test fails on any
+            errors.append(e)
+
+    threads = [threading.Thread(target=worker, args=(s,)) for s in studies]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(120)
+    assert not errors and len(set(ids)) == 1 and list(study_software(studies[0])) == ids[:1]
