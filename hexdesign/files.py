@@ -23,6 +23,25 @@ def write_json(path: Path, data) -> Path:
     return path
 
 
+def check_creatable(path: Path, field: str) -> None:
+    """`path` is a writable folder, or can be created: its nearest existing ancestor is a folder we may write in.
+    Checked before anything runs, so a bad location is a one-line error naming `field`, not a traceback later."""
+    from hexdesign.errors import ConfigError
+
+    path = Path(os.path.abspath(path))
+    if path.exists():
+        if not path.is_dir():
+            raise ConfigError(field, f"{path} is a file, not a folder")
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise ConfigError(field, f"cannot write in {path}")
+        return
+    parent = next(p for p in path.parents if p.exists())
+    if not parent.is_dir():
+        raise ConfigError(field, f"cannot create {path}: {parent} is a file, not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ConfigError(field, f"cannot create {path}: {parent} is not writable")
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)

@@ -19,7 +19,7 @@ from omegaconf import DictConfig, OmegaConf
 from hexdesign.apps.help import fast_help  # (and the resolver the apps' --help pages use)
 from hexdesign.checked_config import checked_config as load_config
 from hexdesign.errors import ConfigError, RunFailedError
-from hexdesign.files import write_json  # noqa: F401  (the apps' import of it)
+from hexdesign.files import check_creatable, write_json  # noqa: F401  (write_json: the apps' import of it)
 from hexdesign.options import CONFIG_PATH  # noqa: F401  (the apps' config_path)
 
 
@@ -43,21 +43,10 @@ class RefuseBadInput(Callback):
         _CREATED_BY_RUN[:] = [p for p in [run, *run.parents] if not p.exists()]
         try:
             load_config(config)
-            _run_dir_creatable(run)
+            check_creatable(run, "hydra.run.dir")
         except ConfigError as e:
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
-
-
-def _run_dir_creatable(run: Path) -> None:
-    """The run folder Hydra is about to make: a folder, or one that can be made (Hydra itself fails with a traceback)."""
-    if run.exists() and not run.is_dir():
-        raise ConfigError("hydra.run.dir", f"{run} is a file, not a folder")
-    parent = next(p for p in run.parents if p.exists())
-    if not run.exists() and not parent.is_dir():
-        raise ConfigError("hydra.run.dir", f"cannot create {run}: {parent} is a file, not a folder")
-    if not os.access(run if run.exists() else parent, os.W_OK | os.X_OK):
-        raise ConfigError("hydra.run.dir", f"cannot write in {run if run.exists() else parent}")
 
 
 def remove_hydra_files(run: Path | None) -> None:

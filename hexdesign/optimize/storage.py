@@ -8,6 +8,7 @@ import sqlite3
 from pathlib import Path
 
 from hexdesign.errors import ConfigError
+from hexdesign.files import check_creatable
 from hexdesign.tracking.config import MLFLOW_SCHEMES
 
 CONNECT_TIMEOUT_S = 5  # a database server that has not answered by then is taken as down
@@ -69,19 +70,6 @@ def _check_mlflow_server(url: str, field: str, timeout_s: float) -> None:
         raise ConfigError(field, f"the MLflow server at {url} does not answer ({reason})") from None
 
 
-def _creatable(path: Path, field: str) -> None:
-    """The folder of a file still to be created: its nearest existing ancestor must be a folder we may write in."""
-    import os
-
-    parent = path.absolute().parent
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise ConfigError(field, f"cannot create {path}: {parent} is a file, not a folder")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise ConfigError(field, f"cannot create {path}: {parent} is not writable")
-
-
 def _check_sqlite(database: str | None, field: str, must_exist: bool = False) -> None:
     if not database or database == ":memory:" or database.startswith("file:"):
         return
@@ -91,7 +79,7 @@ def _check_sqlite(database: str | None, field: str, must_exist: bool = False) ->
     if must_exist and not path.exists():
         raise ConfigError(field, f"{path} does not exist (nothing is read from a storage that is not there, nor created)")
     if not path.exists():
-        _creatable(path, field)
+        check_creatable(path.parent, field)
         return
     if path.stat().st_size == 0:  # SQLite takes an empty file for an empty database
         return
