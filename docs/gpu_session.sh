@@ -66,7 +66,7 @@ print('mlflow ok, run', t.log_evaluation('device check', [0.5], Outcome(1.0)))" 
            [ -d .device/whl ] && python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site .device/whl/*.whl .device/mlflow/*.whl
            export PYTHONPATH=/tmp/site:$PWD:$PWD/plugins${PYTHONPATH:+:$PYTHONPATH}
            bash "$0" mlflow
-           run python3 -m hexdesign.apps.optimize experiment=analytic tracking.tracking_uri=sqlite:///$OUT/mlflow.db tracking.artifact_root=/tmp/art \
+           run python3 -m hexdesign.apps.optimize experiment=analytic tracking=mlflow tracking.tracking_uri=sqlite:///$OUT/mlflow.db tracking.artifact_root=/tmp/art \
                optimizer.storage=sqlite:///$OUT/analytic.db hydra.run.dir=/tmp/o_analytic | tail -8 | tee "$OUT/mlflow_study.txt" ;;
   profile) shift; run python3 docs/diagnostics/profile_update.py ${RUNS:-4} "$@" | tee "$OUT/profile_${RUNS:-4}.txt" ;;
   paper)   shift                                                                                    # extra overrides after the stage name

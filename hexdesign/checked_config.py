@@ -10,7 +10,7 @@ from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig, ListConfig, OmegaConf, open_dict
 from omegaconf.errors import MissingMandatoryValue
 
-from hexdesign.errors import ConfigError
+from hexdesign.errors import ConfigError, MissingSettingError
 from hexdesign.validation import join, validate_tree
 
 
@@ -41,39 +41,88 @@ def unknown_setting(prefix: str, key: str, known, schema_name: str) -> ConfigErr
                                           f"{schema_name} has {', '.join(sorted(known))}")
 
 
-def unknown_override(e: Exception) -> ConfigError | None:
+def unknown_override(e: Exception, config_name: str | None = None) -> ConfigError | None:
     """Hydra's refusal of `field=value` for a field its config does not have ("Could not override 'x'. To append to
-    your config use +x=..."), as the ConfigError `+field=value` gets; None for any other composition error."""
+    your config use +x=..."), as the ConfigError `+field=value` gets; of a key inside a list entry
+    (`optimizer.stages=[{..., bogus: 1}]`), naming the entry; of `group=option` for a group the app `config_name` does
+    not use (Hydra suggests `+group=option`, which fails next), naming the groups it uses. None for any other error."""
+    text = str(e)
+    if not text.startswith("Could not override '"):
+        return None
+    overridden = text.split("'", 2)[1]
+    if "No match in the defaults list" in text:
+        uses = f" (it uses {', '.join(app_groups(config_name))}; its --help lists their options)" if config_name else ""
+        return ConfigError(overridden, f"hexdesign-{config_name or 'this app'} has no {overridden} group to choose an option of{uses}")
     cause = e.__cause__
     parent = getattr(cause, "parent_node", None)
     key = getattr(cause, "full_key", None)
-    if not str(e).startswith("Could not override") or not isinstance(parent, DictConfig) or not key:
+    if not isinstance(parent, DictConfig) or not key:
         return None
     schema = getattr(cause, "object_type", None)
     known = [str(k) for k in parent.keys() if k != "hydra"]
     prefix, _, leaf = str(key).rpartition(".")
+    if not str(key).startswith(overridden):  # a key of a value given whole (a list of stages): the key is relative to its entry
+        prefix = join(overridden, prefix) if prefix else overridden
+        value = text.partition(f"use +{overridden}=")[2]
+        try:
+            import yaml
+
+            entries = yaml.safe_load(value)
+        except Exception:  # noqa: BLE001 - the entry's index is a courtesy
+            entries = None
+        if isinstance(entries, list):
+            index = next((i for i, v in enumerate(entries) if isinstance(v, dict) and leaf in v), None)
+            prefix = f"{prefix}[{index}]" if index is not None else prefix
     return unknown_setting(prefix, leaf, known, getattr(schema, "__name__", "the config"))
+
+
+def app_groups(config_name: str) -> list[str]:
+    """The config groups an app chooses an option of (its primary config's defaults list)."""
+    from importlib import resources
+
+    primary = OmegaConf.load(resources.files("hexdesign.conf").joinpath(f"{config_name}.yaml"))
+    return [str(k) for d in primary.get("defaults", []) if isinstance(d, DictConfig) for k in d if not str(k).startswith("override")]
+
+
+def named_fields(node, wanted, prefix: str = ""):
+    """(dotted field, value) of every field of a tree of dataclasses (and dicts, lists of them) that `wanted(name, value)`."""
+    if dataclasses.is_dataclass(node) and not isinstance(node, type):
+        items = [(f.name, getattr(node, f.name)) for f in dataclasses.fields(node)]
+    elif isinstance(node, dict):
+        items = [(str(k), v) for k, v in node.items()]
+    elif isinstance(node, list):
+        items = [(f"[{i}]", v) for i, v in enumerate(node)]
+        for name, v in items:
+            yield from named_fields(v, wanted, f"{prefix}{name}")
+        return
+    else:
+        return
+    for name, v in items:
+        path = join(prefix, name)
+        if wanted(name, v):
+            yield path, v
+        else:
+            yield from named_fields(v, wanted, path)
 
 
 def device_fields(node, prefix: str = ""):
     """(dotted field, value) of every `device` setting in a tree of dataclasses."""
-    if dataclasses.is_dataclass(node) and not isinstance(node, type):
-        for f in dataclasses.fields(node):
-            v, path = getattr(node, f.name), join(prefix, f.name)
-            if f.name == "device" and isinstance(v, str):
-                yield path, v
-            else:
-                yield from device_fields(v, path)
-    elif isinstance(node, dict):
-        for k, v in node.items():
-            yield from device_fields(v, join(prefix, str(k)))
+    return named_fields(node, lambda name, v: name == "device" and isinstance(v, str), prefix)
 
 
-def checked_config(dcfg: DictConfig):
+def seed_fields(node, prefix: str = ""):
+    """(dotted field, value) of every random seed (`seed`, `*_seed`, not a count such as `envs_per_seed`) in a tree of dataclasses."""
+    return named_fields(node, lambda name, v: (name == "seed" or (name.endswith("_seed") and not name.endswith("_per_seed")))
+                        and not isinstance(v, (dict, list)), prefix)
+
+
+def checked_config(dcfg: DictConfig, devices: bool = True):
     """The app's config as dataclasses, refused (ConfigError) before any work: unknown keys, every device
-    it names (can this machine run on it?), then every schema's own validate(). (The schemas live in the
+    it names (can this machine run on it?, unless not `devices`: a --help page), then every schema's own validate().
+    (The schemas live in the
     group schema/, so Hydra itself refuses a schema chosen as a design and never offers one.)"""
     from hexdesign.sim.devices import check_device
+    from hexdesign.validation import at_least, at_most
 
     refuse_unknown_keys(dcfg)
     node = dcfg
@@ -85,9 +134,12 @@ def checked_config(dcfg: DictConfig):
         cfg = OmegaConf.to_object(node)
     except MissingMandatoryValue as e:  # a field marked ??? in its config (play's policy, export's run, ...)
         key = e.full_key or str(e.key)
-        raise ConfigError(key, f"is required: give {key}=<value> (`--help` says what it takes)") from None
-    for path, device in device_fields(cfg):  # first: nothing else matters on a machine that cannot run
+        raise MissingSettingError(key, f"is required: give {key}=<value> (`--help` says what it takes)") from None
+    for path, device in device_fields(cfg) if devices else ():  # first: nothing else matters on a machine that cannot run
         check_device(path, device)
+    for path, seed in seed_fields(cfg):  # numpy, torch and warp take 32-bit seeds; a larger one is a traceback deep inside
+        at_least(path, seed, 0)
+        at_most(path, seed, (1 << 31) - 1, "a 32-bit seed")
     validate_tree(cfg)
     return cfg
 

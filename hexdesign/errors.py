@@ -5,8 +5,13 @@ class ConfigError(ValueError):
     """Bad user input. The message starts with the dotted config field it concerns."""
 
     def __init__(self, field: str, message: str):
-        self.field = field
+        self.field, self.problem = field, message
         super().__init__(f"{field}: {message}")
+
+
+class MissingSettingError(ConfigError):
+    """A field marked ??? that the command line did not give (play's policy, export's run): a refusal for a run,
+    none for a --help page."""
 
 
 class RunFailedError(RuntimeError):

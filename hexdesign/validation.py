@@ -30,7 +30,8 @@ def at_most(field: str, value, high: float, why: str) -> float:
     """A typo guard: value <= high, with the reason for the bound in the message."""
     v = _number(field, value)
     if v > high:
-        raise ConfigError(field, f"must be at most {high:g} ({why}), got {value}")
+        limit = f"{int(high):,}" if float(high).is_integer() and high >= 10_000 else f"{high:g}"  # 2,147,483,647, not 2.14748e+09
+        raise ConfigError(field, f"must be at most {limit} ({why}), got {value}")
     return v
 
 

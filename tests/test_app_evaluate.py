@@ -1,11 +1,13 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pandas as pd
 import pytest
 import torch
 
+ROOT = Path(__file__).resolve().parents[1]
 TINY = ["evaluation=smoke", "evaluation.seeds=2", "evaluation.epochs=[2,2]", "evaluation.keep=[1,1]",
         "evaluation.ranking_episodes=8", "evaluation.final_episodes=16", "evaluation.log_every=1", "baseline_episodes=8",
         "ppo.envs_per_seed=32", "ppo.minibatch_size=128", "ppo.hidden=[16,16]",
@@ -73,3 +75,16 @@ def test_a_baseline_sweep_runs_through_the_submitit_local_launcher(tmp_path):
     summaries = sorted(tmp_path.glob("*/summary.json"))
     assert [json.loads(p.read_text())["design"] for p in summaries] == ["planar", "franchi"]
     assert list(tmp_path.glob(".submitit/*/*_log.out"))  # the jobs really went through submitit
+
+
+@pytest.mark.parametrize("swept,job", [(["evaluation.seeds=2,0"], "job 1: design=planar evaluation.seeds=0"),
+                                       (["design=planar,franchi", "evaluation.seeds=0"], "job 0: design=planar")])
+def test_a_sweep_with_one_impossible_job_launches_none_and_writes_nothing(tmp_path, swept, job):
+    """On Slurm each job would queue, start on its node and fail there: every job's config is checked first."""
+    sweep = tmp_path / "sweep"
+    r = subprocess.run([sys.executable, "-m", "hexdesign.apps.evaluate", "-m", "--config-dir", f"{ROOT}/sweeps", "+sweep=baselines_local",
+                        f"hydra.sweep.dir={sweep}", *[t for t in TINY if not t.startswith("evaluation.seeds=")], *swept],
+                       capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert r.returncode == 2, r.stderr[-3000:]
+    assert r.stderr.strip().splitlines() == [f"error: evaluation.seeds: must be at least 1, got 0 ({job}); nothing was launched"]
+    assert not sweep.exists() and not list(tmp_path.iterdir()), sorted(tmp_path.rglob("*"))

@@ -3,7 +3,7 @@
 from pathlib import Path
 
 from hydra import compose
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 
 from tests.conftest import CONF, compose_cfg, hydra_configs
 
@@ -19,7 +19,15 @@ def options(group: str) -> list[str]:
     return sorted(p.stem for p in (Path(CONF) / group).glob("*.yaml"))
 
 
-CASES = [(e, g, o) for e in EXPERIMENTS for g in GROUPS for o in options(g) if (g, o) not in GLOBAL_OPTIONS]
+def chosen_by(experiment: str) -> set[str]:
+    """The groups a preset chooses an option of (`override /group: option` in its defaults): where a command
+    line's choice must win over the preset's. (A group a preset leaves alone takes the command line's choice by
+    Hydra's ordinary composition, which every other test composes.)"""
+    body = OmegaConf.load(Path(CONF) / "experiment" / f"{experiment}.yaml")
+    return {str(k).removeprefix("override /") for d in body.get("defaults", []) if isinstance(d, DictConfig) for k in d}
+
+
+CASES = [(e, g, o) for e in EXPERIMENTS for g in GROUPS if g in chosen_by(e) for o in options(g) if (g, o) not in GLOBAL_OPTIONS]
 
 
 def group_of(cfg, group: str) -> dict:
@@ -28,7 +36,7 @@ def group_of(cfg, group: str) -> dict:
 
 
 def test_a_group_on_the_command_line_composes_to_that_option_whole():
-    """Every experiment x every option of every group (one Hydra context: ~150 compositions)."""
+    """Every preset x every option of each group it chooses (one Hydra context)."""
     wrong = []
     with hydra_configs():
         alone = {}
@@ -40,7 +48,8 @@ def test_a_group_on_the_command_line_composes_to_that_option_whole():
             if chosen != alone[group, option]:
                 diff = sorted(k for k in set(chosen) | set(alone[group, option]) if chosen.get(k) != alone[group, option].get(k))
                 wrong.append(f"experiment={experiment} {group}={option}: {group}.{diff} differ")
-    assert len(CASES) > 100 and not wrong, "\n".join(wrong)
+    assert {g for _, g, _ in CASES} == {"objective", "tracking", "optimizer", "task", "evaluation", "sim", "ppo"}, CASES
+    assert not wrong, "\n".join(wrong)
 
 
 def test_smoke_evaluation_quick_is_quick_not_the_smoke_protocol():

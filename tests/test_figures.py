@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from hexdesign.design.build import build_airframe
-from hexdesign.studies.compare import summary_table
+from hexdesign.studies.tables import summary_table
 from hexdesign.viz.airframe import plot_envelopes, render_airframe
 from hexdesign.viz.compare import plot_bars, plot_sensitivity, plot_trajectories
 from hexdesign.viz.study import plot_best_so_far

@@ -67,6 +67,16 @@ def test_help_with_an_option_that_does_not_exist_prints_the_page_then_why(tmp_pa
     assert r.stderr.strip().splitlines() == [r.stderr.strip()] and "design=nosuch" in r.stderr and "franchi" in r.stderr
 
 
+@pytest.mark.parametrize("app,given,field", [("evaluate", ["evaluation.seeds=-1"], "evaluation.seeds"),
+                                              ("optimize", ["experiment=analytic", "optimizer.batch_size=0"], "optimizer.batch_size")])
+def test_help_with_a_value_a_run_would_refuse_prints_the_page_then_why(tmp_path, app, given, field):
+    """A value that composes but would be refused gets the same answer from --help as from a run (the device and
+    the fields the page asks for excepted: `hexdesign-export --help` needs no run, tests/test_app_help.py)."""
+    r = run_app(app, tmp_path, *given, "--help")
+    assert r.returncode == 2 and f"hexdesign-{app}" in r.stdout and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and r.stderr.startswith(f"error: {field}: "), r.stderr
+
+
 def test_a_silent_mlflow_server_is_refused_before_any_training(tmp_path):
     r = run_app("evaluate", tmp_path, "design=planar", "evaluation=smoke", f"tracking.tracking_uri=http://127.0.0.1:{_closed_port()}")
     assert "does not answer" in refused_with_one_line(r, "tracking.tracking_uri")
@@ -139,6 +149,25 @@ def test_hydras_refusal_of_a_missing_field_becomes_the_config_error_plus_gets(ov
     with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"), pytest.raises(ConfigCompositionException) as other:
         compose("evaluate", overrides=["design=nosuch"])
     assert unknown_override(other.value) is None  # Hydra's own message stays for everything else
+
+
+@pytest.mark.parametrize("app,override,says", [
+    ("optimize", "optimizer.stages=[{name: s, kind: sobol, budget: 2},{name: r, kind: random, budget: 3, bogus: 1}]",
+     "optimizer.stages[1].bogus: no such setting: StageConfig has budget,"),
+    ("inspect", "task=task_b", "task: hexdesign-inspect has no task group to choose an option of (it uses design, airframe;"),
+])
+def test_a_key_inside_a_list_entry_or_a_group_the_app_lacks_is_named_where_it_is(app, override, says):
+    """Hydra names the bad key of a list entry without the list (`bogus`), and offers `+task=task_b` for a group the
+    app does not use, which fails next with another message (a newcomer's audit)."""
+    from hydra import compose, initialize_config_module
+    from hydra.errors import ConfigCompositionException
+
+    from hexdesign.checked_config import unknown_override
+    from hexdesign.options import CONF_MODULE
+
+    with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"), pytest.raises(ConfigCompositionException) as e:
+        compose(app, overrides=([] if app != "optimize" else ["experiment=analytic"]) + [override])
+    assert str(unknown_override(e.value, app)).startswith(says)
 
 
 def test_a_baseline_asked_for_at_arms_too_short_for_its_propellers_says_what_it_got(design_of, constants, caplog):

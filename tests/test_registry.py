@@ -75,3 +75,18 @@ def test_an_option_is_looked_up_alone_outside_any_app():
     planar = load_option("design", "planar", ["r_m=0.2"])
     assert isinstance(planar, BaselineDesign) and planar.r_m == 0.2 and planar.n_motors == 6
     assert load_option("ppo", "smooth").smooth_temporal_coef == 0.5
+
+
+def test_a_motor_model_without_a_branch_in_the_warp_kernel_is_refused_when_registered():
+    """A motor model is an array step and a branch of the warp step kernel: one without its branch would pass
+    validation and fail deep in the simulator (a newcomer's audit found it), so registering it fails, saying why."""
+    import re
+
+    from hexdesign.sim import motor_model
+    from hexdesign.sim.motor_model import KERNEL_BRANCHES, MotorModel, first_order_step
+
+    kernels = (motor_model.__file__.rsplit("/", 1)[0]) + "/kernels.py"
+    assert tuple(re.findall(r"^(MOTOR_[A-Z_]+) = \d+$", open(kernels).read(), re.M)) == KERNEL_BRANCHES
+    with pytest.raises(ValueError, match="no branch|has only MOTOR_FIRST_ORDER, MOTOR_SECOND_ORDER; new motor dynamics need a branch"):
+        MotorModel(first_order_step, "MOTOR_INSTANT")
+    assert MotorModel(first_order_step, "MOTOR_FIRST_ORDER").kernel_branch == "MOTOR_FIRST_ORDER"

@@ -180,7 +180,9 @@ def test_torchrl_loss_trains_the_runs_as_the_native_loss_does(planar):
     torch.testing.assert_close(trainers[1].lr, trainers[0].lr, rtol=1e-5, atol=0)
 
 
-@pytest.mark.parametrize("loss_impl,mode", [("native", "default"), ("torchrl", "default"), ("native", "max-autotune-no-cudagraphs")])
+# inductor compiles on the CPU in a minute or two each: the native loss in CI, the other two with -m slow (and on the GPU)
+@pytest.mark.parametrize("loss_impl,mode", [("native", "default"), pytest.param("torchrl", "default", marks=pytest.mark.slow),
+                                            pytest.param("native", "max-autotune-no-cudagraphs", marks=pytest.mark.slow)])
 def test_a_compiled_loss_trains_the_runs_as_the_eager_loss_does(planar, loss_impl, mode):
     """ppo.compile_loss=true (torch.compile of the minibatch loss, forward and backward through inductor) lands
     on the eager loss's weights and learning rates after two updates of 2 runs."""

@@ -11,16 +11,8 @@ import pytest
 from hexdesign.design.build import design_layout
 from hexdesign.design.mass import arm_lengths
 from hexdesign.sim.config import TaskConfig
-from hexdesign.studies.compare import (
-    SensitivityConfig,
-    compare_table,
-    for_display,
-    scaled_airframe,
-    scaled_task,
-    smoothing_table,
-    summary_table,
-    train_all,
-)
+from hexdesign.studies.compare import SensitivityConfig, compare_table, scaled_airframe, scaled_task, train_all
+from hexdesign.studies.tables import for_display, smoothing_table, summary_table
 
 
 @pytest.mark.parametrize("name", ["planar", "franchi", "shen", "rajappa", "planar_quad"])

@@ -35,8 +35,17 @@ HYDRA_FILES = (".hydra/config.yaml", ".hydra/hydra.yaml", ".hydra/overrides.yaml
 
 
 class RefuseBadInput(Callback):
-    """Hydra callback: check the composed config before Hydra creates the run directory (single runs; a
-    multirun's jobs are checked by their app's load_config in the job itself)."""
+    """Hydra callback: check the composed config before Hydra creates the run directory; for a multirun, every
+    job's config before the sweeper writes anything or launches a job (so a typo in a Slurm sweep is one line
+    here, not eight queued jobs failing on their nodes)."""
+
+    def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
+        try:
+            check_sweep_jobs(config)
+            check_creatable(Path(os.path.abspath(str(OmegaConf.select(config, "hydra.sweep.dir")))), "hydra.sweep.dir")
+        except ConfigError as e:
+            print(f"error: {e}", file=sys.stderr)
+            sys.exit(2)
 
     def on_run_start(self, config: DictConfig, **kwargs) -> None:
         run = Path(os.path.abspath(str(OmegaConf.select(config, "hydra.run.dir"))))
@@ -47,6 +56,44 @@ class RefuseBadInput(Callback):
         except ConfigError as e:
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
+
+
+def sweep_jobs(config: DictConfig) -> list[list[str]] | None:
+    """The overrides of each job a basic sweep of `config` will launch (Hydra's own expansion: the sweeper's
+    `params`, then the command line's overrides, their cross product); None when a job list is not known up front
+    (a sweeper of our own or of a plugin that proposes as it goes, a range or interval sweep)."""
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    target = str(OmegaConf.select(config, "hydra.sweeper._target_") or "")
+    if not target.endswith(".BasicSweeper"):
+        return None  # hexdesign's sweeper checks the study itself before its first batch; others propose as they go
+    params = OmegaConf.select(config, "hydra.sweeper.params") or {}
+    arguments = [f"{k}={v}" for k, v in params.items()] + list(OmegaConf.select(config, "hydra.overrides.task") or [])
+    overrides = OverridesParser.create().parse_overrides(arguments)
+    if any(o.is_sweep_override() and not o.is_discrete_sweep() for o in overrides):
+        return None
+    return [job for batch in BasicSweeper.split_arguments(overrides, None) for job in batch]
+
+
+def check_sweep_jobs(config: DictConfig) -> None:
+    """Compose every job of a basic sweep as its launcher will, and check it as a single run would be checked
+    (ConfigError naming the field and the job). A few tenths of a second a job."""
+    from hydra.core.global_hydra import GlobalHydra
+
+    jobs = sweep_jobs(config)
+    if not jobs:
+        return
+    loader = GlobalHydra.instance().config_loader()
+    if len(jobs) > 20:
+        print(f"checking the settings of the sweep's {len(jobs)} jobs before launching any", file=sys.stderr)
+    for i, overrides in enumerate(jobs):
+        try:
+            load_config(loader.load_sweep_config(config, list(overrides)))
+        except ConfigError as e:
+            swept = [o for o in overrides if o not in set.intersection(*map(set, jobs))] if len(jobs) > 1 else []
+            where = f" (job {i}: {' '.join(swept)})" if swept else ""
+            raise ConfigError(e.field, f"{e.problem}{where}; nothing was launched") from None
 
 
 def remove_hydra_files(run: Path | None) -> None:
@@ -114,7 +161,7 @@ def refuse_empty_groups(argv: list[str]) -> None:
             sys.exit(2)
 
 
-def refuse_unknown_overrides() -> None:
+def refuse_unknown_overrides(config_name: str | None = None) -> None:
     """`airframe.k_ff=1` (a field that does not exist, given without `+`) as one line naming the nearest field and exit
     code 2, as `+airframe.k_ff=1` is; Hydra's own message (exit 1) suggests the `+` instead. Hydra reports a failed
     composition inside `hydra._internal.utils.run_and_report`: the refusal wraps what it runs (Hydra 1.3; any other
@@ -132,7 +179,7 @@ def refuse_unknown_overrides() -> None:
         try:
             return func()
         except ConfigCompositionException as e:
-            err = unknown_override(e)
+            err = unknown_override(e, config_name)
             if err is None:
                 raise
             print(f"error: {err}", file=sys.stderr)
@@ -156,13 +203,47 @@ def hexdesign_app(config_name: str):
         @functools.wraps(main)
         def checked(*args, **kwargs):
             if not args and not kwargs:
+                load_plugins()
                 refuse_empty_groups(sys.argv[1:])
-                refuse_unknown_overrides()
+                refuse_unknown_overrides(config_name)
             return main(*args, **kwargs)
 
         return checked
 
     return decorate
+
+
+def load_plugins() -> None:
+    """Hydra imports every module under `hydra_plugins` when an app starts (README, "Extending"). A plugin that
+    raises there (a name registered twice, a bug of its own) is one line naming it and where, and exit code 2,
+    before anything else (Hydra's is a traceback, even for `--help`); one that cannot be imported is one warning
+    line naming it and what is missing (Hydra's is six, and the app then refuses the plugin's options as unknown)."""
+    import traceback
+    import warnings
+
+    from hydra.core.plugins import Plugins
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            Plugins.instance()
+        except Exception as e:  # noqa: BLE001 - whatever a plugin's import raised: the user's plugin, named
+            frames = traceback.extract_tb(e.__traceback__)
+            plugin = next((f for f in frames if "hydra_plugins" in Path(f.filename).parts), frames[-1])
+            origin = frames[-1]
+            module = ".".join(Path(plugin.filename).with_suffix("").parts[list(Path(plugin.filename).parts).index("hydra_plugins"):]) \
+                if "hydra_plugins" in Path(plugin.filename).parts else plugin.filename
+            print(f"error: plugin {module.removesuffix('.__init__')} failed to load: {type(e).__name__}: {e} "
+                  f"({origin.filename}:{origin.lineno})", file=sys.stderr)
+            sys.exit(2)
+    for w in caught:
+        text = str(w.message)
+        if "Error importing '" in text and "Plugin is incompatible" in text:
+            module = text.split("Error importing '", 1)[1].split("'", 1)[0]
+            reason = text.strip().splitlines()[-1].strip()
+            print(f"warning: plugin {module} was not loaded ({reason}); the options it adds are missing", file=sys.stderr)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
 
 def _current_run_dir() -> Path | None:

@@ -17,8 +17,8 @@ log = logging.getLogger(__name__)
 @hexdesign_app("compare")
 def main(dcfg: DictConfig) -> None:
     # the library's core, imported here: `--help` and a refused input need no torch
-    from hexdesign.studies.compare import for_display
     from hexdesign.studies.comparison import run_comparison
+    from hexdesign.studies.tables import for_display
     cfg = load_config(dcfg)["compare"]
     apply_cpu_threads(cfg.sim.cpu_threads)
     result = run_comparison(cfg, run_dir(), dcfg)

@@ -35,7 +35,7 @@ if not OmegaConf.has_resolver("hexdesign_options"):
     OmegaConf.register_new_resolver("hexdesign_options", _options_line)
 
 
-def render_help(config_name: str, overrides: list[str]) -> str:
+def render_help(config_name: str, overrides: list[str], check: bool = False) -> str:
     """The app's `--help` page (hydra.help.template) composed with the overrides given next to `--help`.
     Hydra's own `--help` renders the same template but first lists every config group of the search path
     for variables the pages do not use ($APP_CONFIG_GROUPS), deep-copying the config store ~170 times (5 s)."""
@@ -45,7 +45,26 @@ def render_help(config_name: str, overrides: list[str]) -> str:
 
     with initialize_config_module("hexdesign.conf", version_base="1.3"):
         cfg = compose(config_name, overrides=overrides, return_hydra_config=True)
-        return string.Template(str(cfg.hydra.help.template)).safe_substitute()
+        page = string.Template(str(cfg.hydra.help.template)).safe_substitute()
+        if check and overrides:  # the settings given next to --help, checked as a run would check them (but for the
+            from hexdesign.checked_config import checked_config  # devices, and fields the page says to give)
+            from hexdesign.errors import ConfigError, MissingSettingError
+
+            try:
+                checked_config(cfg, devices=False)
+            except MissingSettingError:
+                pass
+            except ConfigError as e:
+                raise HelpSettingError(page, e) from None
+        return page
+
+
+class HelpSettingError(Exception):
+    """Overrides given with --help that compose but would be refused: the page, then why."""
+
+    def __init__(self, page: str, error: Exception):
+        super().__init__(str(error))
+        self.page = page
 
 
 def fast_help(config_name: str):
@@ -62,7 +81,11 @@ def fast_help(config_name: str):
                 return hydra_main(*args, **kwargs)
             overrides = [a for a in argv if not a.startswith("-")]
             try:
-                page = render_help(config_name, overrides)
+                page = render_help(config_name, overrides, check=True)
+            except HelpSettingError as e:  # composes, but a run would refuse it: the page with them, then why, exit 2
+                print(e.page)
+                print(f"error: {e}", file=sys.stderr)
+                sys.exit(2)
             except Exception as e:  # noqa: BLE001 - an override that does not compose: the plain page, then why, exit 2
                 try:
                     page = render_help(config_name, [])

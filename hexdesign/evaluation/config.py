@@ -24,16 +24,20 @@ class EvaluationConfig:
     log_every: int = 10  # epochs between training-curve points
 
     def validate(self, prefix: str = "evaluation") -> None:
-        if len(self.epochs) != len(self.keep) or not self.epochs:
+        if not self.epochs:
+            raise ConfigError(f"{prefix}.epochs", "needs at least one halving stage (epochs per stage, e.g. [800, 800, 3200]), got []")
+        if len(self.epochs) != len(self.keep):
             raise ConfigError(f"{prefix}.keep", f"needs one entry per stage in epochs ({len(self.epochs)}), got {len(self.keep)}")
         at_least(f"{prefix}.seeds", self.seeds, 1)
         at_most(f"{prefix}.seeds", self.seeds, 1024, "runs per design trained together")
         at_least(f"{prefix}.log_every", self.log_every, 1)
         at_least(f"{prefix}.first_seed", self.first_seed, 0)
+        at_most(f"{prefix}.first_seed", self.first_seed, (1 << 31) - self.seeds, "the seeds first_seed .. first_seed + seeds - 1 are 32-bit")
         at_least(f"{prefix}.ranking_episodes", self.ranking_episodes, 1)
         at_least(f"{prefix}.final_episodes", self.final_episodes, 1)
         for i, e in enumerate(self.epochs):
             at_least(f"{prefix}.epochs[{i}]", e, 1)  # a stage that trains nothing ranks untrained policies
+            at_most(f"{prefix}.epochs[{i}]", e, 100_000, "epochs in one halving stage; the paper's longest is 3,200")
         alive = self.seeds
         for i, k in enumerate(self.keep):
             if not 1 <= k <= alive:

@@ -41,6 +41,7 @@ class StageConfig:
         STAGE_KINDS.check(f"{prefix}.kind", self.kind)
         for name in ("budget", "patience", "n_startup", "popsize", "seed", "budget_epochs"):
             at_least(f"{prefix}.{name}", getattr(self, name), 0)
+        at_most(f"{prefix}.budget", self.budget, 100_000, "evaluations in one stage; the paper's task B study made 838")
         if self.pruner not in PRUNERS:
             raise ConfigError(f"{prefix}.pruner", f"must be one of {list(PRUNERS)}, got '{self.pruner}'")
         at_least(f"{prefix}.reduction_factor", self.reduction_factor, 2)

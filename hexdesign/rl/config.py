@@ -74,6 +74,10 @@ class PPOConfig:
         at_least(f"{prefix}.envs_per_seed", self.envs_per_seed, 1)
         at_most(f"{prefix}.envs_per_seed", self.envs_per_seed, 1 << 20, "environments per run; the paper's is 8,192")
         at_least(f"{prefix}.horizon", self.horizon, 1)
+        at_most(f"{prefix}.horizon", self.horizon, 4096, "rollout steps per environment and epoch; the paper's is 16")
+        if batch > 1 << 24:
+            raise ConfigError(f"{prefix}.horizon", f"envs_per_seed * horizon = {batch:,} samples per run and epoch, each held in memory, "
+                                                   f"must be at most {1 << 24:,} (the paper's is 131,072)")
         if self.minibatch_size <= 0 or batch % self.minibatch_size:
             raise ConfigError(f"{prefix}.minibatch_size", f"must divide envs_per_seed * horizon = {batch}, got {self.minibatch_size}")
         if self.kl_schedule not in ("minibatch", "epoch"):
@@ -93,6 +97,7 @@ class PPOConfig:
         at_least(f"{prefix}.update_epochs", self.update_epochs, 1)
         for name in ("lr_min", "lr_max", "kl_target", "clip", "value_clip", "max_grad_norm", "obs_clip"):
             positive(f"{prefix}.{name}", getattr(self, name))
+        at_most(f"{prefix}.lr_max", self.lr_max, 1.0, "Adam's step size; beyond it every run diverges")
         if self.lr_min > self.lr_max:
             raise ConfigError(f"{prefix}.lr_min", f"must be at most ppo.lr_max = {self.lr_max:g}, got {self.lr_min:g}")
         in_range(f"{prefix}.lr", self.lr, self.lr_min, self.lr_max)

@@ -67,10 +67,21 @@ def second_order_step(n, nd, cmd, lo, hi, motor: MotorConfig, dt: float, tau_sca
     return n, xp.where((n < lo) | (n > hi), 0.0, nd)
 
 
+# The motor models the warp step kernel implements, each a branch of it (hexdesign.sim.kernels' MOTOR_* constants;
+# tests/test_motor_model.py checks the two lists agree). New dynamics need a branch there as well as an array step
+# here: a model is not a plugin point, its parameters are (conf/motor/*.yaml; README, "Extending").
+KERNEL_BRANCHES = ("MOTOR_FIRST_ORDER", "MOTOR_SECOND_ORDER")
+
+
 @dataclass(frozen=True)
 class MotorModel:
     step: Callable  # (n, nd, cmd, lo, hi, motor, dt, tau_scale, xp) -> (n, nd) before the clamp to [lo, hi]
     kernel_branch: str  # the name of its branch constant in hexdesign.sim.kernels, which the warp step kernel switches on
+
+    def __post_init__(self):
+        if self.kernel_branch not in KERNEL_BRANCHES:
+            raise ValueError(f"motor model kernel branch {self.kernel_branch!r}: the warp step kernel has only {', '.join(KERNEL_BRANCHES)}; "
+                             "new motor dynamics need a branch in hexdesign/sim/kernels.py (a motor's parameters are a YAML file in conf/motor/)")
 
 
 MOTOR_MODELS: Registry = Registry("motor model kind")

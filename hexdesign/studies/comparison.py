@@ -18,20 +18,14 @@ from hexdesign.options import load_option
 from hexdesign.rl.config import PPOConfig
 from hexdesign.rl.networks import ActorCritic
 from hexdesign.sim.config import RandomizationConfig
-from hexdesign.studies.compare import (
-    PCT_NOTE,
-    compare_table,
-    for_display,
-    smoothing_table,
-    summary_table,
-    train_all,
-)
+from hexdesign.studies.compare import compare_table, train_all
 from hexdesign.studies.compare_config import RANDOMIZED_SUFFIX, CompareConfig
 from hexdesign.studies.compare_designs import build_designs, optimized_xi
 from hexdesign.studies.poses import pose_table
 from hexdesign.studies.significance import NOTE as SIGNIFICANCE_NOTE
 from hexdesign.studies.significance import for_display as significance_display
 from hexdesign.studies.significance import significance_table
+from hexdesign.studies.tables import PCT_NOTE, for_display, smoothing_table, summary_table
 
 
 @dataclass

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from hexdesign.studies.compare import PCT_NOTE, for_display
 from hexdesign.studies.significance import NOTE as SIGNIFICANCE_NOTE
 from hexdesign.studies.significance import for_display as significance_display
+from hexdesign.studies.tables import PCT_NOTE, for_display
 
 CSS = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}table{border-collapse:collapse;font-size:13px}
 td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}th{background:#f3f3f3}img{max-width:100%;margin:.5em 0}

@@ -57,7 +57,8 @@ def comparison_dir(cfg: ReportConfig) -> Path | None:
 
 def make_report(cfg: ReportConfig, out: Path) -> tuple[Path, Path]:
     """report.html and report.md in out."""
-    from hexdesign.studies.report import build_report  # pandas and the comparison code: not needed to compose configs
+    study = study_dir(cfg)  # refused before anything is fetched, imported or written
+    comparison = comparison_dir(cfg)
+    from hexdesign.studies.report import build_report  # pandas and matplotlib: not needed to compose configs or refuse them
 
-    study = study_dir(cfg)  # refused before anything is fetched or written
-    return build_report(comparison_dir(cfg), Path(out), study, cfg.title)
+    return build_report(comparison, Path(out), study, cfg.title)

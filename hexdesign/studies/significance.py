@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from hexdesign.studies.compare import percent_of
+from hexdesign.studies.tables import percent_of
 
 GROUP_KEYS = ["variant", "train_task", "eval_task", "field", "scale"]
 NOTE = ("Optimized design against each other design, per measurement: difference of the mean task performance (and in "
