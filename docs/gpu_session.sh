@@ -33,6 +33,10 @@ case "$1" in
   first)   # the first call after the boot: GPU tests (records gpu_score.json), the loss candidates, the simulator step
            bash "$0" tests; bash "$0" sim; bash "$0" loss ;;
   tests)   run python3 -m pytest -q -m gpu tests -p no:cacheprovider | tee "$OUT/gpu_tests.txt" ;;
+  tests-alone) # each GPU test in a process of its own (a failure in one cannot leave CUDA state that fails the next)
+           for t in $(python3 -m pytest -q -m gpu --co ${TESTS:-tests/test_rl_gpu.py tests/test_sim_gpu.py} -p no:cacheprovider | grep ::); do
+             echo "== $t"; timeout ${TEST_TIMEOUT:-120} python3 -m pytest -q -m gpu "$t" -p no:cacheprovider 2>&1 | grep -E "passed|failed|Error|^E  |FAILED" | head -${TEST_LINES:-8}
+           done | tee "$OUT/gpu_tests_alone.txt" ;;
   sim)     run python3 -m hexdesign.apps.bench target=sim device=cuda 'sizes=[4096,65536,1048576]' steps=300 hydra.run.dir=/tmp/b_sim
            cp /tmp/b_sim/summary.json "$OUT/bench_sim.json" ;;                                        # issue 3
   train)   shift; tag=$(echo "$*" | tr -c 'a-z0-9_\n' '_')                                                # extra overrides, e.g. ppo.fused_adam=false

@@ -80,3 +80,32 @@ def test_graphed_rollout_equals_eager_rollout_across_updates(design_of, constant
             tr.update(ro, perms)
     assert trainers[1]._rollout.graph is not None and trainers[0]._rollout.graph is None
     torch.testing.assert_close(trainers[1].model.value_norm.mean, trainers[0].model.value_norm.mean, rtol=1e-4, atol=1e-5)
+
+
+def test_a_failed_capture_falls_back_eagerly_and_leaves_random_draws_as_they_were():
+    """A capture that fails midway (here: a host sync inside it, as a library's `.item()` would be) must not leave
+    torch's CUDA generator in capture mode: the fallback and every later draw give what eager calls give."""
+    import warnings
+
+    from hexdesign.rl.graphed import GraphedCall
+
+    x = torch.zeros(4, device="cuda")
+
+    def fn():
+        x.add_(torch.randn(4, device="cuda"))
+        float(x.sum())  # no capture can hold a host sync
+        return x
+
+    torch.cuda.manual_seed(0)
+    call = GraphedCall(fn, True, torch.device("cuda"), "test")
+    call()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        call()
+    assert any("capture failed" in str(w.message) for w in caught) and call.graph is None
+    after = torch.randn(3, device="cuda")
+    torch.cuda.manual_seed(0)
+    y = torch.zeros(4, device="cuda")
+    for _ in range(2):
+        y.add_(torch.randn(4, device="cuda"))
+    assert torch.equal(x, y) and torch.equal(after, torch.randn(3, device="cuda"))

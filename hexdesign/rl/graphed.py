@@ -35,10 +35,16 @@ class GraphedCall:
         if self.calls == 1:
             return self._warm_up()
         graph = torch.cuda.CUDAGraph()
+        generator = torch.cuda.default_generators[self.device.index if self.device.index is not None else torch.cuda.current_device()]
+        before = generator.clone_state()
         try:
             with torch.cuda.graph(graph):
                 out = self.fn()
         except RuntimeError as e:
+            # a capture that fails midway leaves torch's CUDA generator in capture mode (its capture never ended): every
+            # later random draw of the process would then raise "Offset increment outside graph capture encountered
+            # unexpectedly". Its state from before the capture is put back, so the eager fallback draws as it would have.
+            generator.graphsafe_set_state(before)
             warnings.warn(f"{self.name} CUDA-graph capture failed, running the {self.name} eagerly: {e}", stacklevel=2)
             self.enabled = False
             return self.fn()
