@@ -35,3 +35,22 @@ def test_the_sweeper_refuses_more_jobs_than_device_slots(tmp_path):
                         "optimizer.batch_size=3", "hydra.sweeper.devices=[cpu:0,cpu:1]", f"optimizer.storage=sqlite:///{tmp_path}/s.db",
                         f"hydra.sweep.dir={tmp_path}/sw"], capture_output=True, text=True, timeout=300)
     assert r.returncode != 0 and "optimizer.batch_size" in r.stderr
+
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("extra,field", [(["sim.device=cuda"], "sim.device"),
+                                         ([f"--config-dir={ROOT / 'sweeps'}", "+sweep=optimize_multigpu"], "hydra.sweeper.devices")])
+def test_a_local_sweep_on_a_device_this_machine_lacks_starts_no_job_and_claims_no_trial(tmp_path, extra, field):
+    """Its jobs would each be refused after the study claimed their trials (left RUNNING until the next run closes them)
+    and, for the multi-GPU sweep, after four worker processes started: the sweeper checks the devices first."""
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("this machine has a GPU")
+    r = subprocess.run([sys.executable, "-m", "hexdesign.apps.optimize", "-m", *extra, "experiment=analytic", "hydra/sweeper=hexdesign",
+                        f"optimizer.storage=sqlite:///{tmp_path}/s.db", f"hydra.sweep.dir={tmp_path}/sw"],
+                       capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert r.returncode == 2 and r.stderr.strip().splitlines()[-1].startswith(f"error: {field}: 'cuda"), r.stderr[-2000:]
+    assert not (tmp_path / "s.db").exists() and not (tmp_path / "sw").exists()

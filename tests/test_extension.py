@@ -43,3 +43,21 @@ def test_without_the_plugin_its_names_are_refused_with_the_choices(tmp_path):
                         "optimizer.stages=[{name: h, kind: halton, budget: 2}]", f"hydra.run.dir={tmp_path}/run"],
                        capture_output=True, text=True, timeout=240)
     assert r.returncode == 2 and "optimizer.stages[0].kind: must be one of ['sobol', 'random', 'tpe', 'gp', 'cmaes'], got 'halton'" in r.stderr
+
+
+@pytest.mark.timeout(300)
+def test_the_example_task_derives_its_gates_from_its_own_field_and_refuses_a_contradicting_override():
+    """What a lab copies must not silently drop a user's value: slalom's gates come from task.swing_m, and setting
+    the derived fields too is refused by name (a newcomer's audit found them overwritten in __post_init__)."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(EXTENSION), os.environ.get("PYTHONPATH", "")])}
+    code = ("import sys; from hexdesign.checked_config import app_config; from hexdesign.errors import ConfigError\n"
+            "print(app_config('evaluate', ['task=slalom', 'task.swing_m=0.2']).task.lateral_m)\n"
+            "for bad in (['task.lateral_m=[0.1,0.2]'], ['task.jump_probability=0.5']):\n"
+            "    try: app_config('evaluate', ['task=slalom', *bad]); print('accepted', bad)\n"
+            "    except ConfigError as e: print(e)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=240)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.splitlines() == [
+        "[-0.2, 0.2]",
+        "task.lateral_m: slalom sets it from task.swing_m ([-0.4, 0.4]): give task.swing_m instead, got [0.1, 0.2]",
+        "task.jump_probability: slalom gates never jump (use task=task_b for jumps), got 0.5"], r.stdout

@@ -140,6 +140,20 @@ class HexdesignSweeper(Sweeper):
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
 
+    # launchers whose jobs run on this machine: their devices can be checked here, before a trial is claimed
+    LOCAL_LAUNCHERS = (".BasicLauncher", ".JoblibLauncher", ".LocalLauncher")
+
+    def _check_devices_here(self, cfg) -> None:
+        """A job refused for its device would leave its trial claimed and its worker processes started for nothing:
+        with a local launcher every device the jobs will use is checked first (on Slurm, the nodes check theirs)."""
+        from hexdesign.sim.devices import check_device
+
+        target = str(OmegaConf.select(self.config, "hydra.launcher._target_") or "")
+        if not target.endswith(self.LOCAL_LAUNCHERS):
+            return
+        for device in self.devices or [cfg.sim.device]:
+            check_device("hydra.sweeper.devices" if self.devices else "sim.device", str(device))
+
     def _sweep(self, arguments: List[str]) -> Any:
         from hexdesign.files import print_written
         from hexdesign.optimize.run import run_study
@@ -155,6 +169,7 @@ class HexdesignSweeper(Sweeper):
             from hexdesign.optimize.devices import assign_devices
 
             assign_devices(cfg.optimizer.batch_size, list(self.devices), self.jobs_per_device)  # refuse a bad layout before any job
+        self._check_devices_here(cfg)
         objective = LauncherObjective(self, list(arguments), cfg.design.dim, self.devices, self.jobs_per_device)
         out = Path(self.config.hydra.sweep.dir)
         result = run_study(cfg, out, objective, job_cfg)
