@@ -199,3 +199,24 @@ def test_the_papers_protocol_on_the_cpu_is_said_before_it_starts(overrides, warn
         warn_if_days_on_the_cpu(app_config("evaluate", overrides))
     said = [r.getMessage() for r in caplog.records if "on the CPU" in r.getMessage()]
     assert bool(said) == warned and (not said or "evaluation=smoke" in said[0])
+
+
+def test_a_study_of_the_papers_protocol_on_the_cpu_says_so_before_its_first_design(tmp_path, monkeypatch, caplog):
+    """`hexdesign-optimize experiment=smoke evaluation=paper` on the CPU: the same warning as hexdesign-evaluate gives,
+    with the number of designs, before anything trains (found silent by a newcomer's audit)."""
+    import logging
+
+    import hexdesign.optimize.run as run
+    from hexdesign.checked_config import app_config
+
+    cfg = app_config("optimize", ["experiment=smoke", "evaluation=paper", "tracking=none", f"optimizer.storage=sqlite:///{tmp_path}/s.db"])
+
+    def stop(*a, **k):
+        raise RuntimeError("stopped before the first design")
+
+    monkeypatch.setattr(run, "make_objective", stop)
+    with caplog.at_level(logging.WARNING), pytest.raises(RuntimeError, match="stopped before"):
+        run.run_study(cfg, tmp_path / "run")
+    said = [r.getMessage() for r in caplog.records if "on the CPU" in r.getMessage()]
+    budget = sum(s.budget for s in cfg.optimizer.stages)
+    assert len(said) == 1 and f"for each of up to {budget:,} designs" in said[0] and "evaluation=paper" in said[0]

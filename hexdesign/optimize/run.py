@@ -68,6 +68,10 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
     start_gate()  # the chaos benchmark's spare workers wait here, the study not yet opened
     _prepare_storages(cfg)
     out.mkdir(parents=True, exist_ok=True)
+    if cfg.objective.kind == "airframe":  # what each design's evaluation costs on this device, said before the first
+        from hexdesign.evaluation.single import warn_if_days_on_the_cpu
+
+        warn_if_days_on_the_cpu(cfg, designs=sum(s.budget for s in cfg.optimizer.stages))
     objective = make_objective(cfg, out) if objective is None else objective
     # feasible_only's hover check, here where the designs are drawn (a launcher's jobs evaluate them elsewhere)
     feasible = getattr(objective, "feasible_design", None) or (make_objective(cfg, out).feasible_design if cfg.optimizer.feasible_only else None)
