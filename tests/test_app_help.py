@@ -45,12 +45,17 @@ def test_help_explains_the_app(app, help_pages):
 @pytest.mark.parametrize("app,overrides", [("inspect", []), ("optimize", ["experiment=smoke"]), ("bench", ["target=gain"])])
 def test_the_fast_help_page_is_hydras_own_page(app, overrides):
     """`--help` is rendered by hexdesign.apps.help.fast_help (1.5 s instead of Hydra's 7.5 s); the page, with
-    overrides after it too, must be the one Hydra's own `--help` renders (the undecorated main)."""
+    overrides after it too, must be the one Hydra's own `--help` renders (Hydra's main, under the app's two
+    wrappers: refuse_empty_groups and the rest, then fast_help)."""
     hydras = subprocess.run([sys.executable, "-c", f"import sys; sys.argv = ['{app}', '--help', *{overrides!r}]; "
-                             f"import hexdesign.apps.{app} as m; m.main.__wrapped__()"], capture_output=True, text=True, timeout=240)
+                             f"import hexdesign.apps.{app} as m; m.main.__wrapped__.__wrapped__()"], capture_output=True, text=True, timeout=240)
     ours = subprocess.run([sys.executable, "-m", f"hexdesign.apps.{app}", "--help", *overrides], capture_output=True, text=True, timeout=120)
     assert hydras.returncode == ours.returncode == 0, hydras.stderr[-1500:] + ours.stderr[-1500:]
-    assert ours.stdout == hydras.stdout and ours.stdout.startswith(f"hexdesign-{app}")
+    from hexdesign.apps.help import chosen_options
+
+    chosen = chosen_options(overrides)  # ours adds what each chosen option is, from its YAML file's comment
+    assert ours.stdout.replace(chosen, "") == hydras.stdout and ours.stdout.startswith(f"hexdesign-{app}")
+    assert (app != "optimize") or "  experiment=smoke: The README's main job" in ours.stdout  # (bench's target is no group)
 
 
 def test_a_help_with_a_bad_override_goes_to_hydra_and_fails_as_it_did():

@@ -45,7 +45,7 @@ def render_help(config_name: str, overrides: list[str], check: bool = False) -> 
 
     with initialize_config_module("hexdesign.conf", version_base="1.3"):
         cfg = compose(config_name, overrides=overrides, return_hydra_config=True)
-        page = string.Template(str(cfg.hydra.help.template)).safe_substitute()
+        page = string.Template(str(cfg.hydra.help.template)).safe_substitute() + chosen_options(overrides)
         if check and overrides:  # the settings given next to --help, checked as a run would check them (but for the
             from hexdesign.checked_config import checked_config  # devices, and fields the page says to give)
             from hexdesign.errors import ConfigError, MissingSettingError
@@ -57,6 +57,31 @@ def render_help(config_name: str, overrides: list[str], check: bool = False) -> 
             except ConfigError as e:
                 raise HelpSettingError(page, e) from None
         return page
+
+
+def chosen_options(overrides: list[str]) -> str:
+    """What each `group=option` given with --help chose, in the first sentence of its YAML file's comment (a
+    preset's page is otherwise the app's own): "experiment=paper_task_b: The paper's study for task B on a GPU: ...".
+    Options from a user's config directory have no file here and are left out."""
+    lines = []
+    for arg in overrides:
+        group, eq, option = arg.partition("=")
+        if not eq or "." in group or group.startswith(("+", "~", "hydra")) or "," in option:
+            continue
+        f = resources.files("hexdesign.conf").joinpath(group, f"{option}.yaml")
+        if not f.is_file():
+            continue
+        comment = []
+        for line in f.read_text().splitlines():
+            if not line.startswith("#"):
+                break
+            if not line.startswith("# @package"):
+                comment.append(line.lstrip("# ").strip())
+        text = " ".join(comment)
+        if text:
+            first = text.split(". ")[0].rstrip(".") + "."
+            lines.append(f"  {group}={option}: {first}")
+    return "\n".join(["", "", "Chosen here:", *lines]) if lines else ""
 
 
 class HelpSettingError(Exception):
