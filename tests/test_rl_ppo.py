@@ -447,8 +447,20 @@ def test_a_rollout_capture_that_fails_warns_and_runs_the_steps_eagerly(planar, m
         def __exit__(self, *exc):
             return False
 
+    class Generator:  # torch's CUDA generator: a failed capture must put its state from before the capture back
+        def __init__(self):
+            self.state, self.restored = "before", []
+
+        def clone_state(self):
+            return self.state
+
+        def graphsafe_set_state(self, state):
+            self.restored.append(state)
+
+    generator = Generator()
     monkeypatch.setattr(torch.cuda, "CUDAGraph", lambda: None)
     monkeypatch.setattr(torch.cuda, "graph", FailingCapture)
+    monkeypatch.setattr(torch.cuda, "default_generators", (generator,))
     for epoch in range(3):
         if epoch == 1:
             with pytest.warns(UserWarning, match="rollout CUDA-graph capture failed"):
@@ -458,7 +470,7 @@ def test_a_rollout_capture_that_fails_warns_and_runs_the_steps_eagerly(planar, m
         b = plain.rollout()
         torch.testing.assert_close(a.actions, b.actions)
         torch.testing.assert_close(a.reward, b.reward)
-    assert not tried._rollout.enabled and tried._rollout.graph is None
+    assert not tried._rollout.enabled and tried._rollout.graph is None and generator.restored == ["before"]
 
 
 def test_minibatch_orders_are_permutations_drawn_from_each_runs_own_generator(planar):

@@ -35,8 +35,8 @@ class GraphedCall:
         if self.calls == 1:
             return self._warm_up()
         graph = torch.cuda.CUDAGraph()
-        generator = torch.cuda.default_generators[self.device.index if self.device.index is not None else torch.cuda.current_device()]
-        before = generator.clone_state()
+        generator = _cuda_generator(self.device)
+        before = generator.clone_state() if generator is not None else None
         try:
             with torch.cuda.graph(graph):
                 out = self.fn()
@@ -44,7 +44,8 @@ class GraphedCall:
             # a capture that fails midway leaves torch's CUDA generator in capture mode (its capture never ended): every
             # later random draw of the process would then raise "Offset increment outside graph capture encountered
             # unexpectedly". Its state from before the capture is put back, so the eager fallback draws as it would have.
-            generator.graphsafe_set_state(before)
+            if generator is not None:
+                generator.graphsafe_set_state(before)
             warnings.warn(f"{self.name} CUDA-graph capture failed, running the {self.name} eagerly: {e}", stacklevel=2)
             self.enabled = False
             return self.fn()
@@ -61,3 +62,11 @@ class GraphedCall:
             out = self.fn()
         torch.cuda.current_stream(self.device).wait_stream(side)
         return out
+
+
+def _cuda_generator(device: torch.device):
+    """torch's default CUDA generator of `device`, the one a capture puts in capture mode (None where there is none:
+    the CPU tests pretend to capture)."""
+    generators = torch.cuda.default_generators
+    index = device.index if device.index is not None else (torch.cuda.current_device() if torch.cuda.is_available() else 0)
+    return generators[index] if index < len(generators) else None
