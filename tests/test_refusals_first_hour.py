@@ -220,3 +220,14 @@ def test_a_study_of_the_papers_protocol_on_the_cpu_says_so_before_its_first_desi
     said = [r.getMessage() for r in caplog.records if "on the CPU" in r.getMessage()]
     budget = sum(s.budget for s in cfg.optimizer.stages)
     assert len(said) == 1 and f"for each of up to {budget:,} designs" in said[0] and "evaluation=paper" in said[0]
+
+
+@pytest.mark.parametrize("extra,warned", [([], True), (["tracking=mlflow"], False)])
+def test_a_tracking_store_given_to_a_preset_that_tracks_nothing_is_said(tmp_path, extra, warned):
+    """experiment=analytic chooses tracking=none: a store given on the command line would be silently unused."""
+    r = run_app("optimize", tmp_path, "experiment=analytic", *extra, f"tracking.tracking_uri=sqlite:///{tmp_path}/m.db",
+                f"optimizer.storage=sqlite:///{tmp_path}/s.db", "optimizer.stages=[{name: s, kind: sobol, budget: 1}]",
+                f"hydra.run.dir={tmp_path}/run")
+    assert r.returncode == 0, r.stderr[-2000:]
+    said = [line for line in r.stderr.splitlines() if line.startswith("warning: tracking.tracking_uri given, but tracking is off")]
+    assert len(said) == int(warned) and (tmp_path / "m.db").exists() == (not warned)

@@ -56,6 +56,17 @@ class RefuseBadInput(Callback):
         except ConfigError as e:
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
+        warn_unused_tracking_settings(config)
+
+
+def warn_unused_tracking_settings(config: DictConfig) -> None:
+    """`experiment=analytic tracking.tracking_uri=...`: the preset chose tracking=none, so the store given is never
+    used; one warning line says so (the run itself is valid)."""
+    given = [o.split("=", 1)[0].lstrip("+") for o in OmegaConf.select(config, "hydra.overrides.task") or [] if "=" in o]
+    fields = [g for g in given if g.startswith("tracking.") and g != "tracking.enabled"]
+    if fields and OmegaConf.select(config, "tracking.enabled") is False:
+        print(f"warning: {', '.join(fields)} given, but tracking is off (tracking=none, maybe chosen by a preset): "
+              "nothing is tracked; add tracking=mlflow to track this run", file=sys.stderr)
 
 
 def sweep_jobs(config: DictConfig) -> list[list[str]] | None:
