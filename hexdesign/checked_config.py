@@ -51,6 +51,8 @@ def unknown_override(e: Exception, config_name: str | None = None) -> ConfigErro
         return None
     overridden = text.split("'", 2)[1]
     if "No match in the defaults list" in text:
+        from hexdesign.options import app_groups
+
         uses = f" (it uses {', '.join(app_groups(config_name))}; its --help lists their options)" if config_name else ""
         return ConfigError(overridden, f"hexdesign-{config_name or 'this app'} has no {overridden} group to choose an option of{uses}")
     cause = e.__cause__
@@ -74,14 +76,6 @@ def unknown_override(e: Exception, config_name: str | None = None) -> ConfigErro
             index = next((i for i, v in enumerate(entries) if isinstance(v, dict) and leaf in v), None)
             prefix = f"{prefix}[{index}]" if index is not None else prefix
     return unknown_setting(prefix, leaf, known, getattr(schema, "__name__", "the config"))
-
-
-def app_groups(config_name: str) -> list[str]:
-    """The config groups an app chooses an option of (its primary config's defaults list)."""
-    from importlib import resources
-
-    primary = OmegaConf.load(resources.files("hexdesign.conf").joinpath(f"{config_name}.yaml"))
-    return [str(k) for d in primary.get("defaults", []) if isinstance(d, DictConfig) for k in d if not str(k).startswith("override")]
 
 
 def named_fields(node, wanted, prefix: str = ""):

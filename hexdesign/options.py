@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from hydra import compose, initialize_config_module
 from hydra.core.global_hydra import GlobalHydra
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 
 from hexdesign.config import register_schemas
 
@@ -41,3 +41,11 @@ def option_names(group: str) -> list[str]:
         return names()
     with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"):
         return names()
+
+
+def app_groups(config_name: str) -> list[str]:
+    """The config groups an app chooses an option of (its primary config's defaults list)."""
+    from importlib import resources
+
+    primary = OmegaConf.load(resources.files("hexdesign.conf").joinpath(f"{config_name}.yaml"))
+    return [str(k) for d in primary.get("defaults", []) if isinstance(d, DictConfig) for k in d if not str(k).startswith("override")]

@@ -240,12 +240,10 @@ def load_plugins() -> None:
             Plugins.instance()
         except Exception as e:  # noqa: BLE001 - whatever a plugin's import raised: the user's plugin, named
             frames = traceback.extract_tb(e.__traceback__)
-            plugin = next((f for f in frames if "hydra_plugins" in Path(f.filename).parts), frames[-1])
-            origin = frames[-1]
-            module = ".".join(Path(plugin.filename).with_suffix("").parts[list(Path(plugin.filename).parts).index("hydra_plugins"):]) \
-                if "hydra_plugins" in Path(plugin.filename).parts else plugin.filename
-            print(f"error: plugin {module.removesuffix('.__init__')} failed to load: {type(e).__name__}: {e} "
-                  f"({origin.filename}:{origin.lineno})", file=sys.stderr)
+            parts = next((Path(f.filename).with_suffix("").parts for f in frames if "hydra_plugins" in Path(f.filename).parts), None)
+            module = ".".join(parts[parts.index("hydra_plugins"):]).removesuffix(".__init__") if parts else frames[-1].filename
+            print(f"error: plugin {module} failed to load: {type(e).__name__}: {e} ({frames[-1].filename}:{frames[-1].lineno})",
+                  file=sys.stderr)
             sys.exit(2)
     for w in caught:
         text = str(w.message)

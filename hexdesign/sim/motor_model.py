@@ -68,7 +68,7 @@ def second_order_step(n, nd, cmd, lo, hi, motor: MotorConfig, dt: float, tau_sca
 
 
 # The motor models the warp step kernel implements, each a branch of it (hexdesign.sim.kernels' MOTOR_* constants;
-# tests/test_motor_model.py checks the two lists agree). New dynamics need a branch there as well as an array step
+# tests/test_registry.py checks the two lists agree). New dynamics need a branch there as well as an array step
 # here: a model is not a plugin point, its parameters are (conf/motor/*.yaml; README, "Extending").
 KERNEL_BRANCHES = ("MOTOR_FIRST_ORDER", "MOTOR_SECOND_ORDER")
 
