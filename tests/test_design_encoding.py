@@ -84,3 +84,74 @@ def test_layout_angles_come_back_in_the_canonical_range_and_rebuild_the_layout(r
     # a vertical axis has no gamma: 0, and gamma = 360 deg is shown as 0
     assert MotorLayout.from_angles([MotorAngles(0.2, 0.0, 0.0, 0.0, 1.0)]).to_angles()[0].gamma == 0.0
     assert MotorLayout.from_angles([MotorAngles(0.2, 0.0, 0.0, 0.5, 2 * np.pi)]).to_angles()[0].gamma == 0.0
+
+
+# A plugin encoding that checks none of its fields (no validate()): the framework's layout check is all that stands
+# between a sign typo and a silently different drone.
+from dataclasses import dataclass  # noqa: E402
+from typing import List, Optional  # noqa: E402
+
+from hexdesign.design.airframe import AirframeConstants  # noqa: E402
+from hexdesign.design.build import build_airframe, check_design  # noqa: E402
+from hexdesign.design.encoding import DesignEncoding  # noqa: E402
+from hexdesign.design.poses import MotorLayout, check_layout  # noqa: E402
+
+
+@dataclass
+class RingWithoutValidate(DesignEncoding):
+    name: str = "ring"
+    r_m: float = 0.16
+    xi: Optional[List[float]] = None
+
+    @property
+    def dim(self) -> int:
+        return 4
+
+    def layout(self, xi=None):
+        x = self.validate_xi(self.xi if xi is None else xi)
+        return MotorLayout.from_angles([MotorAngles(self.r_m, 0.0, np.pi * (k + 0.5) / 2, 0.3 * (v - 0.5), 0.0)
+                                        for k, v in enumerate(x)])
+
+
+@pytest.mark.parametrize("r_m", [-0.16, 0.0, float("nan")])
+@pytest.mark.parametrize("xi", [None, [0.5] * 4])
+def test_a_plugin_encodings_bad_radius_is_refused_before_any_work_with_the_motor_named(r_m, xi):
+    enc = RingWithoutValidate(r_m=r_m, xi=xi)
+    with pytest.raises(ConfigError, match=r"^design: motor 1 at r = .* m: a motor's distance from the centre must be positive"):
+        check_design(enc, AirframeConstants(), needs_xi=False)
+    if xi is not None:
+        with pytest.raises(ConfigError, match="motor 1"):
+            build_airframe(enc, AirframeConstants())
+
+
+def test_a_good_plugin_encoding_passes_the_check_and_builds():
+    enc = RingWithoutValidate(xi=[0.2, 0.4, 0.6, 0.8])
+    check_design(enc, AirframeConstants(), needs_xi=False)
+    assert build_airframe(enc, AirframeConstants()).airframe.layout.n_motors == 4
+
+
+def _ring(**change):
+    good = RingWithoutValidate().layout([0.5] * 4)
+    parts = {"positions": good.positions.copy(), "axes": good.axes.copy(), "spins": good.spins.copy(), **change}
+    return MotorLayout(**parts)
+
+
+@pytest.mark.parametrize("change,message", [
+    ({"positions": np.zeros((3, 3))}, r"positions \(3, 3\), axes \(4, 3\) and spins \(4,\)"),
+    ({"spins": np.array([])}, r"n >= 1 motors"),
+    ({"positions": np.array([[np.nan, 0, 0]] + [[0.1, 0.1, 0]] * 3)}, r"motor 1 has a non-finite position"),
+    ({"axes": np.array([[0, 0, 1.0]] * 3 + [[0, 0, np.inf]])}, r"motor 4 has a non-finite position .* or axis"),
+    ({"positions": np.array([[0.1, 0, 0]] * 2 + [[0, 0, 0]] + [[0, 0.1, 0]])}, r"motor 3 sits at the centre"),
+    ({"axes": np.array([[0, 0, 1.0]] + [[0, 0, 2.0]] * 3)}, r"motor 2 has a thrust axis of length 2, not a unit vector"),
+    ({"spins": np.array([1.0, -1.0, 0.0, 1.0])}, r"motor 3 has spin 0"),
+])
+def test_the_layout_check_refuses_each_impossible_layout_naming_the_design_and_motor(change, message):
+    with pytest.raises(ConfigError, match=r"^design: 'ring'.*" + message if "motor" in message else message):
+        check_layout(_ring(**change), "ring")
+    check_layout(_ring(), "ring")  # the unchanged ring passes
+
+
+def test_every_built_in_design_passes_the_layout_check(design_of):
+    for name in BASELINES + ["hex15", "quad10"]:
+        d = design_of(name)
+        check_layout(d.layout() if not hasattr(d, "dim") else d.layout(np.full(d.dim, 0.5)), name)

@@ -13,6 +13,7 @@ from hexdesign.design.airframe import Airframe, AirframeConstants
 from hexdesign.design.baselines import BaselineDesign
 from hexdesign.design.encoding import DesignEncoding
 from hexdesign.design.mass import arm_lengths, mass_properties
+from hexdesign.design.poses import check_layout
 from hexdesign.design.repair import RepairResult, repair
 from hexdesign.errors import ConfigError
 
@@ -63,6 +64,9 @@ def check_design(design: DesignSpec, constants: AirframeConstants, needs_xi: boo
     if isinstance(design, DesignEncoding):
         if needs_xi or design.xi is not None:
             design.validate_xi(design.xi)
+        # a plugin encoding's own fields (a negative radius, say) show in its layout: decoded here at xi (or the middle
+        # of the space for a study), so that they are refused before any work rather than at the first proposal
+        check_layout(design.layout(design.xi if design.xi is not None else np.full(design.dim, 0.5)), design.name)
     elif design.arm_length_m is not None:
         radius_for_mean_arm_length(design, design.arm_length_m, constants.cage_size_m)
     elif design.xi is not None:
@@ -72,7 +76,7 @@ def check_design(design: DesignSpec, constants: AirframeConstants, needs_xi: boo
 def design_layout(design: DesignSpec, constants: AirframeConstants):
     if isinstance(design, BaselineDesign) and design.arm_length_m is not None:
         return design.layout_at(radius_for_mean_arm_length(design, design.arm_length_m, constants.cage_size_m))
-    return design.layout()
+    return check_layout(design.layout(), design.name)
 
 
 def build_airframe(design: DesignSpec, constants: AirframeConstants, repair_seed: int = 0) -> BuiltAirframe:

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hexdesign.errors import ConfigError
+
 
 @dataclass(frozen=True)
 class MotorAngles:
@@ -59,6 +61,11 @@ class MotorLayout:
 
     @staticmethod
     def from_angles(motors: list[MotorAngles], spins: np.ndarray | None = None) -> MotorLayout:
+        for k, m in enumerate(motors):
+            if not (np.isfinite(m.r) and m.r > 0):
+                # r < 0 would silently put the motor on the opposite side: a sign typo in an encoding's field
+                raise ConfigError("design", f"motor {k + 1} at r = {m.r:g} m: a motor's distance from the centre must be "
+                                            "positive (check the encoding's length fields)")
         pos = np.array([spherical_position(m.r, m.theta, m.phi) for m in motors])
         ax = np.array([thrust_axis(m.alpha, m.gamma) for m in motors])
         return MotorLayout(pos, ax, alternating_spins(len(motors)) if spins is None else np.asarray(spins, float))
@@ -89,6 +96,30 @@ class MotorLayout:
             {"position_m": p.tolist(), "axis": a.tolist(), "spin": int(s)}
             for p, a, s in zip(self.positions, self.axes, self.spins)
         ]
+
+
+AXIS_NORM_TOLERANCE = 1e-6
+
+
+def check_layout(layout: MotorLayout, name: str) -> MotorLayout:
+    """Refuse a layout no airframe can be built from, whatever encoding made it (a plugin's included): the shapes,
+    finite positions off the centre, unit thrust axes, spins of +-1. The error names the design and the motor."""
+    pos, ax, spins = (np.asarray(a, float) for a in (layout.positions, layout.axes, layout.spins))
+    n = spins.shape[0] if spins.ndim == 1 else -1
+    if n < 1 or pos.shape != (n, 3) or ax.shape != (n, 3):
+        raise ConfigError("design", f"'{name}' gave positions {pos.shape}, axes {ax.shape} and spins {spins.shape}: "
+                                    "expected (n, 3), (n, 3) and (n,) for n >= 1 motors")
+    for k in range(n):
+        where = f"'{name}': motor {k + 1}"
+        if not (np.all(np.isfinite(pos[k])) and np.all(np.isfinite(ax[k]))):
+            raise ConfigError("design", f"{where} has a non-finite position {pos[k].tolist()} or axis {ax[k].tolist()}")
+        if np.linalg.norm(pos[k]) <= 0:
+            raise ConfigError("design", f"{where} sits at the centre (0, 0, 0)")
+        if abs(np.linalg.norm(ax[k]) - 1.0) > AXIS_NORM_TOLERANCE:
+            raise ConfigError("design", f"{where} has a thrust axis of length {np.linalg.norm(ax[k]):.6g}, not a unit vector")
+        if spins[k] not in (-1.0, 1.0):
+            raise ConfigError("design", f"{where} has spin {spins[k]:g}: a spin is +1 (CCW) or -1 (CW)")
+    return layout
 
 
 def mirrored_layout(half: list[MotorAngles]) -> MotorLayout:
