@@ -571,3 +571,62 @@ def test_matmul_precision_holds_while_training_and_is_restored_after(planar, mon
     b.train_epoch()
     for pa, pb in zip(a.model.parameters(), b.model.parameters()):
         assert torch.equal(pa, pb)
+
+
+class _HostSyncs(torch.utils._python_dispatch.TorchDispatchMode):
+    """Records every op that reads a tensor's value back to the host (`.item()`, `bool(t)`, `if t.any():`): on a
+    GPU each is a sync that no CUDA graph can hold. Found on the CPU, where they cost nothing and break nothing."""
+
+    SYNCS = ("aten::_local_scalar_dense", "aten::is_nonzero", "aten::item")
+
+    def __init__(self, constants=()):
+        """constants: tensors that stay on the CPU on every machine (reading them is no sync)."""
+        super().__init__()
+        self.seen = []
+        self.constants = {t.data_ptr() for t in constants}
+
+    def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+        if func._schema.name in self.SYNCS and args[0].data_ptr() not in self.constants:
+            import traceback
+
+            frames = [f for f in traceback.extract_stack()[:-1] if "_python_dispatch" not in f.filename and "torch/_" not in f.filename]
+            where = [f"{f.filename.split('site-packages/')[-1]}:{f.lineno}" for f in frames[::-1][:4]]
+            self.seen.append(f"{func._schema.name} at " + " <- ".join(where))
+        return func(*args, **(kwargs or {}))
+
+
+@pytest.mark.parametrize("loss_impl", ["native", "torchrl"])
+def test_the_captured_phases_never_read_a_value_back_to_the_host(planar, loss_impl):
+    """What the CUDA graphs capture (the update's minibatch passes with every loss term, and the rollout's GAE and
+    value normalizer) holds no host sync: one would invalidate the capture on a GPU, and the phase would then run
+    eagerly (torchrl's ClipPPOLoss checked its entropy with `isfinite().all()`; see rl/torchrl_loss.py)."""
+    tr = tiny_trainer(planar, [4, 5, 6], tiny_cfg(loss_impl=loss_impl, **EVERY_TERM))
+    ro = synthetic_rollout(3, tr.cfg.envs_per_seed, tr.cfg.horizon, 6, torch.Generator().manual_seed(2))
+    tr._minibatch_inputs(ro)
+    tr._mb["perms"].copy_(tr._permutations())
+    tr._rollout.fn()  # compiled and warmed up outside the watch (warp's first launch builds its module)
+    loss_constants = list(tr._torchrl_loss.loss.buffers(recurse=False)) if tr._torchrl_loss else []
+    syncs = _HostSyncs(loss_constants)
+    with syncs:
+        tr._update.fn()
+        tr._rollout.fn()
+    assert syncs.seen == [], syncs.seen
+    # the watch sees syncs where there are some (the check is not vacuous)
+    with _HostSyncs() as probe:
+        bool(torch.ones(2).isfinite().all())
+        float(torch.ones(1))
+    assert len(probe.seen) == 2
+
+
+def test_torchrls_loss_keeps_its_constants_on_the_cpu_whatever_the_networks_device():
+    """The reads the host-sync test lets pass (ClipPPOLoss's coefficient buffers) are CPU reads on a GPU too: the
+    loss is built with its buffers on the CPU even for networks on another device (here `meta`, as a stand-in)."""
+    from hexdesign.rl.networks import ActorCritic
+    from hexdesign.rl.torchrl_loss import StackedClipPPOLoss
+
+    with torch.device("meta"):
+        model = ActorCritic(2, 15, 6, [8, 8])
+    loss = StackedClipPPOLoss(model, tiny_cfg(**EVERY_TERM)).loss
+    assert {p.device.type for p in loss.parameters()} == {"meta"}
+    own = list(loss.buffers(recurse=False))  # the networks' buffers (normalizers) are the trainer's, on its device
+    assert {b.device.type for b in own} == {"cpu"} and len(own) >= 3

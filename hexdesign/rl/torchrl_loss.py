@@ -44,6 +44,22 @@ class _Value(nn.Module):
         return self.model.critic(obs)
 
 
+# ClipPPOLoss keeps its coefficients as buffers (on the networks' device by default) and branches on them in Python
+# (`if self.clip_value:`): on a GPU each branch is a host sync, which invalidates a CUDA-graph capture. On the CPU
+# they are read without one; CUDA kernels take such CPU scalars as arguments (captured as constants).
+CONSTANTS_DEVICE = torch.device("cpu")
+
+
+class _CapturableClipPPOLoss(ClipPPOLoss):
+    """ClipPPOLoss with its analytic entropy taken as it is. torchrl checks `entropy.isfinite().all()` before using
+    it (0.13-0.14): a host sync, which invalidates a CUDA-graph capture (the captured update then fails and runs
+    eagerly), and under torch.compile it draws a Monte-Carlo estimate beside it. The trainer's Gaussian has a finite
+    entropy wherever its log-std is finite, and non-finite weights are caught per halving stage (`nonfinite_runs`)."""
+
+    def _get_entropy(self, dist, adv_shape):
+        return dist.entropy().unsqueeze(-1)
+
+
 class StackedClipPPOLoss:
     """ClipPPOLoss with the trainer's settings (clip, value clipping, squared error, entropy bonus, no
     advantage normalization: the trainer normalizes per run before the minibatches are drawn)."""
@@ -54,9 +70,9 @@ class StackedClipPPOLoss:
                                    distribution_class=IndependentNormal, return_log_prob=True)
         critic = ValueOperator(_Value(model), in_keys=["observation"])
         self.entropy_bonus = cfg.entropy_coef > 0
-        self.loss = ClipPPOLoss(actor, critic, clip_epsilon=cfg.clip, entropy_bonus=self.entropy_bonus,
+        self.loss = _CapturableClipPPOLoss(actor, critic, clip_epsilon=cfg.clip, entropy_bonus=self.entropy_bonus,
                                 entropy_coeff=cfg.entropy_coef, critic_coeff=1.0, loss_critic_type="l2", clip_value=cfg.value_clip,
-                                normalize_advantage=False, functional=False, reduction="none")
+                                normalize_advantage=False, functional=False, reduction="none", device=CONSTANTS_DEVICE)
         self.loss.set_keys(sample_log_prob="sample_log_prob")
 
     def __call__(self, mb: dict) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None, torch.Tensor]:
