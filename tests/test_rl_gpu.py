@@ -58,11 +58,12 @@ def test_cuda_phase_times_add_up_to_the_wall_time_of_synchronized_epochs(design_
     assert t["rollout"] > 0 and t["update"] > 0 and 0.5 * wall < t["rollout"] + t["update"] <= 1.05 * wall
 
 
-@pytest.mark.parametrize("popart", [False, True])
-def test_graphed_rollout_equals_eager_rollout_across_updates(design_of, constants, popart):
+@pytest.mark.parametrize("popart,sync", [(False, False), (True, False), (False, True)])
+def test_graphed_rollout_equals_eager_rollout_across_updates(design_of, constants, popart, sync):
     """The rollout captured once (policy and warp step, then GAE and the value normalizer, in one torch
     graph) and replayed sees the updated weights and the advanced simulation: the same transitions and
-    targets as eager rollouts."""
+    targets as eager rollouts. sync: a host sync after every eager step (passing only with it would mean the
+    eager step and torch's reads race on their streams)."""
     af = build_airframe(design_of("franchi"), constants).airframe
     trainers = []
     for graph in (False, True):
@@ -70,6 +71,10 @@ def test_graphed_rollout_equals_eager_rollout_across_updates(design_of, constant
                        value_norm_preserve=popart)
         sim = Simulator([af], np.zeros(2 * 128, dtype=np.int64), TaskConfig(), MotorConfig(), SimConfig(device="cuda"), seed=3)
         trainers.append(BatchedPPO(sim, [5, 6], cfg))
+    if sync:
+        eager_sim = trainers[0].sim
+        plain_step = eager_sim.step
+        eager_sim.step = lambda actions=None: (plain_step(actions), torch.cuda.synchronize())
     for epoch in range(4):  # eager, capture + replay, replay, replay
         ros = [tr.rollout() for tr in trainers]
         for key in ("raw_obs", "obs", "actions", "log_prob", "reward", "gate_event", "terminated", "value", "advantage", "returns"):
