@@ -23,6 +23,20 @@ def write_json(path: Path, data) -> Path:
     return path
 
 
+def check_local_file(path: str, field: str = "data") -> Path:
+    """A readable local file: no URL (pandas would fetch it), no directory."""
+    from hexdesign.errors import ConfigError
+
+    if "://" in str(path) or str(path).split(":", 1)[0] in ("http", "https", "ftp", "s3", "gs"):
+        raise ConfigError(field, f"{path} is a URL: give a local file (download it first)")
+    p = Path(path)
+    if p.is_dir():
+        raise ConfigError(field, f"{path} is a directory, not a CSV file")
+    if not p.exists():
+        raise ConfigError(field, f"no such file: {path}")
+    return p
+
+
 def check_creatable(path: Path, field: str) -> None:
     """`path` is a writable folder, or can be created: its nearest existing ancestor is a folder we may write in.
     Checked before anything runs, so a bad location is a one-line error naming `field`, not a traceback later."""

@@ -54,3 +54,30 @@ def test_a_local_sweep_on_a_device_this_machine_lacks_starts_no_job_and_claims_n
                        capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert r.returncode == 2 and r.stderr.strip().splitlines()[-1].startswith(f"error: {field}: 'cuda"), r.stderr[-2000:]
     assert not (tmp_path / "s.db").exists() and not (tmp_path / "sw").exists()
+
+
+@pytest.mark.parametrize("device", ["cpu", "cuda", "cuda:0", "cuda:12", "cpu:3", "gpu", "mps", "cuda:", "cuda:-1", "CUDA", " cuda",
+                                    "cuda:0 ", "cuda:x", "", "cuda:1:2", "cuda0", "meta", "cpu:"])
+def test_the_device_spelling_is_checked_as_torch_reads_it_without_importing_torch(device):
+    """The syntax check is a pattern (no torch import, seconds on a slow machine); it must accept exactly the strings
+    torch.device accepts as a cpu or cuda device."""
+    import torch
+
+    from hexdesign.sim.devices import _syntax_problem
+
+    try:
+        torch_accepts = torch.device(device).type in ("cpu", "cuda")
+    except (RuntimeError, TypeError, ValueError):
+        torch_accepts = False
+    assert (_syntax_problem(device) is None) == torch_accepts, device
+
+
+def test_a_refused_setting_is_said_without_loading_torch_or_the_rest():
+    """A typo costs the seconds of composing the config, not of loading torch, scipy and pandas (a first hour of
+    refusals on a slow machine)."""
+    code = ("import sys, runpy; sys.argv = ['hexdesign-evaluate', 'evaluation.seeds=0']\n"
+            "try:\n    runpy.run_module('hexdesign.apps.evaluate', run_name='__main__')\nexcept SystemExit as e:\n    code = e.code\n"
+            "print(code, sorted(m for m in ('torch', 'scipy', 'pandas', 'warp', 'matplotlib') if m in sys.modules))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.stdout.strip() == "2 []", (r.stdout, r.stderr[-2000:])
+    assert r.stderr.strip() == "error: evaluation.seeds: must be at least 1, got 0"

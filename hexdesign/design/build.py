@@ -4,18 +4,19 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from typing import Union
+from typing import TYPE_CHECKING, Union
 
 import numpy as np
-from scipy.optimize import brentq
 
 from hexdesign.design.airframe import Airframe, AirframeConstants
 from hexdesign.design.baselines import BaselineDesign
 from hexdesign.design.encoding import DesignEncoding
 from hexdesign.design.mass import arm_lengths, mass_properties
 from hexdesign.design.poses import check_layout
-from hexdesign.design.repair import RepairResult, repair
 from hexdesign.errors import ConfigError
+
+if TYPE_CHECKING:
+    from hexdesign.design.repair import RepairResult
 
 log = logging.getLogger(__name__)
 
@@ -42,6 +43,7 @@ def _cage_exit_radius(design: BaselineDesign, cage_size_m) -> float:
 
 def radius_for_mean_arm_length(design: BaselineDesign, target_m: float, cage_size_m) -> float:
     """The r at which the baseline's mean arm length (cage surface to motor) equals target_m."""
+    from scipy.optimize import brentq  # here, not at import: a config check or --help needs no scipy
     if not np.isfinite(target_m) or target_m <= 0:
         raise ConfigError("design.arm_length_m", f"must be positive, got {target_m}")
     f = lambda r: arm_lengths(design.layout_at(r), cage_size_m).mean() - target_m
@@ -80,6 +82,8 @@ def design_layout(design: DesignSpec, constants: AirframeConstants):
 
 
 def build_airframe(design: DesignSpec, constants: AirframeConstants, repair_seed: int = 0) -> BuiltAirframe:
+    from hexdesign.design.repair import repair  # fcl and scipy.optimize: only where an airframe is built
+
     fixed = repair(design_layout(design, constants), constants, seed=repair_seed)
     props = mass_properties(fixed.layout, constants)
     mass, com, inertia = props.mass, props.com, props.inertia

@@ -4,6 +4,7 @@ on `cuda` without a usable GPU is one line instead of a traceback (or, in a stud
 from __future__ import annotations
 
 import functools
+import re
 
 from hexdesign.errors import ConfigError
 
@@ -15,14 +16,12 @@ def check_device(field: str, device: str, usable: bool = True) -> None:
         raise ConfigError(field, problem)
 
 
-def _syntax_problem(device) -> str | None:
-    import torch
+DEVICE_SYNTAX = re.compile(r"(cpu|cuda)(:[0-9]+)?")  # torch.device's spelling of the two kinds we run on
 
-    try:
-        d = torch.device(device)
-    except (RuntimeError, TypeError):
-        d = None
-    if d is None or d.type not in ("cpu", "cuda"):
+
+def _syntax_problem(device) -> str | None:
+    """Checked without importing torch (seconds on a slow machine: a refusal or a --help page needs none)."""
+    if not isinstance(device, str) or not DEVICE_SYNTAX.fullmatch(device):
         return f"must be 'cpu', 'cuda' or 'cuda:N', got {device!r}"
     return None
 
@@ -30,11 +29,11 @@ def _syntax_problem(device) -> str | None:
 @functools.cache
 def _usability_problem(device: str) -> str | None:
     """None when a tensor and a warp kernel's device can be made on `device` (cached: one probe per process)."""
+    if device.startswith("cpu"):
+        return None
     import torch
 
     d = torch.device(device)
-    if d.type == "cpu":
-        return None
     if not torch.cuda.is_available():
         return f"'{device}' asked for, but this machine has no usable CUDA GPU (torch.cuda.is_available() is False): use cpu"
     count = torch.cuda.device_count()

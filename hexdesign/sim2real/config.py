@@ -8,7 +8,7 @@ from typing import Optional
 from omegaconf import MISSING
 
 from hexdesign.design.airframe import AirframeConstants
-from hexdesign.sim2real.motor_fit import check_local_file
+from hexdesign.files import check_local_file
 from hexdesign.validation import at_least, positive
 
 

@@ -8,13 +8,13 @@ reference uses (hexdesign.sim.motor_model), and scipy's least_squares fits the p
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares
 
 from hexdesign.errors import ConfigError
+from hexdesign.files import check_local_file
 from hexdesign.sim.config import MotorConfig
 from hexdesign.sim.motor_model import motor_step
 
@@ -31,18 +31,6 @@ class MotorLog:
     measured: np.ndarray  # (G, T)
     mask: np.ndarray  # (G, T) bool
     labels: list  # (run, motor) per series
-
-
-def check_local_file(path: str, field: str = "data") -> Path:
-    """A readable local file: no URL (pandas would fetch it), no directory."""
-    if "://" in str(path) or str(path).split(":", 1)[0] in ("http", "https", "ftp", "s3", "gs"):
-        raise ConfigError(field, f"{path} is a URL: give a local file (download it first)")
-    p = Path(path)
-    if p.is_dir():
-        raise ConfigError(field, f"{path} is a directory, not a CSV file")
-    if not p.exists():
-        raise ConfigError(field, f"no such file: {path}")
-    return p
 
 
 def load_log(path: str, field: str = "data", speed_max_rps: float | None = None) -> MotorLog:
