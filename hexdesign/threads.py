@@ -18,9 +18,12 @@ stay bitwise reproducible where they ran before.
 
 from __future__ import annotations
 
+import importlib.abc
+import importlib.util
 import logging
 import math
 import os
+import sys
 from pathlib import Path
 
 from hexdesign.errors import ConfigError
@@ -100,9 +103,37 @@ def choose_threads(requested: int, usable: int | None = None) -> int:
 
 
 def apply_cpu_threads(requested: int) -> int:
-    """Set torch's intra-op threads (at an app's start, before any work); returns the count in use."""
-    import torch
-
+    """Set torch's intra-op threads (at an app's start, before any work); returns the count in use. Where torch is not
+    loaded yet it is set the moment torch is (a run on the analytic objective, a refused study, never loads it: a
+    couple of seconds per process saved on a slow machine)."""
     n = choose_threads(requested)
-    torch.set_num_threads(n)  # also sizes MKL's and OpenMP's pools
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(n)  # also sizes MKL's and OpenMP's pools
+    else:
+        for hook in [h for h in sys.meta_path if isinstance(h, _ThreadsOnTorchImport)]:
+            sys.meta_path.remove(hook)  # the latest setting wins
+        sys.meta_path.insert(0, _ThreadsOnTorchImport(n))
     return n
+
+
+class _ThreadsOnTorchImport(importlib.abc.MetaPathFinder):
+    """A one-shot import hook: finds torch as the other finders do, and sets its threads once its module has run."""
+
+    def __init__(self, threads: int):
+        self.threads = threads
+
+    def find_spec(self, name, path=None, target=None):
+        if name != "torch":
+            return None
+        sys.meta_path.remove(self)
+        spec = importlib.util.find_spec("torch")
+        if spec is None or spec.loader is None:
+            return spec
+        run_module, threads = spec.loader.exec_module, self.threads
+
+        def run_then_set_threads(module):
+            run_module(module)
+            module.set_num_threads(threads)
+
+        spec.loader.exec_module = run_then_set_threads  # this spec's own loader object, made by find_spec above
+        return spec

@@ -209,8 +209,11 @@ def test_compare_smoke_runs_and_its_report_opens_with_every_figure(tmp_path):
     from hexdesign.studies.comparison import run_comparison
     from hexdesign.studies.report_run import make_report
 
+    # the shipped preset with its trainings cut short (this test is about the outputs: every table, figure and run)
+    shorter = ["compare.ppo_overrides=['envs_per_seed=32','minibatch_size=128']", "compare.evaluation.epochs=[4]",
+               "compare.evaluation.ranking_episodes=8", "compare.evaluation.final_episodes=16", "compare.measure_episodes=16"]
     run_comparison(app_config("compare", ["compare=smoke", f"compare.tracking.tracking_uri=sqlite:///{tmp_path}/ml.db",
-                                          f"compare.tracking.artifact_root={tmp_path}/art"])["compare"], tmp_path / "cmp")
+                                          f"compare.tracking.artifact_root={tmp_path}/art", *shorter])["compare"], tmp_path / "cmp")
     s = json.loads((tmp_path / "cmp" / "summary.json").read_text())
     assert s["designs"] == ["fixed_xi", "planar", "franchi"] and s["mlflow_run_id"]
     from hexdesign import provenance

@@ -88,3 +88,15 @@ def test_apply_sets_torch(monkeypatch):
         assert apply_cpu_threads(1) == 1 and torch.get_num_threads() == 1
     finally:
         torch.set_num_threads(before)
+
+
+def test_threads_chosen_before_torch_loads_are_set_when_it_does():
+    """An app sets the threads at its start; a run that never needs torch (the analytic objective) never loads it, and
+    one that loads it later gets the chosen count as if set at the start."""
+    code = ("import os, sys; from hexdesign.threads import apply_cpu_threads; apply_cpu_threads(2); apply_cpu_threads(1); "
+            "before = 'torch' in sys.modules; import torch; print(before, torch.get_num_threads(), "
+            "sum(type(h).__name__ == '_ThreadsOnTorchImport' for h in sys.meta_path))")
+    env = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS", "MKL_NUM_THREADS")} | {"PYTHONPATH": str(ROOT)}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["False", "1", "0"]  # not loaded by the choice; the latest choice; the hook gone after use
