@@ -7,8 +7,6 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
-import torch
-
 from hexdesign.tracking.config import TrackingConfig
 from hexdesign.tracking.schema import evaluation_outcome
 
@@ -46,6 +44,8 @@ def _with_policy(result, artifacts: dict, folder: Path) -> dict:
     """The artifacts, with the kept policy written as policy.pt into `folder` when it is not among them yet."""
     if result.policy is None or "policy" in artifacts:
         return artifacts
+    import torch  # here: a study on the analytic objective tracks without loading torch
+
     torch.save(result.policy, folder / "policy.pt")
     return {**artifacts, "policy": folder / "policy.pt"}
 
