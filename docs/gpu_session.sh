@@ -11,7 +11,11 @@
 #      no warp needed: machines are often taken back after a call or two);
 #      (2026-12-17, H100: call 1 done, MLflow works there; 5 GPU tests failed, docs/results/2026-12-17-h100/gpu_tests.txt:
 #      call 2 now runs `tests-alone` first, to tell a cascade from the failed capture (fixed since) from a real failure)
-#      call 2 carry [".device/b2"] `bash .device/b2/boot.sh && . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh tests-alone && bash docs/gpu_session.sh first`: the GPU
+#      (2026-12-17, session 11: torchrl's loss had two host syncs that broke its capture, fixed on the CPU; the
+#      every-option and graphed-rollout tests now have variants with a host sync after each step and the generic
+#      kernel, to tell a stream race or the specialised kernel from a cascade)
+#      call 2 carry [".device/b2"] `bash .device/b2/boot.sh && . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh tests-alone`
+#      (about 4 minutes), then call 3 (warm) `. /tmp/hexdesign-env.sh && bash docs/gpu_session.sh first`: the GPU
 #      tests (tests/test_evaluation_gpu.py records $OUT/gpu_score.json: commit it as tests/data/gpu_score.json, and on
 #      the other card the same test checks score and policy digest bitwise), the loss candidates (issue 18 items 1-2:
 #      native, torchrl's ClipPPOLoss, each compiled, compiled + TF32,
