@@ -22,6 +22,7 @@ def _chaos(storage, out, how="kill", variant="stages", workers=4, kills=6, seed=
     return res
 
 
+@pytest.mark.slow  # the suite keeps SIGKILL on SQLite (multi-fidelity variant), on PostgreSQL, and Ctrl-C on SQLite
 def test_chaos_on_sqlite(tmp_path):
     _chaos(f"sqlite:///{tmp_path}/study.db", tmp_path)
 
