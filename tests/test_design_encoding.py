@@ -113,11 +113,55 @@ class RingWithoutValidate(DesignEncoding):
                                         for k, v in enumerate(x)])
 
 
+@dataclass
+class BrokenPlugin(DesignEncoding):
+    """An encoding whose decoding is buggy in one of several ways (`mode`)."""
+
+    name: str = "broken"
+    mode: str = "raise"
+    xi: Optional[List[float]] = None
+
+    @property
+    def dim(self) -> int:
+        return 0 if self.mode == "dim0" else 2
+
+    def layout(self, xi=None):
+        if self.mode == "raise":
+            raise ValueError("plugin bug")
+        if self.mode == "raise_above" and (self.xi if xi is None else xi)[0] > 0.9:
+            raise KeyError("only some designs")
+        if self.mode == "none":
+            return None
+        if self.mode == "ragged":
+            return MotorLayout([[0.1, 0, 0], [0.1, 0]], np.zeros((2, 3)), np.ones(2))
+        return RingWithoutValidate().layout([0.5] * 4)
+
+
+@pytest.mark.parametrize("mode,message", [
+    ("raise", r"^design: 'broken': its layout\(\) failed at xi = \[0.5, 0.5\]: ValueError: plugin bug$"),
+    ("none", r"^design: 'broken': its layout\(\) returned NoneType, not a MotorLayout$"),
+    ("ragged", r"^design: 'broken': positions, axes and spins must be arrays of numbers"),
+    ("dim0", r"^design: 'broken' has no design variables \(dim = 0\)"),
+])
+def test_a_plugin_whose_decoding_is_buggy_is_one_config_error_naming_it(mode, message):
+    with pytest.raises(ConfigError, match=message):
+        check_design(BrokenPlugin(mode=mode), AirframeConstants(), needs_xi=False)
+
+
+def test_a_plugin_failing_only_for_some_designs_passes_the_check_and_that_evaluation_says_which():
+    """Decoded at the middle of the space it works; the design that breaks it fails as one evaluation, naming its xi
+    (a study records a failed trial and goes on)."""
+    enc = BrokenPlugin(mode="raise_above")
+    check_design(enc, AirframeConstants(), needs_xi=False)
+    with pytest.raises(ConfigError, match=r"failed at xi = \[0.95, 0.5\]: KeyError"):
+        build_airframe(enc.with_xi([0.95, 0.5]), AirframeConstants())
+
+
 @pytest.mark.parametrize("r_m", [-0.16, 0.0, float("nan")])
 @pytest.mark.parametrize("xi", [None, [0.5] * 4])
 def test_a_plugin_encodings_bad_radius_is_refused_before_any_work_with_the_motor_named(r_m, xi):
     enc = RingWithoutValidate(r_m=r_m, xi=xi)
-    with pytest.raises(ConfigError, match=r"^design: motor 1 at r = .* m: a motor's distance from the centre must be positive"):
+    with pytest.raises(ConfigError, match=r"^design: 'ring': motor 1 at r = .* m: a motor's distance from the centre must be positive"):
         check_design(enc, AirframeConstants(), needs_xi=False)
     if xi is not None:
         with pytest.raises(ConfigError, match="motor 1"):

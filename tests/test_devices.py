@@ -57,16 +57,17 @@ def test_a_local_sweep_on_a_device_this_machine_lacks_starts_no_job_and_claims_n
 
 
 @pytest.mark.parametrize("device", ["cpu", "cuda", "cuda:0", "cuda:12", "cpu:3", "gpu", "mps", "cuda:", "cuda:-1", "CUDA", " cuda",
-                                    "cuda:0 ", "cuda:x", "", "cuda:1:2", "cuda0", "meta", "cpu:"])
+                                    "cuda:0 ", "cuda:x", "", "cuda:1:2", "cuda0", "meta", "cpu:", "cuda:01", "cpu:00", "cuda:127",
+                                    "cuda:128", "cuda:255", "cuda:2147483648", "cuda:99999999999999999999", "cpu:0"])
 def test_the_device_spelling_is_checked_as_torch_reads_it_without_importing_torch(device):
     """The syntax check is a pattern (no torch import, seconds on a slow machine); it must accept exactly the strings
-    torch.device accepts as a cpu or cuda device."""
+    torch.device reads as the cpu or cuda device they name (torch wraps an index above 127: cuda:128 is cuda:-128)."""
     import torch
 
     from hexdesign.sim.devices import _syntax_problem
 
     try:
-        torch_accepts = torch.device(device).type in ("cpu", "cuda")
+        torch_accepts = torch.device(device).type in ("cpu", "cuda") and str(torch.device(device)) == device
     except (RuntimeError, TypeError, ValueError):
         torch_accepts = False
     assert (_syntax_problem(device) is None) == torch_accepts, device

@@ -12,7 +12,7 @@ from hexdesign.design.airframe import Airframe, AirframeConstants
 from hexdesign.design.baselines import BaselineDesign
 from hexdesign.design.encoding import DesignEncoding
 from hexdesign.design.mass import arm_lengths, mass_properties
-from hexdesign.design.poses import check_layout
+from hexdesign.design.poses import MotorLayout, check_layout
 from hexdesign.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -66,18 +66,40 @@ def check_design(design: DesignSpec, constants: AirframeConstants, needs_xi: boo
     if isinstance(design, DesignEncoding):
         if needs_xi or design.xi is not None:
             design.validate_xi(design.xi)
+        if int(design.dim) < 1:
+            raise ConfigError("design", f"'{design.name}' has no design variables (dim = {design.dim}): nothing to search or decode")
         # a plugin encoding's own fields (a negative radius, say) show in its layout: decoded here at xi (or the middle
         # of the space for a study), so that they are refused before any work rather than at the first proposal
-        check_layout(design.layout(design.xi if design.xi is not None else np.full(design.dim, 0.5)), design.name)
+        decoded_layout(design, design.xi if design.xi is not None else np.full(design.dim, 0.5))
     elif design.arm_length_m is not None:
         radius_for_mean_arm_length(design, design.arm_length_m, constants.cage_size_m)
     elif design.xi is not None:
         design.layout()  # refuses the design vector of a fixed design
 
 
-def design_layout(design: DesignSpec, constants: AirframeConstants):
+def decoded_layout(design: DesignEncoding, xi=None) -> MotorLayout:
+    """An encoding's layout at xi (default: its own), checked: whatever goes wrong in a plugin's decoding (an error of
+    its own, a plain exception, something that is no layout) is one ConfigError naming the design (in a study, the
+    failed evaluation's reason)."""
+    try:
+        layout = design.layout(xi)
+    except ConfigError as e:
+        if e.field == "design" and not e.problem.startswith("'"):
+            raise ConfigError("design", f"'{design.name}': {e.problem}") from None
+        raise
+    except Exception as e:  # noqa: BLE001 - a plugin's bug, said in one line with the design vector that showed it
+        shown = design.xi if xi is None else xi
+        at = "no xi" if shown is None else f"xi = {np.round(np.asarray(shown, float), 4).tolist()}"
+        raise ConfigError("design", f"'{design.name}': its layout() failed at {at}: {type(e).__name__}: {e}") from None
+    return check_layout(layout, design.name)
+
+
+def design_layout(design: DesignSpec, constants: AirframeConstants) -> MotorLayout:
     if isinstance(design, BaselineDesign) and design.arm_length_m is not None:
-        return design.layout_at(radius_for_mean_arm_length(design, design.arm_length_m, constants.cage_size_m))
+        layout = design.layout_at(radius_for_mean_arm_length(design, design.arm_length_m, constants.cage_size_m))
+        return check_layout(layout, design.name)
+    if isinstance(design, DesignEncoding):
+        return decoded_layout(design)
     return check_layout(design.layout(), design.name)
 
 

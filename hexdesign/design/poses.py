@@ -104,7 +104,12 @@ AXIS_NORM_TOLERANCE = 1e-6
 def check_layout(layout: MotorLayout, name: str) -> MotorLayout:
     """Refuse a layout no airframe can be built from, whatever encoding made it (a plugin's included): the shapes,
     finite positions off the centre, unit thrust axes, spins of +-1. The error names the design and the motor."""
-    pos, ax, spins = (np.asarray(a, float) for a in (layout.positions, layout.axes, layout.spins))
+    if not isinstance(layout, MotorLayout):
+        raise ConfigError("design", f"'{name}': its layout() returned {type(layout).__name__}, not a MotorLayout")
+    try:
+        pos, ax, spins = (np.asarray(a, float) for a in (layout.positions, layout.axes, layout.spins))
+    except (TypeError, ValueError) as e:
+        raise ConfigError("design", f"'{name}': positions, axes and spins must be arrays of numbers ({e})") from None
     n = spins.shape[0] if spins.ndim == 1 else -1
     if n < 1 or pos.shape != (n, 3) or ax.shape != (n, 3):
         raise ConfigError("design", f"'{name}' gave positions {pos.shape}, axes {ax.shape} and spins {spins.shape}: "

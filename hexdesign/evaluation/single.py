@@ -62,7 +62,7 @@ def warn_if_days_on_the_cpu(cfg, designs: int = 1) -> None:
     p = cfg.evaluation
     run_epochs = sum(k * e for k, e in zip([p.seeds, *p.keep[:-1]], p.epochs))  # runs trained in each stage x its epochs
     work = run_epochs * cfg.ppo.envs_per_seed
-    if cfg.sim.device == "cpu" and work * designs > CPU_ENV_EPOCHS:
+    if cfg.sim.device.startswith("cpu") and work * designs > CPU_ENV_EPOCHS:
         each = f" for each of up to {designs:,} designs" if designs > 1 else ""
         log.warning("evaluation=%s on the CPU: %s run-epochs of %s environments each%s, hours to days here; evaluation=smoke "
                     "is the CPU's protocol (minutes), sim.device=cuda the GPU's", p.name, f"{run_epochs:,}", f"{cfg.ppo.envs_per_seed:,}", each)

@@ -16,7 +16,9 @@ def check_device(field: str, device: str, usable: bool = True) -> None:
         raise ConfigError(field, problem)
 
 
-DEVICE_SYNTAX = re.compile(r"(cpu|cuda)(:[0-9]+)?")  # torch.device's spelling of the two kinds we run on
+# torch.device's spelling of the two kinds we run on, as torch reads it back: no leading zeros (torch refuses them), an
+# index torch keeps as given (it stores one byte: cuda:128 would become cuda:-128, cuda:255 plain cuda)
+DEVICE_SYNTAX = re.compile(r"(cpu|cuda)(:(0|[1-9][0-9]?|1[01][0-9]|12[0-7]))?")
 
 
 def _syntax_problem(device) -> str | None:
