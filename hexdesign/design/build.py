@@ -95,12 +95,13 @@ def decoded_layout(design: DesignEncoding, xi=None) -> MotorLayout:
 
 
 def design_layout(design: DesignSpec, constants: AirframeConstants) -> MotorLayout:
-    if isinstance(design, BaselineDesign) and design.arm_length_m is not None:
-        layout = design.layout_at(radius_for_mean_arm_length(design, design.arm_length_m, constants.cage_size_m))
-        return check_layout(layout, design.name)
     if isinstance(design, DesignEncoding):
         return decoded_layout(design)
-    return check_layout(design.layout(), design.name)
+    if design.arm_length_m is not None:
+        layout = design.layout_at(radius_for_mean_arm_length(design, design.arm_length_m, constants.cage_size_m))
+    else:
+        layout = design.layout()
+    return check_layout(layout, design.name)
 
 
 def build_airframe(design: DesignSpec, constants: AirframeConstants, repair_seed: int = 0) -> BuiltAirframe:
