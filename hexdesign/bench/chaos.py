@@ -32,7 +32,10 @@ from hexdesign.optimize.faults import PHASES
 STUDY = "chaos"
 VARIANTS = ("stages", "multifidelity")
 MF_BATCH = 3  # multifidelity: designs asked and trained together
-MF_INFEASIBLE_BELOW = 0.6  # multifidelity: xi[0] below this cannot hover (the optimum, 0.7, near the edge: TPE draws past it)
+# multifidelity: xi[0] below this cannot hover. The optimum (0.7) lies past the edge, so the best feasible designs sit
+# on it and TPE's model-based draws cross it often: 8-13 told rejections in 14 TPE slots without kills (seeds 0-3, 1 and
+# 3 workers); at 0.6 it was 2-5, and 0 once under a loaded machine, leaving the `reject` phase untested.
+MF_INFEASIBLE_BELOW = 0.9
 
 
 def variant_phases(variant: str) -> tuple[str, ...]:
