@@ -2,7 +2,7 @@
 # The GPU work the open issues still need, one stage per device call (each well under 10 minutes).
 # On the device machine, after ../shared/device/README.md's three boot calls:
 #   . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh <stage>      (results under $OUT)
-# Stages: first (= tests, loss, sim) | tests | loss | randomization | mlflow | calibrate | sim | train | tf32 | profile | paper | quick | batch | headline | paper-compare | study | compare | learn | best | diag | fidelity
+# Stages: first (= tests, loss, sim) | check (= tests, failed ones alone, sim) | tests | loss | randomization | mlflow | calibrate | sim | train | tf32 | profile | paper | quick | batch | headline | paper-compare | study | compare | learn | best | diag | fidelity
 # Next visit, in this order (each line one device call, well under 10 minutes; the machine goes back 30 s after a
 # call, so have every command ready):
 #   1-2. the two boot calls of docs/device_boot2.sh (warp and MLflow repacked with xz; ../shared/device/README.md's three
@@ -39,6 +39,9 @@ case "$1" in
   first)   # the first call after the boot: GPU tests (records gpu_score.json), the loss candidates, the simulator step
            bash "$0" tests; bash "$0" sim; bash "$0" loss ;;
   tests)   run python3 -m pytest -q -m gpu tests -p no:cacheprovider | tee "$OUT/gpu_tests.txt" ;;
+  check)   # the GPU tests in one process (about a minute), each failed test's variants again alone, then the simulator step
+           bash "$0" tests; failed=$(grep -o "^FAILED [^ ]*" "$OUT/gpu_tests.txt" | cut -d' ' -f2 | sed 's/\[.*//' | sort -u | tr '\n' ' ')
+           [ -n "$failed" ] && TESTS="$failed" bash "$0" tests-alone; bash "$0" sim ;;
   tests-alone) # each GPU test in a process of its own (a failure in one cannot leave CUDA state that fails the next)
            for t in $(python3 -m pytest -q -m gpu --co ${TESTS:-tests/test_rl_gpu.py tests/test_sim_gpu.py} -p no:cacheprovider | grep ::); do
              echo "== $t"; timeout ${TEST_TIMEOUT:-120} python3 -m pytest -q -m gpu "$t" -p no:cacheprovider 2>&1 | grep -E "passed|failed|Error|^E  |FAILED" | head -${TEST_LINES:-8}
