@@ -7,20 +7,15 @@
 # call, so have every command ready):
 #   1-2. the two boot calls of docs/device_boot2.sh (warp and MLflow repacked with xz; ../shared/device/README.md's three
 #      calls work too, MLflow then carried on its own: [".device/whl", ".device/mlflow"] and mlflow-lite):
-#      call 1 carry [".device/b1"] `bash .device/b1/boot.sh && bash docs/gpu_session.sh mlflow-lite` (issue 19 item 4,
-#      no warp needed: machines are often taken back after a call or two);
-#      (2026-12-17, H100: call 1 done, MLflow works there; 5 GPU tests failed, docs/results/2026-12-17-h100/gpu_tests.txt:
-#      call 2 now runs `tests-alone` first, to tell a cascade from the failed capture (fixed since) from a real failure)
-#      (2026-12-17, session 11: torchrl's loss had two host syncs that broke its capture, fixed on the CPU; the
-#      every-option and graphed-rollout tests now have variants with a host sync after each step and the generic
-#      kernel, to tell a stream race or the specialised kernel from a cascade)
-#      call 2 carry [".device/b2"] `bash .device/b2/boot.sh && . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh tests-alone`
-#      (about 4 minutes), then call 3 (warm) `. /tmp/hexdesign-env.sh && bash docs/gpu_session.sh first`: the GPU
-#      tests (tests/test_evaluation_gpu.py records $OUT/gpu_score.json: commit it as tests/data/gpu_score.json, and on
-#      the other card the same test checks score and policy digest bitwise), the loss candidates (issue 18 items 1-2:
-#      native, torchrl's ClipPPOLoss, each compiled, compiled + TF32,
-#      autotuned + TF32), the simulator step (issue 18 item 3; 3.02e9 on an H200 after the
-#      Aerial Gym options, 5.09e9 before on an H100)
+#      call 1 carry [".device/b1"] `bash .device/b1/boot.sh` (add `&& bash docs/gpu_session.sh mlflow-lite` for issue 19
+#      item 4 without warp when the budget allows);
+#      call 2 carry [".device/b2"] `bash .device/b2/boot.sh && . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh check`
+#      (about 3 minutes: the GPU tests in one process, each failed test's variants again alone, the simulator step).
+#      tests/test_evaluation_gpu.py records $OUT/gpu_score.json: commit it as tests/data/gpu_score.json; on the other
+#      card the same test checks score and policy digest bitwise. The failed-alone variants tell a cascade (2026-12-17,
+#      H100: 5 failed, docs/results/2026-12-17-h100/gpu_tests.txt), a stream race (only the synced variant passes) or
+#      the specialised kernel (only the generic one passes) apart. Then `loss` (issue 18 items 1-2: native, torchrl's
+#      ClipPPOLoss, each compiled, compiled + TF32, autotuned + TF32) when the budget allows, else the headline first.
 #   3. (warm, carry nothing; each later call starts `. /tmp/hexdesign-env.sh &&`)
 #      CALIB_TIMEOUT=540 bash docs/gpu_session.sh calibrate --only ours,aerial_gym,discrete_rk4 evaluation=paper
 #      (issue 20: the paper protocol for the final candidates; resumes when rerun, a cut-off setting from its last
