@@ -103,8 +103,10 @@ print('mlflow ok, run', t.log_evaluation('device check', [0.5], Outcome(1.0)))" 
            mkdir -p outputs; [ -f outputs/paper_task_b.db ] || cp "$(ls -t .study/paper_task_b.db docs/results/study/paper_task_b.db 2>/dev/null | head -1)" outputs/
            trk=tracking=none; python3 -c "import mlflow" 2>/dev/null && trk=tracking=mlflow
            [ -f .study/mlflow.tgz ] && [ ! -f outputs/mlflow.db ] && tar -xzf .study/mlflow.tgz
-           run timeout -s INT ${STUDY_TIMEOUT:-520} python3 -m hexdesign.apps.optimize experiment=paper_task_b evaluation=quick $trk \
-               optimizer.batch_size=8 heartbeat_s=20 hydra.run.dir=/tmp/o_headline "$@"
+           # it pauses before a batch that would end past STUDY_BUDGET s (at the last batch's pace; a batch cut off at
+           # quick, one halving stage, loses all its training); timeout -s INT only backs that up (call timeout_s 600)
+           run timeout -s INT ${STUDY_TIMEOUT:-580} python3 -m hexdesign.apps.optimize experiment=paper_task_b evaluation=quick $trk \
+               optimizer.batch_size=${HEADLINE_Q:-8} heartbeat_s=20 stop_after_s=${STUDY_BUDGET:-540} hydra.run.dir=/tmp/o_headline "$@"
            cp outputs/paper_task_b.db "$OUT/"; cp /tmp/o_headline/summary.json /tmp/o_headline/history.csv /tmp/o_headline/best_so_far.png "$OUT/" 2>/dev/null
            [ -f outputs/mlflow.db ] && tar -czf "$OUT/mlflow.tgz" outputs/mlflow.db outputs/mlartifacts 2>/dev/null
            true ;;

@@ -233,6 +233,10 @@ class OptimizeConfig(TrainingSetup):
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     reference_design: Optional[str] = "planar"  # evaluated once with the same protocol, drawn on the plot
     heartbeat_s: int = 60  # slot lease refresh every heartbeat_s / 2; another host's worker silent for 2x this is taken as dead
+    # this worker's time budget in seconds from its start (0: none): it starts no batch once past it, nor one that at the
+    # pace of its last batch would end past it, and pauses (exit 0, summary `paused`); the same command resumes. For a
+    # Slurm --time limit or a GPU lease: a batch cut off loses the work since its last halving boundary
+    stop_after_s: float = 0.0
     role: str = "study"  # study: run the optimizer; evaluate: one design (design.xi), as a sweeper's launcher job
 
     def validate(self, prefix: str = "") -> None:
@@ -240,6 +244,7 @@ class OptimizeConfig(TrainingSetup):
         one_of(join(prefix, "role"), self.role, ("study", "evaluate"))
         at_least(join(prefix, "heartbeat_s"), self.heartbeat_s, 1)
         at_most(join(prefix, "heartbeat_s"), self.heartbeat_s, 86400, "a day: a dead worker's slots wait 2 x this")
+        non_negative(join(prefix, "stop_after_s"), self.stop_after_s)
         if not hasattr(self.design, "dim"):
             raise ConfigError("design", f"the optimizer needs an encoding (hex15, quad10), got the fixed design '{self.design.name}'")
         check_design(self.design, self.airframe, needs_xi=self.role == "evaluate")

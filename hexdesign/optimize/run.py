@@ -21,6 +21,7 @@ from tqdm import tqdm
 
 from hexdesign import provenance
 from hexdesign.files import write_json
+from hexdesign.optimize import study as study_module
 from hexdesign.optimize.faults import start_gate
 from hexdesign.optimize.fingerprint import check_same_objective, check_same_software, objective_defaults, objective_settings, study_software
 from hexdesign.optimize.history import history_frame, result_line, shown
@@ -63,6 +64,7 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
     """cfg: an OptimizeConfig; objective: what evaluates the designs (default: the one objective.kind builds);
     dcfg: the composed config it came from (stored in MLflow, fingerprinted; default: cfg's own fields)."""
     validate_tree(cfg)  # again here: the sweeper builds cfg itself (its jobs check their own devices)
+    deadline = study_module.clock() + cfg.stop_after_s if cfg.stop_after_s else None  # this worker's time budget, from its start
     dcfg = OmegaConf.structured(cfg) if dcfg is None else dcfg
     out = Path(out)
     start_gate()  # the chaos benchmark's spare workers wait here, the study not yet opened
@@ -75,7 +77,7 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
     objective = make_objective(cfg, out) if objective is None else objective
     # feasible_only's hover check, here where the designs are drawn (a launcher's jobs evaluate them elsewhere)
     feasible = getattr(objective, "feasible_design", None) or (make_objective(cfg, out).feasible_design if cfg.optimizer.feasible_only else None)
-    runner = StudyRunner(objective, cfg.optimizer, cfg.design.dim, heartbeat_s=cfg.heartbeat_s, feasible=feasible)
+    runner = StudyRunner(objective, cfg.optimizer, cfg.design.dim, heartbeat_s=cfg.heartbeat_s, feasible=feasible, deadline=deadline)
     check_same_objective(runner.study, objective_settings(dcfg), cfg.optimizer.storage, objective_defaults(dcfg))  # before anything is written
     runner.software_id = check_same_software(runner.study, cfg.optimizer.on_software_change, cfg.optimizer.storage)
     bar = tqdm(total=sum(s.budget for s in cfg.optimizer.stages), desc=f"study {cfg.optimizer.study_name}", unit="eval",
@@ -95,7 +97,7 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
     try:
         reference = reference_value(cfg, runner.study, out, tracker)
         runner.run()
-        status = "FINISHED"
+        status = "FINISHED"  # MLflow's word for a paused run too: its parent run goes on when the study resumes
     except KeyboardInterrupt:
         # raised again after the bookkeeping below: by then the interrupted frames are gone, and with them any
         # database connection Ctrl-C caught mid-transaction (its lock would block the bookkeeping for minutes)
@@ -104,7 +106,8 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
         if interrupted:
             gc.collect()
         bar.close()
-        best_effort("the run time", record_run_time, runner.study, time.perf_counter() - t_start, cfg.sim.device, status)
+        best_effort("the run time", record_run_time, runner.study, time.perf_counter() - t_start, cfg.sim.device,
+                    "PAUSED" if runner.paused else status)
         hist = history_frame(runner)
         hist.to_csv(out / "history.csv", index=False)
         if len(hist):
@@ -126,6 +129,7 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
         "n_infeasible": int((~hist["feasible"].astype(bool)).sum()) if len(hist) else 0,
         "n_failed": sum(len([t for t in runner.counted(s.name) if t.value is None]) for s in cfg.optimizer.stages),
         "reference": {"design": cfg.reference_design, "task_performance": reference},
+        "paused": runner.paused,  # stopped at stop_after_s with stages unfinished: the same command resumes
         **runner.search_report(),  # feasible_only's rejected draws (never in a budget)
         # the package set of this run, and every set that has run the study (id -> versions; history.csv's software column)
         "software": provenance.software(), "software_sets": study_software(runner.study),
@@ -136,6 +140,8 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
     files.insert(0, write_json(out / "summary.json", summary))
     line = (f"{result_line(best, reference, cfg.reference_design)}; evaluations {summary['n_evaluations']}, "
             f"infeasible {summary['n_infeasible']}, rejected before evaluation {sum(summary['n_rejected'].values())}")
+    if runner.paused:
+        line += f"; paused at stop_after_s={cfg.stop_after_s:g}: the same command resumes"
     elsewhere = [f"study {cfg.optimizer.study_name} in {cfg.optimizer.storage}"]
     elsewhere += [f"MLflow runs in {cfg.tracking.tracking_uri}"] if tracker else []
     return StudyResult(summary, line, files, elsewhere)

@@ -148,10 +148,15 @@ class _Job:
     run: str | None = None
 
 
+clock = time.monotonic  # the deadline's clock (a module attribute: tests replace it)
+
+
 class StudyRunner:
     def __init__(self, objective, cfg: OptimizerConfig, dim: int, tracker=None, on_result=None, heartbeat_s: int = 60,
-                 feasible=None):
-        """feasible: xi -> bool, the hover check of feasible_only (default: the objective's `feasible_design`)."""
+                 feasible=None, deadline: float | None = None):
+        """feasible: xi -> bool, the hover check of feasible_only (default: the objective's `feasible_design`).
+        deadline: a `clock()` instant (stop_after_s): no batch starts past it, nor one that at the pace of this
+        worker's last batch would end past it; run() then returns with `paused` set."""
         cfg.validate()
         if not heartbeat_s > 0:
             raise ConfigError("heartbeat_s", f"must be > 0 seconds, got {heartbeat_s}")
@@ -184,6 +189,7 @@ class StudyRunner:
         self.owner = Owner.me()
         self.ledger = ledger_of(self.study, self.owner, grace_s=2.0 * heartbeat_s)
         self.poll_s = min(1.0, heartbeat_s / 4)
+        self.deadline, self.paused = deadline, False
         # a study keeps the feasible_only it was started with (its trials' constraints must agree)
         started = self.ledger.once("feasible_only", lambda: bool(cfg.feasible_only) and not self.ledger.has_rows())
         if started != cfg.feasible_only:
@@ -281,21 +287,41 @@ class StudyRunner:
                 log.info("resumed study '%s': %d evaluations on record, %d interrupted evaluations to retry, "
                          "%d results recovered, %d orphan trials closed", self.cfg.study_name, report["done"],
                          report["retry"], report["told"], report["orphans"])
+            last_batch_s = None
             while True:
                 interrupts.check()  # a Ctrl-C whose KeyboardInterrupt was swallowed (hexdesign.interrupts)
+                if self._out_of_time(last_batch_s):
+                    self.paused = not all(self._finished(st, self.ledger.slots(st.name)) for st in self.cfg.stages)
+                    break
                 jobs = self._claim()
                 if jobs is None:
                     break
                 if not jobs:
                     time.sleep(self.poll_s)  # the slots left are being evaluated by live workers
                     continue
+                t0 = clock()
                 self._evaluate(jobs)
+                last_batch_s = clock() - t0
             self._recover()  # close what a worker that died meanwhile left behind
-            if hasattr(self.objective, "discard_checkpoints"):  # every slot done: a given-up batch's checkpoint is not needed
+            if not self.paused and hasattr(self.objective, "discard_checkpoints"):  # every slot done: a given-up batch's checkpoint is not needed
                 self.objective.discard_checkpoints()
         best = self.best()
-        log.info("study '%s': every stage finished; %s", self.cfg.study_name,
-                 "no feasible design" if best is None else f"best {best.value:.4g} (trial {best.number})")
+        best_text = "no feasible design" if best is None else f"best {best.value:.4g} (trial {best.number})"
+        if self.paused:
+            log.info("study '%s': paused at its time budget (stop_after_s); %s; the same command resumes", self.cfg.study_name, best_text)
+        else:
+            log.info("study '%s': every stage finished; %s", self.cfg.study_name, best_text)
+
+    def _out_of_time(self, last_batch_s: float | None) -> bool:
+        """Past the deadline, or the next batch would end past it if it takes as long as the last one."""
+        if self.deadline is None:
+            return False
+        now = clock()
+        if now < self.deadline and (last_batch_s is None or now + last_batch_s <= self.deadline):
+            return False
+        pace = "" if last_batch_s is None else f"; the next batch, at the last one's {last_batch_s:.1f} s, would end past it"
+        log.info("%.1f s left of this worker's time budget%s: no new batch", max(0.0, self.deadline - now), pace)
+        return True
 
     def _check_not_legacy(self) -> None:
         if not self.ledger.has_rows() and any("slot" not in t.user_attrs for t in self.trials(states=(TrialState.COMPLETE, TrialState.FAIL))):
@@ -369,8 +395,7 @@ class StudyRunner:
         for i, stage in enumerate(self.cfg.stages):
             slots = self.ledger.slots(stage.name)
             stalled = self.stalled(stage) or self.spent(stage, slots)
-            done = sum(s.state == "done" for s in slots.values())
-            if done >= stage.budget or (stalled and all(s.state == "done" for s in slots.values())):
+            if self._finished(stage, slots, stalled):
                 continue
             if stage.kind == "cmaes" and not earlier_finished:
                 return []  # CMA-ES starts at the best of the stages before it: wait for them
@@ -379,6 +404,13 @@ class StudyRunner:
                 return jobs
             earlier_finished = False
         return None if earlier_finished else []
+
+    def _finished(self, stage: StageConfig, slots: dict[int, Slot], stalled: bool | None = None) -> bool:
+        """The stage evaluated its budget, or stopped early (patience, GPU-epochs) with no slot still out."""
+        if stalled is None:
+            stalled = self.stalled(stage) or self.spent(stage, slots)
+        done = sum(s.state == "done" for s in slots.values())
+        return done >= stage.budget or (stalled and all(s.state == "done" for s in slots.values()))
 
     def _claim_in(self, i: int, stage: StageConfig, slots: dict[int, Slot], stalled: bool) -> list[_Job]:
         ready = self._cma_ready(stage, slots) if stage.kind == "cmaes" else stage.budget
