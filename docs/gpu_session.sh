@@ -2,7 +2,7 @@
 # The GPU work the open issues still need, one stage per device call (each well under 10 minutes).
 # On the device machine, after ../shared/device/README.md's three boot calls:
 #   . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh <stage>      (results under $OUT)
-# Stages: first (= tests, loss, sim) | check (= tests, failed ones alone, sim) | tests | loss | randomization | mlflow | calibrate | sim | train | tf32 | profile | paper | quick | batch | headline | paper-compare | study | compare | learn | best | diag | fidelity
+# Stages: first (= tests, loss, sim) | check (= tests, then failed ones alone) | tests | loss | randomization | mlflow | calibrate | sim | train | tf32 | profile | paper | quick | batch | headline | paper-compare | study | compare | learn | best | diag | fidelity
 # Next visit, in this order (each line one device call, well under 10 minutes; the machine goes back 30 s after a
 # call, so have every command ready):
 #   1-2. the two boot calls of docs/device_boot2.sh (warp and MLflow repacked with xz; ../shared/device/README.md's three
@@ -10,12 +10,13 @@
 #      call 1 carry [".device/b1"] `bash .device/b1/boot.sh` (add `&& bash docs/gpu_session.sh mlflow-lite` for issue 19
 #      item 4 without warp when the budget allows);
 #      call 2 carry [".device/b2"] `bash .device/b2/boot.sh && . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh check`
-#      (about 3 minutes: the GPU tests in one process, each failed test's variants again alone, the simulator step).
+#      (about 2 minutes: the GPU tests in one process, then each failed test's variants again alone).
 #      tests/test_evaluation_gpu.py records $OUT/gpu_score.json: commit it as tests/data/gpu_score.json; on the other
 #      card the same test checks score and policy digest bitwise. The failed-alone variants tell a cascade (2026-12-17,
 #      H100: 5 failed, docs/results/2026-12-17-h100/gpu_tests.txt), a stream race (only the synced variant passes) or
-#      the specialised kernel (only the generic one passes) apart. Then `loss` (issue 18 items 1-2: native, torchrl's
-#      ClipPPOLoss, each compiled, compiled + TF32, autotuned + TF32) when the budget allows, else the headline first.
+#      the specialised kernel (only the generic one passes) apart. Then `LOSS_ONLY=native,compiled_tf32 bash docs/gpu_session.sh
+#      loss` (issue 18 items 1-2; all six variants when the budget allows: a faster update speeds every later visit's
+#      study), then the headline with what is left (STUDY_BUDGET=<seconds> below the call's timeout).
 #   3. (warm, carry nothing; each later call starts `. /tmp/hexdesign-env.sh &&`)
 #      CALIB_TIMEOUT=540 bash docs/gpu_session.sh calibrate --only ours,aerial_gym,discrete_rk4 evaluation=paper
 #      (issue 20: the paper protocol for the final candidates; resumes when rerun, a cut-off setting from its last
@@ -34,9 +35,9 @@ case "$1" in
   first)   # the first call after the boot: GPU tests (records gpu_score.json), the loss candidates, the simulator step
            bash "$0" tests; bash "$0" sim; bash "$0" loss ;;
   tests)   run python3 -m pytest -q -m gpu tests -p no:cacheprovider | tee "$OUT/gpu_tests.txt" ;;
-  check)   # the GPU tests in one process (about a minute), each failed test's variants again alone, then the simulator step
+  check)   # the GPU tests in one process (about a minute), then each failed test's variants again alone
            bash "$0" tests; failed=$(grep -o "^FAILED [^ ]*" "$OUT/gpu_tests.txt" | cut -d' ' -f2 | sed 's/\[.*//' | sort -u | tr '\n' ' ')
-           [ -n "$failed" ] && TESTS="$failed" bash "$0" tests-alone; bash "$0" sim ;;
+           [ -z "$failed" ] || TESTS="$failed" bash "$0" tests-alone ;;
   tests-alone) # each GPU test in a process of its own (a failure in one cannot leave CUDA state that fails the next)
            for t in $(python3 -m pytest -q -m gpu --co ${TESTS:-tests/test_rl_gpu.py tests/test_sim_gpu.py} -p no:cacheprovider | grep ::); do
              echo "== $t"; timeout ${TEST_TIMEOUT:-120} python3 -m pytest -q -m gpu "$t" -p no:cacheprovider 2>&1 | grep -E "passed|failed|Error|^E  |FAILED" | head -${TEST_LINES:-8}
