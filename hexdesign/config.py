@@ -233,9 +233,9 @@ class OptimizeConfig(TrainingSetup):
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     reference_design: Optional[str] = "planar"  # evaluated once with the same protocol, drawn on the plot
     heartbeat_s: int = 60  # slot lease refresh every heartbeat_s / 2; another host's worker silent for 2x this is taken as dead
-    # this worker's time budget in seconds from its start (0: none): it starts no batch once past it, nor one that at the
-    # pace of its last batch would end past it, and pauses (exit 0, summary `paused`); the same command resumes. For a
-    # Slurm --time limit or a GPU lease: a batch cut off loses the work since its last halving boundary
+    # this worker's time budget in seconds from its process's start (0: none): it starts no batch once past it, nor one
+    # that at the per-design pace of its slowest batch would end past it, and pauses (exit 0, summary `paused`); the same
+    # command resumes. For a Slurm --time limit or a GPU lease: a batch cut off loses the work since its last halving boundary
     stop_after_s: float = 0.0
     role: str = "study"  # study: run the optimizer; evaluate: one design (design.xi), as a sweeper's launcher job
 

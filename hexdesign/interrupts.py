@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import signal
 import threading
+from contextlib import contextmanager
 
 _requested = threading.Event()
 
@@ -31,3 +32,18 @@ def check() -> None:
     """Raise KeyboardInterrupt if Ctrl-C was pressed, even when its first raise was swallowed."""
     if _requested.is_set():
         raise KeyboardInterrupt
+
+
+@contextmanager
+def deferred():
+    """Bookkeeping that a Ctrl-C must not cut in half (a study's records after its run): inside the block SIGINT is
+    only recorded; on leaving it, a recorded request (this one or an earlier swallowed one) raises KeyboardInterrupt."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: _requested.set())
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    check()

@@ -79,6 +79,19 @@ def test_a_study_without_its_best_trials_folder_gets_a_page_without_the_design(s
     assert "Best evaluations" in page and "The best design" not in page and page.count("<img") == 1
 
 
+def test_a_paused_studys_page_says_it_is_unfinished(study_run, tmp_path):
+    """A study whose worker paused at its time budget (stop_after_s) is no result yet: its page says so first."""
+    from hexdesign.studies.report import study_section
+
+    run, summary, _ = study_run
+    (tmp_path / "paused").mkdir()
+    (tmp_path / "paused" / "summary.json").write_text(json.dumps({**summary, "paused": True}))
+    (tmp_path / "paused" / "history.csv").write_bytes((run / "history.csv").read_bytes())
+    _, md = study_section(tmp_path / "paused")
+    assert md[2].startswith("unfinished (paused at a worker's time budget; the same command resumes): study analytic: best")
+    assert not any("unfinished" in line for line in study_section(run)[1])
+
+
 def test_a_folder_that_is_no_study_is_refused_in_one_line_and_nothing_is_written(tmp_path):
     r = _report(f"study_dir={tmp_path}/nowhere", f"hydra.run.dir={tmp_path}/rep")
     assert r.returncode == 2 and r.stderr.strip().splitlines()[-1].startswith("error: study_dir: "), r.stderr[-2000:]

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -110,6 +112,57 @@ def test_workers_logging_the_study_parameters_at_once_all_succeed(tracking):
     assert MlflowClient(tracking.tracking_uri).get_run(first.parent).data.params == {"stages": "- sobol\n- gp\n", "n": "3", "study": "s3"}
     with pytest.raises(MlflowException):
         first.log_params({"n": 4})  # another value for a kept parameter is still an error
+
+
+_FIRST_USE = """
+import sys, time
+from pathlib import Path
+from hexdesign.tracking.config import TrackingConfig
+from hexdesign.tracking.mlflow_tracker import MlflowTracker
+d = Path(sys.argv[1])
+(d / f"ready-{sys.argv[2]}").touch()
+while not (d / "go").exists():
+    time.sleep(0.002)
+t = MlflowTracker(TrackingConfig(tracking_uri=f"sqlite:///{d}/m.db", artifact_root=str(d / "art"), experiment="t"))
+print("ok", t.experiment_id)
+"""
+
+
+def test_workers_opening_a_new_sqlite_store_at_one_instant_all_start(tmp_path):
+    """MLflow creates and migrates a new SQLite file's schema on first use; 4 workers doing it at once crashed 3 or 4
+    of 4 ('table ... already exists', a failed alembic migration). The first use holds a file lock beside the store."""
+    import time
+
+    n = 4
+    procs = [subprocess.Popen([sys.executable, "-c", _FIRST_USE, str(tmp_path), str(i)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True) for i in range(n)]
+    deadline = time.time() + 240
+    while len(list(tmp_path.glob("ready-*"))) < n and time.time() < deadline:  # every import done: released together
+        time.sleep(0.05)
+    (tmp_path / "go").touch()
+    outs = [p.communicate(timeout=240) for p in procs]
+    assert all(p.returncode == 0 for p in procs), [err[-1500:] for _, err in outs]
+    assert len({out.split()[1] for out, _ in outs}) == 1  # one experiment
+
+
+@pytest.mark.parametrize("repeat", range(3))
+def test_workers_writing_one_new_tag_of_the_parent_at_one_instant_all_succeed(tracking, repeat):
+    """MLflow's set_tag reads, then inserts a new key: released together from a barrier, the workers that lose the
+    insert retry as an update (study_state at every worker's start and end), none fails."""
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
+
+    n = 8
+    t = MlflowTracker(tracking, f"race{repeat}", {}, lambda k, v: None)
+    barrier = threading.Barrier(n, timeout=60)
+
+    def write(i):
+        barrier.wait()
+        t._set_tag(t.parent, "raced", str(i))
+
+    with ThreadPoolExecutor(n) as pool:
+        list(pool.map(write, range(n)))
+    assert MlflowClient(tracking.tracking_uri).get_run(t.parent).data.tags["raced"] in {str(i) for i in range(n)}
 
 
 @pytest.mark.parametrize("repeat", range(3))

@@ -47,8 +47,8 @@ hydra:
         reference_design=planar    scored with the same protocol, printed beside the best
         tracking=none              without MLflow
         heartbeat_s=60             a worker silent for twice this is taken as dead; its trials are retried
-        stop_after_s=0             this worker's time budget (a Slurm --time, a GPU lease): it pauses before a batch
-                                   that would end past it (at the last batch's pace); the same command resumes
+        stop_after_s=0             this worker's time budget in s (0: none; a Slurm --time, a GPU lease): it pauses
+                                   before a batch that would end past it; the same command resumes
 
       Examples:
         hexdesign-optimize experiment=smoke

@@ -263,9 +263,11 @@ class Ledger:
     def to_done(self, s: Slot) -> bool:
         return self._update(self._mine(s, "telling"), state="done", owner=None)
 
-    def release(self, s: Slot) -> bool:
-        """Give an interrupted slot back (its design kept) so that any worker retries it."""
-        return self._update(self._mine(s), claims=s.claims + 1, owner=None, lease=0.0, interruptions=s.interruptions + 1)
+    def release(self, s: Slot, interrupted: bool = True) -> bool:
+        """Give an interrupted slot back (its design kept) so that any worker retries it; interrupted=False: a slot
+        returned before its evaluation began (a time budget), which does not count toward giving it up."""
+        return self._update(self._mine(s), claims=s.claims + 1, owner=None, lease=0.0,
+                            interruptions=s.interruptions + (1 if interrupted else 0))
 
     # ------------------------------------------------------------------ liveness
     def refresh(self) -> None:

@@ -19,7 +19,7 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from hexdesign import provenance
+from hexdesign import interrupts, provenance
 from hexdesign.files import write_json
 from hexdesign.optimize import study as study_module
 from hexdesign.optimize.faults import start_gate
@@ -50,6 +50,16 @@ def study_context(cfg) -> dict:
     return {"encoding": cfg.design.name, **training_context(cfg), "objective": cfg.objective.kind}
 
 
+def process_age_s() -> float:
+    """Seconds since this process started (Linux: /proc; elsewhere 0, the budget then counts from the study's start)."""
+    try:
+        ticks = int(Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()[19])  # field 22, starttime
+        uptime = float(Path("/proc/uptime").read_text().split()[0])
+        return max(0.0, uptime - ticks / os.sysconf("SC_CLK_TCK"))
+    except (OSError, ValueError, IndexError):
+        return 0.0
+
+
 def _prepare_storages(cfg) -> None:
     """Refuse a damaged or unreachable storage before the study is opened (or anything written); make SQLite folders."""
     check_storage(cfg.optimizer.storage, "optimizer.storage")
@@ -64,7 +74,8 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
     """cfg: an OptimizeConfig; objective: what evaluates the designs (default: the one objective.kind builds);
     dcfg: the composed config it came from (stored in MLflow, fingerprinted; default: cfg's own fields)."""
     validate_tree(cfg)  # again here: the sweeper builds cfg itself (its jobs check their own devices)
-    deadline = study_module.clock() + cfg.stop_after_s if cfg.stop_after_s else None  # this worker's time budget, from its start
+    # this worker's time budget, counted from its process's start (imports and config included: a Slurm job's --time is)
+    deadline = study_module.clock() - process_age_s() + cfg.stop_after_s if cfg.stop_after_s else None
     dcfg = OmegaConf.structured(cfg) if dcfg is None else dcfg
     out = Path(out)
     start_gate()  # the chaos benchmark's spare workers wait here, the study not yet opened
@@ -97,27 +108,38 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
     try:
         reference = reference_value(cfg, runner.study, out, tracker)
         runner.run()
-        status = "FINISHED"  # MLflow's word for a paused run too: its parent run goes on when the study resumes
+        status = "PAUSED" if runner.paused else "FINISHED"
     except KeyboardInterrupt:
         # raised again after the bookkeeping below: by then the interrupted frames are gone, and with them any
         # database connection Ctrl-C caught mid-transaction (its lock would block the bookkeeping for minutes)
         status, interrupted = "KILLED", True
     finally:
-        if interrupted:
-            gc.collect()
-        bar.close()
-        best_effort("the run time", record_run_time, runner.study, time.perf_counter() - t_start, cfg.sim.device,
-                    "PAUSED" if runner.paused else status)
-        hist = history_frame(runner)
-        hist.to_csv(out / "history.csv", index=False)
-        if len(hist):
-            from hexdesign.viz.study import plot_best_so_far
+        with interrupts.deferred():  # a Ctrl-C from here on waits for the bookkeeping, then ends the app as usual
+            if interrupted:
+                gc.collect()
+            bar.close()
+            best_effort("the run time", record_run_time, runner.study, time.perf_counter() - t_start, cfg.sim.device, status)
+            hist = history_frame(runner)
+            hist.to_csv(out / "history.csv", index=False)
+            if len(hist):
+                from hexdesign.viz.study import plot_best_so_far
 
-            files.append(plot_best_so_far(hist, out / "best_so_far.png", reference, cfg.reference_design or ""))
-        if tracker:
-            best_effort("the MLflow run's end", tracker.finish, status, [out / "history.csv", out / "best_so_far.png"])
+                files.append(plot_best_so_far(hist, out / "best_so_far.png", reference, cfg.reference_design or ""))
+            if tracker:  # a paused study's parent run ends KILLED (MLflow has no paused), tagged study_state=paused
+                best_effort("the MLflow run's end", tracker.finish, MLFLOW_STATUS[status], [out / "history.csv", out / "best_so_far.png"],
+                            status.lower())
     if interrupted:
         raise KeyboardInterrupt
+    with interrupts.deferred():
+        return _summarize(cfg, out, runner, tracker, hist, reference, files)
+
+
+# how a worker's run of the study ended (its run-time record, the parent run's study_state tag) -> MLflow's run status
+MLFLOW_STATUS = {"FINISHED": "FINISHED", "PAUSED": "KILLED", "KILLED": "KILLED", "FAILED": "FAILED"}
+
+
+def _summarize(cfg, out: Path, runner: StudyRunner, tracker, hist, reference, files: list) -> StudyResult:
+    """summary.json and the result line of a study run that ended (finished or paused)."""
     best = runner.best()  # the best feasible design
     summary = {
         "study": cfg.optimizer.study_name, "storage": cfg.optimizer.storage,

@@ -287,10 +287,11 @@ class StudyRunner:
                 log.info("resumed study '%s': %d evaluations on record, %d interrupted evaluations to retry, "
                          "%d results recovered, %d orphan trials closed", self.cfg.study_name, report["done"],
                          report["retry"], report["told"], report["orphans"])
-            last_batch_s = None
+            per_design = None  # seconds per design of this worker's slowest batch so far, its claim and draws included
             while True:
                 interrupts.check()  # a Ctrl-C whose KeyboardInterrupt was swallowed (hexdesign.interrupts)
-                if self._out_of_time(last_batch_s):
+                t0 = clock()
+                if self._out_of_time(per_design):
                     self.paused = not all(self._finished(st, self.ledger.slots(st.name)) for st in self.cfg.stages)
                     break
                 jobs = self._claim()
@@ -299,9 +300,13 @@ class StudyRunner:
                 if not jobs:
                     time.sleep(self.poll_s)  # the slots left are being evaluated by live workers
                     continue
-                t0 = clock()
+                if self.deadline is not None and clock() >= self.deadline:  # the claim itself (a GP's fit) ran past it
+                    self._give_back(jobs, "the draw of this batch ended past this worker's time budget")
+                    self.paused = True
+                    break
                 self._evaluate(jobs)
-                last_batch_s = clock() - t0
+                pace = (clock() - t0) / len(jobs)
+                per_design = pace if per_design is None else max(per_design, pace)
             self._recover()  # close what a worker that died meanwhile left behind
             if not self.paused and hasattr(self.objective, "discard_checkpoints"):  # every slot done: a given-up batch's checkpoint is not needed
                 self.objective.discard_checkpoints()
@@ -312,16 +317,25 @@ class StudyRunner:
         else:
             log.info("study '%s': every stage finished; %s", self.cfg.study_name, best_text)
 
-    def _out_of_time(self, last_batch_s: float | None) -> bool:
-        """Past the deadline, or the next batch would end past it if it takes as long as the last one."""
+    def _out_of_time(self, per_design: float | None) -> bool:
+        """Past the deadline, or a full batch at the per-design pace of this worker's slowest batch so far would end
+        past it (a short batch at a stage's end, or designs that could not hover, do not make the next look cheap)."""
         if self.deadline is None:
             return False
         now = clock()
-        if now < self.deadline and (last_batch_s is None or now + last_batch_s <= self.deadline):
+        need = None if per_design is None else per_design * self.cfg.batch_size
+        if now < self.deadline and (need is None or now + need <= self.deadline):
             return False
-        pace = "" if last_batch_s is None else f"; the next batch, at the last one's {last_batch_s:.1f} s, would end past it"
+        pace = "" if need is None else f"; a batch of {self.cfg.batch_size} takes about {need:.1f} s here"
         log.info("%.1f s left of this worker's time budget%s: no new batch", max(0.0, self.deadline - now), pace)
         return True
+
+    def _give_back(self, jobs: list[_Job], why: str) -> None:
+        """Claimed slots returned unevaluated: their trials end FAIL `interrupted`, their designs wait in the ledger."""
+        log.info("%s: giving back %d claimed slot(s) unevaluated", why, len(jobs))
+        for job in jobs:
+            self._interrupt(job.trial_id)
+            self.ledger.release(job.slot, interrupted=False)
 
     def _check_not_legacy(self) -> None:
         if not self.ledger.has_rows() and any("slot" not in t.user_attrs for t in self.trials(states=(TrialState.COMPLETE, TrialState.FAIL))):

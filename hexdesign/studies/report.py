@@ -72,6 +72,8 @@ def study_section(study_dir: Path) -> tuple[list[str], list[str]]:
     head = (f"study {st['study']}: {line}; evaluations {json.dumps(st['n_evaluations'])}, {st.get('n_infeasible', 0)} of them cannot "
             f"hover, {sum((st.get('n_pruned') or {}).values())} stopped at a halving boundary, "
             f"{sum((st.get('n_rejected') or {}).values())} draws rejected before training")
+    if st.get("paused"):  # a worker's time budget ran out with stages unfinished (stop_after_s)
+        head = "unfinished (paused at a worker's time budget; the same command resumes): " + head
     parts, md = ["<h2>Study</h2>", f"<p>{html.escape(head)}</p>"], ["## Study", "", head, ""]
     cost = cost_sentence(st)
     if cost:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import time
+from contextlib import nullcontext
 from pathlib import Path
 
 from mlflow.entities import Metric, Param, RunTag
@@ -34,10 +35,9 @@ class MlflowTracker:
         `claim_once(key, make)`: the study's write-once store (the ledger's `once`), so that workers starting a
         new study at the same instant agree on one parent run (a loser deletes the run it made)."""
         Path(cfg.artifact_root).mkdir(parents=True, exist_ok=True)
-        self.client = MlflowClient(tracking_uri=cfg.tracking_uri)
-        exp = self.client.get_experiment_by_name(cfg.experiment)
-        self.experiment_id = exp.experiment_id if exp else self.client.create_experiment(
-            cfg.experiment, artifact_location=Path(cfg.artifact_root).resolve().as_uri(), tags={EXPERIMENT_KIND: TRAINING})
+        with _first_use_lock(cfg.tracking_uri):
+            self.client = MlflowClient(tracking_uri=cfg.tracking_uri)
+            exp = self._experiment(cfg)
         if exp and EXPERIMENT_KIND not in exp.tags:  # made by an older version, or by hand
             self.client.set_experiment_tag(self.experiment_id, EXPERIMENT_KIND, TRAINING)
         self.context = {k: str(v) for k, v in (context or {}).items()}
@@ -64,11 +64,25 @@ class MlflowTracker:
             set_study_attr("mlflow_parent_run_id", parent)  # the same value from every worker
         else:
             self.client.update_run(parent, status="RUNNING")
+        self._set_tag(parent, "study_state", "running")  # until a worker ends it (finish)
         self.parent = parent
         self._mark_orphans_killed()
         self.steps = len(self.client.get_metric_history(parent, "best_so_far"))
 
     # ------------------------------------------------------------------ plumbing
+    def _experiment(self, cfg: TrackingConfig):
+        """The experiment, made when missing (by one worker: another that made it first is read back)."""
+        exp = self.client.get_experiment_by_name(cfg.experiment)
+        if exp is None:
+            try:
+                self.client.create_experiment(cfg.experiment, artifact_location=Path(cfg.artifact_root).resolve().as_uri(),
+                                              tags={EXPERIMENT_KIND: TRAINING})
+            except MlflowException:
+                pass  # made by another worker meanwhile (PostgreSQL; SQLite's first use is serialised): read it below
+            exp = self.client.get_experiment_by_name(cfg.experiment)
+        self.experiment_id = exp.experiment_id
+        return exp
+
     def _create(self, name: str, tags: dict, parent: str | None) -> str:
         tags = {**schema.source_tags(), **tags, **({"mlflow.parentRunId": parent} if parent else {})}
         rid = self.client.create_run(self.experiment_id, run_name=name, tags=tags).info.run_id
@@ -76,6 +90,17 @@ class MlflowTracker:
         if self.config_yaml:
             self.client.log_text(rid, self.config_yaml, "config.yaml")
         return rid
+
+    def _set_tag(self, run_id: str, key: str, value: str) -> None:
+        """MLflow's set_tag on a SQL store reads, then inserts a new key: two workers writing one parent's new tag at
+        once make the second insert fail. That one retries, and then updates the row the first wrote."""
+        for attempt in range(3):
+            try:
+                self.client.set_tag(run_id, key, value)
+                return
+            except MlflowException as e:
+                if attempt == 2 or "UNIQUE" not in str(e).upper() and "DUPLICATE" not in str(e).upper():
+                    raise
 
     def _batch(self, run_id: str, params: dict | None = None, metrics: list | None = None, tags: dict | None = None) -> None:
         """Everything in as few requests as MLflow's per-request limits allow."""
@@ -179,13 +204,30 @@ class MlflowTracker:
     def is_ended(self, run_id: str) -> bool:
         return self.client.get_run(run_id).info.status in ("FINISHED", "FAILED")
 
-    def finish(self, status: str = "FINISHED", artifacts=()) -> None:
+    def finish(self, status: str = "FINISHED", artifacts=(), study_state: str | None = None) -> None:
+        """End this worker's part of the parent run: its artifacts, the tag `study_state` (finished, paused: the same
+        command resumes, killed, failed) and MLflow's status (a resumed study sets the run RUNNING again)."""
         if self.parent is None:
             return
         for p in artifacts:
             if Path(p).exists():
                 self.client.log_artifact(self.parent, str(p))
+        if study_state:
+            self._set_tag(self.parent, "study_state", study_state)
         self.client.set_terminated(self.parent, status=status)
+
+
+def _first_use_lock(tracking_uri: str):
+    """A file lock beside a SQLite store for a worker's first calls: MLflow creates and migrates the schema of a new
+    SQLite file on first use, and workers doing that at one instant corrupt each other's migration ('table ... already
+    exists'). Other stores need none (a server, or PostgreSQL, initialised once by whoever created it)."""
+    if not tracking_uri.startswith("sqlite:///"):
+        return nullcontext()
+    from filelock import FileLock
+
+    db = Path(tracking_uri.removeprefix("sqlite:///"))
+    db.parent.mkdir(parents=True, exist_ok=True)
+    return FileLock(f"{db}.lock", timeout=600)
 
 
 def _alive(pid: int, host: str | None) -> bool:
