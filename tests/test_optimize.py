@@ -203,6 +203,10 @@ def test_three_workers_on_one_storage_lose_and_duplicate_nothing(tmp_path):
 
 @pytest.mark.timeout(660)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
 def test_a_study_sends_its_evaluations_through_the_submitit_local_launcher(tmp_path):
+    """In a sweep folder that holds an earlier run's jobs (a study resumed in place), the new jobs number on after them."""
+    for n in range(3):
+        (tmp_path / "sw" / str(n)).mkdir(parents=True)
+        (tmp_path / "sw" / str(n) / "earlier.txt").write_text(str(n))
     r = subprocess.run([sys.executable, "-m", "hexdesign.apps.optimize", "-m", "--config-dir", "sweeps", "+sweep=optimize_local",
                         "experiment=analytic", f"optimizer.storage=sqlite:///{tmp_path}/s.db", f"hydra.sweep.dir={tmp_path}/sw",
                         "optimizer.stages=[{name: sobol, kind: sobol, budget: 3},{name: cmaes, kind: cmaes, budget: 3, popsize: 3}]"],
@@ -212,6 +216,8 @@ def test_a_study_sends_its_evaluations_through_the_submitit_local_launcher(tmp_p
     assert s["n_evaluations"] == {"sobol": 3, "cmaes": 3}
     outcomes = sorted(tmp_path.glob("sw/*/outcome.json"))
     assert len(outcomes) == 6  # one launcher job per evaluation
+    assert sorted(int(p.parent.name) for p in outcomes) == list(range(3, 9))
+    assert [(tmp_path / "sw" / str(n) / "earlier.txt").read_text() for n in range(3)] == ["0", "1", "2"]
     assert list(tmp_path.glob("sw/.submitit/*/*_result.pkl"))
     values = sorted(json.loads(p.read_text())["value"] for p in outcomes)
     complete = optuna.load_study(study_name="analytic", storage=f"sqlite:///{tmp_path}/s.db").get_trials()

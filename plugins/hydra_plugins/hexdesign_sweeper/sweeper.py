@@ -86,13 +86,21 @@ def lost_jobs_returned():
         core.Job.results = original
 
 
+def next_job_index(sweep_dir: Optional[Path]) -> int:
+    """The first job number whose folder (<sweep dir>/<n>, Hydra's job subdir) is not there yet: 0 in a new sweep."""
+    if sweep_dir is None or not Path(sweep_dir).is_dir():
+        return 0
+    return 1 + max((int(p.name) for p in Path(sweep_dir).iterdir() if p.is_dir() and p.name.isdigit()), default=-1)
+
+
 class LauncherObjective:
     """Evaluates a batch of design vectors as jobs of a Hydra launcher."""
 
-    def __init__(self, sweeper, base_overrides: List[str], dim: int, devices: Optional[List[str]] = None, jobs_per_device: int = 1):
+    def __init__(self, sweeper, base_overrides: List[str], dim: int, devices: Optional[List[str]] = None, jobs_per_device: int = 1,
+                 sweep_dir: Optional[Path] = None):
         self.sweeper, self.base, self.dim = sweeper, base_overrides, dim
         self.devices, self.jobs_per_device = devices, jobs_per_device
-        self.job_idx = 0
+        self.job_idx = next_job_index(sweep_dir)  # a study resumed in the same sweep folder keeps its earlier jobs' folders
 
     def evaluate(self, xs, names=None):  # names: each job has its own numbered run directory already
         from hexdesign.optimize.devices import assign_devices
@@ -170,8 +178,8 @@ class HexdesignSweeper(Sweeper):
 
             assign_devices(cfg.optimizer.batch_size, list(self.devices), self.jobs_per_device)  # refuse a bad layout before any job
         self._check_devices_here(cfg)
-        objective = LauncherObjective(self, list(arguments), cfg.design.dim, self.devices, self.jobs_per_device)
         out = Path(self.config.hydra.sweep.dir)
+        objective = LauncherObjective(self, list(arguments), cfg.design.dim, self.devices, self.jobs_per_device, sweep_dir=out)
         result = run_study(cfg, out, objective, job_cfg)
         print(result.line)
         print_written(out, result.elsewhere)
