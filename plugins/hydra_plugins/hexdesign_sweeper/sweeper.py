@@ -184,5 +184,5 @@ class HexdesignSweeper(Sweeper):
         print(result.line)
         print_written(out, result.elsewhere)
         summary = result.summary
-        log.info("study %s: %s", cfg.optimizer.study_name, json.dumps({k: summary[k] for k in ("best_task_performance", "n_evaluations")}))
+        log.info("study %s: %s", cfg.optimizer.study_name, json.dumps({k: summary[k] for k in ("best_task_performance", "n_evaluations", "paused")}))
         return summary
