@@ -147,14 +147,14 @@ def test_the_app_pauses_with_exit_0_a_paused_summary_and_mlflow_run_and_the_same
     db, uri = f"sqlite:///{tmp_path}/a.db", f"sqlite:///{tmp_path}/m.db"
     base = [sys.executable, "-m", "hexdesign.apps.optimize", "experiment=analytic", f"optimizer.storage={db}", "objective.delay_s=0.2",
             "tracking=mlflow", f"tracking.tracking_uri={uri}", f"tracking.artifact_root={tmp_path}/art"]
-    first = subprocess.run([*base, "stop_after_s=0.000001", f"hydra.run.dir={tmp_path}/r1"], capture_output=True, text=True, timeout=300)
+    first = subprocess.run([*base, "stop_after_s=0.000001", f"hydra.run.dir={tmp_path}/r1"], capture_output=True, text=True, timeout=240)
     assert first.returncode == 0, first.stderr[-2000:]
     s1 = json.loads((tmp_path / "r1" / "summary.json").read_text())
     assert s1["paused"] is True and sum(s1["n_evaluations"].values()) == 0
     assert "paused at stop_after_s=1e-06: the same command resumes" in first.stdout + first.stderr
     parent = mlflow.tracking.MlflowClient(uri).get_run(s1["mlflow_parent_run_id"])
     assert parent.info.status == "KILLED" and parent.data.tags["study_state"] == "paused"
-    second = subprocess.run([*base, f"hydra.run.dir={tmp_path}/r2"], capture_output=True, text=True, timeout=300)
+    second = subprocess.run([*base, f"hydra.run.dir={tmp_path}/r2"], capture_output=True, text=True, timeout=240)
     assert second.returncode == 0, second.stderr[-2000:]
     s2 = json.loads((tmp_path / "r2" / "summary.json").read_text())
     assert s2["paused"] is False and s2["n_evaluations"] == {"sobol": 8, "bo": 12, "cmaes": 24}
