@@ -155,8 +155,8 @@ class StudyRunner:
     def __init__(self, objective, cfg: OptimizerConfig, dim: int, tracker=None, on_result=None, heartbeat_s: int = 60,
                  feasible=None, deadline: float | None = None):
         """feasible: xi -> bool, the hover check of feasible_only (default: the objective's `feasible_design`).
-        deadline: a `clock()` instant (stop_after_s): no batch starts past it, nor one that at the pace of this
-        worker's last batch would end past it; run() then returns with `paused` set."""
+        deadline: a `clock()` instant (stop_after_s): no batch starts past it, nor one that at the per-design pace of
+        this worker's slowest batch would end past it; run() then returns with `paused` set (_out_of_time)."""
         cfg.validate()
         if not heartbeat_s > 0:
             raise ConfigError("heartbeat_s", f"must be > 0 seconds, got {heartbeat_s}")
