@@ -164,7 +164,7 @@ def test_the_app_pauses_with_exit_0_a_paused_summary_and_mlflow_run_and_the_same
 
 
 def test_the_process_age_counts_from_the_process_start():
-    code = "import time; time.sleep(1.0); from hexdesign.optimize.run import process_age_s; print(process_age_s())"
+    code = "import time; time.sleep(1.0); from hexdesign.optimize.ledger import process_age_s; print(process_age_s())"
     age = float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True).stdout)
     assert 1.0 <= age < 60.0
 

@@ -25,6 +25,7 @@ from hexdesign.optimize import study as study_module
 from hexdesign.optimize.faults import start_gate
 from hexdesign.optimize.fingerprint import check_same_objective, check_same_software, objective_defaults, objective_settings, study_software
 from hexdesign.optimize.history import history_frame, result_line, shown
+from hexdesign.optimize.ledger import process_age_s
 from hexdesign.optimize.objective import Outcome
 from hexdesign.optimize.objectives import make_objective
 from hexdesign.optimize.reference import reference_value
@@ -48,16 +49,6 @@ def study_context(cfg) -> dict:
     from hexdesign.tracking.runs import training_context
 
     return {"encoding": cfg.design.name, **training_context(cfg), "objective": cfg.objective.kind}
-
-
-def process_age_s() -> float:
-    """Seconds since this process started (Linux: /proc; elsewhere 0, the budget then counts from the study's start)."""
-    try:
-        ticks = int(Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()[19])  # field 22, starttime
-        uptime = float(Path("/proc/uptime").read_text().split()[0])
-        return max(0.0, uptime - ticks / os.sysconf("SC_CLK_TCK"))
-    except (OSError, ValueError, IndexError):
-        return 0.0
 
 
 def _prepare_storages(cfg) -> None:
@@ -126,16 +117,12 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
 
                 files.append(plot_best_so_far(hist, out / "best_so_far.png", reference, cfg.reference_design or ""))
             if tracker:  # a paused study's parent run ends KILLED (MLflow has no paused), tagged study_state=paused
-                best_effort("the MLflow run's end", tracker.finish, MLFLOW_STATUS[status], [out / "history.csv", out / "best_so_far.png"],
-                            status.lower())
+                best_effort("the MLflow run's end", tracker.finish, "KILLED" if status == "PAUSED" else status,
+                            [out / "history.csv", out / "best_so_far.png"], status.lower())
     if interrupted:
         raise KeyboardInterrupt
     with interrupts.deferred():
         return _summarize(cfg, out, runner, tracker, hist, reference, files)
-
-
-# how a worker's run of the study ended (its run-time record, the parent run's study_state tag) -> MLflow's run status
-MLFLOW_STATUS = {"FINISHED": "FINISHED", "PAUSED": "KILLED", "KILLED": "KILLED", "FAILED": "FAILED"}
 
 
 def _summarize(cfg, out: Path, runner: StudyRunner, tracker, hist, reference, files: list) -> StudyResult:

@@ -99,7 +99,8 @@ class MlflowTracker:
                 self.client.set_tag(run_id, key, value)
                 return
             except MlflowException as e:
-                if attempt == 2 or "UNIQUE" not in str(e).upper() and "DUPLICATE" not in str(e).upper():
+                raced = "UNIQUE" in str(e).upper() or "DUPLICATE" in str(e).upper()  # SQLite's and PostgreSQL's words
+                if attempt == 2 or not raced:
                     raise
 
     def _batch(self, run_id: str, params: dict | None = None, metrics: list | None = None, tags: dict | None = None) -> None:
