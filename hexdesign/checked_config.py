@@ -78,6 +78,26 @@ def unknown_override(e: Exception, config_name: str | None = None) -> ConfigErro
     return unknown_setting(prefix, leaf, known, getattr(schema, "__name__", "the config"))
 
 
+_EXPECTS = (("could not be converted to Float", "a number"), ("could not be converted to Integer", "an integer"),
+            ("is not a valid bool", "true or false"), ("is not a ListConfig", "a list"), ("is not a DictConfig", "a mapping"),
+            ("could not be converted to String", "a string"))
+
+
+def mistyped_override(e: Exception) -> ConfigError | None:
+    """Hydra's refusal of a value of the wrong type (`stop_after_s=abc`, `optimizer.batch_size=1.5`: "Error merging
+    override ..." over OmegaConf's "Value 'abc' of type 'str' could not be converted to Float" and two lines naming the
+    key and schema) as one ConfigError naming the field, what it takes and the value given. None for any other error."""
+    text, cause = str(e), e.__cause__
+    if not text.startswith("Error merging override ") or not getattr(cause, "full_key", None):
+        return None
+    reason = str(getattr(cause, "msg", cause)).splitlines()[0].strip()
+    given = text.removeprefix("Error merging override ").partition("=")[2]
+    expects = next((what for marker, what in _EXPECTS if marker in reason), None)
+    if expects is None:  # another OmegaConf refusal (an enum's value, a read-only node): its own first line
+        return ConfigError(str(cause.full_key), f"{reason.rstrip('.')}, got {given!r}")
+    return ConfigError(str(cause.full_key), f"must be {expects}, got {given!r}")
+
+
 def named_fields(node, wanted, prefix: str = ""):
     """(dotted field, value) of every field of a tree of dataclasses (and dicts, lists of them) that `wanted(name, value)`."""
     if dataclasses.is_dataclass(node) and not isinstance(node, type):

@@ -170,6 +170,39 @@ def test_a_key_inside_a_list_entry_or_a_group_the_app_lacks_is_named_where_it_is
     assert str(unknown_override(e.value, app)).startswith(says)
 
 
+@pytest.mark.parametrize("app,override,says", [
+    ("optimize", "stop_after_s=abc", "stop_after_s: must be a number, got 'abc'"),
+    ("optimize", "optimizer.batch_size=1.5", "optimizer.batch_size: must be an integer, got '1.5'"),
+    ("optimize", "optimizer.feasible_only=maybe", "optimizer.feasible_only: must be true or false, got 'maybe'"),
+    ("optimize", "optimizer.stages=3", "optimizer.stages: must be a list, got '3'"),
+    ("evaluate", "evaluation.seeds={a: 1}", "evaluation.seeds: must be an integer, got '{a: 1}'"),
+    ("evaluate", "sim.dt_s=[1]", "sim.dt_s: must be a number, got '[1]'"),
+])
+def test_a_value_of_the_wrong_type_is_one_line_naming_field_type_and_value(app, override, says):
+    """Hydra alone prints "Error merging override ...", OmegaConf's reason, the key and the schema (five lines, exit 1)."""
+    from hydra import compose, initialize_config_module
+    from hydra.errors import ConfigCompositionException
+
+    from hexdesign.checked_config import mistyped_override, unknown_override
+    from hexdesign.options import CONF_MODULE
+
+    with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"), pytest.raises(ConfigCompositionException) as e:
+        compose(app, overrides=[override])
+    assert str(mistyped_override(e.value)) == says and unknown_override(e.value) is None
+    with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"), pytest.raises(ConfigCompositionException) as other:
+        compose(app, overrides=["design=nosuch"])
+    assert mistyped_override(other.value) is None  # Hydra's own message stays for everything else
+
+
+@pytest.mark.parametrize("args", [["experiment=analytic", "stop_after_s=abc"], ["-m", "experiment=analytic", "stop_after_s=1,abc"]])
+def test_the_app_refuses_a_mistyped_value_before_writing_anything_single_run_or_sweep(tmp_path, args):
+    """A sweep composes each job before launching any: Hydra's callback would warn about its failure and go on to
+    write multirun.yaml, then fail on the job (the sweep's refusal also names the job)."""
+    line = refused_with_one_line(run_app("optimize", tmp_path, *args), "stop_after_s")
+    assert "must be a number, got 'abc'" in line and list(tmp_path.iterdir()) == []
+    assert ("(job 1: stop_after_s=abc); nothing was launched" in line) == ("-m" in args)
+
+
 def test_a_baseline_asked_for_at_arms_too_short_for_its_propellers_says_what_it_got(design_of, constants, caplog):
     """0.01 m arms put the planar hexarotor's propellers over each other: the repair pushes them out, and says so."""
     import logging

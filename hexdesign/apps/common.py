@@ -100,11 +100,27 @@ def check_sweep_jobs(config: DictConfig) -> None:
         print(f"checking the settings of the sweep's {len(jobs)} jobs before launching any", file=sys.stderr)
     for i, overrides in enumerate(jobs):
         try:
-            load_config(loader.load_sweep_config(config, list(overrides)))
+            load_config(composed_or_refused(functools.partial(loader.load_sweep_config, config, list(overrides))))
         except ConfigError as e:
             swept = [o for o in overrides if o not in set.intersection(*map(set, jobs))] if len(jobs) > 1 else []
             where = f" (job {i}: {' '.join(swept)})" if swept else ""
             raise ConfigError(e.field, f"{e.problem}{where}; nothing was launched") from None
+
+
+def composed_or_refused(compose, config_name: str | None = None):
+    """`compose()`, with Hydra's refusal of an unknown field or a mistyped value as the ConfigError a single run gets
+    (`config_name`: the app, named in the refusal of a group it does not use)."""
+    from hydra.errors import ConfigCompositionException
+
+    from hexdesign.checked_config import mistyped_override, unknown_override
+
+    try:
+        return compose()
+    except ConfigCompositionException as e:
+        err = unknown_override(e, config_name) or mistyped_override(e)
+        if err is None:
+            raise
+        raise err from None
 
 
 def remove_hydra_files(run: Path | None) -> None:
@@ -174,13 +190,11 @@ def refuse_empty_groups(argv: list[str]) -> None:
 
 def refuse_unknown_overrides(config_name: str | None = None) -> None:
     """`airframe.k_ff=1` (a field that does not exist, given without `+`) as one line naming the nearest field and exit
-    code 2, as `+airframe.k_ff=1` is; Hydra's own message (exit 1) suggests the `+` instead. Hydra reports a failed
+    code 2, as `+airframe.k_ff=1` is; Hydra's own message (exit 1) suggests the `+` instead. `stop_after_s=abc` (a
+    value of the wrong type) likewise: one line, not Hydra's five. Hydra reports a failed
     composition inside `hydra._internal.utils.run_and_report`: the refusal wraps what it runs (Hydra 1.3; any other
     error goes on to Hydra's reporting as before; tests/test_refusals_first_hour.py)."""
     import hydra._internal.utils as hydra_utils
-    from hydra.errors import ConfigCompositionException
-
-    from hexdesign.checked_config import unknown_override
 
     report = hydra_utils.run_and_report
     if getattr(report, "refuses_unknown_overrides", False):
@@ -188,12 +202,9 @@ def refuse_unknown_overrides(config_name: str | None = None) -> None:
 
     def refusing(func):
         try:
-            return func()
-        except ConfigCompositionException as e:
-            err = unknown_override(e, config_name)
-            if err is None:
-                raise
-            print(f"error: {err}", file=sys.stderr)
+            return composed_or_refused(func, config_name)
+        except ConfigError as e:
+            print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
 
     def run_and_report(func):
