@@ -42,7 +42,8 @@ def test_help_explains_the_app(app, help_pages):
         assert options.split(", ") == sorted(p.stem for p in (Path(CONF) / group).glob("*.yaml")), group
 
 
-@pytest.mark.parametrize("app,overrides", [("inspect", []), ("optimize", ["experiment=smoke"]), ("bench", ["target=gain"])])
+@pytest.mark.parametrize("app,overrides", [("inspect", []), pytest.param("optimize", ["experiment=smoke"], marks=pytest.mark.slow),
+                                           pytest.param("bench", ["target=gain"], marks=pytest.mark.slow)])  # CI: inspect's (Hydra's page: 25 s each)
 def test_the_fast_help_page_is_hydras_own_page(app, overrides):
     """`--help` is rendered by hexdesign.apps.help.fast_help (1.5 s instead of Hydra's 7.5 s); the page, with
     overrides after it too, must be the one Hydra's own `--help` renders (Hydra's main, under the app's two

@@ -2,6 +2,7 @@
 
 from pathlib import Path
 
+import pytest
 from hydra import compose
 from omegaconf import DictConfig, OmegaConf
 
@@ -30,17 +31,28 @@ def chosen_by(experiment: str) -> set[str]:
 CASES = [(e, g, o) for e in EXPERIMENTS for g in GROUPS if g in chosen_by(e) for o in options(g) if (g, o) not in GLOBAL_OPTIONS]
 
 
+def preset_choice(experiment: str, group: str) -> str:
+    body = OmegaConf.load(Path(CONF) / "experiment" / f"{experiment}.yaml")
+    return next(str(d[k]) for d in body.get("defaults", []) if isinstance(d, DictConfig) for k in d if k == f"override /{group}")
+
+
+# CI's share (a Hydra composition is half a second): each preset x each group it chooses, with one option other than
+# the preset's own (the rule is per preset and group; the full product is the slow test's)
+PAIRS = sorted({(e, g) for e, g, _ in CASES})
+CI_CASES = [next(c for c in reversed(CASES) if c[:2] == pair and c[2] != preset_choice(*pair)) for pair in PAIRS]
+
+
 def group_of(cfg, group: str) -> dict:
     node = OmegaConf.to_container(cfg[group], resolve=True)
     return {k: v for k, v in node.items() if k not in NAMING.get(group, set())}
 
 
-def test_a_group_on_the_command_line_composes_to_that_option_whole():
-    """Every preset x every option of each group it chooses (one Hydra context)."""
+def wrongly_composed(cases) -> list[str]:
+    """The cases whose group, composed under the preset with the command line's option, differs from that option alone."""
     wrong = []
     with hydra_configs():
         alone = {}
-        for experiment, group, option in CASES:
+        for experiment, group, option in cases:
             extra = ["design.xi=null"] if group == "design" else []
             if (group, option) not in alone:
                 alone[group, option] = group_of(compose("optimize", [f"{group}={option}", *extra]), group)
@@ -48,7 +60,20 @@ def test_a_group_on_the_command_line_composes_to_that_option_whole():
             if chosen != alone[group, option]:
                 diff = sorted(k for k in set(chosen) | set(alone[group, option]) if chosen.get(k) != alone[group, option].get(k))
                 wrong.append(f"experiment={experiment} {group}={option}: {group}.{diff} differ")
-    assert {g for _, g, _ in CASES} == {"objective", "tracking", "optimizer", "task", "evaluation", "sim", "ppo"}, CASES
+    return wrong
+
+
+def test_a_group_on_the_command_line_composes_to_that_option_whole():
+    """Each preset x each group it chooses, one option (one Hydra context)."""
+    assert {g for _, g, _ in CI_CASES} == {"objective", "tracking", "optimizer", "task", "evaluation", "sim", "ppo"}, CI_CASES
+    assert {(e, g) for e, g, _ in CI_CASES} == set(PAIRS) and all(o != preset_choice(e, g) for e, g, o in CI_CASES)
+    wrong = wrongly_composed(CI_CASES)
+    assert not wrong, "\n".join(wrong)
+
+
+@pytest.mark.slow  # about 100 compositions: 165 s in the suite on 2 cores
+def test_every_option_on_the_command_line_composes_to_that_option_whole_under_every_preset():
+    wrong = wrongly_composed(CASES)
     assert not wrong, "\n".join(wrong)
 
 

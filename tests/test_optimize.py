@@ -152,6 +152,7 @@ def test_ctrl_c_inside_a_database_write_still_records_the_run_and_ends_as_an_int
     assert [r["status"] for r in runs] == ["KILLED"] and (tmp_path / "run" / "history.csv").exists()
 
 
+@pytest.mark.slow  # one kill at a friendly instant: tests/test_study_chaos.py kills 4 workers at random instants in CI
 def test_kill_9_then_resume_loses_and_repeats_nothing(tmp_path):
     cmd = _optimize_cmd(tmp_path, "objective.delay_s=0.3", f"hydra.run.dir={tmp_path}/run1")
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)

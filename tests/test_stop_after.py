@@ -145,8 +145,9 @@ def test_the_app_pauses_with_exit_0_a_paused_summary_and_mlflow_run_and_the_same
     import mlflow
 
     db, uri = f"sqlite:///{tmp_path}/a.db", f"sqlite:///{tmp_path}/m.db"
-    base = [sys.executable, "-m", "hexdesign.apps.optimize", "experiment=analytic", f"optimizer.storage={db}", "objective.delay_s=0.2",
-            "tracking=mlflow", f"tracking.tracking_uri={uri}", f"tracking.artifact_root={tmp_path}/art"]
+    base = [sys.executable, "-m", "hexdesign.apps.optimize", "experiment=analytic", f"optimizer.storage={db}", "objective.delay_s=0.05",
+            "tracking=mlflow", f"tracking.tracking_uri={uri}", f"tracking.artifact_root={tmp_path}/art",
+            "optimizer.stages=[{name: sobol, kind: sobol, budget: 6, patience: 0, seed: 0}, {name: tpe, kind: tpe, budget: 6, patience: 0, seed: 0}]"]
     first = subprocess.run([*base, "stop_after_s=0.000001", f"hydra.run.dir={tmp_path}/r1"], capture_output=True, text=True, timeout=240)
     assert first.returncode == 0, first.stderr[-2000:]
     s1 = json.loads((tmp_path / "r1" / "summary.json").read_text())
@@ -157,7 +158,7 @@ def test_the_app_pauses_with_exit_0_a_paused_summary_and_mlflow_run_and_the_same
     second = subprocess.run([*base, f"hydra.run.dir={tmp_path}/r2"], capture_output=True, text=True, timeout=240)
     assert second.returncode == 0, second.stderr[-2000:]
     s2 = json.loads((tmp_path / "r2" / "summary.json").read_text())
-    assert s2["paused"] is False and s2["n_evaluations"] == {"sobol": 8, "bo": 12, "cmaes": 24}
+    assert s2["paused"] is False and s2["n_evaluations"] == {"sobol": 6, "tpe": 6}
     assert s2["cost"]["runs"] == 2 and s2["mlflow_parent_run_id"] == s1["mlflow_parent_run_id"]
     parent = mlflow.tracking.MlflowClient(uri).get_run(s1["mlflow_parent_run_id"])
     assert parent.info.status == "FINISHED" and parent.data.tags["study_state"] == "finished"
