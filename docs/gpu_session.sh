@@ -2,7 +2,7 @@
 # The GPU work the open issues still need, one stage per device call (each well under 10 minutes).
 # On the device machine, after ../shared/device/README.md's three boot calls:
 #   . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh <stage>      (results under $OUT)
-# Stages: first (= tests, loss, sim) | check (= tests, then failed ones alone) | tests | loss | randomization | mlflow | calibrate | sim | train | tf32 | profile | paper | quick | batch | headline | paper-compare | study | compare | learn | best | diag | fidelity
+# Stages: visit (= check, loss, headline until VISIT_END) | first (= tests, loss, sim) | check (= tests, then failed ones alone) | tests | loss | randomization | mlflow | calibrate | sim | train | tf32 | profile | paper | quick | batch | headline | paper-compare | study | compare | learn | best | diag | fidelity
 # Next visit, in this order (each line one device call, well under 10 minutes; the machine goes back 30 s after a
 # call, so have every command ready):
 #   1-2. the two boot calls of docs/device_boot2.sh (warp and MLflow repacked with xz; ../shared/device/README.md's three
@@ -34,6 +34,13 @@ run() { "$@" 2>&1 | tr '\r' '\n' | grep -v "^Warp\|Module\|^     \"" | awk 'NR %
 case "$1" in
   first)   # the first call after the boot: GPU tests (records gpu_score.json), the loss candidates, the simulator step
            bash "$0" tests; bash "$0" sim; bash "$0" loss ;;
+  visit)   # one call does a short visit's work in order, each stage's results under $OUT as it ends (a call cut off keeps
+           # them): check, the loss candidates (LOSS_ONLY, default native,compiled_tf32), then the headline study paused
+           # before VISIT_END (epoch seconds: the call's own end, e.g. $(( $(date +%s) + 560 ))) when 5 minutes are left
+           end=${VISIT_END:?VISIT_END=<epoch seconds> the call must end by}
+           bash "$0" check; LOSS_ONLY=${LOSS_ONLY:-native,compiled_tf32} bash "$0" loss
+           left=$(( end - $(date +%s) - 25 )); echo "visit: ${left} s left for the headline study"
+           [ "$left" -ge 300 ] && STUDY_BUDGET=$left STUDY_TIMEOUT=$(( left + 15 )) bash "$0" headline; true ;;
   tests)   run python3 -m pytest -q -m gpu tests -p no:cacheprovider | tee "$OUT/gpu_tests.txt" ;;
   check)   # the GPU tests in one process (about a minute), then each failed test's variants again alone
            bash "$0" tests; failed=$(grep -o "^FAILED [^ ]*" "$OUT/gpu_tests.txt" | cut -d' ' -f2 | sed 's/\[.*//' | sort -u | tr '\n' ' ')
