@@ -10,7 +10,9 @@
 #      call 1 carry [".device/b1"] `bash .device/b1/boot.sh` (add `&& bash docs/gpu_session.sh mlflow-lite` for issue 19
 #      item 4 without warp when the budget allows);
 #      call 2 carry [".device/b2"] `bash .device/b2/boot.sh && . /tmp/hexdesign-env.sh && bash docs/gpu_session.sh check`
-#      (about 2 minutes: the GPU tests in one process, then each failed test's variants again alone).
+#      (about 2 minutes: the GPU tests in one process, then each failed test's variants again alone); on a short visit
+#      (under 15 minutes of device time left) call 2 does it all: `E=$(( $(date +%s) + T - 20 )); bash .device/b2/boot.sh &&
+#      . /tmp/hexdesign-env.sh && VISIT_END=$E bash docs/gpu_session.sh visit` with timeout_s T (check, loss, headline).
 #      tests/test_evaluation_gpu.py records $OUT/gpu_score.json: commit it as tests/data/gpu_score.json; on the other
 #      card the same test checks score and policy digest bitwise. The failed-alone variants tell a cascade (2026-12-17,
 #      H100: 5 failed, docs/results/2026-12-17-h100/gpu_tests.txt), a stream race (only the synced variant passes) or
