@@ -64,18 +64,25 @@ def unknown_override(e: Exception, config_name: str | None = None) -> ConfigErro
     known = [str(k) for k in parent.keys() if k != "hydra"]
     prefix, _, leaf = str(key).rpartition(".")
     if not str(key).startswith(overridden):  # a key of a value given whole (a list of stages): the key is relative to its entry
-        prefix = join(overridden, prefix) if prefix else overridden
-        value = text.partition(f"use +{overridden}=")[2]
-        try:
-            import yaml
-
-            entries = yaml.safe_load(value)
-        except Exception:  # noqa: BLE001 - the entry's index is a courtesy
-            entries = None
-        if isinstance(entries, list):
-            index = next((i for i, v in enumerate(entries) if isinstance(v, dict) and leaf in v), None)
-            prefix = f"{prefix}[{index}]" if index is not None else prefix
+        prefix = entry_of(overridden, prefix, leaf, text.partition(f"use +{overridden}=")[2])
     return unknown_setting(prefix, leaf, known, getattr(schema, "__name__", "the config"))
+
+
+def entry_of(overridden: str, prefix: str, leaf: str, given: str, bad=None) -> str:
+    """Where a key OmegaConf names relative to a list entry (`budget`) is, in a list given whole on the command line
+    (`optimizer.stages=[...]`): `optimizer.stages[1]` (the first entry with the key, or with `bad` as its value)."""
+    where = join(overridden, prefix) if prefix else overridden
+    try:
+        import yaml
+
+        entries = yaml.safe_load(given)
+    except Exception:  # noqa: BLE001 - the entry's index is a courtesy
+        return where
+    if not isinstance(entries, list):
+        return where
+    having = [i for i, v in enumerate(entries) if isinstance(v, dict) and leaf in v]
+    index = next((i for i in having if bad is not None and str(entries[i][leaf]) == str(bad)), having[0] if having else None)
+    return f"{where}[{index}]" if index is not None else where
 
 
 _EXPECTS = (("could not be converted to Float", "a number"), ("could not be converted to Integer", "an integer"),
@@ -91,11 +98,18 @@ def mistyped_override(e: Exception) -> ConfigError | None:
     if not text.startswith("Error merging override ") or not getattr(cause, "full_key", None):
         return None
     reason = str(getattr(cause, "msg", cause)).splitlines()[0].strip()
-    given = text.removeprefix("Error merging override ").partition("=")[2]
+    overridden, _, given = text.removeprefix("Error merging override ").partition("=")
+    overridden, key, bad = overridden.lstrip("+~"), str(cause.full_key), getattr(cause, "value", None)
+    if not key.startswith(overridden):  # a key inside an entry of a list given whole (`optimizer.stages=[{.., budget: x}]`)
+        prefix, _, leaf = key.rpartition(".")
+        key = join(entry_of(overridden, prefix, leaf, given, bad), leaf)
+    shown = repr(given) if key == overridden or bad is None else repr(str(bad))  # an element's own value (`[1,a]`: 'a')
+    if "is not Optional" in reason:
+        return ConfigError(key, f"must not be null, got {given!r}")
     expects = next((what for marker, what in _EXPECTS if marker in reason), None)
     if expects is None:  # another OmegaConf refusal (an enum's value, a read-only node): its own first line
-        return ConfigError(str(cause.full_key), f"{reason.rstrip('.')}, got {given!r}")
-    return ConfigError(str(cause.full_key), f"must be {expects}, got {given!r}")
+        return ConfigError(key, f"{reason.rstrip('.')}, got {shown}")
+    return ConfigError(key, f"must be {expects}, got {shown}")
 
 
 def named_fields(node, wanted, prefix: str = ""):

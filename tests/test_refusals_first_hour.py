@@ -177,6 +177,10 @@ def test_a_key_inside_a_list_entry_or_a_group_the_app_lacks_is_named_where_it_is
     ("optimize", "optimizer.stages=3", "optimizer.stages: must be a list, got '3'"),
     ("evaluate", "evaluation.seeds={a: 1}", "evaluation.seeds: must be an integer, got '{a: 1}'"),
     ("evaluate", "sim.dt_s=[1]", "sim.dt_s: must be a number, got '[1]'"),
+    ("evaluate", "evaluation.epochs=[1,a]", "evaluation.epochs[1]: must be an integer, got 'a'"),  # the element, named
+    ("optimize", "stop_after_s=null", "stop_after_s: must not be null, got 'null'"),
+    ("optimize", "optimizer.stages=[{name: s, kind: sobol, budget: 2},{name: r, kind: random, budget: x}]",
+     "optimizer.stages[1].budget: must be an integer, got 'x'"),  # OmegaConf names `budget` alone
 ])
 def test_a_value_of_the_wrong_type_is_one_line_naming_field_type_and_value(app, override, says):
     """Hydra alone prints "Error merging override ...", OmegaConf's reason, the key and the schema (five lines, exit 1)."""
