@@ -74,7 +74,7 @@ class BenchConfig(PhysicsSetup):
     chaos_workers: int = 4  # target=chaos: concurrent workers of the study
     chaos_evaluations: int = 200  # target=chaos: the study's budget (sobol 40 %, gp 20 %, cmaes 40 %)
     chaos_kills: int = 20  # target=chaos: kill -9 of a worker (half at random instants, half inside named phases)
-    chaos_signal: str = "kill"  # target=chaos: kill (SIGKILL) or int (SIGINT, Ctrl-C: each worker must end by itself with exit code 130)
+    chaos_signal: str = "kill"  # target=chaos: kill (SIGKILL), int (SIGINT: each worker must end by itself, exit code 130) or mixed (alternating)
     chaos_variant: str = "stages"  # target=chaos: stages (sobol -> gp -> cmaes) | multifidelity (batches of 3, pruners, feasible_only rejections)
     chaos_delay_s: float = 0.3  # target=chaos: seconds per analytic evaluation
     chaos_heartbeat_s: int = 1  # target=chaos: the workers' heartbeat_s

@@ -22,19 +22,24 @@ def _chaos(storage, out, how="kill", variant="stages", workers=4, kills=6, seed=
     return res
 
 
-@pytest.mark.slow  # the suite keeps SIGKILL on SQLite (multi-fidelity variant), on PostgreSQL, and Ctrl-C on SQLite
+# CI keeps two runs (each about 150 CPU-seconds of worker processes): kill -9 and Ctrl-C alternating on PostgreSQL,
+# and the multi-fidelity variant on SQLite; each signal alone on SQLite is `slow`.
+@pytest.mark.slow
 def test_chaos_on_sqlite(tmp_path):
     _chaos(f"sqlite:///{tmp_path}/study.db", tmp_path)
 
 
+@pytest.mark.slow
 def test_chaos_with_ctrl_c_on_sqlite(tmp_path):
     """The same with SIGINT (Ctrl-C, `timeout -s INT`): the interrupted workers clean up themselves (slots released,
     bookkeeping best-effort) and must exit 130 within a minute, at random instants and inside every named phase."""
     _chaos(f"sqlite:///{tmp_path}/study.db", tmp_path, how="int")
 
 
-def test_chaos_on_postgresql(tmp_path, fresh_database):  # noqa: F811  (the fixture, imported)
-    _chaos(fresh_database, tmp_path)
+def test_chaos_with_kill_9_and_ctrl_c_on_postgresql(tmp_path, fresh_database):  # noqa: F811  (the fixture, imported)
+    """kill -9 and SIGINT alternate (the first chosen by the seed): each SIGINT'd worker must exit 130 by itself."""
+    res = _chaos(fresh_database, tmp_path, how="mixed")
+    assert set(res["kills_by_signal"]) == {"kill -9", "SIGINT"}, res
 
 
 def test_chaos_of_a_multi_fidelity_study_with_rejections_on_sqlite(tmp_path):

@@ -66,7 +66,7 @@ def _stages_override(stages: list[dict]) -> str:
     return "optimizer.stages=[" + ",".join("{" + ", ".join(f"{k}: {v}" for k, v in s.items()) + "}" for s in stages) + "]"
 
 
-SIGNALS = {"kill": "kill -9", "int": "SIGINT"}  # how a worker is stopped, as the log names it
+SIGNALS = {"kill": "kill -9", "int": "SIGINT", "mixed": "kill -9 or SIGINT"}  # how a worker is stopped, as the log names it
 INT_GRACE_S = 60  # seconds an interrupted worker has to end by itself
 PHASE_PATIENCE = 3  # rounds (a batch per worker) the study may finish while an armed worker in it has not reached its phase
 SPARES = 2  # workers waiting at the start gate, imports done, for the next restarts
@@ -97,8 +97,9 @@ class Chaos:
     def __init__(self, storage: str, out: Path, workers: int, evaluations: int, kills: int, seed: int,
                  delay_s: float, heartbeat_s: int, tracking: bool = True, log=print, random_until: float = 0.8, how: str = "kill",
                  variant: str = "stages"):
-        """how: "kill" (SIGKILL to the worker's process group: nothing of it runs on) or "int" (SIGINT, Ctrl-C: the
-        worker must end by itself within INT_GRACE_S with exit code 130; one that does not counts in bad_interrupts)."""
+        """how: "kill" (SIGKILL to the worker's process group: nothing of it runs on), "int" (SIGINT, Ctrl-C: the
+        worker must end by itself within INT_GRACE_S with exit code 130; one that does not counts in bad_interrupts)
+        or "mixed" (each stop one of the two, alternating from a random first: both in one run)."""
         if how not in SIGNALS:
             raise ValueError(f"how must be one of {sorted(SIGNALS)}, got {how!r}")
         if variant not in VARIANTS:
@@ -110,6 +111,7 @@ class Chaos:
         self.storage, self.out, self.n_workers, self.kills_wanted = storage, Path(out), workers, kills
         self.stages = chaos_stages(evaluations) if variant == "stages" else multifidelity_stages(evaluations)
         self.rng = np.random.default_rng(seed)
+        self.int_first = how == "mixed" and bool(self.rng.integers(2))  # mixed: which signal the alternation starts with
         self.delay_s, self.heartbeat_s, self.tracking, self.log = delay_s, heartbeat_s, tracking, log
         self.random_until = random_until  # random kills up to this fraction of the study: later ones leave no time for the phase kill after them
         self.kills: list[dict] = []
@@ -177,7 +179,11 @@ class Chaos:
 
     def _kill(self, w: _Worker, how: str) -> None:
         held = self._held_by(w.proc.pid)
-        if self.how == "int":
+        if self.how == "mixed":
+            sig = "int" if (len(self.kills) % 2 == 0) == self.int_first else "kill"
+        else:
+            sig = self.how
+        if sig == "int":
             os.kill(w.proc.pid, signal.SIGINT)
             try:
                 rc = w.proc.wait(timeout=INT_GRACE_S)
@@ -191,8 +197,8 @@ class Chaos:
             os.killpg(w.proc.pid, signal.SIGKILL)
             w.proc.wait()
         stage = held[0] if held else "none held"
-        self.kills.append({"how": how, "after_s": round(time.time() - self.t0, 2), "stage": stage})
-        self.log(f"{SIGNALS[self.how]} #{len(self.kills)} ({how}, slot of stage {stage}) at {time.time() - self.t0:.1f} s")
+        self.kills.append({"how": how, "after_s": round(time.time() - self.t0, 2), "stage": stage, "signal": sig})
+        self.log(f"{SIGNALS[sig]} #{len(self.kills)} ({how}, slot of stage {stage}) at {time.time() - self.t0:.1f} s")
 
     def _ledger(self):
         import sqlalchemy as sa
@@ -278,6 +284,7 @@ class Chaos:
         wall = time.time() - self.t0
         return {**self.check(), "wall_s": round(wall, 1), "workers": self.n_workers, "kills": len(self.kills),
                 "kills_by_how": dict(Counter(k["how"] for k in self.kills)),
+                "kills_by_signal": dict(Counter(SIGNALS[k["signal"]] for k in self.kills)),
                 "kills_by_stage": dict(Counter(k["stage"] for k in self.kills)), "unexpected_exits": len(self.unexpected_exits),
                 "signal": SIGNALS[self.how], "bad_interrupts": self.bad_interrupts, "variant": self.variant,
                 "phases_not_reached": self.phases_not_reached,
