@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import re
 
 from hydra import compose, initialize_config_module
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig, ListConfig, OmegaConf, open_dict
-from omegaconf.errors import MissingMandatoryValue
+from omegaconf.errors import InterpolationResolutionError, MissingMandatoryValue, ValidationError
 
 from hexdesign.errors import ConfigError, MissingSettingError
 from hexdesign.validation import join, validate_tree
@@ -68,26 +69,32 @@ def unknown_override(e: Exception, config_name: str | None = None) -> ConfigErro
     return unknown_setting(prefix, leaf, known, getattr(schema, "__name__", "the config"))
 
 
-def entry_of(overridden: str, prefix: str, leaf: str, given: str, bad=None) -> str:
+_ANY = object()  # entry_of: no value to match
+
+
+def entry_of(overridden: str, prefix: str, leaf: str, given: str, bad=_ANY) -> str:
     """Where a key OmegaConf names relative to a list entry (`budget`) is, in a list given whole on the command line
     (`optimizer.stages=[...]`): `optimizer.stages[1]` (the first entry with the key, or with `bad` as its value)."""
     where = join(overridden, prefix) if prefix else overridden
-    try:
-        import yaml
+    try:  # Hydra's own reading of the value (a sweep's job re-serialises it without spaces; YAML would read `x:1` apart)
+        from hydra.core.override_parser.overrides_parser import OverridesParser
 
-        entries = yaml.safe_load(given)
+        entries = OverridesParser.create().parse_override(f"v={given}").value()
     except Exception:  # noqa: BLE001 - the entry's index is a courtesy
         return where
     if not isinstance(entries, list):
         return where
     having = [i for i, v in enumerate(entries) if isinstance(v, dict) and leaf in v]
-    index = next((i for i in having if bad is not None and str(entries[i][leaf]) == str(bad)), having[0] if having else None)
+    index = next((i for i in having if bad is not _ANY and str(entries[i][leaf]) == str(bad)), having[0] if having else None)
     return f"{where}[{index}]" if index is not None else where
 
 
 _EXPECTS = (("could not be converted to Float", "a number"), ("could not be converted to Integer", "an integer"),
             ("is not a valid bool", "true or false"), ("is not a ListConfig", "a list"), ("is not a DictConfig", "a mapping"),
-            ("could not be converted to String", "a string"))
+            ("could not be converted to String", "a string"), ("Cannot convert '", "a string"),
+            ("Invalid type assigned: int is not a subclass of", "a mapping"), ("Invalid type assigned: float is not a subclass of", "a mapping"),
+            ("Invalid type assigned: str is not a subclass of", "a mapping"), ("Invalid type assigned: bool is not a subclass of", "a mapping"))
+_NULL = ("is not Optional", "NoneType is not a subclass", "Incompatible value 'None'")
 
 
 def mistyped_override(e: Exception) -> ConfigError | None:
@@ -99,13 +106,16 @@ def mistyped_override(e: Exception) -> ConfigError | None:
         return None
     reason = str(getattr(cause, "msg", cause)).splitlines()[0].strip()
     overridden, _, given = text.removeprefix("Error merging override ").partition("=")
-    overridden, key, bad = overridden.lstrip("+~"), str(cause.full_key), getattr(cause, "value", None)
+    overridden, key, bad = re.sub(r"\.(\d+)(?=\.|$)", r"[\1]", overridden.lstrip("+~")), str(cause.full_key), getattr(cause, "value", None)
     if not key.startswith(overridden):  # a key inside an entry of a list given whole (`optimizer.stages=[{.., budget: x}]`)
         prefix, _, leaf = key.rpartition(".")
         key = join(entry_of(overridden, prefix, leaf, given, bad), leaf)
-    shown = repr(given) if key == overridden or bad is None else repr(str(bad))  # an element's own value (`[1,a]`: 'a')
-    if "is not Optional" in reason:
-        return ConfigError(key, f"must not be null, got {given!r}")
+    whole = key == overridden  # the override's own value, else an element's or an entry's (`[1,a]`: 'a')
+    shown = repr(given) if whole else repr("null" if bad is None else str(bad))
+    if any(marker in reason for marker in _NULL):
+        return ConfigError(key, f"must not be null, got {shown}")
+    if "Cannot merge DictConfig with ListConfig" in reason:  # a list given where a mapping is, or the reverse
+        return ConfigError(key, f"must be {'a mapping' if given.lstrip().startswith('[') else 'a list'}, got {given!r}")
     expects = next((what for marker, what in _EXPECTS if marker in reason), None)
     if expects is None:  # another OmegaConf refusal (an enum's value, a read-only node): its own first line
         return ConfigError(key, f"{reason.rstrip('.')}, got {shown}")
@@ -163,6 +173,9 @@ def checked_config(dcfg: DictConfig, devices: bool = True):
     except MissingMandatoryValue as e:  # a field marked ??? in its config (play's policy, export's run, ...)
         key = e.full_key or str(e.key)
         raise MissingSettingError(key, f"is required: give {key}=<value> (`--help` says what it takes)") from None
+    except (InterpolationResolutionError, ValidationError) as e:  # `stop_after_s=${oc.env:HOME}`: resolved only here
+        reason = str(getattr(e, "msg", e)).splitlines()[0].strip().rstrip(".")
+        raise ConfigError(str(e.full_key or e.key or "config"), f"its interpolation cannot be used: {reason}") from None
     for path, device in device_fields(cfg) if devices else ():  # first: nothing else matters on a machine that cannot run
         check_device(path, device)
     for path, seed in seed_fields(cfg):  # numpy, torch and warp take 32-bit seeds; a larger one is a traceback deep inside

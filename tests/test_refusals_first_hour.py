@@ -181,6 +181,16 @@ def test_a_key_inside_a_list_entry_or_a_group_the_app_lacks_is_named_where_it_is
     ("optimize", "stop_after_s=null", "stop_after_s: must not be null, got 'null'"),
     ("optimize", "optimizer.stages=[{name: s, kind: sobol, budget: 2},{name: r, kind: random, budget: x}]",
      "optimizer.stages[1].budget: must be an integer, got 'x'"),  # OmegaConf names `budget` alone
+    ("optimize", "optimizer.stages=[{name:s,kind:sobol,budget:2},{name:r,kind:random,budget:x}]",  # as a sweep's job has it
+     "optimizer.stages[1].budget: must be an integer, got 'x'"),
+    ("optimize", "optimizer.stages=[{name: s, kind: sobol, budget: 2},{name: r, kind: random, budget: null}]",
+     "optimizer.stages[1].budget: must not be null, got 'null'"),
+    ("optimize", "optimizer.stages.0.budget=x", "optimizer.stages[0].budget: must be an integer, got 'x'"),
+    ("optimize", "evaluation.epochs=[1,null]", "evaluation.epochs[1]: must not be null, got 'null'"),
+    ("optimize", "airframe.mass_override=3", "airframe.mass_override: must be a mapping, got '3'"),
+    ("optimize", "sim.drag=[1,2]", "sim.drag: must be a mapping, got '[1,2]'"),
+    ("optimize", "optimizer.stages={name: s}", "optimizer.stages: must be a list, got '{name: s}'"),
+    ("optimize", "optimizer.study_name=[1,2]", "optimizer.study_name: must be a string, got '[1,2]'"),
 ])
 def test_a_value_of_the_wrong_type_is_one_line_naming_field_type_and_value(app, override, says):
     """Hydra alone prints "Error merging override ...", OmegaConf's reason, the key and the schema (five lines, exit 1)."""
@@ -205,6 +215,30 @@ def test_the_app_refuses_a_mistyped_value_before_writing_anything_single_run_or_
     line = refused_with_one_line(run_app("optimize", tmp_path, *args), "stop_after_s")
     assert "must be a number, got 'abc'" in line and list(tmp_path.iterdir()) == []
     assert ("(job 1: stop_after_s=abc); nothing was launched" in line) == ("-m" in args)
+
+
+def test_an_interpolation_that_resolves_to_the_wrong_type_is_a_config_error_naming_the_field():
+    """`stop_after_s=${oc.env:HOME}` composes (interpolations resolve late); OmegaConf.to_object then raised."""
+    from hexdesign.checked_config import app_config
+
+    with pytest.raises(ConfigError) as e:
+        app_config("optimize", ["experiment=analytic", "stop_after_s=${oc.env:HOME}"])
+    assert e.value.field == "stop_after_s" and "could not be converted to Float" in str(e.value)
+    with pytest.raises(ConfigError) as e:
+        app_config("optimize", ["experiment=analytic", "optimizer.study_name=${nosuch}"])
+    assert e.value.field == "optimizer.study_name" and "its interpolation cannot be used" in str(e.value)
+
+
+@pytest.mark.parametrize("args,field,says", [(["design=5"], "design", "choose one of the design options"),
+                                             (["--help", "stop_after_s=abc"], "stop_after_s", "must be a number, got 'abc'")])
+def test_a_group_given_a_number_and_help_with_a_mistyped_value_are_one_line(tmp_path, args, field, says):
+    """Hydra fails on `design=5` with a traceback ("Config group override must be a string"); `--help` with a mistyped
+    value printed Hydra's composition error, whole override first."""
+    app = "inspect" if args[0] == "design=5" else "optimize"
+    r = run_app(app, tmp_path, *args)
+    lines = [line for line in r.stderr.splitlines() if line.strip()]
+    assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith(f"error: {field}: {says}"), r.stderr[-2000:]
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_a_baseline_asked_for_at_arms_too_short_for_its_propellers_says_what_it_got(design_of, constants, caplog):

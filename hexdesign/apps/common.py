@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -182,10 +183,16 @@ def refuse_empty_groups(argv: list[str]) -> None:
     groups = {p.name for p in Path(__file__).resolve().parents[1].joinpath("conf").iterdir() if p.is_dir() and not p.name.startswith("_")}
     for arg in argv:
         group, eq, value = arg.partition("=")
-        if eq and group in groups - {"schema"} and value.strip() in ("", "null", "None", "~"):
+        if eq and group in groups - {"schema"} and (value.strip() in ("", "null", "None", "~") or _not_a_name(value.strip())):
             print(f"error: {group}: choose one of the {group} options {option_names(group)}, got {value.strip() or 'nothing'}",
                   file=sys.stderr)
             sys.exit(2)
+
+
+def _not_a_name(value: str) -> bool:
+    """`design=5`, `tracking=true`: Hydra reads a number or a bool, then fails on it with a traceback (a group's option
+    is a name)."""
+    return value.lower() in ("true", "false") or re.fullmatch(r"[-+]?(\d[\d_]*)?\.?\d*([eE][-+]?\d+)?", value) is not None
 
 
 def refuse_unknown_overrides(config_name: str | None = None) -> None:

@@ -117,8 +117,11 @@ def fast_help(config_name: str):
                 except Exception:  # noqa: BLE001 - Hydra renders (or refuses) it with its own messages
                     return hydra_main(*args, **kwargs)
                 print(page)
-                reason = " ".join(str(e).split(" Config search path")[0].split())[:300] or type(e).__name__
-                print(f"error: {' '.join(overrides)}: {reason}", file=sys.stderr)
+                from hexdesign.checked_config import mistyped_override, unknown_override
+
+                known = unknown_override(e, config_name) or mistyped_override(e)  # the line a run would print
+                reason = " ".join(str(e).split()).split(" Config search path")[0][:300] or type(e).__name__
+                print(f"error: {known}" if known else f"error: {' '.join(overrides)}: {reason}", file=sys.stderr)
                 sys.exit(2)
             print(page)
             sys.exit(0)
