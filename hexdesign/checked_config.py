@@ -35,6 +35,47 @@ def refuse_unknown_keys(node, prefix: str = "") -> None:
         refuse_unknown_keys(node._get_node(key), path)
 
 
+def _element_type(hint):
+    """int or float for a `list[int]`/`List[float]` (optionally Optional) annotation, else None."""
+    import typing
+
+    if typing.get_origin(hint) is typing.Union:
+        hint = next((a for a in typing.get_args(hint) if a is not type(None)), None)
+    if typing.get_origin(hint) in (list, tuple) and typing.get_args(hint)[:1] in ((int,), (float,)):
+        return typing.get_args(hint)[0]
+    return None
+
+
+def refuse_containers_in_number_lists(node, prefix: str = "") -> None:
+    """`design.xi=[[1],2]`: OmegaConf lets a list inside a list of numbers through (numpy then raises deep inside);
+    refused as the element's ConfigError. Walks the dataclass tree by its annotations."""
+    import typing
+
+    if isinstance(node, (list, tuple)):
+        for i, v in enumerate(node):
+            refuse_containers_in_number_lists(v, f"{prefix}[{i}]")
+        return
+    if isinstance(node, dict):
+        for k, v in node.items():
+            refuse_containers_in_number_lists(v, join(prefix, str(k)))
+        return
+    if not dataclasses.is_dataclass(node) or isinstance(node, type):
+        return
+    try:
+        hints = typing.get_type_hints(type(node))
+    except Exception:  # noqa: BLE001 - an annotation this module cannot resolve: its own validate() stands
+        hints = {}
+    for f in dataclasses.fields(node):
+        value, path = getattr(node, f.name), join(prefix, f.name)
+        kind = _element_type(hints.get(f.name))
+        if kind is not None and isinstance(value, (list, tuple)):
+            for i, v in enumerate(value):
+                if isinstance(v, (list, tuple, dict)) or dataclasses.is_dataclass(v):
+                    raise ConfigError(f"{path}[{i}]", f"must be {'an integer' if kind is int else 'a number'}, got {v!r}")
+        else:
+            refuse_containers_in_number_lists(value, path)
+
+
 def unknown_setting(prefix: str, key: str, known, schema_name: str) -> ConfigError:
     """`<prefix.key>: no such setting (did you mean <nearest>?): <Schema> has ...`, for `+key=` and `key=` alike."""
     near = difflib.get_close_matches(key, sorted(known), n=1)
@@ -176,6 +217,7 @@ def checked_config(dcfg: DictConfig, devices: bool = True):
     except (InterpolationResolutionError, ValidationError) as e:  # `stop_after_s=${oc.env:HOME}`: resolved only here
         reason = str(getattr(e, "msg", e)).splitlines()[0].strip().rstrip(".")
         raise ConfigError(str(e.full_key or e.key or "config"), f"its interpolation cannot be used: {reason}") from None
+    refuse_containers_in_number_lists(cfg)
     for path, device in device_fields(cfg) if devices else ():  # first: nothing else matters on a machine that cannot run
         check_device(path, device)
     for path, seed in seed_fields(cfg):  # numpy, torch and warp take 32-bit seeds; a larger one is a traceback deep inside

@@ -229,6 +229,18 @@ def test_an_interpolation_that_resolves_to_the_wrong_type_is_a_config_error_nami
     assert e.value.field == "optimizer.study_name" and "its interpolation cannot be used" in str(e.value)
 
 
+@pytest.mark.parametrize("override,says", [("design.xi=[[1],2]", "design.xi[0]: must be a number, got [1]"),
+                                            ("evaluation.epochs=[1,[2]]", "evaluation.epochs[1]: must be an integer, got [2]"),
+                                            ("sim.drag.linear_n_s_per_m=[0,0,[1]]", "sim.drag.linear_n_s_per_m[2]: must be a number, got [1]")])
+def test_a_list_inside_a_list_of_numbers_is_refused_as_its_element(override, says):
+    """OmegaConf lets `[[1],2]` into a List[float]: numpy raised deep inside (a traceback; in a sweep, after launching)."""
+    from hexdesign.checked_config import app_config
+
+    with pytest.raises(ConfigError) as e:
+        app_config("optimize", ["experiment=analytic", override])
+    assert str(e.value) == says
+
+
 @pytest.mark.parametrize("args,field,says", [(["design=5"], "design", "choose one of the design options"),
                                              (["--help", "stop_after_s=abc"], "stop_after_s", "must be a number, got 'abc'")])
 def test_a_group_given_a_number_and_help_with_a_mistyped_value_are_one_line(tmp_path, args, field, says):
