@@ -15,6 +15,18 @@ from hexdesign.optimize.storage import check_storage
 from tests.test_validation_apps import refused_with_one_line, run_app
 
 
+def composition_error(app: str, overrides: list[str]):
+    """Hydra's ConfigCompositionException for composing `app` with `overrides` (the test fails if it composes)."""
+    from hydra import compose, initialize_config_module
+    from hydra.errors import ConfigCompositionException
+
+    from hexdesign.options import CONF_MODULE
+
+    with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"), pytest.raises(ConfigCompositionException) as e:
+        compose(app, overrides=overrides)
+    return e.value
+
+
 def _closed_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -136,19 +148,11 @@ def test_a_typo_without_plus_is_our_one_line_with_the_nearest_field(tmp_path):
 @pytest.mark.parametrize("override,field,near", [("evaluation.seed=3", "evaluation.seed", "evaluation.seeds"),
                                                  ("sim.fast_mat=true", "sim.fast_mat", "sim.fast_math"), ("nosuch=1", "nosuch", None)])
 def test_hydras_refusal_of_a_missing_field_becomes_the_config_error_plus_gets(override, field, near):
-    from hydra import compose, initialize_config_module
-    from hydra.errors import ConfigCompositionException
-
     from hexdesign.checked_config import unknown_override
-    from hexdesign.options import CONF_MODULE
 
-    with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"), pytest.raises(ConfigCompositionException) as e:
-        compose("evaluate", overrides=[override])
-    err = unknown_override(e.value)
+    err = unknown_override(composition_error("evaluate", [override]))
     assert err.field == field and (f"did you mean {near}?" in str(err) if near else "did you mean" not in str(err))
-    with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"), pytest.raises(ConfigCompositionException) as other:
-        compose("evaluate", overrides=["design=nosuch"])
-    assert unknown_override(other.value) is None  # Hydra's own message stays for everything else
+    assert unknown_override(composition_error("evaluate", ["design=nosuch"])) is None  # Hydra's own message stays for the rest
 
 
 @pytest.mark.parametrize("app,override,says", [
@@ -159,15 +163,10 @@ def test_hydras_refusal_of_a_missing_field_becomes_the_config_error_plus_gets(ov
 def test_a_key_inside_a_list_entry_or_a_group_the_app_lacks_is_named_where_it_is(app, override, says):
     """Hydra names the bad key of a list entry without the list (`bogus`), and offers `+task=task_b` for a group the
     app does not use, which fails next with another message (a newcomer's audit)."""
-    from hydra import compose, initialize_config_module
-    from hydra.errors import ConfigCompositionException
-
     from hexdesign.checked_config import unknown_override
-    from hexdesign.options import CONF_MODULE
 
-    with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"), pytest.raises(ConfigCompositionException) as e:
-        compose(app, overrides=([] if app != "optimize" else ["experiment=analytic"]) + [override])
-    assert str(unknown_override(e.value, app)).startswith(says)
+    error = composition_error(app, ([] if app != "optimize" else ["experiment=analytic"]) + [override])
+    assert str(unknown_override(error, app)).startswith(says)
 
 
 @pytest.mark.parametrize("app,override,says", [
@@ -194,18 +193,11 @@ def test_a_key_inside_a_list_entry_or_a_group_the_app_lacks_is_named_where_it_is
 ])
 def test_a_value_of_the_wrong_type_is_one_line_naming_field_type_and_value(app, override, says):
     """Hydra alone prints "Error merging override ...", OmegaConf's reason, the key and the schema (five lines, exit 1)."""
-    from hydra import compose, initialize_config_module
-    from hydra.errors import ConfigCompositionException
-
     from hexdesign.checked_config import mistyped_override, unknown_override
-    from hexdesign.options import CONF_MODULE
 
-    with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"), pytest.raises(ConfigCompositionException) as e:
-        compose(app, overrides=[override])
-    assert str(mistyped_override(e.value)) == says and unknown_override(e.value) is None
-    with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"), pytest.raises(ConfigCompositionException) as other:
-        compose(app, overrides=["design=nosuch"])
-    assert mistyped_override(other.value) is None  # Hydra's own message stays for everything else
+    error = composition_error(app, [override])
+    assert str(mistyped_override(error)) == says and unknown_override(error) is None
+    assert mistyped_override(composition_error(app, ["design=nosuch"])) is None  # Hydra's own message stays for the rest
 
 
 @pytest.mark.parametrize("args", [["experiment=analytic", "stop_after_s=abc"], ["-m", "experiment=analytic", "stop_after_s=1,abc"]])
