@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import re
+import typing
 
 from hydra import compose, initialize_config_module
 from hydra.core.global_hydra import GlobalHydra
@@ -37,8 +38,6 @@ def refuse_unknown_keys(node, prefix: str = "") -> None:
 
 def _element_type(hint):
     """int or float for a `list[int]`/`List[float]` (optionally Optional) annotation, else None."""
-    import typing
-
     if typing.get_origin(hint) is typing.Union:
         hint = next((a for a in typing.get_args(hint) if a is not type(None)), None)
     if typing.get_origin(hint) in (list, tuple) and typing.get_args(hint)[:1] in ((int,), (float,)):
@@ -49,8 +48,6 @@ def _element_type(hint):
 def refuse_containers_in_number_lists(node, prefix: str = "") -> None:
     """`design.xi=[[1],2]`: OmegaConf lets a list inside a list of numbers through (numpy then raises deep inside);
     refused as the element's ConfigError. Walks the dataclass tree by its annotations."""
-    import typing
-
     if isinstance(node, (list, tuple)):
         for i, v in enumerate(node):
             refuse_containers_in_number_lists(v, f"{prefix}[{i}]")
@@ -133,8 +130,7 @@ def entry_of(overridden: str, prefix: str, leaf: str, given: str, bad=_ANY) -> s
 _EXPECTS = (("could not be converted to Float", "a number"), ("could not be converted to Integer", "an integer"),
             ("is not a valid bool", "true or false"), ("is not a ListConfig", "a list"), ("is not a DictConfig", "a mapping"),
             ("could not be converted to String", "a string"), ("Cannot convert '", "a string"),
-            ("Invalid type assigned: int is not a subclass of", "a mapping"), ("Invalid type assigned: float is not a subclass of", "a mapping"),
-            ("Invalid type assigned: str is not a subclass of", "a mapping"), ("Invalid type assigned: bool is not a subclass of", "a mapping"))
+            ("is not a subclass of", "a mapping"))  # a scalar for a schema's node (NoneType is _NULL's, checked first)
 _NULL = ("is not Optional", "NoneType is not a subclass", "Incompatible value 'None'")
 
 
