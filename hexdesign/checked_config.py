@@ -101,10 +101,16 @@ def unknown_override(e: Exception, config_name: str | None = None) -> ConfigErro
         return None
     schema = getattr(cause, "object_type", None)
     known = [str(k) for k in parent.keys() if k != "hydra"]
+    schema_name = schema.__name__ if dataclasses.is_dataclass(schema) else f"hexdesign-{config_name}'s config" if config_name else "the config"
     prefix, _, leaf = str(key).rpartition(".")
-    if not str(key).startswith(overridden):  # a key of a value given whole (a list of stages): the key is relative to its entry
+    if not overridden.startswith(str(key)) and not str(key).startswith(overridden):
+        # a key of a value given whole (a list of stages): the key is relative to its entry
         prefix = entry_of(overridden, prefix, leaf, text.partition(f"use +{overridden}=")[2])
-    return unknown_setting(prefix, leaf, known, getattr(schema, "__name__", "the config"))
+    elif not prefix:  # `sim.device=cpu` for hexdesign-compare, whose fields sit under compare.: name where it is
+        under = [k for k in known if OmegaConf.select(parent, f"{k}.{overridden}", default=_ANY) is not _ANY]
+        if under:
+            return ConfigError(overridden, f"no such setting (did you mean {under[0]}.{overridden}?): {schema_name} has {', '.join(known)}")
+    return unknown_setting(prefix, leaf, known, schema_name)
 
 
 _ANY = object()  # entry_of: no value to match
@@ -159,6 +165,35 @@ def mistyped_override(e: Exception) -> ConfigError | None:
     return ConfigError(key, f"must be {expects}, got {shown}")
 
 
+def refuse_numbers_for_bools(dcfg: DictConfig, overrides) -> None:
+    """`optimizer.feasible_only=2`: OmegaConf turns any number into a bool (2 -> true); a number other than 0 or 1
+    given for a true/false field on the command line, alone or inside a value given whole, is refused instead."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    try:
+        parsed = OverridesParser.create().parse_overrides([str(o) for o in overrides])
+    except Exception:  # noqa: BLE001 - Hydra itself refused the overrides before this could run
+        return
+    for o in parsed:
+        if o.is_delete() or o.is_sweep_override():
+            continue
+        key = re.sub(r"\.(\d+)(?=\.|$)", r"[\1]", o.key_or_group)
+        _number_for_bool(key, o.value(), OmegaConf.select(dcfg, o.key_or_group, default=None, throw_on_resolution_failure=False))
+
+
+def _number_for_bool(path: str, given, composed) -> None:
+    if isinstance(given, dict) and isinstance(composed, DictConfig):
+        for k, v in given.items():
+            _number_for_bool(join(path, str(k)), v, composed._get_node(k) if k in composed else None)
+    elif isinstance(given, list) and isinstance(composed, ListConfig):
+        for i, v in enumerate(given[:len(composed)]):
+            _number_for_bool(f"{path}[{i}]", v, composed._get_node(i))
+    elif isinstance(given, (int, float)) and not isinstance(given, bool) and given not in (0, 1):
+        value = composed._value() if hasattr(composed, "_value") else composed
+        if isinstance(value, bool):
+            raise ConfigError(path, f"must be true or false, got {given!r}")
+
+
 def named_fields(node, wanted, prefix: str = ""):
     """(dotted field, value) of every field of a tree of dataclasses (and dicts, lists of them) that `wanted(name, value)`."""
     if dataclasses.is_dataclass(node) and not isinstance(node, type):
@@ -191,15 +226,17 @@ def seed_fields(node, prefix: str = ""):
                         and not isinstance(v, (dict, list)), prefix)
 
 
-def checked_config(dcfg: DictConfig, devices: bool = True):
+def checked_config(dcfg: DictConfig, devices: bool = True, overrides=None):
     """The app's config as dataclasses, refused (ConfigError) before any work: unknown keys, every device
     it names (can this machine run on it?, unless not `devices`: a --help page), then every schema's own validate().
+    `overrides`: the command line's (default: the config's hydra.overrides.task), for the checks OmegaConf's merge hides.
     (The schemas live in the
     group schema/, so Hydra itself refuses a schema chosen as a design and never offers one.)"""
     from hexdesign.sim.devices import check_device
     from hexdesign.validation import at_least, at_most
 
     refuse_unknown_keys(dcfg)
+    refuse_numbers_for_bools(dcfg, overrides if overrides is not None else OmegaConf.select(dcfg, "hydra.overrides.task") or ())
     node = dcfg
     if "hydra" in dcfg:
         node = dcfg.copy()
@@ -229,6 +266,6 @@ def app_config(app: str, overrides=()):
     from hexdesign.options import CONF_MODULE
 
     if GlobalHydra.instance().is_initialized():
-        return checked_config(compose(app, overrides=list(overrides)))
+        return checked_config(compose(app, overrides=list(overrides)), overrides=overrides)
     with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"):
-        return checked_config(compose(app, overrides=list(overrides)))
+        return checked_config(compose(app, overrides=list(overrides)), overrides=overrides)

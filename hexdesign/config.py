@@ -244,6 +244,7 @@ class OptimizeConfig(TrainingSetup):
         one_of(join(prefix, "role"), self.role, ("study", "evaluate"))
         at_least(join(prefix, "heartbeat_s"), self.heartbeat_s, 1)
         at_most(join(prefix, "heartbeat_s"), self.heartbeat_s, 86400, "a day: a dead worker's slots wait 2 x this")
+        at_most(join(prefix, "stop_after_s"), self.stop_after_s, 366 * 86400, "a year; 0 means no time budget")
         non_negative(join(prefix, "stop_after_s"), self.stop_after_s)
         if not hasattr(self.design, "dim"):
             raise ConfigError("design", f"the optimizer needs an encoding (hex15, quad10), got the fixed design '{self.design.name}'")

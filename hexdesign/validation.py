@@ -16,23 +16,26 @@ from hexdesign.errors import ConfigError
 FLOAT32_MAX = 3.4028234663852886e38  # the simulator and the policy run in float32: a larger value becomes inf there
 
 
-def _number(field: str, value) -> float:
+def _real(field: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(field, f"must be a number, got {value!r}")
     if not math.isfinite(value):
         raise ConfigError(field, f"must be finite, got {value}")
-    if abs(value) > FLOAT32_MAX:
+    return float(value)
+
+
+def _number(field: str, value) -> float:
+    if abs(_real(field, value)) > FLOAT32_MAX:
         raise ConfigError(field, f"must be finite in float32 (at most 3.4e38 in size, what the simulator computes in), got {value}")
     return float(value)
 
 
 def at_most(field: str, value, high: float, why: str) -> float:
-    """A typo guard: value <= high, with the reason for the bound in the message."""
-    v = _number(field, value)
-    if v > high:
+    """A typo guard: value <= high, with the reason for the bound in the message (before float32's own limit)."""
+    if _real(field, value) > high:
         limit = f"{int(high):,}" if float(high).is_integer() and high >= 10_000 else f"{high:g}"  # 2,147,483,647, not 2.14748e+09
         raise ConfigError(field, f"must be at most {limit} ({why}), got {value}")
-    return v
+    return _number(field, value)
 
 
 def finite(field: str, value) -> float:

@@ -233,6 +233,51 @@ def test_a_list_inside_a_list_of_numbers_is_refused_as_its_element(override, say
     assert str(e.value) == says
 
 
+@pytest.mark.parametrize("override,says", [
+    ("optimizer.feasible_only=2", "optimizer.feasible_only: must be true or false, got 2"),
+    ("sim.cuda_graph=-1", "sim.cuda_graph: must be true or false, got -1"),
+    ("optimizer.stages=[{name: s, kind: sobol, budget: 2},{name: b, kind: tpe, budget: 3, pruned_in_model: 7}]",
+     "optimizer.stages[1].pruned_in_model: must be true or false, got 7"),
+    ("optimizer.stages.0.pruned_in_model=3", "optimizer.stages[0].pruned_in_model: must be true or false, got 3"),
+])
+def test_a_number_given_for_a_true_or_false_field_is_refused(override, says):
+    """OmegaConf turns any number into a bool (2 -> true): a typo of another field's value ran as `true`."""
+    from hexdesign.checked_config import app_config
+
+    with pytest.raises(ConfigError) as e:
+        app_config("optimize", ["experiment=analytic", override])
+    assert str(e.value) == says
+
+
+def test_zero_and_one_stay_false_and_true_and_a_number_field_takes_any_number():
+    from hexdesign.checked_config import app_config
+
+    cfg = app_config("optimize", ["experiment=analytic", "optimizer.feasible_only=0", "sim.cuda_graph=1", "stop_after_s=2"])
+    assert cfg.optimizer.feasible_only is False and cfg.sim.cuda_graph is True and cfg.stop_after_s == 2
+
+
+@pytest.mark.parametrize("value,says", [("1e39", "must be at most 31,622,400 (a year; 0 means no time budget), got 1e+39"),
+                                        ("-1", "must be >= 0, got -1.0")])
+def test_a_time_budget_out_of_range_says_what_a_budget_takes(value, says):
+    """1e39 was refused as beyond float32, "what the simulator computes in": a wall-clock budget is not simulated."""
+    from hexdesign.checked_config import app_config
+
+    with pytest.raises(ConfigError) as e:
+        app_config("optimize", ["experiment=analytic", f"stop_after_s={value}"])
+    assert str(e.value) == f"stop_after_s: {says}"
+
+
+@pytest.mark.parametrize("app,override,says", [
+    ("compare", "sim.device=cpu", "sim.device: no such setting (did you mean compare.sim.device?): hexdesign-compare's config has compare"),
+    ("compare", "bogus=1", "bogus: no such setting: hexdesign-compare's config has compare"),
+])
+def test_a_field_given_at_the_top_of_an_app_whose_fields_sit_under_a_preset_is_pointed_there(app, override, says):
+    """`hexdesign-compare sim.device=cpu` said `sim.device.sim: no such setting: dict has compare`."""
+    from hexdesign.checked_config import unknown_override
+
+    assert str(unknown_override(composition_error(app, [override]), app)) == says
+
+
 @pytest.mark.parametrize("args,field,says", [(["design=5"], "design", "choose one of the design options"),
                                              (["--help", "stop_after_s=abc"], "stop_after_s", "must be a number, got 'abc'")])
 def test_a_group_given_a_number_and_help_with_a_mistyped_value_are_one_line(tmp_path, args, field, says):
