@@ -128,8 +128,16 @@ def entry_of(overridden: str, prefix: str, leaf: str, given: str, bad=_ANY) -> s
         return where
     if not isinstance(entries, list):
         return where
-    having = [i for i, v in enumerate(entries) if isinstance(v, dict) and leaf in v]
-    index = next((i for i in having if bad is not _ANY and str(entries[i][leaf]) == str(bad)), having[0] if having else None)
+    field, _, element = leaf.partition("[")  # `r_m[1]`: an element of a list inside the entry
+    having = [i for i, v in enumerate(entries) if isinstance(v, dict) and field in v]
+
+    def holds_bad(value) -> bool:
+        if element and isinstance(value, list):
+            at = int(element.split("]")[0]) if element.split("]")[0].isdigit() else -1
+            return 0 <= at < len(value) and str(value[at]) == str(bad)
+        return str(value) == str(bad)
+
+    index = next((i for i in having if bad is not _ANY and holds_bad(entries[i][field])), having[0] if having else None)
     return f"{where}[{index}]" if index is not None else where
 
 

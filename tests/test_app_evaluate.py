@@ -78,7 +78,7 @@ def test_a_baseline_sweep_runs_through_the_submitit_local_launcher(tmp_path):
 
 
 @pytest.mark.parametrize("swept,job", [(["evaluation.seeds=2,0"], "job 1: design=planar evaluation.seeds=0"),
-                                       (["design=planar,franchi", "evaluation.seeds=0"], "job 0: design=planar")])
+                                       (["design=planar,franchi", "evaluation.seeds=0"], "all 2 jobs of the sweep")])
 def test_a_sweep_with_one_impossible_job_launches_none_and_writes_nothing(tmp_path, swept, job):
     """On Slurm each job would queue, start on its node and fail there: every job's config is checked first."""
     sweep = tmp_path / "sweep"

@@ -221,6 +221,17 @@ def test_an_interpolation_that_resolves_to_the_wrong_type_is_a_config_error_nami
     assert e.value.field == "optimizer.study_name" and "its interpolation cannot be used" in str(e.value)
 
 
+@pytest.mark.parametrize("override,says", [
+    ("design.pairs=[{r_m: [0.1, 0.2]},{r_m: [0.1, x]}]", "design.pairs[1].r_m[1]: must be a number, got 'x'"),
+    ("design.pairs=[{r_m: [0.1, y]},{r_m: [0.1, x]}]", "design.pairs[0].r_m[1]: must be a number, got 'y'"),
+])
+def test_an_element_of_a_list_inside_a_list_entry_names_the_entry(override, says):
+    """OmegaConf names `r_m[1]`: the entry's index was lost (`design.pairs.r_m[1]`)."""
+    from hexdesign.checked_config import mistyped_override
+
+    assert str(mistyped_override(composition_error("optimize", ["experiment=analytic", override]))) == says
+
+
 @pytest.mark.parametrize("override,says", [("design.xi=[[1],2]", "design.xi[0]: must be a number, got [1]"),
                                             ("evaluation.epochs=[1,[2]]", "evaluation.epochs[1]: must be an integer, got [2]"),
                                             ("sim.drag.linear_n_s_per_m=[0,0,[1]]", "sim.drag.linear_n_s_per_m[2]: must be a number, got [1]")])

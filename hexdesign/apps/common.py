@@ -104,7 +104,12 @@ def check_sweep_jobs(config: DictConfig) -> None:
             load_config(composed_or_refused(functools.partial(loader.load_sweep_config, config, list(overrides))))
         except ConfigError as e:
             swept = [o for o in overrides if o not in set.intersection(*map(set, jobs))] if len(jobs) > 1 else []
-            where = f" (job {i}: {' '.join(swept)})" if swept else ""
+            field = re.sub(r"\[(\d+)\]", r".\1", e.field)
+            keys = [o.split("=", 1)[0].lstrip("+~") for o in swept]
+            if swept and not any(field.startswith(k) or k.startswith(field) for k in keys):
+                where = f" (all {len(jobs)} jobs of the sweep)"  # a setting the jobs share, not a swept one
+            else:
+                where = f" (job {i}: {' '.join(swept)})" if swept else ""
             raise ConfigError(e.field, f"{e.problem}{where}; nothing was launched") from None
 
 
