@@ -117,7 +117,9 @@ def apply_cpu_threads(requested: int) -> int:
 
 
 class _ThreadsOnTorchImport(importlib.abc.MetaPathFinder):
-    """A one-shot import hook: finds torch as the other finders do, and sets its threads once its module has run."""
+    """An import hook that finds torch as the other finders do and sets its threads once its module has run; it
+    leaves sys.meta_path then, not when asked for torch's spec (a library's bare `importlib.util.find_spec("torch")`,
+    to test whether torch is installed, would otherwise use it up and the later import run at torch's default)."""
 
     def __init__(self, threads: int):
         self.threads = threads
@@ -125,15 +127,17 @@ class _ThreadsOnTorchImport(importlib.abc.MetaPathFinder):
     def find_spec(self, name, path=None, target=None):
         if name != "torch":
             return None
-        sys.meta_path.remove(self)
-        spec = importlib.util.find_spec("torch")
+        spec = next((s for f in list(sys.meta_path) if f is not self and hasattr(f, "find_spec")
+                     for s in [f.find_spec(name, path, target)] if s is not None), None)
         if spec is None or spec.loader is None:
             return spec
-        run_module, threads = spec.loader.exec_module, self.threads
+        run_module, hook = spec.loader.exec_module, self
 
         def run_then_set_threads(module):
             run_module(module)
-            module.set_num_threads(threads)
+            if hook in sys.meta_path:
+                sys.meta_path.remove(hook)
+            module.set_num_threads(hook.threads)
 
-        spec.loader.exec_module = run_then_set_threads  # this spec's own loader object, made by find_spec above
+        spec.loader.exec_module = run_then_set_threads  # this spec's own loader object (each find_spec makes a new one)
         return spec

@@ -100,3 +100,15 @@ def test_threads_chosen_before_torch_loads_are_set_when_it_does():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["False", "1", "0"]  # not loaded by the choice; the latest choice; the hook gone after use
+
+
+def test_a_bare_find_spec_of_torch_does_not_use_the_choice_up():
+    """Libraries test whether torch is installed with `importlib.util.find_spec("torch")`; the hook left sys.meta_path
+    on that call, and the import that followed ran at torch's default (one thread per core)."""
+    code = ("import importlib.util, sys; from hexdesign.threads import apply_cpu_threads; apply_cpu_threads(1); "
+            "assert importlib.util.find_spec('torch') is not None and 'torch' not in sys.modules; importlib.util.find_spec('torch'); "
+            "import torch; print(torch.get_num_threads(), sum(type(h).__name__ == '_ThreadsOnTorchImport' for h in sys.meta_path))")
+    env = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS", "MKL_NUM_THREADS")} | {"PYTHONPATH": str(ROOT)}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["1", "0"]
