@@ -41,3 +41,67 @@ def test_a_plugin_that_cannot_be_imported_is_one_warning_line_and_the_app_goes_o
     assert warned == ["warning: plugin hydra_plugins.lab_design was not loaded (ModuleNotFoundError : No module named "
                       "'no_such_module_of_the_lab'); the options it adds are missing"], r.stderr
     assert "hexdesign-inspect" in r.stdout
+
+
+class _Misbehaving:
+    """An optuna sampler of a lab's stage kind that goes wrong in one of the ways a plugin's first version does."""
+
+    def __init__(self, mode):
+        import optuna
+
+        class Sampler(optuna.samplers.RandomSampler):
+            def sample_independent(self, study, trial, name, distribution):
+                if mode == "raise":
+                    raise RuntimeError("my stage is broken")
+                if mode == "fixed":
+                    return super().sample_independent(study, trial, name, distribution)
+                return {"outside": 1.7, "nan": float("nan"), "negative": -0.25}[mode]
+
+        self.sampler_class = Sampler
+
+
+@pytest.fixture
+def misbehaving_kind():
+    """A stage kind `lab_broken` registered for the test alone; its sampler misbehaves as `mode[0]` says."""
+    from hexdesign.optimize.stages import STAGE_KINDS, StageKind
+
+    mode = ["raise"]
+
+    class Broken(StageKind):
+        def sampler(self, stage, seed):
+            return _Misbehaving(mode[0]).sampler_class(seed=seed)
+
+    STAGE_KINDS.register("lab_broken", Broken())
+    yield mode
+    del STAGE_KINDS._entries["lab_broken"]
+
+
+@pytest.mark.parametrize("mode,says", [("raise", "its sampler failed: RuntimeError: my stage is broken (" + __file__),
+                                       ("outside", "its sampler proposed x00 = 1.7, outside [0, 1]"),
+                                       ("negative", "its sampler proposed x00 = -0.25, outside [0, 1]"),
+                                       ("nan", "its sampler proposed a value optuna refuses: `nan` is invalid value")])
+def test_a_stage_whose_sampler_misbehaves_stops_naming_it_and_costs_no_budget(tmp_path, misbehaving_kind, mode, says):
+    """A point outside the unit cube was evaluated, scored and took a budget slot (then five 'duplicate' draws and a
+    silent switch to random search); a sampler that raised was a traceback naming neither stage nor kind. Now the
+    stage is named, its trial ends FAIL uncounted, and the same study with the stage fixed goes on to its budget."""
+    from optuna.trial import TrialState
+
+    from hexdesign.errors import RunFailedError
+    from hexdesign.optimize.config import OptimizerConfig, StageConfig
+    from hexdesign.optimize.objective import AnalyticObjective
+    from hexdesign.optimize.study import StudyRunner
+
+    misbehaving_kind[0] = mode
+    cfg = OptimizerConfig(stages=[StageConfig(name="s", kind="sobol", budget=2), StageConfig(name="lab", kind="lab_broken", budget=3)],
+                          storage=f"sqlite:///{tmp_path}/o.db", study_name="lab", feasible_only=False)
+    with pytest.raises(RunFailedError) as e:
+        StudyRunner(AnalyticObjective(dim=3), cfg, 3, heartbeat_s=1).run()
+    assert str(e.value).startswith(f"optimizer.stages[1] 'lab' (kind lab_broken): {says}"), str(e.value)
+    runner = StudyRunner(AnalyticObjective(dim=3), cfg, 3, heartbeat_s=1)
+    trials = runner.study.get_trials(deepcopy=False)
+    assert [t.state for t in trials] == [TrialState.COMPLETE] * 2 + [TrialState.FAIL]  # nothing of the bad point was evaluated
+    assert trials[-1].user_attrs["stage_failed"] in str(e.value)
+    misbehaving_kind[0] = "fixed"  # the lab fixes its sampler and runs the same command
+    runner.run()
+    done = [t for t in runner.study.get_trials(deepcopy=False) if t.user_attrs.get("stage") == "lab" and t.state == TrialState.COMPLETE]
+    assert len(done) == 3 and all(0 <= v <= 1 for t in done for v in t.params.values())

@@ -519,12 +519,15 @@ class StudyRunner:
         attempt = rejected = 0
         for duplicates in range(tries + 1):
             while True:
-                sampler = optuna_sampler(stage, s.slot, seed=slot_seed(stage.seed, i, s.slot) + attempt)
+                try:
+                    sampler = optuna_sampler(stage, s.slot, seed=slot_seed(stage.seed, i, s.slot) + attempt)
+                except Exception as e:  # noqa: BLE001 - a plugin's stage kind: its failure, named
+                    raise self._stage_failed(i, stage, None, e) from e
                 if duplicates == tries:
                     sampler = optuna.samplers.RandomSampler(seed=slot_seed(stage.seed, i, s.slot) + attempt)
                 attempt += 1
                 trial_id = self._create({**attrs, "sampler": type(sampler).__name__}, None)
-                design = {"xi": self._suggest(trial_id, sampler), "sampler": type(sampler).__name__}
+                design = {"xi": self._suggested(i, stage, trial_id, sampler), "sampler": type(sampler).__name__}
                 if not self.feasible_only:
                     break
                 if self._passes(design["xi"]):
@@ -542,6 +545,40 @@ class StudyRunner:
             self.storage.set_trial_user_attr(trial_id, "duplicate", True)
             self.storage.set_trial_state_values(trial_id, TrialState.FAIL)
         raise RuntimeError(f"slot {s.slot} of stage {stage.name}: no new design in {tries + 1} draws")
+
+    def _suggested(self, i: int, stage: StageConfig, trial_id: int, sampler) -> list[float]:
+        """The sampler's point, checked: optuna stores whatever a sampler returns, so a plugin's point outside [0, 1]
+        (or not finite) was evaluated, scored and took a budget slot, and a sampler that raised was a traceback."""
+        try:
+            xi = self._suggest(trial_id, sampler)
+        except (sqlalchemy.exc.SQLAlchemyError, optuna.exceptions.StorageInternalError):
+            raise  # the storage's, not the stage's
+        except Exception as e:  # noqa: BLE001 - the stage's sampler (a plugin's, or optuna's own): named
+            raise self._stage_failed(i, stage, trial_id, e) from e
+        bad = next(((j, v) for j, v in enumerate(xi) if not 0.0 <= v <= 1.0), None)  # NaN fails the comparison too
+        if bad is not None:
+            raise self._stage_failed(i, stage, trial_id, None, f"its sampler proposed {self.names[bad[0]]} = {bad[1]:g}, outside [0, 1] "
+                                                              f"(a design is a point of the unit cube)")
+        return xi
+
+    def _stage_failed(self, i: int, stage: StageConfig, trial_id: int | None, e: Exception | None, what: str = ""):
+        """The RunFailedError (one line, exit 1) for a stage's sampler that failed; its trial ends FAIL, never counted
+        (no `error`: the same command, the stage fixed, draws the slot again)."""
+        from hexdesign.errors import RunFailedError
+
+        if e is not None:
+            import traceback
+
+            frame = traceback.extract_tb(e.__traceback__)[-1]
+            if frame.filename == getattr(optuna.distributions, "__file__", None):  # optuna's check of a suggested value (NaN)
+                what = f"its sampler proposed a value optuna refuses: {e}"
+            else:
+                what = f"its sampler failed: {type(e).__name__}: {e} ({frame.filename}:{frame.lineno})"
+            log.debug("stage %s's sampler failed", stage.name, exc_info=e)
+        if trial_id is not None:
+            self.storage.set_trial_user_attr(trial_id, "stage_failed", what)
+            self.storage.set_trial_state_values(trial_id, TrialState.FAIL)
+        return RunFailedError(f"optimizer.stages[{i}] '{stage.name}' (kind {stage.kind}): {what}")
 
     def _check_constrained(self) -> None:
         """optuna's constrained samplers need the constraint on every completed trial."""
