@@ -264,7 +264,20 @@ class OptimizeConfig(TrainingSetup):
 
 
 def register(group: str | None, name: str, node) -> None:
-    ConfigStore.instance().store(group=group, name=name, node=node)
+    """Store a schema in Hydra's ConfigStore; a name taken by another class is refused (ValueError), as the registries
+    refuse theirs: ConfigStore alone replaces it silently, so a lab's `register("schema/task", "task", ...)` changed
+    every shipped task's schema."""
+    from hexdesign.registry import _definition
+
+    store = ConfigStore.instance()
+    try:
+        taken = store.load(f"{group}/{name}.yaml" if group else f"{name}.yaml").node._metadata.object_type
+    except Exception:  # noqa: BLE001 - ConfigLoadError: the name is free
+        taken = None
+    if taken is not None and _definition(taken) != _definition(node):
+        raise ValueError(f"schema '{f'{group}/' if group else ''}{name}' is registered already ({_definition(taken)}); "
+                         "register yours under a name of its own")
+    store.store(group=group, name=name, node=node)
 
 
 def register_schemas() -> None:

@@ -198,3 +198,20 @@ def test_the_app_refuses_a_space_that_cannot_hover_in_one_line(tmp_path):
     assert r.returncode == 2
     assert r.stderr.strip().splitlines() == [r.stderr.strip()] and r.stderr.startswith("error: optimizer.feasible_only: none of 50")
     assert not (tmp_path / "s.db").exists()
+
+
+class BreaksAbove(Seen):
+    """A plugin encoding whose layout() raises in part of the space: its hover check raises there too."""
+
+    def feasible_design(self, xi) -> bool:
+        if xi[0] > 0.6:
+            raise ValueError("the lab's decoding cannot place motors here")
+        return super().feasible_design(xi)
+
+
+def test_a_design_that_fails_to_build_is_no_reason_to_refuse_the_study(tmp_path):
+    """The start-up probe (can anything hover?) raised on its first random point, so a study over an encoding whose
+    layout() breaks somewhere was refused whole, not one failed evaluation per such proposal as README says."""
+    r = make(tmp_path, [{"name": "sobol", "kind": "sobol", "budget": 4}], objective=BreaksAbove(dim=3, infeasible_below=0.2))
+    r.run()
+    assert len(r.study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))) >= 4

@@ -33,6 +33,20 @@ def test_a_plugin_that_raises_while_loading_is_one_line_naming_it_and_exit_2(tmp
     assert not (tmp_path / "run").exists()
 
 
+def test_a_plugin_that_takes_a_shipped_schemas_name_is_refused_not_silently_swapped_in(tmp_path):
+    """Hydra's ConfigStore replaces a stored schema without a word: every shipped task took the lab's fields."""
+    root = _plugin(tmp_path / "lab", "lab_task", "from dataclasses import dataclass\n"
+                                                  "from hexdesign.config import register\nfrom hexdesign.sim.config import TaskConfig\n"
+                                                  "@dataclass\nclass Steep(TaskConfig):\n    steep: float = 1.0\n"
+                                                  "register('schema/task', 'task', Steep)\n")
+    r = _app(["design=planar", "hydra.run.dir=run"], root, tmp_path)
+    lines = [line for line in r.stderr.splitlines() if line.strip()]
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert lines[0].startswith("error: plugin hydra_plugins.lab_task failed to load: ValueError: schema 'schema/task/task' is "
+                               "registered already (hexdesign.sim.config.TaskConfig)"), lines[0]
+    assert not (tmp_path / "run").exists()
+
+
 def test_a_plugin_that_cannot_be_imported_is_one_warning_line_and_the_app_goes_on(tmp_path):
     root = _plugin(tmp_path / "lab", "lab_design", "import no_such_module_of_the_lab  # noqa\n")
     r = _app(["--help"], root, tmp_path)

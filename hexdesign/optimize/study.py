@@ -197,9 +197,10 @@ class StudyRunner:
         self.feasible_only = started
 
     def _probe(self, cfg: OptimizerConfig, dim: int) -> None:
-        """Refuse, before anything is written, a design space where max_rejections draws find no design that hovers."""
+        """Refuse, before anything is written, a design space where max_rejections draws find no design that hovers
+        (a design that fails to build counts as one that may: its evaluation records why, as `_passes` has it)."""
         rng = np.random.default_rng(0)
-        if not any(self.feasible_design(rng.random(dim)) for _ in range(cfg.max_rejections)):
+        if not any(self._passes(rng.random(dim)) for _ in range(cfg.max_rejections)):
             raise ConfigError("optimizer.feasible_only", f"none of {cfg.max_rejections} random designs passes the hover check: "
                                                          "this design space cannot hover; set optimizer.feasible_only=false "
                                                          "to evaluate them anyway, or raise optimizer.max_rejections")
