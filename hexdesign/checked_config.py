@@ -173,6 +173,25 @@ def mistyped_override(e: Exception) -> ConfigError | None:
     return ConfigError(key, f"must be {expects}, got {shown}")
 
 
+def refuse_options_without_schema(cfg, dcfg: DictConfig) -> None:
+    """A group's option (`design=noschema`) whose YAML lacks its `defaults: [/schema/<group>/...@_here_, _self_]` line
+    composes as a plain mapping where the app takes any schema (`design: Any`): the app then failed on it with an
+    AttributeError. Refused naming the option and the schemas it may extend."""
+    from hydra.core.config_store import ConfigStore
+
+    hints = typing.get_type_hints(type(cfg)) if dataclasses.is_dataclass(cfg) else {}
+    for f in dataclasses.fields(cfg) if dataclasses.is_dataclass(cfg) else ():
+        value = getattr(cfg, f.name)
+        if hints.get(f.name) is typing.Any and isinstance(value, dict):
+            option = OmegaConf.select(dcfg, f"hydra.runtime.choices.{f.name}", default=None) or value.get("name", "?")
+            try:
+                schemas = sorted(n.removesuffix(".yaml") for n in ConfigStore.instance().list(f"schema/{f.name}"))
+            except OSError:
+                schemas = ["<schema>"]
+            raise ConfigError(f.name, f"the {f.name} option '{option}' names no schema: its YAML needs `defaults: "
+                                      f"[/schema/{f.name}/<schema>@_here_, _self_]` first, <schema> one of {', '.join(schemas)}")
+
+
 def refuse_numbers_for_bools(dcfg: DictConfig, overrides) -> None:
     """`optimizer.feasible_only=2`: OmegaConf turns any number into a bool (2 -> true); a number other than 0 or 1
     given for a true/false field on the command line, alone or inside a value given whole, is refused instead."""
@@ -258,6 +277,7 @@ def checked_config(dcfg: DictConfig, devices: bool = True, overrides=None):
     except (InterpolationResolutionError, ValidationError) as e:  # `stop_after_s=${oc.env:HOME}`: resolved only here
         reason = str(getattr(e, "msg", e)).splitlines()[0].strip().rstrip(".")
         raise ConfigError(str(e.full_key or e.key or "config"), f"its interpolation cannot be used: {reason}") from None
+    refuse_options_without_schema(cfg, dcfg)
     refuse_containers_in_number_lists(cfg)
     for path, device in device_fields(cfg) if devices else ():  # first: nothing else matters on a machine that cannot run
         check_device(path, device)

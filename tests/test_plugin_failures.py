@@ -119,3 +119,15 @@ def test_a_stage_whose_sampler_misbehaves_stops_naming_it_and_costs_no_budget(tm
     runner.run()
     done = [t for t in runner.study.get_trials(deepcopy=False) if t.user_attrs.get("stage") == "lab" and t.state == TrialState.COMPLETE]
     assert len(done) == 3 and all(0 <= v <= 1 for t in done for v in t.params.values())
+
+
+def test_a_design_yaml_without_its_schema_line_is_one_line_naming_the_schemas(tmp_path):
+    """Without `defaults: [/schema/design/...@_here_, _self_]` the option composes as a plain mapping (the apps take
+    any design schema): inspect, evaluate and optimize failed on it with an AttributeError and left .hydra/ behind."""
+    (tmp_path / "lab" / "design").mkdir(parents=True)
+    (tmp_path / "lab" / "design" / "noschema.yaml").write_text("name: noschema\narm_length_m: 0.2\n")
+    r = _app(["--config-dir", str(tmp_path / "lab"), "design=noschema", "hydra.run.dir=run"], tmp_path, tmp_path)
+    lines = [line for line in r.stderr.splitlines() if line.strip()]
+    assert r.returncode == 2 and lines == ["error: design: the design option 'noschema' names no schema: its YAML needs `defaults: "
+                                           "[/schema/design/<schema>@_here_, _self_]` first, <schema> one of baseline, encoding"], r.stderr
+    assert not (tmp_path / "run").exists()
