@@ -288,11 +288,25 @@ def checked_config(dcfg: DictConfig, devices: bool = True, overrides=None):
     return cfg
 
 
+_INDEXED_KEY = re.compile(r"^([+~]*)([A-Za-z_][\w.\[\]-]*\[\d+\][\w.\[\]-]*)(=|$)")
+
+
+def indexes_as_hydra_reads_them(overrides) -> list[str]:
+    """`optimizer.stages[0].budget=1`, as the refusals name a field, rewritten `optimizer.stages.0.budget=1` (Hydra's
+    override grammar has no brackets in a key: its lexer's traceback). Values are left as given."""
+    out = []
+    for o in overrides:
+        m = _INDEXED_KEY.match(str(o))
+        out.append(o if m is None else m.group(1) + re.sub(r"\[(\d+)\]", r".\1", m.group(2)) + str(o)[len(m.group(1) + m.group(2)):])
+    return out
+
+
 def app_config(app: str, overrides=()):
     """The checked config of an app (`evaluate`, `optimize`, `compare`, ...) with command-line style
     overrides, for calling the library's cores from Python: `evaluate_airframe(app_config("evaluate", [...]))`."""
     from hexdesign.options import CONF_MODULE
 
+    overrides = indexes_as_hydra_reads_them(overrides)
     if GlobalHydra.instance().is_initialized():
         return checked_config(compose(app, overrides=list(overrides)), overrides=overrides)
     with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"):

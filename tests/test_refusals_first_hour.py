@@ -362,3 +362,15 @@ def test_a_tracking_store_given_to_a_preset_that_tracks_nothing_is_said(tmp_path
     assert r.returncode == 0, r.stderr[-2000:]
     said = [line for line in r.stderr.splitlines() if line.startswith("warning: tracking.tracking_uri given, but tracking is off")]
     assert len(said) == int(warned) and (tmp_path / "m.db").exists() == (not warned)
+
+
+def test_a_list_element_is_set_by_the_name_the_refusals_give_it(tmp_path):
+    """The refusals name `optimizer.stages[0].budget`; Hydra's grammar reads only `optimizer.stages.0.budget`, and the
+    bracketed key a user copies from the message was a lexer traceback. Both forms are taken, by the apps and app_config."""
+    from hexdesign.checked_config import app_config
+
+    cfg = app_config("optimize", ["experiment=analytic", "optimizer.stages[0].budget=3", "design.pairs[1].r_m[0]=0.15"])
+    assert cfg.optimizer.stages[0].budget == 3 and cfg.design.pairs[1].r_m[0] == 0.15
+    line = refused_with_one_line(run_app("optimize", tmp_path, "experiment=analytic", "optimizer.stages[0].budget=abc"),
+                                 "optimizer.stages[0].budget")
+    assert "must be an integer, got 'abc'" in line and list(tmp_path.iterdir()) == []

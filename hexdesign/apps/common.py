@@ -237,6 +237,9 @@ def hexdesign_app(config_name: str):
         @functools.wraps(main)
         def checked(*args, **kwargs):
             if not args and not kwargs:
+                from hexdesign.checked_config import indexes_as_hydra_reads_them
+
+                sys.argv[1:] = indexes_as_hydra_reads_them(sys.argv[1:])
                 load_plugins()
                 refuse_empty_groups(sys.argv[1:])
                 refuse_unknown_overrides(config_name)
