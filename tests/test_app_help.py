@@ -63,3 +63,20 @@ def test_a_help_with_a_bad_override_goes_to_hydra_and_fails_as_it_did():
     r = subprocess.run([sys.executable, "-m", "hexdesign.apps.inspect", "--help", "design=nosuchdesign"], capture_output=True, text=True,
                        timeout=240)
     assert r.returncode != 0 and "nosuchdesign" in r.stderr
+
+
+@pytest.mark.parametrize("how", [["--config-dir", "{lab}"], ["--config-dir={lab}"], ["-cd", "{lab}"], ["hydra.searchpath=[file://{lab}]"]])
+def test_help_reads_the_users_config_folder_as_the_run_does(tmp_path, how):
+    """`--config-dir lab evaluation=mine --help` took `lab` for an override (`Error parsing override 'lab'`), and with
+    `hydra.searchpath` the page left the folder's options out; a run with the same folder worked."""
+    (tmp_path / "evaluation").mkdir()
+    (tmp_path / "evaluation" / "mine.yaml").write_text("# The lab's one-seed protocol. More words.\ndefaults:\n  - smoke\n  - _self_\nseeds: 1\n")
+    args = [a.format(lab=tmp_path) for a in how]
+    r = subprocess.run([sys.executable, "-m", "hexdesign.apps.evaluate", *args, "evaluation=mine", "--help"], capture_output=True,
+                       text=True, timeout=120, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert re.search(r"^  evaluation: .*\bmine\b", r.stdout, re.M), r.stdout  # among the group's options
+    assert "  evaluation=mine: The lab's one-seed protocol." in r.stdout
+    bad = subprocess.run([sys.executable, "-m", "hexdesign.apps.evaluate", "--config-dir", str(tmp_path / "none"), "--help"],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and bad.stderr.strip() == f"error: --config-dir: '{tmp_path / 'none'}' is not a folder"

@@ -5,14 +5,18 @@ directory) shows up, and Hydra's structured-config schemas (`*_schema`) never do
 from __future__ import annotations
 
 import functools
+import os
 import sys
 from importlib import resources
+from pathlib import Path
 
 from omegaconf import OmegaConf
 
+_USER_DIRS: list[Path] = []  # a page's `--config-dir` and `hydra.searchpath` folders, while render_help composes it
+
 
 def group_options(group: str) -> list[str]:
-    """The options a user may pick in `group` (schemas left out)."""
+    """The options a user may pick in `group` (schemas left out), the user's config folders' included."""
     names: set[str] = set()
     try:
         from hydra.core.global_hydra import GlobalHydra
@@ -24,6 +28,7 @@ def group_options(group: str) -> list[str]:
     if not names:
         folder = resources.files("hexdesign.conf").joinpath(group)
         names = {p.name.removesuffix(".yaml") for p in folder.iterdir() if p.name.endswith(".yaml")} if folder.is_dir() else set()
+    names |= {p.stem for d in _USER_DIRS if (d / group).is_dir() for p in (d / group).glob("*.yaml")}
     return sorted(n for n in names if not n.endswith("_schema"))
 
 
@@ -35,14 +40,35 @@ if not OmegaConf.has_resolver("hexdesign_options"):
     OmegaConf.register_new_resolver("hexdesign_options", _options_line)
 
 
-def render_help(config_name: str, overrides: list[str], check: bool = False) -> str:
-    """The app's `--help` page (hydra.help.template) composed with the overrides given next to `--help`.
-    Hydra's own `--help` renders the same template but first lists every config group of the search path
-    for variables the pages do not use ($APP_CONFIG_GROUPS), deep-copying the config store ~170 times (5 s)."""
+def user_config_dirs(overrides: list[str], config_dir: str | None) -> tuple[list[str], list[Path]]:
+    """The overrides with `--config-dir`'s folder joined to `hydra.searchpath` (as Hydra's run puts it first), and the
+    local folders of that search path, for the page's option lists and comments."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    from hexdesign.errors import ConfigError
+
+    given = next((o for o in overrides if o.lstrip("+").startswith("hydra.searchpath=")), None)
+    paths = list(OverridesParser.create().parse_override(given).value() or []) if given else []
+    if config_dir is not None:
+        folder = os.path.abspath(config_dir)
+        if not os.path.isdir(folder):
+            raise ConfigError("--config-dir", f"'{folder}' is not a folder")
+        paths.insert(0, f"file://{folder}")
+    if not paths:
+        return overrides, []
+    rest = [o for o in overrides if o is not given]
+    return [*rest, f"hydra.searchpath=[{','.join(paths)}]"], [Path(p.removeprefix("file://")) for p in paths if str(p).startswith("file://")]
+
+
+def render_help(config_name: str, overrides: list[str], check: bool = False, config_dir: str | None = None) -> str:
+    """The app's `--help` page (hydra.help.template) composed with the overrides given next to `--help` (and the
+    user's `--config-dir`). Hydra's own `--help` renders the same template but first lists every config group of the
+    search path for variables the pages do not use ($APP_CONFIG_GROUPS), deep-copying the config store ~170 times (5 s)."""
     import string
 
     from hydra import compose, initialize_config_module
 
+    overrides, _USER_DIRS[:] = user_config_dirs(overrides, config_dir)
     with initialize_config_module("hexdesign.conf", version_base="1.3"):
         cfg = compose(config_name, overrides=overrides, return_hydra_config=True)
         page = string.Template(str(cfg.hydra.help.template)).safe_substitute() + chosen_options(overrides)
@@ -62,13 +88,14 @@ def render_help(config_name: str, overrides: list[str], check: bool = False) -> 
 def chosen_options(overrides: list[str]) -> str:
     """What each `group=option` given with --help chose, in the first sentence of its YAML file's comment (a
     preset's page is otherwise the app's own): "experiment=paper_task_b: The paper's study for task B on a GPU: ...".
-    Options from a user's config directory have no file here and are left out."""
+    A user's config folders (`--config-dir`, `hydra.searchpath`) come first, as in the composition."""
     lines = []
     for arg in overrides:
         group, eq, option = arg.partition("=")
         if not eq or "." in group or group.startswith(("+", "~", "hydra")) or "," in option:
             continue
-        f = resources.files("hexdesign.conf").joinpath(group, f"{option}.yaml")
+        f = next((d / group / f"{option}.yaml" for d in _USER_DIRS if (d / group / f"{option}.yaml").is_file()),
+                 resources.files("hexdesign.conf").joinpath(group, f"{option}.yaml"))
         if not f.is_file():
             continue
         comment = []
@@ -104,16 +131,22 @@ def fast_help(config_name: str):
             argv = sys.argv[1:]
             if args or kwargs or not ({"--help", "-h"} & set(argv)) or "--hydra-help" in argv:
                 return hydra_main(*args, **kwargs)
+            config_dir, argv = config_dir_of(argv)
+            if any(a.split("=")[0] in _VALUED_FLAGS for a in argv):  # another primary config, --cfg ...: Hydra's own help
+                return hydra_main(*args, **kwargs)
             overrides = [a for a in argv if not a.startswith("-")]
             try:
-                page = render_help(config_name, overrides, check=True)
+                page = render_help(config_name, overrides, check=True, config_dir=config_dir)
             except HelpSettingError as e:  # composes, but a run would refuse it: the page with them, then why, exit 2
                 print(e.page)
                 print(f"error: {e}", file=sys.stderr)
                 sys.exit(2)
             except Exception as e:  # noqa: BLE001 - an override that does not compose: the plain page, then why, exit 2
+                if getattr(e, "field", None) == "--config-dir":
+                    print(f"error: {e}", file=sys.stderr)
+                    sys.exit(2)
                 try:
-                    page = render_help(config_name, [])
+                    page = render_help(config_name, [], config_dir=config_dir)
                 except Exception:  # noqa: BLE001 - Hydra renders (or refuses) it with its own messages
                     return hydra_main(*args, **kwargs)
                 print(page)
@@ -129,3 +162,20 @@ def fast_help(config_name: str):
         return main
 
     return decorate
+
+
+_VALUED_FLAGS = {"--config-path", "-cp", "--config-name", "-cn", "--cfg", "-c", "--package", "-p", "--info", "--experimental-rerun"}
+
+
+def config_dir_of(argv: list[str]) -> tuple[str | None, list[str]]:
+    """Hydra's `--config-dir DIR` (`-cd DIR`, `--config-dir=DIR`) taken out of the command line: its folder, the rest."""
+    rest, folder, i = [], None, 0
+    while i < len(argv):
+        flag, eq, value = argv[i].partition("=")
+        if flag in ("--config-dir", "-cd"):
+            folder = value if eq else (argv[i + 1] if i + 1 < len(argv) else "")
+            i += 1 if eq else 2
+            continue
+        rest.append(argv[i])
+        i += 1
+    return folder, rest
