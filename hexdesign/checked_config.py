@@ -221,6 +221,34 @@ def _number_for_bool(path: str, given, composed) -> None:
             raise ConfigError(path, f"must be true or false, got {given!r}")
 
 
+def refused_in_file(e: Exception) -> ConfigError | None:
+    """Hydra's refusal of a key or value inside a config file (`In 'task/mine': ConfigKeyError raised while composing
+    config:` and four lines of OmegaConf's) as one ConfigError naming the field, the file and the nearest field."""
+    text, cause = str(e), e.__context__
+    m = re.match(r"In '([^']+)': (ConfigKeyError|ValidationError|ConfigAttributeError) raised while composing config", text)
+    if m is None or cause is None:
+        return None
+    where, key, schema = f"{m.group(1)}.yaml", str(getattr(cause, "full_key", None) or getattr(cause, "key", None) or "?"), \
+        getattr(cause, "object_type", None)
+    if m.group(2) == "ValidationError":
+        reason = str(getattr(cause, "msg", cause)).splitlines()[0].strip()
+        expects = next((what for marker, what in _EXPECTS if marker in reason), None)
+        value = getattr(cause, "value", None)
+        return ConfigError(key, f"must be {expects}, got {value!r} (in {where})" if expects else f"{reason.rstrip('.')} (in {where})")
+    if not dataclasses.is_dataclass(schema):
+        return None
+    prefix, _, leaf = key.rpartition(".")
+    err = unknown_setting(prefix, leaf, {f.name for f in dataclasses.fields(schema)}, schema.__name__)
+    problem = err.problem.replace(": ", f" in {where}: ", 1) if err.problem.startswith("no such setting") else err.problem
+    return ConfigError(err.field, problem)
+
+
+def composition_refusal(e: Exception, config_name: str | None = None) -> ConfigError | None:
+    """The ConfigError for Hydra's failure to compose (ConfigCompositionException) where it is the user's field or
+    value: an unknown field, a mistyped value, either inside a config file. None for the rest (Hydra's own message)."""
+    return unknown_override(e, config_name) or mistyped_override(e) or refused_in_file(e)
+
+
 def named_fields(node, wanted, prefix: str = ""):
     """(dotted field, value) of every field of a tree of dataclasses (and dicts, lists of them) that `wanted(name, value)`."""
     if dataclasses.is_dataclass(node) and not isinstance(node, type):
@@ -306,8 +334,20 @@ def app_config(app: str, overrides=()):
     overrides, for calling the library's cores from Python: `evaluate_airframe(app_config("evaluate", [...]))`."""
     from hexdesign.options import CONF_MODULE
 
+    from hydra.errors import ConfigCompositionException
+
     overrides = indexes_as_hydra_reads_them(overrides)
+
+    def composed():
+        try:
+            return compose(app, overrides=list(overrides))
+        except ConfigCompositionException as e:
+            err = composition_refusal(e, app)
+            if err is None:
+                raise
+            raise err from None
+
     if GlobalHydra.instance().is_initialized():
-        return checked_config(compose(app, overrides=list(overrides)), overrides=overrides)
+        return checked_config(composed(), overrides=overrides)
     with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"):
-        return checked_config(compose(app, overrides=list(overrides)), overrides=overrides)
+        return checked_config(composed(), overrides=overrides)

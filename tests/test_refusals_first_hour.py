@@ -374,3 +374,27 @@ def test_a_list_element_is_set_by_the_name_the_refusals_give_it(tmp_path):
     line = refused_with_one_line(run_app("optimize", tmp_path, "experiment=analytic", "optimizer.stages[0].budget=abc"),
                                  "optimizer.stages[0].budget")
     assert "must be an integer, got 'abc'" in line and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("group,body,says", [
+    ("task", "defaults:\n  - task_b\n  - _self_\ngate_sise_m: 2\n",
+     "task.gate_sise_m: no such setting (did you mean task.gate_size_m?) in task/mine.yaml: TaskConfig has "),
+    ("task", "defaults:\n  - task_b\n  - _self_\ngate_size_m: abc\n", "task.gate_size_m: must be a number, got 'abc' (in task/mine.yaml)"),
+    ("optimizer", "defaults:\n  - /schema/optimizer/optimizer@_here_\n  - _self_\nstages:\n  - {name: s, kind: sobol, budgett: 2}\n",
+     "budgett: no such setting (did you mean budget?) in optimizer/mine.yaml: StageConfig has "),
+])
+def test_a_mistake_inside_a_users_config_file_is_one_line_naming_the_file(tmp_path, group, body, says):
+    """Hydra's message: "In 'task/mine': ConfigKeyError raised while composing config:" and four lines of OmegaConf's,
+    exit 1, no nearest field; app_config raised Hydra's ConfigCompositionException, not the ConfigError it promises."""
+    from hexdesign.checked_config import app_config
+
+    (tmp_path / group).mkdir()
+    (tmp_path / group / "mine.yaml").write_text(body)
+    with pytest.raises(ConfigError) as e:
+        app_config("optimize", ["experiment=analytic", f"hydra.searchpath=[file://{tmp_path}]", f"{group}=mine"])
+    assert str(e.value).startswith(says), str(e.value)
+    run = tmp_path / "run"
+    run.mkdir()
+    line = refused_with_one_line(run_app("optimize", run, "--config-dir", str(tmp_path), "experiment=analytic", f"{group}=mine"),
+                                 says.split(":")[0])
+    assert line.startswith(f"error: {says}") and list(run.iterdir()) == []

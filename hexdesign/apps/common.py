@@ -118,12 +118,12 @@ def composed_or_refused(compose, config_name: str | None = None):
     (`config_name`: the app, named in the refusal of a group it does not use)."""
     from hydra.errors import ConfigCompositionException
 
-    from hexdesign.checked_config import mistyped_override, unknown_override
+    from hexdesign.checked_config import composition_refusal
 
     try:
         return compose()
     except ConfigCompositionException as e:
-        err = unknown_override(e, config_name) or mistyped_override(e)
+        err = composition_refusal(e, config_name)
         if err is None:
             raise
         raise err from None

@@ -150,9 +150,9 @@ def fast_help(config_name: str):
                 except Exception:  # noqa: BLE001 - Hydra renders (or refuses) it with its own messages
                     return hydra_main(*args, **kwargs)
                 print(page)
-                from hexdesign.checked_config import mistyped_override, unknown_override
+                from hexdesign.checked_config import composition_refusal
 
-                known = unknown_override(e, config_name) or mistyped_override(e)  # the line a run would print
+                known = composition_refusal(e, config_name)  # the line a run would print
                 reason = " ".join(str(e).split()).split(" Config search path")[0][:300] or type(e).__name__
                 print(f"error: {known}" if known else f"error: {' '.join(overrides)}: {reason}", file=sys.stderr)
                 sys.exit(2)
