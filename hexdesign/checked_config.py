@@ -243,10 +243,34 @@ def refused_in_file(e: Exception) -> ConfigError | None:
     return ConfigError(err.field, problem)
 
 
+def missing_option(e: Exception) -> ConfigError | None:
+    """Hydra's refusal of an option that does not exist (`design=planr`: "Could not find 'design/planr'", the options
+    one per line, then the search path) as one ConfigError with the nearest option and the others."""
+    from hydra.errors import MissingConfigException
+
+    if not isinstance(e, MissingConfigException) or "/" not in str(e.missing_cfg_file or ""):
+        return None
+    group, _, option = str(e.missing_cfg_file).rpartition("/")
+    options = e.options
+    if not options:  # named in a file's defaults list: Hydra lists none ("Could not load 'task/task_bb'")
+        try:
+            options = GlobalHydra.instance().config_loader().get_group_options(group)
+        except Exception:  # noqa: BLE001 - the options are a courtesy
+            options = []
+    if not options:
+        return None
+    options = [o for o in options if not o.endswith("_schema")]
+    near = difflib.get_close_matches(option, options, n=1)
+    asked = re.match(r"In '([^']+/[^']+)'", str(e))  # named in a config file's defaults list, not on the command line
+    return ConfigError(group.replace("/", "."), f"no option '{option}'{f' (did you mean {near[0]}?)' if near else ''}"
+                                                f"{f' (asked for in {asked.group(1)}.yaml)' if asked else ''}: the {group} "
+                                                f"options are {', '.join(options)}")
+
+
 def composition_refusal(e: Exception, config_name: str | None = None) -> ConfigError | None:
     """The ConfigError for Hydra's failure to compose (ConfigCompositionException) where it is the user's field or
-    value: an unknown field, a mistyped value, either inside a config file. None for the rest (Hydra's own message)."""
-    return unknown_override(e, config_name) or mistyped_override(e) or refused_in_file(e)
+    value: an unknown field or option, a mistyped value, in a config file too. None for the rest (Hydra's own message)."""
+    return unknown_override(e, config_name) or mistyped_override(e) or refused_in_file(e) or missing_option(e)
 
 
 def named_fields(node, wanted, prefix: str = ""):
@@ -332,9 +356,9 @@ def indexes_as_hydra_reads_them(overrides) -> list[str]:
 def app_config(app: str, overrides=()):
     """The checked config of an app (`evaluate`, `optimize`, `compare`, ...) with command-line style
     overrides, for calling the library's cores from Python: `evaluate_airframe(app_config("evaluate", [...]))`."""
-    from hexdesign.options import CONF_MODULE
-
     from hydra.errors import ConfigCompositionException
+
+    from hexdesign.options import CONF_MODULE
 
     overrides = indexes_as_hydra_reads_them(overrides)
 

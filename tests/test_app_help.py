@@ -59,10 +59,11 @@ def test_the_fast_help_page_is_hydras_own_page(app, overrides):
     assert (app != "optimize") or "  experiment=smoke: The README's main job" in ours.stdout  # (bench's target is no group)
 
 
-def test_a_help_with_a_bad_override_goes_to_hydra_and_fails_as_it_did():
+def test_a_help_with_an_option_that_does_not_exist_prints_the_page_and_the_line_a_run_prints():
     r = subprocess.run([sys.executable, "-m", "hexdesign.apps.inspect", "--help", "design=nosuchdesign"], capture_output=True, text=True,
                        timeout=240)
-    assert r.returncode != 0 and "nosuchdesign" in r.stderr
+    assert r.returncode == 2 and r.stdout.startswith("hexdesign-inspect")
+    assert r.stderr.startswith("error: design: no option 'nosuchdesign': the design options are franchi, ")
 
 
 @pytest.mark.parametrize("how", [["--config-dir", "{lab}"], ["--config-dir={lab}"], ["-cd", "{lab}"], ["hydra.searchpath=[file://{lab}]"]])

@@ -76,7 +76,29 @@ def test_a_run_folder_under_a_file_is_one_line(tmp_path):
 def test_help_with_an_option_that_does_not_exist_prints_the_page_then_why(tmp_path):
     r = run_app("inspect", tmp_path, "design=nosuch", "--help")
     assert r.returncode == 2 and "hexdesign-inspect" in r.stdout and "Traceback" not in r.stderr
-    assert r.stderr.strip().splitlines() == [r.stderr.strip()] and "design=nosuch" in r.stderr and "franchi" in r.stderr
+    assert r.stderr.strip().splitlines() == [r.stderr.strip()] and "design: no option 'nosuch'" in r.stderr and "franchi" in r.stderr
+
+
+@pytest.mark.parametrize("args,says", [
+    (["design=planr"], "error: design: no option 'planr' (did you mean planar?): the design options are franchi, hex15, planar,"),
+    (["design=nosuch", "hydra.run.dir=x"], "error: design: no option 'nosuch': the design options are franchi,"),
+])
+def test_an_option_that_does_not_exist_is_one_line_with_the_nearest_and_the_others(tmp_path, args, says):
+    """Hydra's message: the options one per line, then its config search path (13 lines, exit 1)."""
+    r = run_app("inspect", tmp_path, *args)
+    lines = [line for line in r.stderr.splitlines() if line.strip()]
+    assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith(says), r.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_option_a_config_files_defaults_asks_for_is_named_with_the_file(tmp_path):
+    from hexdesign.checked_config import app_config
+
+    (tmp_path / "task").mkdir()
+    (tmp_path / "task" / "mine.yaml").write_text("defaults:\n  - task_bb\n  - _self_\n")
+    with pytest.raises(ConfigError) as e:
+        app_config("evaluate", [f"hydra.searchpath=[file://{tmp_path}]", "task=mine"])
+    assert str(e.value).startswith("task: no option 'task_bb' (did you mean task_b?) (asked for in task/mine.yaml): the task options are ")
 
 
 @pytest.mark.parametrize("app,given,field", [("evaluate", ["evaluation.seeds=-1"], "evaluation.seeds"),
@@ -152,7 +174,7 @@ def test_hydras_refusal_of_a_missing_field_becomes_the_config_error_plus_gets(ov
 
     err = unknown_override(composition_error("evaluate", [override]))
     assert err.field == field and (f"did you mean {near}?" in str(err) if near else "did you mean" not in str(err))
-    assert unknown_override(composition_error("evaluate", ["design=nosuch"])) is None  # Hydra's own message stays for the rest
+    assert unknown_override(composition_error("evaluate", ["design=nosuch"])) is None  # missing_option's
 
 
 @pytest.mark.parametrize("app,override,says", [
@@ -197,7 +219,7 @@ def test_a_value_of_the_wrong_type_is_one_line_naming_field_type_and_value(app, 
 
     error = composition_error(app, [override])
     assert str(mistyped_override(error)) == says and unknown_override(error) is None
-    assert mistyped_override(composition_error(app, ["design=nosuch"])) is None  # Hydra's own message stays for the rest
+    assert mistyped_override(composition_error(app, ["design=nosuch"])) is None  # missing_option's
 
 
 @pytest.mark.parametrize("args", [["experiment=analytic", "stop_after_s=abc"], ["-m", "experiment=analytic", "stop_after_s=1,abc"]])
