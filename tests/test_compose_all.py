@@ -35,8 +35,7 @@ def _groups_of(app: str) -> set[str]:
     return out
 
 
-# mandatory values an app takes from its command line (MISSING in its schema)
-REQUIRED = {"export": ["run=policy.pt"], "fit_motor": ["data=flight_log.csv"], "play": ["policy=policy.pt"]}
+from hexdesign.testing import REQUIRED  # noqa: E402  (mandatory values an app takes from its command line)
 
 
 def _compose(app: str, overrides: list[str], config_dirs: tuple[Path, ...] = ()):

@@ -61,3 +61,25 @@ def test_the_example_task_derives_its_gates_from_its_own_field_and_refuses_a_con
         "[-0.2, 0.2]",
         "task.lateral_m: slalom sets it from task.swing_m ([-0.4, 0.4]): give task.swing_m instead, got [0.1, 0.2]",
         "task.jump_probability: slalom gates never jump (use task=task_b for jumps), got 0.5"], r.stdout
+
+
+@pytest.mark.timeout(300)
+def test_a_lab_checks_every_option_of_its_config_folder_in_one_call(tmp_path):
+    """The shipped configs are composed by tests/test_compose_all.py; a plugin's folder had nothing of the kind."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(EXTENSION), os.environ.get("PYTHONPATH", "")])}
+    code = ("import hexdesign_example, json; from hexdesign.testing import check_every_option; "
+            f"print(json.dumps(check_every_option({str(EXTENSION / 'hexdesign_example' / 'conf')!r})))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=240)
+    assert r.returncode == 0 and json.loads(r.stdout) == {}, r.stderr[-2000:] + r.stdout
+    from hexdesign.testing import check_every_option
+
+    (tmp_path / "task").mkdir()
+    (tmp_path / "task" / "good.yaml").write_text("defaults:\n  - task_b\n  - _self_\ngate_size_m: 2.0\n")
+    (tmp_path / "task" / "typo.yaml").write_text("defaults:\n  - task_b\n  - _self_\ngate_sise_m: 2.0\n")
+    (tmp_path / "task" / "bad.yaml").write_text("defaults:\n  - task_b\n  - _self_\ngate_size_m: -1\n")
+    (tmp_path / "nogroup").mkdir()
+    (tmp_path / "nogroup" / "x.yaml").write_text("a: 1\n")
+    failed = check_every_option(tmp_path)
+    assert sorted(failed) == ["nogroup=x", "task=bad", "task=typo"], failed
+    assert failed["task=typo"].startswith("ConfigError: task.gate_sise_m: no such setting (did you mean task.gate_size_m?)")
+    assert failed["task=bad"].startswith("ConfigError: task.gate_size_m: must be positive")

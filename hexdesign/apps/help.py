@@ -36,8 +36,16 @@ def _options_line(group: str) -> str:
     return ", ".join(group_options(group))
 
 
+def _stage_kinds_line() -> str:
+    from hexdesign.optimize.stages import STAGE_KINDS
+
+    return ", ".join(STAGE_KINDS.names())
+
+
 if not OmegaConf.has_resolver("hexdesign_options"):
     OmegaConf.register_new_resolver("hexdesign_options", _options_line)
+if not OmegaConf.has_resolver("hexdesign_stage_kinds"):
+    OmegaConf.register_new_resolver("hexdesign_stage_kinds", _stage_kinds_line)
 
 
 def user_config_dirs(overrides: list[str], config_dir: str | None) -> tuple[list[str], list[Path]]:

@@ -39,6 +39,7 @@ hydra:
         optimizer:  ${hexdesign_options:optimizer}
         objective:  ${hexdesign_options:objective}
         tracking:   ${hexdesign_options:tracking}
+      Stage kinds (optimizer.stages[i].kind, plugins' included): ${hexdesign_stage_kinds:}
 
       Main fields:
         experiment=smoke           a preset of groups (a group given too replaces the preset's choice)

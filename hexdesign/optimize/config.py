@@ -19,7 +19,8 @@ class StageConfig:
     """One optimizer stage. `kind` picks the algorithm; the stage's trials carry `name`."""
 
     name: str = "bo"
-    kind: str = "gp"  # a name in hexdesign.optimize.stages.STAGE_KINDS: sobol | random | tpe | gp (optuna) | cmaes (the cma package)
+    kind: str = "gp"  # a name in hexdesign.optimize.stages.STAGE_KINDS: sobol | random | tpe | gp (optuna) | cmaes (the cma package),
+    # or a plugin's (`hexdesign-optimize --help` lists them all)
     budget: int = 750  # evaluations in this stage at most
     patience: int = 0  # stop after this many evaluations without a new best (0: never)
     n_startup: int = 0  # gp/tpe: the first n points of the stage come from a scrambled Sobol sequence
