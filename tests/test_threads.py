@@ -90,16 +90,21 @@ def test_apply_sets_torch(monkeypatch):
         torch.set_num_threads(before)
 
 
+def fresh_python(code: str) -> list[str]:
+    """What `code` prints in a new interpreter without the OpenMP/MKL thread variables (torch not loaded yet)."""
+    env = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS", "MKL_NUM_THREADS")} | {"PYTHONPATH": str(ROOT)}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 0, out.stderr
+    return out.stdout.split()
+
+
 def test_threads_chosen_before_torch_loads_are_set_when_it_does():
     """An app sets the threads at its start; a run that never needs torch (the analytic objective) never loads it, and
     one that loads it later gets the chosen count as if set at the start."""
     code = ("import os, sys; from hexdesign.threads import apply_cpu_threads; apply_cpu_threads(2); apply_cpu_threads(1); "
             "before = 'torch' in sys.modules; import torch; print(before, torch.get_num_threads(), "
             "sum(type(h).__name__ == '_ThreadsOnTorchImport' for h in sys.meta_path))")
-    env = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS", "MKL_NUM_THREADS")} | {"PYTHONPATH": str(ROOT)}
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.split() == ["False", "1", "0"]  # not loaded by the choice; the latest choice; the hook gone after use
+    assert fresh_python(code) == ["False", "1", "0"]  # not loaded by the choice; the latest choice; the hook gone after use
 
 
 def test_a_bare_find_spec_of_torch_does_not_use_the_choice_up():
@@ -108,7 +113,4 @@ def test_a_bare_find_spec_of_torch_does_not_use_the_choice_up():
     code = ("import importlib.util, sys; from hexdesign.threads import apply_cpu_threads; apply_cpu_threads(1); "
             "assert importlib.util.find_spec('torch') is not None and 'torch' not in sys.modules; importlib.util.find_spec('torch'); "
             "import torch; print(torch.get_num_threads(), sum(type(h).__name__ == '_ThreadsOnTorchImport' for h in sys.meta_path))")
-    env = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS", "MKL_NUM_THREADS")} | {"PYTHONPATH": str(ROOT)}
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.split() == ["1", "0"]
+    assert fresh_python(code) == ["1", "0"]
