@@ -205,20 +205,31 @@ def refuse_numbers_for_bools(dcfg: DictConfig, overrides) -> None:
         if o.is_delete() or o.is_sweep_override():
             continue
         key = re.sub(r"\.(\d+)(?=\.|$)", r"[\1]", o.key_or_group)
-        _number_for_bool(key, o.value(), OmegaConf.select(dcfg, o.key_or_group, default=None, throw_on_resolution_failure=False))
+        parent_key, _, leaf = o.key_or_group.rpartition(".")
+        parent = OmegaConf.select(dcfg, parent_key, default=None, throw_on_resolution_failure=False) if parent_key else dcfg
+        _number_for_bool(key, o.value(), _child(parent, leaf))
 
 
-def _number_for_bool(path: str, given, composed) -> None:
-    if isinstance(given, dict) and isinstance(composed, DictConfig):
+def _child(node, key):
+    """The node under `key` of a DictConfig (or ListConfig, key an index), None where there is none."""
+    if isinstance(node, DictConfig) and key in node:
+        return node._get_node(key)
+    if isinstance(node, ListConfig) and str(key).isdigit() and int(key) < len(node):
+        return node._get_node(int(key))
+    return None
+
+
+def _number_for_bool(path: str, given, node) -> None:
+    from omegaconf.nodes import BooleanNode
+
+    if isinstance(given, dict):
         for k, v in given.items():
-            _number_for_bool(join(path, str(k)), v, composed._get_node(k) if k in composed else None)
-    elif isinstance(given, list) and isinstance(composed, ListConfig):
-        for i, v in enumerate(given[:len(composed)]):
-            _number_for_bool(f"{path}[{i}]", v, composed._get_node(i))
-    elif isinstance(given, (int, float)) and not isinstance(given, bool) and given not in (0, 1):
-        value = composed._value() if hasattr(composed, "_value") else composed
-        if isinstance(value, bool):
-            raise ConfigError(path, f"must be true or false, got {given!r}")
+            _number_for_bool(join(path, str(k)), v, _child(node, k))
+    elif isinstance(given, list):
+        for i, v in enumerate(given):
+            _number_for_bool(f"{path}[{i}]", v, _child(node, str(i)))
+    elif isinstance(node, BooleanNode) and isinstance(given, (int, float)) and not isinstance(given, bool) and given not in (0, 1):
+        raise ConfigError(path, f"must be true or false, got {given!r}")  # a field typed bool: OmegaConf took 2 as true
 
 
 def refused_in_file(e: Exception) -> ConfigError | None:
