@@ -215,3 +215,18 @@ def test_a_design_that_fails_to_build_is_no_reason_to_refuse_the_study(tmp_path)
     r = make(tmp_path, [{"name": "sobol", "kind": "sobol", "budget": 4}], objective=BreaksAbove(dim=3, infeasible_below=0.2))
     r.run()
     assert len(r.study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))) >= 4
+
+
+def test_a_study_goes_on_with_its_stages_and_may_add_more_but_not_others(tmp_path):
+    """`experiment=analytic optimizer=tpe` after `experiment=analytic` put a TPE stage at index 0 of the same study:
+    its Sobol start drew the old Sobol stage's points and the study stopped with a traceback (a newcomer's audit)."""
+    sobol = {"name": "sobol", "kind": "sobol", "budget": 3}
+    make(tmp_path, [sobol]).run()
+    with pytest.raises(ConfigError) as e:
+        make(tmp_path, [{"name": "tpe", "kind": "tpe", "budget": 3, "n_startup": 2}])
+    assert e.value.field == "optimizer.stages" and "started with the stages sobol (sobol); this run has tpe (tpe)" in str(e.value)
+    with pytest.raises(ConfigError):
+        make(tmp_path, [{**sobol, "kind": "random"}])  # the same name, another kind
+    grown = make(tmp_path, [{**sobol, "budget": 4}, {"name": "rand", "kind": "random", "budget": 2}])  # a budget, a stage after
+    grown.run()
+    assert len(grown.feasible()) == 6

@@ -195,6 +195,21 @@ class StudyRunner:
         if started != cfg.feasible_only:
             log.warning("study '%s' was started with optimizer.feasible_only=%s: it goes on so", cfg.study_name, str(started).lower())
         self.feasible_only = started
+        self._refuse_other_stages(cfg)
+
+    def _refuse_other_stages(self, cfg: OptimizerConfig) -> None:
+        """A study goes on with the stages it was started with, and may add stages after them (a CMA-ES stage after
+        BO, another budget): `experiment=analytic optimizer=tpe` after `experiment=analytic` put a TPE stage at
+        index 0 of study 'analytic', whose Sobol start drew the old Sobol stage's points (a traceback). Refused,
+        naming both lists (stored on a study's first run; a study from before that stores the current one)."""
+        now = [[st.name, st.kind] for st in cfg.stages]
+        started = self.ledger.once("stages", lambda: now)
+        if now[:len(started)] != started:
+            def text(stages):
+                return ", ".join(f"{n} ({k})" for n, k in stages)
+            raise ConfigError("optimizer.stages", f"study '{cfg.study_name}' in {cfg.storage} was started with the stages {text(started)}; "
+                                                  f"this run has {text(now)}: give another optimizer.study_name (or storage) for "
+                                                  "other stages, or the study's own (more may follow them)")
 
     def _probe(self, cfg: OptimizerConfig, dim: int) -> None:
         """Refuse, before anything is written, a design space where max_rejections draws find no design that hovers
