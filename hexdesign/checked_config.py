@@ -88,7 +88,7 @@ def unknown_override(e: Exception, config_name: str | None = None) -> ConfigErro
     text = str(e)
     if not text.startswith("Could not override '"):
         return None
-    overridden = text.split("'", 2)[1]
+    overridden = re.sub(r"\.(\d+)(?=\.|$)", r"[\1]", text.split("'", 2)[1].lstrip("+~"))  # as OmegaConf names keys
     if "No match in the defaults list" in text:
         from hexdesign.options import app_groups
 
@@ -103,7 +103,7 @@ def unknown_override(e: Exception, config_name: str | None = None) -> ConfigErro
     known = [str(k) for k in parent.keys() if k != "hydra"]
     schema_name = schema.__name__ if dataclasses.is_dataclass(schema) else f"hexdesign-{config_name}'s config" if config_name else "the config"
     prefix, _, leaf = str(key).rpartition(".")
-    if not overridden.startswith(str(key)) and not str(key).startswith(overridden):
+    if not overridden.startswith(str(key)) and not str(key).startswith(overridden) and "[" not in str(key):
         # a key of a value given whole (a list of stages): the key is relative to its entry
         prefix = entry_of(overridden, prefix, leaf, text.partition(f"use +{overridden}=")[2])
     elif not prefix:  # `sim.device=cpu` for hexdesign-compare, whose fields sit under compare.: name where it is
@@ -158,6 +158,10 @@ def mistyped_override(e: Exception) -> ConfigError | None:
     reason = str(getattr(cause, "msg", cause)).splitlines()[0].strip()
     overridden, _, given = text.removeprefix("Error merging override ").partition("=")
     overridden, key, bad = re.sub(r"\.(\d+)(?=\.|$)", r"[\1]", overridden.lstrip("+~")), str(cause.full_key), getattr(cause, "value", None)
+    parent = getattr(cause, "parent_node", None)
+    beyond = re.fullmatch(r"(.*)\[(\d+)\]", key)
+    if beyond and isinstance(parent, ListConfig) and overridden.startswith(key) and int(beyond.group(2)) >= len(parent):
+        return ConfigError(key, f"no such element: {beyond.group(1)} has {len(parent)} (from [0] to [{len(parent) - 1}])")
     if not key.startswith(overridden):  # a key inside an entry of a list given whole (`optimizer.stages=[{.., budget: x}]`)
         prefix, _, leaf = key.rpartition(".")
         key = join(entry_of(overridden, prefix, leaf, given, bad), leaf)

@@ -269,12 +269,12 @@ def register(group: str | None, name: str, node) -> None:
     every shipped task's schema."""
     from hexdesign.registry import _definition
 
-    store = ConfigStore.instance()
+    store, name = ConfigStore.instance(), name.removesuffix(".yaml")  # ConfigStore stores `task` and `task.yaml` alike
     try:
         taken = store.load(f"{group}/{name}.yaml" if group else f"{name}.yaml").node._metadata.object_type
     except Exception:  # noqa: BLE001 - ConfigLoadError: the name is free
         taken = None
-    if taken is not None and _definition(taken) != _definition(node):
+    if taken is not None and (_definition(taken) != _definition(node) or not isinstance(node, type)):  # an instance: other defaults
         raise ValueError(f"schema '{f'{group}/' if group else ''}{name}' is registered already ({_definition(taken)}); "
                          "register yours under a name of its own")
     store.store(group=group, name=name, node=node)

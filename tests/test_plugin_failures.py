@@ -33,12 +33,15 @@ def test_a_plugin_that_raises_while_loading_is_one_line_naming_it_and_exit_2(tmp
     assert not (tmp_path / "run").exists()
 
 
-def test_a_plugin_that_takes_a_shipped_schemas_name_is_refused_not_silently_swapped_in(tmp_path):
-    """Hydra's ConfigStore replaces a stored schema without a word: every shipped task took the lab's fields."""
+@pytest.mark.parametrize("call", ["register('schema/task', 'task', Steep)", "register('schema/task', 'task.yaml', Steep)",
+                                  "register('schema/task', 'task', TaskConfig(name='hacked'))"])
+def test_a_plugin_that_takes_a_shipped_schemas_name_is_refused_not_silently_swapped_in(tmp_path, call):
+    """Hydra's ConfigStore replaces a stored schema without a word: every shipped task took the lab's fields (or, for
+    an instance of the same class, its defaults); `task.yaml` is the same name to it."""
     root = _plugin(tmp_path / "lab", "lab_task", "from dataclasses import dataclass\n"
                                                   "from hexdesign.config import register\nfrom hexdesign.sim.config import TaskConfig\n"
                                                   "@dataclass\nclass Steep(TaskConfig):\n    steep: float = 1.0\n"
-                                                  "register('schema/task', 'task', Steep)\n")
+                                                  f"{call}\n")
     r = _app(["design=planar", "hydra.run.dir=run"], root, tmp_path)
     lines = [line for line in r.stderr.splitlines() if line.strip()]
     assert r.returncode == 2 and len(lines) == 1, r.stderr

@@ -420,3 +420,29 @@ def test_a_mistake_inside_a_users_config_file_is_one_line_naming_the_file(tmp_pa
     line = refused_with_one_line(run_app("optimize", run, "--config-dir", str(tmp_path), "experiment=analytic", f"{group}=mine"),
                                  says.split(":")[0])
     assert line.startswith(f"error: {says}") and list(run.iterdir()) == []
+
+
+@pytest.mark.parametrize("override,says", [
+    ("design.pairs[5].r_m[0]=0.15", "design.pairs[5]: no such element: design.pairs has 3 (from [0] to [2])"),
+    ("design.pairs[1].r_mm=0.15", "design.pairs[1].r_mm: no such setting (did you mean design.pairs[1].r_m?): MotorBounds has "),
+    ("optimizer.stages.0.budgett=3", "optimizer.stages[0].budgett: no such setting (did you mean optimizer.stages[0].budget?)"),
+])
+def test_an_indexed_field_that_does_not_exist_is_named_as_given(override, says):
+    """The bracketed names read as Hydra's dotted ones were garbled in the refusal (`design.pairs.1.r_mm.design.pairs[1].r_mm`)."""
+    from hexdesign.checked_config import app_config
+
+    with pytest.raises(ConfigError) as e:
+        app_config("optimize", ["experiment=analytic", override])
+    assert str(e.value).startswith(says), str(e.value)
+
+
+@pytest.mark.parametrize("override,says", [
+    ("~optimizer.stages[2]", "error: optimizer.stages[2]: a list element cannot be removed on the command line; give the list whole"),
+    ("design.pairs[-1].r_m=[0,1]", "error: design.pairs[-1].r_m: a list element is named by its index, from 0 (e.g. [0]), got [-1]"),
+])
+def test_an_index_hydra_cannot_read_is_one_line(tmp_path, override, says):
+    """OmegaConf's TypeError and Hydra's lexer traceback (exit 1)."""
+    r = run_app("optimize", tmp_path, "experiment=analytic", override)
+    lines = [line for line in r.stderr.splitlines() if line.strip()]
+    assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith(says), r.stderr
+    assert list(tmp_path.iterdir()) == []

@@ -194,6 +194,25 @@ def refuse_empty_groups(argv: list[str]) -> None:
             sys.exit(2)
 
 
+def refuse_unusable_indexes(argv: list[str]) -> None:
+    """`~optimizer.stages[2]` (OmegaConf's TypeError: a list element cannot be deleted) and `design.pairs[-1]` (Hydra's
+    lexer traceback: indexes count from 0) as one line and exit code 2."""
+    for arg in argv:
+        key, eq, _ = arg.partition("=")
+        if key.startswith("-") or not re.search(r"\[[^\]]*\]|\.\d+(\.|$)", key):
+            continue
+        bad = re.search(r"\[([^\]]*)\]", key)
+        if bad and not bad.group(1).isdigit():
+            print(f"error: {key.lstrip('+~')}: a list element is named by its index, from 0 (e.g. [0]), got [{bad.group(1)}]", file=sys.stderr)
+            sys.exit(2)
+        if key.startswith("~") and re.search(r"(\[\d+\]|\.\d+)$", key):
+            name = re.sub(r"\.(\d+)(?=\.|$)", r"[\1]", key.lstrip("~"))
+            whole = re.sub(r"(\[\d+\])$", "", name)
+            print(f"error: {name}: a list element cannot be removed on the command line; give the list whole ({whole}=[...])",
+                  file=sys.stderr)
+            sys.exit(2)
+
+
 def _not_a_name(value: str) -> bool:
     """`design=5`, `tracking=true`: Hydra reads a number or a bool, then fails on it with a traceback (a group's option
     is a name)."""
@@ -239,6 +258,7 @@ def hexdesign_app(config_name: str):
             if not args and not kwargs:
                 from hexdesign.checked_config import indexes_as_hydra_reads_them
 
+                refuse_unusable_indexes(sys.argv[1:])
                 sys.argv[1:] = indexes_as_hydra_reads_them(sys.argv[1:])
                 load_plugins()
                 refuse_empty_groups(sys.argv[1:])
