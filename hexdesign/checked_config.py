@@ -177,23 +177,41 @@ def mistyped_override(e: Exception) -> ConfigError | None:
     return ConfigError(key, f"must be {expects}, got {shown}")
 
 
-def refuse_options_without_schema(cfg, dcfg: DictConfig) -> None:
-    """A group's option (`design=noschema`) whose YAML lacks its `defaults: [/schema/<group>/...@_here_, _self_]` line
-    composes as a plain mapping where the app takes any schema (`design: Any`): the app then failed on it with an
-    AttributeError. Refused naming the option and the schemas it may extend."""
+def group_schemas(group: str) -> dict[str, type]:
+    """The schemas stored under schema/<group> (the library's and plugins'), by name: what an option of the group
+    may extend."""
     from hydra.core.config_store import ConfigStore
 
+    store = ConfigStore.instance()
+    try:
+        names = sorted(n.removesuffix(".yaml") for n in store.list(f"schema/{group}"))
+    except OSError:
+        return {}
+    return {n: store.load(f"schema/{group}/{n}.yaml").node._metadata.object_type for n in names}
+
+
+def check_option_schema(group: str, value, option: str) -> None:
+    """An option of `group` (an app's `design: Any`, a comparison's baselines) must be one of the group's schemas: a
+    YAML without its `defaults: [/schema/<group>/...@_here_, _self_]` line composes as a plain mapping, one that
+    extends another group's schema as that schema, and the app then failed on it with an AttributeError."""
+    schemas = group_schemas(group)
+    if not schemas or (dataclasses.is_dataclass(value) and isinstance(value, tuple(schemas.values()))):
+        return
+    if isinstance(value, dict) or dataclasses.is_dataclass(value):
+        what = "names no schema" if isinstance(value, dict) else f"extends {type(value).__name__}, not a {group} schema"
+        raise ConfigError(group, f"the {group} option '{option}' {what}: its YAML needs `defaults: "
+                                 f"[/schema/{group}/<schema>@_here_, _self_]` first, <schema> one of {', '.join(schemas)}")
+
+
+def refuse_options_without_schema(cfg, dcfg: DictConfig) -> None:
+    """check_option_schema for each field of the app that takes any schema (`design: Any`)."""
     hints = typing.get_type_hints(type(cfg)) if dataclasses.is_dataclass(cfg) else {}
     for f in dataclasses.fields(cfg) if dataclasses.is_dataclass(cfg) else ():
         value = getattr(cfg, f.name)
-        if hints.get(f.name) is typing.Any and isinstance(value, dict):
-            option = OmegaConf.select(dcfg, f"hydra.runtime.choices.{f.name}", default=None) or value.get("name", "?")
-            try:
-                schemas = sorted(n.removesuffix(".yaml") for n in ConfigStore.instance().list(f"schema/{f.name}"))
-            except OSError:
-                schemas = ["<schema>"]
-            raise ConfigError(f.name, f"the {f.name} option '{option}' names no schema: its YAML needs `defaults: "
-                                      f"[/schema/{f.name}/<schema>@_here_, _self_]` first, <schema> one of {', '.join(schemas)}")
+        if hints.get(f.name) is typing.Any and (isinstance(value, dict) or dataclasses.is_dataclass(value)):
+            option = OmegaConf.select(dcfg, f"hydra.runtime.choices.{f.name}", default=None) or \
+                (value.get("name") if isinstance(value, dict) else getattr(value, "name", None)) or "?"
+            check_option_schema(f.name, value, option)
 
 
 def refuse_numbers_for_bools(dcfg: DictConfig, overrides) -> None:

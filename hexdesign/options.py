@@ -24,12 +24,30 @@ CONFIG_PATH = f"pkg://{CONF_MODULE}"  # the apps' config_path
 
 
 def load_option(group: str, name: str, overrides=()):
-    """The dataclass of `group=name`, with `overrides` ("field=value") of that group applied."""
+    """The dataclass of `group=name`, with `overrides` ("field=value") of that group applied; an option a run would
+    refuse (a mistake in its file, no schema or another group's) is the same ConfigError here (a comparison's
+    baselines and tasks, a study's reference design are looked up by name)."""
+    from hydra.errors import ConfigCompositionException
+
+    from hexdesign.checked_config import check_option_schema, composition_refusal
+
     ov = [f"+{group}={name}", *(f"{group}.{o}" for o in overrides)]
+
+    def load():
+        try:
+            value = OmegaConf.to_object(compose(overrides=ov)[group])
+        except ConfigCompositionException as e:
+            err = composition_refusal(e)
+            if err is None:
+                raise
+            raise err from None
+        check_option_schema(group, value, name)
+        return value
+
     if GlobalHydra.instance().is_initialized():
-        return OmegaConf.to_object(compose(overrides=ov)[group])
+        return load()
     with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"):
-        return OmegaConf.to_object(compose(overrides=ov)[group])
+        return load()
 
 
 def option_names(group: str) -> list[str]:

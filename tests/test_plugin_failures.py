@@ -134,3 +134,25 @@ def test_a_design_yaml_without_its_schema_line_is_one_line_naming_the_schemas(tm
     assert r.returncode == 2 and lines == ["error: design: the design option 'noschema' names no schema: its YAML needs `defaults: "
                                            "[/schema/design/<schema>@_here_, _self_]` first, <schema> one of baseline, encoding"], r.stderr
     assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("body,says", [
+    ("defaults:\n  - /schema/task/task@_here_\n  - _self_\nname: mine\n", "extends TaskConfig, not a design schema"),
+    ("name: mine\narm_length_m: 0.2\n", "names no schema"),
+])
+def test_a_design_yaml_of_another_schema_is_refused_by_runs_and_by_name_lookups(tmp_path, body, says):
+    """A design extending the task schema was an AttributeError in inspect; a lab baseline without its schema line in
+    a comparison (looked up by name, load_option) was one too, after Hydra had written .hydra/."""
+    from hexdesign.checked_config import app_config
+    from hexdesign.errors import ConfigError
+
+    (tmp_path / "design").mkdir()
+    (tmp_path / "design" / "mine.yaml").write_text(body)
+    with pytest.raises(ConfigError) as e:
+        app_config("inspect", [f"hydra.searchpath=[file://{tmp_path}]", "design=mine"])
+    assert str(e.value).startswith(f"design: the design option 'mine' {says}: its YAML needs `defaults: [/schema/design/<schema>@_here_")
+    r = subprocess.run([sys.executable, "-m", "hexdesign.apps.compare", "--config-dir", str(tmp_path), "compare=smoke",
+                        "compare.baselines=[mine]", "hydra.run.dir=run"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    lines = [line for line in r.stderr.splitlines() if line.strip()]
+    assert r.returncode == 2 and len(lines) == 1 and says in lines[0], r.stderr[-2000:]
+    assert not (tmp_path / "run").exists()
