@@ -5,6 +5,7 @@ line naming the field, exit code 2, and nothing written: no run folder, no datab
 from __future__ import annotations
 
 import http.server
+import re
 import socket
 import threading
 
@@ -446,3 +447,26 @@ def test_an_index_hydra_cannot_read_is_one_line(tmp_path, override, says):
     lines = [line for line in r.stderr.splitlines() if line.strip()]
     assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith(says), r.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("args,says", [
+    (["--config-dir", "nope", "design=planar"], "error: --config-dir: '{cwd}/nope' is not a folder"),
+    (["-m", "design=planar,franchi", "--cfg", "job"], "error: --cfg: Hydra shows one run's config, not a sweep's; drop -m"),
+])
+def test_a_flag_hydra_cannot_use_is_one_line(tmp_path, args, says):
+    """Hydra's "Additional config directory ... not found" (exit 1) and its ValueError traceback for -m with --cfg."""
+    r = run_app("inspect", tmp_path, *args)
+    lines = [line for line in r.stderr.splitlines() if line.strip()]
+    assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith(says.format(cwd=tmp_path)), r.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_help_of_a_sweep_and_of_a_bare_search_path(tmp_path):
+    """`-m design=planar,franchi --help` exited 2 ("Ambiguous value ... add --multirun"); `hydra.searchpath=[<folder>]`
+    without file://, which a run takes, listed none of the folder's options."""
+    (tmp_path / "evaluation").mkdir()
+    (tmp_path / "evaluation" / "mine.yaml").write_text("defaults:\n  - smoke\n  - _self_\nseeds: 1\n")
+    swept = run_app("evaluate", tmp_path, "-m", "design=planar,franchi", "--help")
+    assert swept.returncode == 0 and swept.stdout.startswith("hexdesign-evaluate"), swept.stderr
+    bare = run_app("evaluate", tmp_path, f"hydra.searchpath=[{tmp_path}]", "--help")
+    assert bare.returncode == 0 and re.search(r"^  evaluation: .*\bmine\b", bare.stdout, re.M), bare.stdout

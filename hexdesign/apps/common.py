@@ -194,6 +194,21 @@ def refuse_empty_groups(argv: list[str]) -> None:
             sys.exit(2)
 
 
+def refuse_unusable_flags(argv: list[str]) -> None:
+    """`--config-dir` naming no folder (Hydra: "Additional config directory ... not found", exit 1) and `-m` with
+    `--cfg` (Hydra's ValueError traceback) as one line and exit code 2."""
+    from hexdesign.apps.help import config_dir_of
+
+    folder, rest = config_dir_of(argv)
+    if folder is not None and not os.path.isdir(folder):
+        print(f"error: --config-dir: '{os.path.abspath(folder)}' is not a folder", file=sys.stderr)
+        sys.exit(2)
+    if {"-m", "--multirun"} & set(rest) and any(a.split("=")[0] in ("--cfg", "-c") for a in rest):
+        print("error: --cfg: Hydra shows one run's config, not a sweep's; drop -m to read a job's (give one value of "
+              "each swept setting)", file=sys.stderr)
+        sys.exit(2)
+
+
 def refuse_unusable_indexes(argv: list[str]) -> None:
     """`~optimizer.stages[2]` (OmegaConf's TypeError: a list element cannot be deleted) and `design.pairs[-1]` (Hydra's
     lexer traceback: indexes count from 0) as one line and exit code 2."""
@@ -258,6 +273,7 @@ def hexdesign_app(config_name: str):
             if not args and not kwargs:
                 from hexdesign.checked_config import indexes_as_hydra_reads_them
 
+                refuse_unusable_flags(sys.argv[1:])
                 refuse_unusable_indexes(sys.argv[1:])
                 sys.argv[1:] = indexes_as_hydra_reads_them(sys.argv[1:])
                 load_plugins()

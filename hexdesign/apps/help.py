@@ -65,7 +65,8 @@ def user_config_dirs(overrides: list[str], config_dir: str | None) -> tuple[list
     if not paths:
         return overrides, []
     rest = [o for o in overrides if o is not given]
-    return [*rest, f"hydra.searchpath=[{','.join(paths)}]"], [Path(p.removeprefix("file://")) for p in paths if str(p).startswith("file://")]
+    return [*rest, f"hydra.searchpath=[{','.join(paths)}]"], [Path(str(p).removeprefix("file://")) for p in paths if "://" not in str(p)
+                                                               or str(p).startswith("file://")]  # a bare path is a folder too
 
 
 def render_help(config_name: str, overrides: list[str], check: bool = False, config_dir: str | None = None) -> str:
@@ -96,14 +97,16 @@ def render_help(config_name: str, overrides: list[str], check: bool = False, con
 def chosen_options(overrides: list[str]) -> str:
     """What each `group=option` given with --help chose, in the first sentence of its YAML file's comment (a
     preset's page is otherwise the app's own): "experiment=paper_task_b: The paper's study for task B on a GPU: ...".
-    A user's config folders (`--config-dir`, `hydra.searchpath`) come first, as in the composition."""
+    An option the package lacks comes from the user's config folders (`--config-dir`, `hydra.searchpath`), as in the
+    composition (Hydra searches the package first: a lab file of a shipped option's name is not the one used)."""
     lines = []
     for arg in overrides:
         group, eq, option = arg.partition("=")
         if not eq or "." in group or group.startswith(("+", "~", "hydra")) or "," in option:
             continue
-        f = next((d / group / f"{option}.yaml" for d in _USER_DIRS if (d / group / f"{option}.yaml").is_file()),
-                 resources.files("hexdesign.conf").joinpath(group, f"{option}.yaml"))
+        f = resources.files("hexdesign.conf").joinpath(group, f"{option}.yaml")  # the package's first, as Hydra searches
+        if not f.is_file():
+            f = next((d / group / f"{option}.yaml" for d in _USER_DIRS if (d / group / f"{option}.yaml").is_file()), f)
         if not f.is_file():
             continue
         comment = []
@@ -143,6 +146,8 @@ def fast_help(config_name: str):
             if any(a.split("=")[0] in _VALUED_FLAGS for a in argv):  # another primary config, --cfg ...: Hydra's own help
                 return hydra_main(*args, **kwargs)
             overrides = [a for a in argv if not a.startswith("-")]
+            if {"-m", "--multirun"} & set(argv):  # a sweep's page: each job's is the app's; the swept values are left out
+                overrides = [a for a in overrides if not _swept(a)]
             try:
                 page = render_help(config_name, overrides, check=True, config_dir=config_dir)
             except HelpSettingError as e:  # composes, but a run would refuse it: the page with them, then why, exit 2
@@ -187,3 +192,13 @@ def config_dir_of(argv: list[str]) -> tuple[str | None, list[str]]:
         rest.append(argv[i])
         i += 1
     return folder, rest
+
+
+def _swept(override: str) -> bool:
+    """`design=planar,franchi` (or a sweep function): a value of a sweep, not of one run."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    try:
+        return OverridesParser.create().parse_override(override).is_sweep_override()
+    except Exception:  # noqa: BLE001 - not an override Hydra reads: kept, and refused as a run would refuse it
+        return False

@@ -573,7 +573,7 @@ class StudyRunner:
             raise self._stage_failed(i, stage, trial_id, e) from e
         bad = next(((j, v) for j, v in enumerate(xi) if not 0.0 <= v <= 1.0), None)  # NaN fails the comparison too
         if bad is not None:
-            raise self._stage_failed(i, stage, trial_id, None, f"its sampler proposed {self.names[bad[0]]} = {bad[1]:g}, outside [0, 1] "
+            raise self._stage_failed(i, stage, trial_id, None, f"its sampler proposed {self.names[bad[0]]} = {bad[1]!r}, outside [0, 1] "
                                                               f"(a design is a point of the unit cube)")
         return xi
 
