@@ -44,7 +44,7 @@ def check_option(app: str, group: str, option: str, config_dirs=()) -> None:
     GlobalHydra.instance().clear()
     with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"):
         try:
-            cfg = compose(app, overrides=overrides)
+            cfg = compose(app, overrides=overrides, return_hydra_config=True)  # (its choices name the option in a refusal)
         except ConfigCompositionException as e:
             raise composition_refusal(e, app) or e from None
         checked_config(cfg, devices=False, overrides=overrides)
@@ -58,15 +58,16 @@ def check_every_option(config_dir, groups=None) -> dict[str, str]:
     failed: dict[str, str] = {}
     for folder in sorted(p for p in config_dir.iterdir() if p.is_dir() and (groups is None or p.name in groups)):
         users = apps_using(folder.name)
-        for f in sorted(folder.glob("*.yaml")):
-            name = f"{folder.name}={f.stem}"
+        for f in sorted(folder.rglob("*.yaml")):  # an option in a subfolder is chosen as design=variants/wide
+            option = f.relative_to(folder).with_suffix("").as_posix()
+            name = f"{folder.name}={option}"
             if not users:
                 failed[name] = f"no app uses the group '{folder.name}' (the apps' groups: hexdesign.options.app_groups)"
                 continue
             reasons = []
             for app in users:
                 try:
-                    check_option(app, folder.name, f.stem, [config_dir])
+                    check_option(app, folder.name, option, [config_dir])
                     break
                 except Exception as e:  # noqa: BLE001 - ConfigError or Hydra's: reported, the other apps still tried
                     reasons.append(f"{type(e).__name__}: {e}".splitlines()[0])

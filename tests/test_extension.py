@@ -79,7 +79,11 @@ def test_a_lab_checks_every_option_of_its_config_folder_in_one_call(tmp_path):
     (tmp_path / "task" / "bad.yaml").write_text("defaults:\n  - task_b\n  - _self_\ngate_size_m: -1\n")
     (tmp_path / "nogroup").mkdir()
     (tmp_path / "nogroup" / "x.yaml").write_text("a: 1\n")
+    (tmp_path / "task" / "variants").mkdir()  # chosen as task=variants/wide
+    (tmp_path / "task" / "variants" / "wide.yaml").write_text("defaults:\n  - /task/task_b@_here_\n  - _self_\ngate_sise_m: 3\n")
+    (tmp_path / "task" / "empty.yaml").write_text("")  # TaskConfig's defaults: a task
     failed = check_every_option(tmp_path)
-    assert sorted(failed) == ["nogroup=x", "task=bad", "task=typo"], failed
+    assert sorted(failed) == ["nogroup=x", "task=bad", "task=typo", "task=variants/wide"], failed
+    assert "in task/variants/wide.yaml" in failed["task=variants/wide"]
     assert failed["task=typo"].startswith("ConfigError: task.gate_sise_m: no such setting (did you mean task.gate_size_m?)")
     assert failed["task=bad"].startswith("ConfigError: task.gate_size_m: must be positive")
