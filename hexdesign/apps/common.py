@@ -214,7 +214,7 @@ def refuse_unusable_indexes(argv: list[str]) -> None:
     lexer traceback: indexes count from 0) as one line and exit code 2."""
     for arg in argv:
         key, eq, _ = arg.partition("=")
-        if key.startswith("-") or not re.search(r"\[[^\]]*\]|\.\d+(\.|$)", key):
+        if not (eq or key.startswith("~")) or key.startswith("-") or not re.search(r"\[[^\]]*\]|\.\d+(\.|$)", key):
             continue
         bad = re.search(r"\[([^\]]*)\]", key)
         if bad and not bad.group(1).isdigit():
