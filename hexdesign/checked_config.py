@@ -254,6 +254,43 @@ def _number_for_bool(path: str, given, node) -> None:
         raise ConfigError(path, f"must be true or false, got {given!r}")  # a field typed bool: OmegaConf took 2 as true
 
 
+def refuse_numbers_for_bools_in_files(dcfg: DictConfig, config_name: str | None, overrides) -> None:
+    """`feasible_only: 2` in a config file: the number merged into the bool field as true (refuse_numbers_for_bools
+    for the command line). Each file of the composition (Hydra's defaults list) is read raw and walked beside the
+    composed config. A courtesy check: where Hydra cannot list the files, nothing is refused."""
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.types import RunMode
+
+    if not config_name or not GlobalHydra.instance().is_initialized():
+        return
+    loader, overrides = GlobalHydra.instance().config_loader(), [str(o) for o in overrides]
+    shipped = ("hydra", "main", "schema")  # the package's files: tests/test_compose_all.py checks them
+    users = [e for e in loader.get_search_path().get_path() if e.provider not in shipped]
+    if not users and not any(o.lstrip("+").startswith("hydra.searchpath=") for o in overrides):
+        return  # no folder of the user's, plugins' or a lab's on the search path: nothing to read (a third of a second)
+    try:
+        defaults = loader.compute_defaults_list(config_name, overrides, RunMode.RUN).defaults
+        _, repository = loader._parse_overrides_and_create_caching_repo(config_name, overrides)  # hydra.searchpath's too (Hydra 1.3)
+    except Exception:  # noqa: BLE001 - composing already succeeded; the list is only needed for this check
+        return
+    for d in defaults:
+        if d.config_path is None or (d.package or "").startswith("hydra") or d.config_path.startswith("schema/"):
+            continue
+        try:
+            raw = repository.load_config(d.config_path)
+        except Exception:  # noqa: BLE001 - a structured config: dataclass defaults, never a number for a bool
+            continue
+        if raw is None or raw.provider in shipped or not isinstance(raw.config, DictConfig):
+            continue
+        node = dcfg if not d.package else OmegaConf.select(dcfg, d.package, default=None, throw_on_resolution_failure=False)
+        given = OmegaConf.to_container(raw.config, resolve=False)
+        given.pop("defaults", None)
+        try:
+            _number_for_bool(d.package or "", given, node)
+        except ConfigError as e:
+            raise ConfigError(e.field, f"{e.problem} (in {d.config_path}.yaml)") from None
+
+
 def refused_in_file(e: Exception) -> ConfigError | None:
     """Hydra's refusal of a key or value inside a config file (`In 'task/mine': ConfigKeyError raised while composing
     config:` and four lines of OmegaConf's) as one ConfigError naming the field, the file and the nearest field."""
@@ -338,17 +375,20 @@ def seed_fields(node, prefix: str = ""):
                         and not isinstance(v, (dict, list)), prefix)
 
 
-def checked_config(dcfg: DictConfig, devices: bool = True, overrides=None):
+def checked_config(dcfg: DictConfig, devices: bool = True, overrides=None, config_name: str | None = None):
     """The app's config as dataclasses, refused (ConfigError) before any work: unknown keys, every device
     it names (can this machine run on it?, unless not `devices`: a --help page), then every schema's own validate().
-    `overrides`: the command line's (default: the config's hydra.overrides.task), for the checks OmegaConf's merge hides.
+    `overrides`: the command line's (default: the config's hydra.overrides.task) and `config_name` the app's (default:
+    hydra.job.config_name), for the checks OmegaConf's merge hides.
     (The schemas live in the
     group schema/, so Hydra itself refuses a schema chosen as a design and never offers one.)"""
     from hexdesign.sim.devices import check_device
     from hexdesign.validation import at_least, at_most
 
     refuse_unknown_keys(dcfg)
-    refuse_numbers_for_bools(dcfg, overrides if overrides is not None else OmegaConf.select(dcfg, "hydra.overrides.task") or ())
+    given = overrides if overrides is not None else OmegaConf.select(dcfg, "hydra.overrides.task") or ()
+    refuse_numbers_for_bools(dcfg, given)
+    refuse_numbers_for_bools_in_files(dcfg, config_name or OmegaConf.select(dcfg, "hydra.job.config_name", default=None), given)
     node = dcfg
     if "hydra" in dcfg:
         node = dcfg.copy()
@@ -405,6 +445,6 @@ def app_config(app: str, overrides=()):
             raise err from None
 
     if GlobalHydra.instance().is_initialized():
-        return checked_config(composed(), overrides=overrides)
+        return checked_config(composed(), overrides=overrides, config_name=app)
     with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"):
-        return checked_config(composed(), overrides=overrides)
+        return checked_config(composed(), overrides=overrides, config_name=app)

@@ -470,3 +470,23 @@ def test_help_of_a_sweep_and_of_a_bare_search_path(tmp_path):
     assert swept.returncode == 0 and swept.stdout.startswith("hexdesign-evaluate"), swept.stderr
     bare = run_app("evaluate", tmp_path, f"hydra.searchpath=[{tmp_path}]", "--help")
     assert bare.returncode == 0 and re.search(r"^  evaluation: .*\bmine\b", bare.stdout, re.M), bare.stdout
+
+
+@pytest.mark.parametrize("body,says", [
+    ("feasible_only: 2\nstages:\n  - {name: s, kind: sobol, budget: 2}\n", "optimizer.feasible_only: must be true or false, got 2"),
+    ("stages:\n  - {name: s, kind: sobol, budget: 2, pruned_in_model: 3}\n", "optimizer.stages[0].pruned_in_model: must be true or false, got 3"),
+])
+def test_a_number_for_a_true_or_false_field_in_a_users_file_is_refused_naming_the_file(tmp_path, body, says):
+    """The command line's check (above) did not see a file's value: OmegaConf had made it true while merging."""
+    from hexdesign.checked_config import app_config
+
+    (tmp_path / "optimizer").mkdir()
+    (tmp_path / "optimizer" / "mine.yaml").write_text("defaults:\n  - /schema/optimizer/optimizer@_here_\n  - _self_\n" + body)
+    with pytest.raises(ConfigError) as e:
+        app_config("optimize", ["experiment=analytic", f"hydra.searchpath=[file://{tmp_path}]", "optimizer=mine"])
+    assert str(e.value) == f"{says} (in optimizer/mine.yaml)"
+    run = tmp_path / "run"
+    run.mkdir()
+    line = refused_with_one_line(run_app("optimize", run, "--config-dir", str(tmp_path), "experiment=analytic", "optimizer=mine"),
+                                 says.split(":")[0])
+    assert line == f"error: {says} (in optimizer/mine.yaml)" and list(run.iterdir()) == []
