@@ -241,15 +241,19 @@ def _child(node, key):
     return None
 
 
-def _number_for_bool(path: str, given, node) -> None:
+def _number_for_bool(path: str, given, node, set_here=frozenset()) -> None:
+    """Refuse a number other than 0/1 in `given` where `node` (the composed config) is a bool field; paths in
+    `set_here` are skipped (a file's value the command line replaces)."""
     from omegaconf.nodes import BooleanNode
 
+    if path in set_here:
+        return
     if isinstance(given, dict):
         for k, v in given.items():
-            _number_for_bool(join(path, str(k)), v, _child(node, k))
+            _number_for_bool(join(path, str(k)), v, _child(node, k), set_here)
     elif isinstance(given, list):
         for i, v in enumerate(given):
-            _number_for_bool(f"{path}[{i}]", v, _child(node, str(i)))
+            _number_for_bool(f"{path}[{i}]", v, _child(node, str(i)), set_here)
     elif isinstance(node, BooleanNode) and isinstance(given, (int, float)) and not isinstance(given, bool) and given not in (0, 1):
         raise ConfigError(path, f"must be true or false, got {given!r}")  # a field typed bool: OmegaConf took 2 as true
 
@@ -264,6 +268,7 @@ def refuse_numbers_for_bools_in_files(dcfg: DictConfig, config_name: str | None,
     if not config_name or not GlobalHydra.instance().is_initialized():
         return
     loader, overrides = GlobalHydra.instance().config_loader(), [str(o) for o in overrides]
+    set_here = {re.sub(r"\.(\d+)(?=\.|$)", r"[\1]", o.split("=", 1)[0].lstrip("+~")) for o in overrides if "=" in o}  # the command line's wins
     shipped = ("hydra", "main", "schema")  # the package's files: tests/test_compose_all.py checks them
     users = [e for e in loader.get_search_path().get_path() if e.provider not in shipped]
     if not users and not any(o.lstrip("+").startswith("hydra.searchpath=") for o in overrides):
@@ -273,6 +278,7 @@ def refuse_numbers_for_bools_in_files(dcfg: DictConfig, config_name: str | None,
         _, repository = loader._parse_overrides_and_create_caching_repo(config_name, overrides)  # hydra.searchpath's too (Hydra 1.3)
     except Exception:  # noqa: BLE001 - composing already succeeded; the list is only needed for this check
         return
+    set_here -= {d.config_path.rpartition("/")[0] for d in defaults if d.config_path}  # `optimizer=mine` chooses, sets nothing
     for d in defaults:
         if d.config_path is None or (d.package or "").startswith("hydra") or d.config_path.startswith("schema/"):
             continue
@@ -286,7 +292,7 @@ def refuse_numbers_for_bools_in_files(dcfg: DictConfig, config_name: str | None,
         given = OmegaConf.to_container(raw.config, resolve=False)
         given.pop("defaults", None)
         try:
-            _number_for_bool(d.package or "", given, node)
+            _number_for_bool(d.package or "", given, node, set_here)
         except ConfigError as e:
             raise ConfigError(e.field, f"{e.problem} (in {d.config_path}.yaml)") from None
 
@@ -335,6 +341,17 @@ def missing_option(e: Exception) -> ConfigError | None:
     return ConfigError(group.replace("/", "."), f"no option '{option}'{f' (did you mean {near[0]}?)' if near else ''}"
                                                 f"{f' (asked for in {asked.group(1)}.yaml)' if asked else ''}: the {group} "
                                                 f"options are {', '.join(options)}")
+
+
+def yaml_refusal(e: Exception, overrides=()) -> ConfigError:
+    """A config file that is not YAML (`name: [bad`): PyYAML's traceback from inside Hydra's loader, which knows the
+    line but not the file; the options chosen on the command line are named, one of them is the file."""
+    mark = getattr(e, "problem_mark", None)
+    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+    chosen = [str(o) for o in overrides if "=" in str(o) and not str(o).startswith(("-", "hydra", "+hydra")) and "." not in str(o).split("=")[0]]
+    field = chosen[0].split("=")[0].lstrip("+") if len(chosen) == 1 else "config"
+    return ConfigError(field, f"a config file is not valid YAML: {getattr(e, 'problem', None) or type(e).__name__}{where}"
+                              f"{f' (the options chosen: {chr(32).join(chosen)})' if chosen else ''}")
 
 
 def composition_refusal(e: Exception, config_name: str | None = None) -> ConfigError | None:
@@ -386,9 +403,11 @@ def checked_config(dcfg: DictConfig, devices: bool = True, overrides=None, confi
     from hexdesign.validation import at_least, at_most
 
     refuse_unknown_keys(dcfg)
-    given = overrides if overrides is not None else OmegaConf.select(dcfg, "hydra.overrides.task") or ()
+    given = list(overrides if overrides is not None else OmegaConf.select(dcfg, "hydra.overrides.task") or ())
+    searchpath = [o for o in OmegaConf.select(dcfg, "hydra.overrides.hydra", default=None) or () if str(o).startswith("hydra.searchpath=")]
     refuse_numbers_for_bools(dcfg, given)
-    refuse_numbers_for_bools_in_files(dcfg, config_name or OmegaConf.select(dcfg, "hydra.job.config_name", default=None), given)
+    refuse_numbers_for_bools_in_files(dcfg, config_name or OmegaConf.select(dcfg, "hydra.job.config_name", default=None),
+                                      given + [o for o in searchpath if o not in given])
     node = dcfg
     if "hydra" in dcfg:
         node = dcfg.copy()
@@ -436,8 +455,12 @@ def app_config(app: str, overrides=()):
     overrides = indexes_as_hydra_reads_them(overrides)
 
     def composed():
+        import yaml
+
         try:
             return compose(app, overrides=list(overrides))
+        except yaml.YAMLError as e:
+            raise yaml_refusal(e, overrides) from None
         except ConfigCompositionException as e:
             err = composition_refusal(e, app)
             if err is None:

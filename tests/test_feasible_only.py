@@ -230,3 +230,7 @@ def test_a_study_goes_on_with_its_stages_and_may_add_more_but_not_others(tmp_pat
     grown = make(tmp_path, [{**sobol, "budget": 4}, {"name": "rand", "kind": "random", "budget": 2}])  # a budget, a stage after
     grown.run()
     assert len(grown.feasible()) == 6
+    with pytest.raises(ConfigError) as e:  # the added stage keeps its kind (a later run made it TPE: one budget, two samplers)
+        make(tmp_path, [sobol, {"name": "rand", "kind": "tpe", "budget": 2}])
+    assert e.value.field == "optimizer.stages[1]" and "stage 'rand' was added to study 's' as random at stages[1]" in str(e.value)
+    make(tmp_path, [sobol, {"name": "rand", "kind": "random", "budget": 3}])  # as it was added: fine

@@ -490,3 +490,32 @@ def test_a_number_for_a_true_or_false_field_in_a_users_file_is_refused_naming_th
     line = refused_with_one_line(run_app("optimize", run, "--config-dir", str(tmp_path), "experiment=analytic", "optimizer=mine"),
                                  says.split(":")[0])
     assert line == f"error: {says} (in optimizer/mine.yaml)" and list(run.iterdir()) == []
+
+
+def test_a_files_bool_number_is_refused_through_hydra_searchpath_and_help_and_a_command_line_value_replaces_it(tmp_path):
+    """Hydra keeps `hydra.searchpath=` among its own overrides (hydra.overrides.hydra): a run with the folder there
+    went ahead; `--help` said nothing; a command-line value that replaces the file's was refused for the file's."""
+    (tmp_path / "experiment").mkdir()
+    (tmp_path / "experiment" / "mine.yaml").write_text("# @package _global_\ndefaults:\n  - analytic\n  - _self_\n"
+                                                       "optimizer:\n  feasible_only: 2\n  study_name: mine\n")
+    says = "error: optimizer.feasible_only: must be true or false, got 2 (in experiment/mine.yaml)"
+    run = tmp_path / "run"
+    run.mkdir()
+    for args in ([f"hydra.searchpath=[{tmp_path}]", "experiment=mine"], ["-cd", str(tmp_path), "experiment=mine", "--help"]):
+        r = run_app("optimize", run, *args)
+        assert r.returncode == 2 and r.stderr.strip().splitlines()[-1] == says, r.stderr[-2000:]
+    assert list(run.iterdir()) == []
+    from hexdesign.checked_config import app_config
+
+    cfg = app_config("optimize", [f"hydra.searchpath=[{tmp_path}]", "experiment=mine", "optimizer.feasible_only=true"])
+    assert cfg.optimizer.feasible_only is True
+
+
+def test_a_file_that_is_not_yaml_is_one_line(tmp_path):
+    """PyYAML's ParserError came up from inside Hydra's loader as a traceback."""
+    (tmp_path / "design").mkdir()
+    (tmp_path / "design" / "broken.yaml").write_text("defaults:\n  - /schema/design/baseline@_here_\n  - _self_\nname: [bad\n")
+    run = tmp_path / "run"
+    run.mkdir()
+    line = refused_with_one_line(run_app("inspect", run, "--config-dir", str(tmp_path), "design=broken"), "design")
+    assert "a config file is not valid YAML: " in line and "(the options chosen: design=broken)" in line and list(run.iterdir()) == []

@@ -106,7 +106,8 @@ def check_sweep_jobs(config: DictConfig) -> None:
             swept = [o for o in overrides if o not in set.intersection(*map(set, jobs))] if len(jobs) > 1 else []
             field = re.sub(r"\[(\d+)\]", r".\1", e.field)
             keys = [o.split("=", 1)[0].lstrip("+~") for o in swept]
-            if swept and not any(field.startswith(k) or k.startswith(field) for k in keys):
+            from_a_file = e.problem.endswith(".yaml)")  # a file a swept option chose: that job's
+            if swept and not from_a_file and not any(field.startswith(k) or k.startswith(field) for k in keys):
                 where = f" (all {len(jobs)} jobs of the sweep)"  # a setting the jobs share, not a swept one
             else:
                 where = f" (job {i}: {' '.join(swept)})" if swept else ""
@@ -116,12 +117,15 @@ def check_sweep_jobs(config: DictConfig) -> None:
 def composed_or_refused(compose, config_name: str | None = None):
     """`compose()`, with Hydra's refusal of an unknown field or a mistyped value as the ConfigError a single run gets
     (`config_name`: the app, named in the refusal of a group it does not use)."""
+    import yaml
     from hydra.errors import ConfigCompositionException
 
-    from hexdesign.checked_config import composition_refusal
+    from hexdesign.checked_config import composition_refusal, yaml_refusal
 
     try:
         return compose()
+    except yaml.YAMLError as e:  # a file of the user's that is not YAML
+        raise yaml_refusal(e, sys.argv[1:]) from None
     except ConfigCompositionException as e:
         err = composition_refusal(e, config_name)
         if err is None:
@@ -200,11 +204,15 @@ def refuse_unusable_flags(argv: list[str]) -> None:
     from hexdesign.apps.help import config_dir_of
 
     folder, rest = config_dir_of(argv)
+    if folder is not None and not folder.strip():
+        print("error: --config-dir: give a folder (--config-dir <folder>)", file=sys.stderr)
+        sys.exit(2)
     if folder is not None and not os.path.isdir(folder):
         print(f"error: --config-dir: '{os.path.abspath(folder)}' is not a folder", file=sys.stderr)
         sys.exit(2)
-    if {"-m", "--multirun"} & set(rest) and any(a.split("=")[0] in ("--cfg", "-c") for a in rest):
-        print("error: --cfg: Hydra shows one run's config, not a sweep's; drop -m to read a job's (give one value of "
+    if {"-m", "--multirun"} & set(rest) and any(a.split("=")[0] in ("--cfg", "-c", "--info", "-i") for a in rest):
+        flag = next(a.split("=")[0] for a in rest if a.split("=")[0] in ("--cfg", "-c", "--info", "-i"))
+        print(f"error: {flag}: Hydra shows one run's config, not a sweep's; drop -m to read a job's (give one value of "
               "each swept setting)", file=sys.stderr)
         sys.exit(2)
 

@@ -204,12 +204,19 @@ class StudyRunner:
         naming both lists (stored on a study's first run; a study from before that stores the current one)."""
         now = [[st.name, st.kind] for st in cfg.stages]
         started = self.ledger.once("stages", lambda: now)
+
+        def text(stages):
+            return ", ".join(f"{n} ({k})" for n, k in stages)
         if now[:len(started)] != started:
-            def text(stages):
-                return ", ".join(f"{n} ({k})" for n, k in stages)
             raise ConfigError("optimizer.stages", f"study '{cfg.study_name}' in {cfg.storage} was started with the stages {text(started)}; "
                                                   f"this run has {text(now)}: give another optimizer.study_name (or storage) for "
                                                   "other stages, or the study's own (more may follow them)")
+        for i, (name, kind) in enumerate(now[len(started):], start=len(started)):  # a stage added by a later run keeps
+            first = self.ledger.once(f"stage:{name}", lambda i=i, kind=kind: [i, kind])  # its place and kind too
+            if first != [i, kind]:
+                raise ConfigError(f"optimizer.stages[{i}]", f"stage '{name}' was added to study '{cfg.study_name}' as {first[1]} at "
+                                                            f"stages[{first[0]}]; this run has it as {kind} at stages[{i}]: give "
+                                                            "another name for another stage")
 
     def _probe(self, cfg: OptimizerConfig, dim: int) -> None:
         """Refuse, before anything is written, a design space where max_rejections draws find no design that hovers
