@@ -519,3 +519,12 @@ def test_a_file_that_is_not_yaml_is_one_line(tmp_path):
     run.mkdir()
     line = refused_with_one_line(run_app("inspect", run, "--config-dir", str(tmp_path), "design=broken"), "design")
     assert "a config file is not valid YAML: " in line and "(the options chosen: design=broken)" in line and list(run.iterdir()) == []
+
+
+def test_cfg_job_checks_the_settings_as_help_does(tmp_path):
+    """`--cfg job` runs no callback of ours: `optimizer.feasible_only=2 --cfg job` printed `feasible_only: true`."""
+    bad = run_app("optimize", tmp_path, "experiment=analytic", "optimizer.feasible_only=2", "--cfg", "job")
+    assert bad.returncode == 2 and bad.stderr.strip() == "error: optimizer.feasible_only: must be true or false, got 2" and bad.stdout == ""
+    good = run_app("evaluate", tmp_path, "sim.device=cuda", "--cfg", "job")  # a device this machine lacks is no config mistake
+    assert good.returncode == 0 and "device: cuda" in good.stdout, good.stderr[-2000:]
+    assert list(tmp_path.iterdir()) == []

@@ -217,6 +217,32 @@ def refuse_unusable_flags(argv: list[str]) -> None:
         sys.exit(2)
 
 
+def refuse_before_cfg(config_name: str, argv: list[str]) -> None:
+    """`--cfg job` prints the composed config without running the app, so no check of ours ran (Hydra calls no
+    callback): `optimizer.feasible_only=2 --cfg job` printed `true`. The settings are checked as `--help` checks them
+    (devices and the fields a run must be given left out), a refusal one line and exit code 2."""
+    if not any(a.split("=")[0] in ("--cfg", "-c") for a in argv) or {"--help", "-h", "-m", "--multirun"} & set(argv):
+        return
+    from hexdesign.apps.help import HelpSettingError, config_dir_of, render_help
+
+    folder, rest = config_dir_of(argv)
+    overrides, skip = [], False
+    for a in rest:  # the flags and their values left out (`--cfg job`, `--package x`)
+        if skip:
+            skip = False
+        elif a in ("--cfg", "-c", "--package", "-p", "--resolve"):
+            skip = a != "--resolve"
+        elif not a.startswith("-"):
+            overrides.append(a)
+    try:
+        render_help(config_name, overrides, check=True, config_dir=folder)
+    except (HelpSettingError, ConfigError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)
+    except Exception:  # noqa: BLE001 - what does not compose: Hydra's --cfg reports it as before
+        return
+
+
 def refuse_unusable_indexes(argv: list[str]) -> None:
     """`~optimizer.stages[2]` (OmegaConf's TypeError: a list element cannot be deleted) and `design.pairs[-1]` (Hydra's
     lexer traceback: indexes count from 0) as one line and exit code 2."""
@@ -287,6 +313,7 @@ def hexdesign_app(config_name: str):
                 load_plugins()
                 refuse_empty_groups(sys.argv[1:])
                 refuse_unknown_overrides(config_name)
+                refuse_before_cfg(config_name, sys.argv[1:])
             return main(*args, **kwargs)
 
         return checked
