@@ -16,6 +16,12 @@ from hexdesign.errors import ConfigError, MissingSettingError
 from hexdesign.validation import join, validate_tree
 
 
+def field_name(key: str) -> str:
+    """A Hydra override key as the refusals name a field: `optimizer.stages.0.budget` -> `optimizer.stages[0].budget`,
+    without `+`/`~` (indexes_as_hydra_reads_them is the way back)."""
+    return re.sub(r"\.(\d+)(?=\.|$)", r"[\1]", key.lstrip("+~"))
+
+
 def refuse_unknown_keys(node, prefix: str = "") -> None:
     """Refuse keys a schema does not have (added with `+`): OmegaConf.to_object would keep them silently."""
     if isinstance(node, ListConfig):
@@ -88,7 +94,7 @@ def unknown_override(e: Exception, config_name: str | None = None) -> ConfigErro
     text = str(e)
     if not text.startswith("Could not override '"):
         return None
-    overridden = re.sub(r"\.(\d+)(?=\.|$)", r"[\1]", text.split("'", 2)[1].lstrip("+~"))  # as OmegaConf names keys
+    overridden = field_name(text.split("'", 2)[1])  # as OmegaConf names keys
     if "No match in the defaults list" in text:
         from hexdesign.options import app_groups
 
@@ -157,7 +163,7 @@ def mistyped_override(e: Exception) -> ConfigError | None:
         return None
     reason = str(getattr(cause, "msg", cause)).splitlines()[0].strip()
     overridden, _, given = text.removeprefix("Error merging override ").partition("=")
-    overridden, key, bad = re.sub(r"\.(\d+)(?=\.|$)", r"[\1]", overridden.lstrip("+~")), str(cause.full_key), getattr(cause, "value", None)
+    overridden, key, bad = field_name(overridden), str(cause.full_key), getattr(cause, "value", None)
     parent = getattr(cause, "parent_node", None)
     beyond = re.fullmatch(r"(.*)\[(\d+)\]", key)
     if beyond and isinstance(parent, ListConfig) and overridden.startswith(key) and int(beyond.group(2)) >= len(parent):
@@ -226,7 +232,7 @@ def refuse_numbers_for_bools(dcfg: DictConfig, overrides) -> None:
     for o in parsed:
         if o.is_delete() or o.is_sweep_override():
             continue
-        key = re.sub(r"\.(\d+)(?=\.|$)", r"[\1]", o.key_or_group)
+        key = field_name(o.key_or_group)
         parent_key, _, leaf = o.key_or_group.rpartition(".")
         parent = OmegaConf.select(dcfg, parent_key, default=None, throw_on_resolution_failure=False) if parent_key else dcfg
         _number_for_bool(key, o.value(), _child(parent, leaf))
@@ -268,7 +274,7 @@ def refuse_numbers_for_bools_in_files(dcfg: DictConfig, config_name: str | None,
     if not config_name or not GlobalHydra.instance().is_initialized():
         return
     loader, overrides = GlobalHydra.instance().config_loader(), [str(o) for o in overrides]
-    set_here = {re.sub(r"\.(\d+)(?=\.|$)", r"[\1]", o.split("=", 1)[0].lstrip("+~")) for o in overrides if "=" in o}  # the command line's wins
+    set_here = {field_name(o.split("=", 1)[0]) for o in overrides if "=" in o}  # the command line's wins
     shipped = ("hydra", "main", "schema")  # the package's files: tests/test_compose_all.py checks them
     users = [e for e in loader.get_search_path().get_path() if e.provider not in shipped]
     if not users and not any(o.lstrip("+").startswith("hydra.searchpath=") for o in overrides):

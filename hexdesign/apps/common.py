@@ -255,7 +255,9 @@ def refuse_unusable_indexes(argv: list[str]) -> None:
             print(f"error: {key.lstrip('+~')}: a list element is named by its index, from 0 (e.g. [0]), got [{bad.group(1)}]", file=sys.stderr)
             sys.exit(2)
         if key.startswith("~") and re.search(r"(\[\d+\]|\.\d+)$", key):
-            name = re.sub(r"\.(\d+)(?=\.|$)", r"[\1]", key.lstrip("~"))
+            from hexdesign.checked_config import field_name
+
+            name = field_name(key)
             whole = re.sub(r"(\[\d+\])$", "", name)
             print(f"error: {name}: a list element cannot be removed on the command line; give the list whole ({whole}=[...])",
                   file=sys.stderr)
