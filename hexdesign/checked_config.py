@@ -303,7 +303,7 @@ def refuse_numbers_for_bools_in_files(dcfg: DictConfig, config_name: str | None,
             raise ConfigError(e.field, f"{e.problem} (in {d.config_path}.yaml)") from None
 
 
-def refused_in_file(e: Exception) -> ConfigError | None:
+def refused_in_file(e: Exception, config_name: str | None = None, overrides=()) -> ConfigError | None:
     """Hydra's refusal of a key or value inside a config file (`In 'task/mine': ConfigKeyError raised while composing
     config:` and four lines of OmegaConf's) as one ConfigError naming the field, the file and the nearest field."""
     text, cause = str(e), e.__context__
@@ -316,13 +316,55 @@ def refused_in_file(e: Exception) -> ConfigError | None:
         reason = str(getattr(cause, "msg", cause)).splitlines()[0].strip()
         expects = next((what for marker, what in _EXPECTS if marker in reason), None)
         value = getattr(cause, "value", None)
+        key = _place_in_file(m.group(1), key, value, config_name, overrides) or key
         return ConfigError(key, f"must be {expects}, got {value!r} (in {where})" if expects else f"{reason.rstrip('.')} (in {where})")
     if not dataclasses.is_dataclass(schema):
         return None
-    prefix, _, leaf = key.rpartition(".")
+    prefix, _, leaf = (_place_in_file(m.group(1), key, _ANY, config_name, overrides) or key).rpartition(".")
     err = unknown_setting(prefix, leaf, {f.name for f in dataclasses.fields(schema)}, schema.__name__)
     problem = err.problem.replace(": ", f" in {where}: ", 1) if err.problem.startswith("no such setting") else err.problem
     return ConfigError(err.field, problem)
+
+
+def _place_in_file(config_path: str, key: str, value=_ANY, config_name: str | None = None, overrides=()) -> str | None:
+    """The whole field of `key` where OmegaConf names only its last part: a key of a list element (`budgt` in
+    `stages: [{..., budgt: 10}]` is `optimizer.stages[1].budgt`), found in the raw file when it is there once
+    (with `value`, when given)."""
+    from hydra.core.global_hydra import GlobalHydra
+
+    if "." in key or "[" in key or not GlobalHydra.instance().is_initialized():
+        return None
+    loader = GlobalHydra.instance().config_loader()
+    searchpath = [str(o) for o in overrides if str(o).lstrip("+").startswith("hydra.searchpath=")]
+    try:
+        if searchpath and config_name:  # hydra.searchpath=[...] given: Hydra adds it per composition
+            _, repository = loader._parse_overrides_and_create_caching_repo(config_name, searchpath)
+        else:
+            from hydra._internal.config_repository import ConfigRepository
+
+            repository = ConfigRepository(loader.get_search_path())
+        raw = repository.load_config(config_path)
+    except Exception:  # noqa: BLE001 - the place is a courtesy
+        return None
+    if raw is None or not isinstance(raw.config, DictConfig):
+        return None
+    package = raw.header.get("package")
+    package = config_path.rpartition("/")[0].replace("/", ".") if package is None else "" if package == "_global_" else None
+    if package is None:  # a package named in the file: where it lands depends on the defaults list
+        return None
+
+    def places(node, at):
+        if isinstance(node, dict):
+            for k, v in node.items():
+                here = f"{at}.{k}" if at else str(k)
+                yield from [here] if k == key and (value is _ANY or v == value) else []
+                yield from places(v, here)
+        elif isinstance(node, list):
+            for i, v in enumerate(node):
+                yield from places(v, f"{at}[{i}]")
+
+    found = list(places(OmegaConf.to_container(raw.config, resolve=False), package))
+    return found[0] if len(found) == 1 else None
 
 
 def missing_option(e: Exception) -> ConfigError | None:
@@ -360,10 +402,10 @@ def yaml_refusal(e: Exception, overrides=()) -> ConfigError:
                               f"{f' (the options chosen: {chr(32).join(chosen)})' if chosen else ''}")
 
 
-def composition_refusal(e: Exception, config_name: str | None = None) -> ConfigError | None:
+def composition_refusal(e: Exception, config_name: str | None = None, overrides=()) -> ConfigError | None:
     """The ConfigError for Hydra's failure to compose (ConfigCompositionException) where it is the user's field or
     value: an unknown field or option, a mistyped value, in a config file too. None for the rest (Hydra's own message)."""
-    return unknown_override(e, config_name) or mistyped_override(e) or refused_in_file(e) or missing_option(e)
+    return unknown_override(e, config_name) or mistyped_override(e) or refused_in_file(e, config_name, overrides) or missing_option(e)
 
 
 def named_fields(node, wanted, prefix: str = ""):
@@ -468,7 +510,7 @@ def app_config(app: str, overrides=()):
         except yaml.YAMLError as e:
             raise yaml_refusal(e, overrides) from None
         except ConfigCompositionException as e:
-            err = composition_refusal(e, app)
+            err = composition_refusal(e, app, overrides)
             if err is None:
                 raise
             raise err from None

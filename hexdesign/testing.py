@@ -46,7 +46,7 @@ def check_option(app: str, group: str, option: str, config_dirs=()) -> None:
         try:
             cfg = compose(app, overrides=overrides, return_hydra_config=True)  # (its choices name the option in a refusal)
         except ConfigCompositionException as e:
-            raise composition_refusal(e, app) or e from None
+            raise composition_refusal(e, app, overrides) or e from None
         checked_config(cfg, devices=False, overrides=overrides)
 
 

@@ -404,7 +404,9 @@ def test_a_list_element_is_set_by_the_name_the_refusals_give_it(tmp_path):
      "task.gate_sise_m: no such setting (did you mean task.gate_size_m?) in task/mine.yaml: TaskConfig has "),
     ("task", "defaults:\n  - task_b\n  - _self_\ngate_size_m: abc\n", "task.gate_size_m: must be a number, got 'abc' (in task/mine.yaml)"),
     ("optimizer", "defaults:\n  - /schema/optimizer/optimizer@_here_\n  - _self_\nstages:\n  - {name: s, kind: sobol, budgett: 2}\n",
-     "budgett: no such setting (did you mean budget?) in optimizer/mine.yaml: StageConfig has "),
+     "optimizer.stages[0].budgett: no such setting (did you mean optimizer.stages[0].budget?) in optimizer/mine.yaml: StageConfig has "),
+    ("optimizer", "defaults:\n  - /schema/optimizer/optimizer@_here_\n  - _self_\nstages:\n  - {name: s, kind: sobol, budget: 2}\n"
+                  "  - {name: t, kind: tpe, budget: ten}\n", "optimizer.stages[1].budget: must be an integer, got 'ten' (in optimizer/mine.yaml)"),
 ])
 def test_a_mistake_inside_a_users_config_file_is_one_line_naming_the_file(tmp_path, group, body, says):
     """Hydra's message: "In 'task/mine': ConfigKeyError raised while composing config:" and four lines of OmegaConf's,

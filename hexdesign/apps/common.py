@@ -127,7 +127,7 @@ def composed_or_refused(compose, config_name: str | None = None):
     except yaml.YAMLError as e:  # a file of the user's that is not YAML
         raise yaml_refusal(e, sys.argv[1:]) from None
     except ConfigCompositionException as e:
-        err = composition_refusal(e, config_name)
+        err = composition_refusal(e, config_name, sys.argv[1:])
         if err is None:
             raise
         raise err from None
