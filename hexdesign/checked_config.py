@@ -326,13 +326,12 @@ def refused_in_file(e: Exception, config_name: str | None = None, overrides=()) 
     return ConfigError(err.field, problem)
 
 
-def _place_in_file(config_path: str, key: str, value=_ANY, config_name: str | None = None, overrides=()) -> str | None:
-    """The whole field of `key` where OmegaConf names only its last part: a key of a list element (`budgt` in
-    `stages: [{..., budgt: 10}]` is `optimizer.stages[1].budgt`), found in the raw file when it is there once
-    (with `value`, when given)."""
+def _raw_file(config_path: str, config_name: str | None, overrides):
+    """A config file as Hydra's repository reads it (no defaults merged, `.defaults_list` apart), on the search path
+    of this composition (hydra.searchpath=[...] included); None where it cannot be read."""
     from hydra.core.global_hydra import GlobalHydra
 
-    if "." in key or "[" in key or not GlobalHydra.instance().is_initialized():
+    if not GlobalHydra.instance().is_initialized():
         return None
     loader = GlobalHydra.instance().config_loader()
     searchpath = [str(o) for o in overrides if str(o).lstrip("+").startswith("hydra.searchpath=")]
@@ -343,9 +342,18 @@ def _place_in_file(config_path: str, key: str, value=_ANY, config_name: str | No
             from hydra._internal.config_repository import ConfigRepository
 
             repository = ConfigRepository(loader.get_search_path())
-        raw = repository.load_config(config_path)
-    except Exception:  # noqa: BLE001 - the place is a courtesy
+        return repository.load_config(config_path)
+    except Exception:  # noqa: BLE001 - what reads it is a courtesy
         return None
+
+
+def _place_in_file(config_path: str, key: str, value=_ANY, config_name: str | None = None, overrides=()) -> str | None:
+    """The whole field of `key` where OmegaConf names only its last part: a key of a list element (`budgt` in
+    `stages: [{..., budgt: 10}]` is `optimizer.stages[1].budgt`), found in the raw file when it is there once
+    (with `value`, when given)."""
+    if "." in key or "[" in key:
+        return None
+    raw = _raw_file(config_path, config_name, overrides)
     if raw is None or not isinstance(raw.config, DictConfig):
         return None
     package = raw.header.get("package")
@@ -367,9 +375,29 @@ def _place_in_file(config_path: str, key: str, value=_ANY, config_name: str | No
     return found[0] if len(found) == 1 else None
 
 
-def missing_option(e: Exception) -> ConfigError | None:
+def _chosen_file_asking(group: str, option: str, config_name: str | None, overrides) -> str | None:
+    """The file chosen on the command line (`experiment=mine`) whose defaults list asks for `group: option`
+    (`override /design: planr`): Hydra names only the app ("In 'optimize'"). None unless exactly one does."""
+    given = [str(o).lstrip("+") for o in overrides if "=" in str(o) and not str(o).startswith(("-", "hydra", "+hydra", "~"))]
+    if any(o.split("=", 1)[0].removeprefix("override ") == group for o in given):
+        return None  # the command line asks for it itself
+    asking = []
+    for o in given:
+        chosen_group, choice = o.split("=", 1)
+        if "." in chosen_group or "," in choice:
+            continue
+        raw = _raw_file(f"{chosen_group}/{choice}", config_name, overrides)
+        for d in getattr(raw, "defaults_list", None) or []:
+            g = str(getattr(d, "group", None) or "")
+            if getattr(d, "value", None) == option and (g.lstrip("/") == group or f"{chosen_group}/{g}" == group):
+                asking.append(f"{chosen_group}/{choice}")
+    return asking[0] if len(set(asking)) == 1 else None
+
+
+def missing_option(e: Exception, config_name: str | None = None, overrides=()) -> ConfigError | None:
     """Hydra's refusal of an option that does not exist (`design=planr`: "Could not find 'design/planr'", the options
-    one per line, then the search path) as one ConfigError with the nearest option and the others."""
+    one per line, then the search path) as one ConfigError with the nearest option and the others, and the file that
+    asks for it where one does."""
     from hydra.errors import MissingConfigException
 
     if not isinstance(e, MissingConfigException) or "/" not in str(e.missing_cfg_file or ""):
@@ -386,8 +414,9 @@ def missing_option(e: Exception) -> ConfigError | None:
     options = [o for o in options if not o.endswith("_schema")]
     near = difflib.get_close_matches(option, options, n=1)
     asked = re.match(r"In '([^']+/[^']+)'", str(e))  # named in a config file's defaults list, not on the command line
+    asked = asked.group(1) if asked else _chosen_file_asking(group, option, config_name, overrides)  # or in an override
     return ConfigError(group.replace("/", "."), f"no option '{option}'{f' (did you mean {near[0]}?)' if near else ''}"
-                                                f"{f' (asked for in {asked.group(1)}.yaml)' if asked else ''}: the {group} "
+                                                f"{f' (asked for in {asked}.yaml)' if asked else ''}: the {group} "
                                                 f"options are {', '.join(options)}")
 
 
@@ -405,7 +434,8 @@ def yaml_refusal(e: Exception, overrides=()) -> ConfigError:
 def composition_refusal(e: Exception, config_name: str | None = None, overrides=()) -> ConfigError | None:
     """The ConfigError for Hydra's failure to compose (ConfigCompositionException) where it is the user's field or
     value: an unknown field or option, a mistyped value, in a config file too. None for the rest (Hydra's own message)."""
-    return unknown_override(e, config_name) or mistyped_override(e) or refused_in_file(e, config_name, overrides) or missing_option(e)
+    return unknown_override(e, config_name) or mistyped_override(e) or refused_in_file(e, config_name, overrides) \
+        or missing_option(e, config_name, overrides)
 
 
 def named_fields(node, wanted, prefix: str = ""):

@@ -102,6 +102,28 @@ def test_an_option_a_config_files_defaults_asks_for_is_named_with_the_file(tmp_p
     assert str(e.value).startswith("task: no option 'task_bb' (did you mean task_b?) (asked for in task/mine.yaml): the task options are ")
 
 
+@pytest.mark.parametrize("body", ["# @package _global_\ndefaults:\n  - override /design: planr\n  - _self_\n",
+                                  "# @package _global_\ndefaults:\n  - /design@design: planr\n  - _self_\n"])
+def test_an_option_an_experiment_files_override_asks_for_is_named_with_the_file(tmp_path, body):
+    """Hydra names the app ("In 'optimize': Could not find 'design/planr'"): the user's file that asks went unnamed."""
+    from hexdesign.checked_config import app_config
+
+    (tmp_path / "experiment").mkdir()
+    (tmp_path / "experiment" / "mine.yaml").write_text(body)
+    says = "design: no option 'planr' (did you mean planar?) (asked for in experiment/mine.yaml): the design options are "
+    with pytest.raises(ConfigError) as e:
+        app_config("optimize", [f"hydra.searchpath=[file://{tmp_path}]", "experiment=mine"])
+    assert str(e.value).startswith(says), str(e.value)
+    run = tmp_path / "run"
+    run.mkdir()
+    r = run_app("optimize", run, "--config-dir", str(tmp_path), "experiment=mine")
+    assert r.returncode == 2 and r.stderr.strip().startswith(f"error: {says}") and list(run.iterdir()) == [], r.stderr
+    if "override" in body:  # asked for on the command line too: the command line is the one to fix
+        with pytest.raises(ConfigError) as e:
+            app_config("optimize", [f"hydra.searchpath=[file://{tmp_path}]", "experiment=mine", "design=planr"])
+        assert "asked for in" not in str(e.value)
+
+
 @pytest.mark.parametrize("app,given,field", [("evaluate", ["evaluation.seeds=-1"], "evaluation.seeds"),
                                               ("optimize", ["experiment=analytic", "optimizer.batch_size=0"], "optimizer.batch_size")])
 def test_help_with_a_value_a_run_would_refuse_prints_the_page_then_why(tmp_path, app, given, field):
