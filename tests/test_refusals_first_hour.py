@@ -496,6 +496,23 @@ def test_help_of_a_sweep_and_of_a_bare_search_path(tmp_path):
     assert bare.returncode == 0 and re.search(r"^  evaluation: .*\bmine\b", bare.stdout, re.M), bare.stdout
 
 
+@pytest.mark.parametrize("swept,says", [
+    (["design=planar,planr"], "error: design: no option 'planr' (did you mean planar?): the design options are "),
+    (["evaluation.seeds=8,-1", "design=planar,franchi"], "error: evaluation.seeds: "),
+    (["evaluation.seeds=4,5", "design=planar,franchi"], "error: evaluation.keep: "),
+])
+def test_help_of_a_sweep_with_a_job_a_run_refuses_prints_the_page_then_that_job(tmp_path, swept, says):
+    """The page leaves the swept values out, so `-m design=planar,planr --help` said nothing of the job the sweep
+    refuses at launch; now the page, then the line a run stops with, naming the job, exit 2."""
+    r = run_app("evaluate", tmp_path, "-m", *swept, "--help")
+    lines = [line for line in r.stderr.splitlines() if line.strip()]
+    assert r.returncode == 2 and r.stdout.startswith("hexdesign-evaluate") and len(lines) == 1, r.stderr
+    assert lines[0].startswith(says) and re.search(r" \((job \d+: [^)]*(planr|seeds=-1)[^)]*|all 4 jobs of the sweep)\)$", lines[0]), lines[0]
+    run = run_app("evaluate", tmp_path, "-m", *swept, "hydra.sweep.dir=sweep")  # the same line as the sweep's own
+    assert run.returncode == 2 and run.stderr.strip() == f"{lines[0]}; nothing was launched", run.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.parametrize("body,says", [
     ("feasible_only: 2\nstages:\n  - {name: s, kind: sobol, budget: 2}\n", "optimizer.feasible_only: must be true or false, got 2"),
     ("stages:\n  - {name: s, kind: sobol, budget: 2, pruned_in_model: 3}\n", "optimizer.stages[0].pruned_in_model: must be true or false, got 3"),

@@ -103,15 +103,19 @@ def check_sweep_jobs(config: DictConfig) -> None:
         try:
             load_config(composed_or_refused(functools.partial(loader.load_sweep_config, config, list(overrides))))
         except ConfigError as e:
-            swept = [o for o in overrides if o not in set.intersection(*map(set, jobs))] if len(jobs) > 1 else []
-            field = re.sub(r"\[(\d+)\]", r".\1", e.field)
-            keys = [o.split("=", 1)[0].lstrip("+~") for o in swept]
-            from_a_file = e.problem.endswith(".yaml)")  # a file a swept option chose: that job's
-            if swept and not from_a_file and not any(field.startswith(k) or k.startswith(field) for k in keys):
-                where = f" (all {len(jobs)} jobs of the sweep)"  # a setting the jobs share, not a swept one
-            else:
-                where = f" (job {i}: {' '.join(swept)})" if swept else ""
-            raise ConfigError(e.field, f"{e.problem}{where}; nothing was launched") from None
+            raise ConfigError(e.field, f"{e.problem}{which_jobs(e, i, jobs)}; nothing was launched") from None
+
+
+def which_jobs(e: ConfigError, i: int, jobs: list[list[str]]) -> str:
+    """Which jobs of a sweep a refusal of its job i concerns: ` (job 3: design=franchi seed=2)` where the field is a
+    swept one or a file a swept option chose, ` (all 4 jobs of the sweep)` where it is a setting the jobs share."""
+    swept = [o for o in jobs[i] if o not in set.intersection(*map(set, jobs))] if len(jobs) > 1 else []
+    field = re.sub(r"\[(\d+)\]", r".\1", e.field)
+    keys = [o.split("=", 1)[0].lstrip("+~") for o in swept]
+    from_a_file = e.problem.endswith(".yaml)")  # a file a swept option chose: that job's
+    if swept and not from_a_file and not any(field.startswith(k) or k.startswith(field) for k in keys):
+        return f" (all {len(jobs)} jobs of the sweep)"
+    return f" (job {i}: {' '.join(swept)})" if swept else ""
 
 
 def composed_or_refused(compose, config_name: str | None = None):

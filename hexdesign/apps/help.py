@@ -127,7 +127,7 @@ class HelpSettingError(Exception):
 
     def __init__(self, page: str, error: Exception):
         super().__init__(str(error))
-        self.page = page
+        self.page, self.error = page, error
 
 
 def fast_help(config_name: str):
@@ -169,6 +169,12 @@ def fast_help(config_name: str):
                 reason = " ".join(str(e).split()).split(" Config search path")[0][:300] or type(e).__name__
                 print(f"error: {known}" if known else f"error: {' '.join(overrides)}: {reason}", file=sys.stderr)
                 sys.exit(2)
+            if {"-m", "--multirun"} & set(argv):
+                refused = refused_sweep_job(config_name, [a for a in argv if not a.startswith("-")], config_dir)
+                if refused:  # the page of the values every job shares, then the line the sweep would stop with
+                    print(page)
+                    print(f"error: {refused}", file=sys.stderr)
+                    sys.exit(2)
             print(page)
             sys.exit(0)
 
@@ -192,6 +198,38 @@ def config_dir_of(argv: list[str]) -> tuple[str | None, list[str]]:
         rest.append(argv[i])
         i += 1
     return folder, rest
+
+
+def refused_sweep_job(config_name: str, overrides: list[str], config_dir: str | None, most: int = 50) -> str | None:
+    """`-m design=planr,franchi --help`: the refusal a run of the sweep would stop with, for its first job that a run
+    refuses (the page itself leaves the swept values out). Discrete sweeps of the command line, up to `most` jobs."""
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    from hexdesign.apps.common import which_jobs
+    from hexdesign.checked_config import composition_refusal
+    from hexdesign.errors import ConfigError
+
+    try:
+        parsed = OverridesParser.create().parse_overrides(overrides)
+    except Exception:  # noqa: BLE001 - not overrides Hydra reads: the run says so
+        return None
+    if not any(o.is_sweep_override() for o in parsed) or any(o.is_sweep_override() and not o.is_discrete_sweep() for o in parsed):
+        return None
+    jobs = [list(job) for batch in BasicSweeper.split_arguments(parsed, None) for job in batch]
+    for i, job in enumerate(jobs[:most]):
+        try:
+            render_help(config_name, job, check=True, config_dir=config_dir)
+        except HelpSettingError as e:
+            refused = e.error
+        except Exception as e:  # noqa: BLE001 - does not compose: the line a run prints, where it is the user's
+            refused = composition_refusal(e, config_name, job)
+            if refused is None:
+                refused = ConfigError(" ".join(job), " ".join(str(e).split()).split(" Config search path")[0][:300])
+        else:
+            continue
+        return f"{refused}{which_jobs(refused, i, jobs)}"
+    return None
 
 
 def _swept(override: str) -> bool:
