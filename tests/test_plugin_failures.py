@@ -67,10 +67,16 @@ class _Misbehaving:
         import optuna
 
         class Sampler(optuna.samplers.RandomSampler):
+            def infer_relative_search_space(self, study, trial):  # a model sampler: all of x00..x02 at once
+                return {f"x{j:02d}": optuna.distributions.FloatDistribution(0.0, 1.0) for j in range(3)} if mode == "relative" else {}
+
+            def sample_relative(self, study, trial, search_space):  # optuna drops a value outside its range silently
+                return {name: 0.5 + 0.75 * (name == "x01") for name in search_space}
+
             def sample_independent(self, study, trial, name, distribution):
                 if mode == "raise":
                     raise RuntimeError("my stage is broken")
-                if mode == "fixed":
+                if mode in ("fixed", "relative"):
                     return super().sample_independent(study, trial, name, distribution)
                 return {"outside": 1.7, "nan": float("nan"), "negative": -0.25}[mode]
 
@@ -96,6 +102,7 @@ def misbehaving_kind():
 @pytest.mark.parametrize("mode,says", [("raise", "its sampler failed: RuntimeError: my stage is broken (" + __file__),
                                        ("outside", "its sampler proposed x00 = 1.7, outside [0, 1]"),
                                        ("negative", "its sampler proposed x00 = -0.25, outside [0, 1]"),
+                                       ("relative", "its sampler proposed x01 = 1.25, outside [0, 1]"),
                                        ("nan", "its sampler proposed a value optuna refuses: `nan` is invalid value")])
 def test_a_stage_whose_sampler_misbehaves_stops_naming_it_and_costs_no_budget(tmp_path, misbehaving_kind, mode, says):
     """A point outside the unit cube was evaluated, scored and took a budget slot (then five 'duplicate' draws and a

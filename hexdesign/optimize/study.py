@@ -629,6 +629,8 @@ class StudyRunner:
         return self.storage.create_new_trial(self.study._study_id, template_trial=template)
 
     def _suggest(self, trial_id: int, sampler) -> list[float]:
+        """The point `sampler` proposes on trial `trial_id`: where its `sample_relative` (a model's joint proposal)
+        gave a value outside [0, 1], that value (optuna silently draws an independent one instead)."""
         self.study.sampler = sampler
         trial = optuna.Trial(self.study, trial_id)
         xi = []
@@ -636,7 +638,8 @@ class StudyRunner:
             xi.append(float(trial.suggest_float(n, 0.0, 1.0)))
             if j == len(self.names) // 2:
                 pause_point("ask")
-        return xi
+        relative = trial.relative_params
+        return [float(relative[n]) if n in relative and not 0.0 <= float(relative[n]) <= 1.0 else x for n, x in zip(self.names, xi)]
 
     def _give_up(self, job: _Job) -> None:
         """A design interrupted MAX_INTERRUPTIONS times: one FAIL that counts, with the reason."""
