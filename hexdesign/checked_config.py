@@ -6,6 +6,7 @@ import dataclasses
 import difflib
 import re
 import typing
+from pathlib import Path
 
 from hydra import compose, initialize_config_module
 from hydra.core.global_hydra import GlobalHydra
@@ -218,6 +219,46 @@ def refuse_options_without_schema(cfg, dcfg: DictConfig) -> None:
             option = OmegaConf.select(dcfg, f"hydra.runtime.choices.{f.name}", default=None) or \
                 (value.get("name") if isinstance(value, dict) else getattr(value, "name", None)) or "?"
             check_option_schema(f.name, value, option)
+
+
+def _file_in(source, relative: str) -> str | None:
+    """The file `relative` of a config source of Hydra's search path (hydra.runtime.config_sources), resolved (one
+    folder named twice, as a plugin's pkg:// and a file:// path, is one file); None where it has none."""
+    try:
+        if source.schema == "file":
+            f = Path(source.path) / relative
+        elif source.schema == "pkg":
+            from importlib import resources
+
+            f = resources.files(source.path).joinpath(relative)
+        else:
+            return None
+        return str(Path(str(f)).resolve()) if f.is_file() else None
+    except Exception:  # noqa: BLE001 - a package that cannot be read holds nothing Hydra could use either
+        return None
+
+
+def refuse_shadowed_options(dcfg: DictConfig) -> None:
+    """A chosen option that two folders of the search path hold (a lab's `design/planar.yaml` beside the shipped one):
+    Hydra reads the first only, so the later file, the user's edits, never reached the run and nothing said so."""
+    sources = OmegaConf.select(dcfg, "hydra.runtime.config_sources", default=None) or []
+    choices = OmegaConf.select(dcfg, "hydra.runtime.choices", default=None) or {}
+    for group, option in choices.items():
+        if option is None or str(group).startswith("hydra/"):
+            continue
+        relative = f"{group}/{option}.yaml"
+        holders, files = [], set()
+        for src in sources:
+            f = _file_in(src, relative)
+            if f is not None and f not in files:
+                holders.append(src)
+                files.add(f)
+        if len(holders) > 1:
+            first, later = (f"{src.schema}://{src.path}" for src in holders[:2])
+            unused = f"{holders[1].path}/{relative}" if holders[1].schema == "file" else f"{later}/{relative}"
+            raise ConfigError(str(group).replace("/", "."), f"the option '{option}' is in {first} and in {later}: Hydra reads only "
+                                                            f"the first, so {unused} is never used; give it a name of its own "
+                                                            f"(e.g. {option}_mine)")
 
 
 def refuse_numbers_for_bools(dcfg: DictConfig, overrides) -> None:
@@ -500,6 +541,7 @@ def checked_config(dcfg: DictConfig, devices: bool = True, overrides=None, confi
         reason = str(getattr(e, "msg", e)).splitlines()[0].strip().rstrip(".")
         raise ConfigError(str(e.full_key or e.key or "config"), f"its interpolation cannot be used: {reason}") from None
     refuse_options_without_schema(cfg, dcfg)
+    refuse_shadowed_options(dcfg)
     refuse_containers_in_number_lists(cfg)
     for path, device in device_fields(cfg) if devices else ():  # first: nothing else matters on a machine that cannot run
         check_device(path, device)

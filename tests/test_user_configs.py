@@ -42,3 +42,33 @@ def test_a_user_config_directory_adds_an_option_that_extends_a_shipped_one(tmp_p
         s = json.loads((tmp_path / f"run{i}" / "summary.json").read_text())
         assert s["design"] == "wide_planar", command
         assert abs(sum(v * v for v in s["motors"][0]["position_m"]) ** 0.5 - 0.22) < 1e-9, command
+
+
+def test_a_users_file_with_a_shipped_options_name_is_refused_not_silently_ignored(tmp_path):
+    """`my_confs/design/planar.yaml` with longer arms: Hydra read the shipped planar.yaml (first on its search path),
+    so the run used the shipped arms and nothing said the user's file was never read."""
+    from hexdesign.errors import ConfigError
+    from hexdesign.testing import check_every_option, check_option
+
+    (tmp_path / "my_confs" / "design").mkdir(parents=True)
+    (tmp_path / "my_confs" / "design" / "planar.yaml").write_text("defaults:\n  - /schema/design/baseline@_here_\n  - _self_\n"
+                                                                  "name: planar\nr_m: 0.3\nmotors: []\n")
+    unused = f"{tmp_path}/my_confs/design/planar.yaml"
+    says = (f"design: the option 'planar' is in pkg://hexdesign.conf and in file://{tmp_path}/my_confs: Hydra reads only the first, "
+            f"so {unused} is never used; give it a name of its own (e.g. planar_mine)")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    for args in (["--config-dir", "my_confs"], [f"hydra.searchpath=[file://{tmp_path}/my_confs]"]):
+        r = subprocess.run([sys.executable, "-m", "hexdesign.apps.inspect", *args, "design=planar", "hydra.run.dir=run"],
+                           cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+        assert r.returncode == 2 and r.stderr.strip() == f"error: {says}", r.stderr
+        assert not (tmp_path / "run").exists()
+    other = subprocess.run([sys.executable, "-m", "hexdesign.apps.inspect", "--config-dir", "my_confs", "design=franchi",
+                            "hydra.run.dir=run"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert other.returncode == 0, other.stderr  # the folder itself is fine: only choosing the shadowed option is refused
+    try:
+        check_option("inspect", "design", "planar", [tmp_path / "my_confs"])
+    except ConfigError as e:
+        assert str(e) == says
+    else:
+        raise AssertionError("check_option accepted a file Hydra never reads")
+    assert check_every_option(tmp_path / "my_confs") == {"design=planar": f"ConfigError: {says}"}
