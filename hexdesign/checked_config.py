@@ -148,6 +148,22 @@ def entry_of(overridden: str, prefix: str, leaf: str, given: str, bad=_ANY) -> s
     return f"{where}[{index}]" if index is not None else where
 
 
+def _as_typed(given: str, leaf: str, bad) -> str:
+    """A value inside a list given whole as the user typed it (`budget: 1e3`, which Hydra read as 1000.0): the one
+    token after `leaf:` in `given` that Hydra reads as `bad`; str(bad) where there is not exactly one."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    field = re.escape(leaf.split("[")[0])
+    typed = set()
+    for token in re.findall(rf"(?:^|[{{,\s]){field}\s*:\s*([^,{{}}\[\]\s]+)", given):
+        try:
+            if str(OverridesParser.create().parse_override(f"v={token}").value()) == str(bad):
+                typed.add(token)
+        except Exception:  # noqa: BLE001 - a token Hydra cannot read alone is not the one it read
+            continue
+    return typed.pop() if len(typed) == 1 else str(bad)
+
+
 _EXPECTS = (("could not be converted to Float", "a number"), ("could not be converted to Integer", "an integer"),
             ("is not a valid bool", "true or false"), ("is not a ListConfig", "a list"), ("is not a DictConfig", "a mapping"),
             ("could not be converted to String", "a string"), ("Cannot convert '", "a string"),
@@ -173,7 +189,7 @@ def mistyped_override(e: Exception) -> ConfigError | None:
         prefix, _, leaf = key.rpartition(".")
         key = join(entry_of(overridden, prefix, leaf, given, bad), leaf)
     whole = key == overridden  # the override's own value, else an element's or an entry's (`[1,a]`: 'a')
-    shown = repr(given) if whole else repr("null" if bad is None else str(bad))
+    shown = repr(given) if whole else repr("null" if bad is None else _as_typed(given, key.rpartition(".")[2], bad))
     if any(marker in reason for marker in _NULL):
         return ConfigError(key, f"must not be null, got {shown}")
     if "Cannot merge DictConfig with ListConfig" in reason:  # a list given where a mapping is, or the reverse

@@ -229,6 +229,9 @@ def test_a_key_inside_a_list_entry_or_a_group_the_app_lacks_is_named_where_it_is
      "optimizer.stages[1].budget: must be an integer, got 'x'"),
     ("optimize", "optimizer.stages=[{name: s, kind: sobol, budget: 2},{name: r, kind: random, budget: null}]",
      "optimizer.stages[1].budget: must not be null, got 'null'"),
+    ("optimize", "optimizer.stages=[{name: s, kind: sobol, budget: 2},{name: r, kind: random, budget: 1e3}]",
+     "optimizer.stages[1].budget: must be an integer, got '1e3'"),  # as typed, not as Hydra read it (1000.0)
+    ("evaluate", "evaluation.epochs=[1,2.50]", "evaluation.epochs[1]: must be an integer, got '2.5'"),  # no key to find it by
     ("optimize", "optimizer.stages.0.budget=x", "optimizer.stages[0].budget: must be an integer, got 'x'"),
     ("optimize", "evaluation.epochs=[1,null]", "evaluation.epochs[1]: must not be null, got 'null'"),
     ("optimize", "airframe.mass_override=3", "airframe.mass_override: must be a mapping, got '3'"),
