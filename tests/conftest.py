@@ -51,3 +51,36 @@ def constants():
 @pytest.fixture
 def rng():
     return np.random.default_rng(1234)
+
+
+# (layout, constants, seed, maxiter, popsize) pickled -> the repair's result, for this worker's tests
+_REPAIRS: dict = {}
+
+
+@pytest.fixture(autouse=True)
+def repairs_computed_once(monkeypatch):
+    """The collision repair's result for inputs it has already seen in this worker (a copy of it).
+
+    The repair is a pure function of its inputs (a seeded differential evolution on the layout and the airframe
+    constants), and franchi alone takes 7-30 s of it on 2 shared cores: the suite built it some twenty times in
+    process (build_airframe calls it whatever the test is about). tests/test_design_repair.py and the repair
+    benchmark hold the function itself (imported before this fixture replaces the module's name), so what they
+    time and compare is the search; a repair that fails is never remembered (it raises again)."""
+    import copy
+    import pickle
+
+    import hexdesign.bench.repair  # noqa: F401  (binds the search itself: its timings are the point)
+    from hexdesign.design import repair as module
+
+    search = module.repair
+
+    def remembered(layout, c, seed=0, maxiter=300, popsize=8):
+        try:
+            key = pickle.dumps((layout, c, seed, maxiter, popsize))
+        except (pickle.PicklingError, TypeError, AttributeError):  # a plugin's layout of its own: searched each time
+            return search(layout, c, seed=seed, maxiter=maxiter, popsize=popsize)
+        if key not in _REPAIRS:
+            _REPAIRS[key] = search(layout, c, seed=seed, maxiter=maxiter, popsize=popsize)
+        return copy.deepcopy(_REPAIRS[key])
+
+    monkeypatch.setattr(module, "repair", remembered)
