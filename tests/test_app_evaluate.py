@@ -68,12 +68,13 @@ def test_smoke_evaluation_learns_clearly_better_than_untrained(tmp_path):
 
 @pytest.mark.timeout(960)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
 def test_a_baseline_sweep_runs_through_the_submitit_local_launcher(tmp_path):
+    """Two baselines the collision repair leaves alone (franchi's repair search alone took 7-30 s of a job)."""
     r = subprocess.run([sys.executable, "-m", "hexdesign.apps.evaluate", "-m", "--config-dir", "sweeps", "+sweep=baselines_local",
-                        "design=planar,franchi", f"hydra.sweep.dir={tmp_path}", *TINY],
+                        "design=planar,rajappa", f"hydra.sweep.dir={tmp_path}", *TINY],
                        capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stderr[-3000:]
     summaries = sorted(tmp_path.glob("*/summary.json"))
-    assert [json.loads(p.read_text())["design"] for p in summaries] == ["planar", "franchi"]
+    assert [json.loads(p.read_text())["design"] for p in summaries] == ["planar", "rajappa"]
     assert list(tmp_path.glob(".submitit/*/*_log.out"))  # the jobs really went through submitit
 
 

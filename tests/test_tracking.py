@@ -266,6 +266,7 @@ def test_a_comparison_is_a_parent_with_one_child_per_design_task_variant_and_rep
 
 @pytest.mark.timeout(460)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
 def test_hexdesign_evaluate_is_one_tracked_run_with_its_policy_as_pt_and_onnx(tmp_path):
+    """On rajappa, a baseline the collision repair leaves alone (franchi's repair search took 7-30 s of the run)."""
     import subprocess
     import sys
 
@@ -276,11 +277,11 @@ def test_hexdesign_evaluate_is_one_tracked_run_with_its_policy_as_pt_and_onnx(tm
     from tests.test_app_evaluate import TINY
 
     store = [f"tracking.tracking_uri=sqlite:///{tmp_path}/ml.db", f"tracking.artifact_root={tmp_path}/art", "tracking.experiment=ev"]
-    cmd = [sys.executable, "-m", "hexdesign.apps.evaluate", "design=franchi", *[o for o in TINY if o != "tracking=none"], *store]
+    cmd = [sys.executable, "-m", "hexdesign.apps.evaluate", "design=rajappa", *[o for o in TINY if o != "tracking=none"], *store]
     r = subprocess.run([*cmd, f"hydra.run.dir={tmp_path}/run", "tracking.export_onnx=true"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     mlflow.set_tracking_uri(f"sqlite:///{tmp_path}/ml.db")
-    runs = mlflow.search_runs(experiment_names=["ev"], filter_string="params.design = 'franchi' and params.stage = 'evaluate'")
+    runs = mlflow.search_runs(experiment_names=["ev"], filter_string="params.design = 'rajappa' and params.stage = 'evaluate'")
     assert len(runs) == 1 and f"MLflow run {runs.run_id[0]}" in r.stdout
     row = runs.iloc[0]
     assert row["params.task"] == "smoke" and row["params.ppo"] == "smoke" and row["params.evaluation"] == "smoke"
