@@ -89,18 +89,18 @@ def measure(out: Path, fidelities: list[str], n_random: int, seed_sets: int, bat
     table = TINY_FIDELITIES if tiny else FIDELITIES
     # designs()'s names, known without building (the random ones are numbered as they are found): a visit with
     # nothing left to measure builds no airframe (the collision repair of franchi and of random designs takes seconds)
-    names = [*BASELINES, *(f"hex15_{i:02d}" for i in range(n_random))]
+    every = [*BASELINES, *(f"hex15_{i:02d}" for i in range(n_random))]
     afs = None
     path = out / "fidelity.jsonl"
     for k in range(seed_sets):  # every fidelity on one seed set, then the next: a short visit gives rho early
         for fid in fidelities:
-            todo = [n for n in names if (n, fid, k) not in done_keys(path)]
+            todo = [n for n in every if (n, fid, k) not in done_keys(path)]
             if not todo:
                 continue
             c = compose_cfg(merged(base, table[fid], extra) + ["design=planar"])
             if afs is None:
                 afs = designs(n_random, base)
-                assert list(afs) == names, (list(afs), names)
+                assert list(afs) == every, (list(afs), every)
             for i in range(0, len(todo), batch):
                 names = todo[i:i + batch]
                 ev = AirframeEvaluator(c.task, c.motor, c.sim, c.ppo, c.evaluation)
