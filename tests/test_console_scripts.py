@@ -22,6 +22,6 @@ def test_inspect_runs_as_a_console_script(tmp_path):
     exe = shutil.which("hexdesign-inspect")
     if exe is None:
         pytest.skip("hexdesign-inspect is not installed (pip install -e .)")
-    r = subprocess.run([exe, "design=franchi", f"hydra.run.dir={tmp_path}/run"], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    r = subprocess.run([exe, "design=rajappa", f"hydra.run.dir={tmp_path}/run"], capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
     assert (tmp_path / "run" / "summary.json").exists()
