@@ -164,14 +164,18 @@ def test_a_storage_only_read_must_exist_and_one_to_create_needs_a_folder(tmp_pat
     assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
 
 
-def test_lookups_in_a_store_that_is_not_there_create_nothing(tmp_path):
+@pytest.mark.parametrize("empty_files", [False, True])
+def test_lookups_in_a_store_that_is_not_there_create_nothing(tmp_path, empty_files):
     """A policy by MLflow run id, a comparison's study, a migration's source: MLflow and optuna would each create the
-    missing database (and its tables) before finding nothing in it."""
+    missing database (and its tables) before finding nothing in it; a 0-byte file (`: > study.db`) they filled
+    with 100 kB to 1 MB of tables."""
     from hexdesign.optimize.migrate import migrate_legacy_study
     from hexdesign.sim2real.export import load_policy_state
     from hexdesign.studies.compare_config import OptimizedDesign
     from hexdesign.studies.compare_designs import optimized_xi
 
+    for name in ("mlflow.db", "study.db", "old.db") if empty_files else ():
+        (tmp_path / name).write_bytes(b"")
     with pytest.raises(ConfigError) as e:
         load_policy_state("abc123", f"sqlite:///{tmp_path}/mlflow.db", field="policy")
     assert e.value.field == "tracking_uri"
@@ -181,7 +185,8 @@ def test_lookups_in_a_store_that_is_not_there_create_nothing(tmp_path):
     with pytest.raises(ConfigError) as e:
         migrate_legacy_study(f"sqlite:///{tmp_path}/old.db", "s", f"sqlite:///{tmp_path}/new.db")
     assert e.value.field == "--storage"
-    assert list(tmp_path.iterdir()) == []
+    assert sorted((p.name, p.stat().st_size) for p in tmp_path.iterdir()) == ([("mlflow.db", 0), ("old.db", 0), ("study.db", 0)]
+                                                                               if empty_files else [])
 
 
 def test_a_typo_without_plus_is_our_one_line_with_the_nearest_field(tmp_path):

@@ -82,6 +82,8 @@ def _check_sqlite(database: str | None, field: str, must_exist: bool = False) ->
         check_creatable(path.parent, field)
         return
     if path.stat().st_size == 0:  # SQLite takes an empty file for an empty database
+        if must_exist:  # only read: opening it would fill it with optuna's or MLflow's tables (100 kB to 1 MB)
+            raise ConfigError(field, f"{path} is an empty file, not a storage with anything to read (left as it is)")
         return
     with open(path, "rb") as f:
         if f.read(len(SQLITE_HEADER)) != SQLITE_HEADER:
