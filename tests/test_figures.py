@@ -109,6 +109,27 @@ def test_sensitivity_draws_one_line_per_design_and_variant(tmp_path, captured):
             assert "[%]" in ax.get_xlabel()
 
 
+def test_sensitivity_of_a_comparison_on_two_tasks_names_its_task_and_takes_its_zero_from_it(tmp_path, captured):
+    """compare=paper trains on task_a and task_b and scales task_b's fields: the panels were titled with the first
+    row's task (task_a) and each line had two 0 % points, task_a's unscaled score merged in."""
+    rows = []
+    for train in ("task_a", "task_b"):
+        for d, mu in (("planar", 3.0), ("franchi", 4.0)):
+            for f, sc in (("", 1.0), ("jump_probability", 1.25)):
+                if f and train != "task_b":
+                    continue
+                rows += [{"design": d, "variant": "default", "train_task": train, "eval_task": train, "field": f, "scale": sc,
+                          "repeat": r, "task_performance": mu + (10.0 if train == "task_a" else 0.0) + r} for r in range(2)]
+    plot_sensitivity(summary_table(pd.DataFrame(rows)), tmp_path / "sens")
+    fig = captured[-1]
+    check(fig)
+    (ax,) = [ax for ax in fig.axes if ax.get_visible()]
+    assert "task_b" in ax.get_title() and "task_a" not in ax.get_title()
+    for line in ax.lines:  # one 0 % point, task_b's (task_a's scores are 10 higher)
+        x, y = list(line.get_xdata()), list(line.get_ydata())
+        assert x == [0.0, 25.0] and max(y) < 10.0, (x, y)
+
+
 def test_render_views_have_no_overlapping_ticks_and_a_legend_of_marks(tmp_path, captured, design_of, constants):
     af = build_airframe(design_of("franchi"), constants).airframe
     render_airframe(af, constants.cage_size_m, constants.propeller_radius_m, tmp_path / "r.png")

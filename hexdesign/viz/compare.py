@@ -68,17 +68,19 @@ def plot_bars(summary: pd.DataFrame, path: Path) -> list[Path]:
 
 
 def plot_sensitivity(summary: pd.DataFrame, path: Path) -> list[Path]:
-    """One line per (design, PPO variant): variants are never joined into one line."""
+    """One panel per scaled field of each task the sensitivity study ran on, one line per (design, PPO variant):
+    variants are never joined into one line, and a line's 0 % point is its unscaled score on that panel's task."""
     s = summary[(summary["train_task"] == summary["eval_task"])]
-    fields = [f for f in s["field"].unique() if f]
-    fig, axes = grid(max(len(fields), 1))
-    for ax, fld in zip(axes, fields):
-        for (variant, design), part in s.groupby(["variant", "design"], sort=False):
+    panels = list(dict.fromkeys(zip(s.loc[s["field"] != "", "train_task"], s.loc[s["field"] != "", "field"])))
+    fig, axes = grid(max(len(panels), 1))
+    for ax, (task, fld) in zip(axes, panels):
+        for (variant, design), part in s[s["train_task"] == task].groupby(["variant", "design"], sort=False):
             base = part[part["field"] == ""]
             pts = pd.concat([base.assign(field=fld), part[part["field"] == fld]]).sort_values("scale")
             label = design if variant == "default" else f"{design} (PPO {variant})"
             ax.plot(100 * (pts["scale"] - 1), pts["median"], marker="o", ls="-" if variant == "default" else "--", label=label)
-        ax.set(xlabel=f"{fld} increase [%]", ylabel="median task performance", title=f"trained and evaluated on {s['train_task'].iloc[0]}: {fld}")
+        ax.set_title(f"{fld}, scaled up\n(trained and evaluated on {task})", fontsize=9)
+        ax.set(xlabel=f"{fld} increase [%]", ylabel="median task performance")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     fig.suptitle("Sensitivity to harder tasks: one task parameter scaled up at a time")
