@@ -8,6 +8,14 @@ import tempfile
 from pathlib import Path
 
 
+def write_summary(out: Path, summary: dict) -> Path:
+    """An app's `summary.json` in `out`, with the package set that produced it (`software`, hexdesign/provenance.py)
+    unless the summary names it already: every app's result says what made it."""
+    from hexdesign import provenance
+
+    return write_json(Path(out) / "summary.json", {**summary, "software": summary.get("software") or provenance.software()})
+
+
 def write_json(path: Path, data) -> Path:
     """Write via a temporary file and rename, so a reader never sees half a file."""
     path = Path(path)

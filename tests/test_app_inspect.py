@@ -4,6 +4,7 @@ import sys
 
 import pytest
 
+from hexdesign import provenance
 from tests.conftest import compose_cfg
 
 
@@ -20,6 +21,7 @@ def test_inspect_writes_summary_render_and_envelope(tmp_path):
 
     files = inspect_airframe(app_config("inspect", ["design=franchi"]), tmp_path).files
     s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["software"] == provenance.software()  # every app's result names its packages
     for key in ["design", "xi", "motors", "repair", "mass_kg", "com_m", "inertia_kgm2", "hover_feasible",
                 "thrust_to_weight", "accel_envelope_mps2"]:
         assert key in s

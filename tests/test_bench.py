@@ -6,6 +6,8 @@ import sys
 
 import pytest
 
+from hexdesign import provenance
+
 TINY_PPO = ["ppo.envs_per_seed=32", "ppo.minibatch_size=128", "ppo.hidden=[8,8]"]
 
 
@@ -32,6 +34,7 @@ def test_bench_target_writes_its_summary(tmp_path, args, key):
     finally:
         torch.set_num_threads(threads)  # target=repair times on one thread
     s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["software"] == provenance.software()  # every app's result names its packages
     assert key in s and s["device_name"]
 
 

@@ -10,6 +10,7 @@ import pytest
 import torch
 from PIL import Image
 
+from hexdesign import provenance
 from hexdesign.design.build import build_airframe
 from hexdesign.evaluation.flight import fly
 from hexdesign.evaluation.halving import policy_state
@@ -108,6 +109,7 @@ def test_play_flies_a_policy_file_and_an_mlflow_runs_policy(tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     out = tmp_path / "run"
     s = json.loads((out / "summary.json").read_text())
+    assert s["software"] == provenance.software()  # every app's result names its packages
     for f in ("summary.json", "episodes.csv", "paths.png", "attitude.png", "motors.png", "episode.gif"):
         assert f"  {f}" in r.stdout and (out / f).stat().st_size > 0, f  # every file listed
     assert s["episodes"] == 2 and s["animation"]["frames"] <= 5 and s["animation"]["seconds_per_frame"] > 0

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch
 
+from hexdesign import provenance
 from hexdesign.evaluation.halving import policy_state
 from hexdesign.rl.networks import ActorCritic
 from hexdesign.sim2real.export import DeployedPolicy, export_c, export_onnx
@@ -86,6 +87,7 @@ def export_to(out, *overrides):
 def test_export_app_from_a_policy_file(tmp_path, trained_like_state):
     export_to(tmp_path / "out", f"run={tmp_path / 'policy.pt'}")
     s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert s["software"] == provenance.software()  # every app's result names its packages
     assert s["act_dim"] == 6 and s["onnx_max_abs_diff"] < 1e-5
     for f in ["policy.onnx", "policy.h", "policy.c", "POLICY.md"]:
         assert (tmp_path / "out" / f).exists()

@@ -7,6 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from hexdesign import provenance
 from hexdesign.sim.config import MotorConfig
 from hexdesign.sim2real.motor_fit import MotorLog, fit_motor, load_log, simulate
 
@@ -47,6 +48,7 @@ def test_fit_motor_app_writes_summary_plot_and_a_motor_config(tmp_path):
 
     fit_motor_log(app_config("fit_motor", [f"data={synthetic_log(tmp_path / 'log.csv', runs=1)}"]), tmp_path / "out")
     s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert s["software"] == provenance.software()  # every app's result names its packages
     for k in ["wn_rad_s", "zeta", "rate_limit_rps_per_s", "rmse_rps", "rmse_first_order_rps"]:
         assert k in s
     assert (tmp_path / "out" / "fit.png").stat().st_size > 10_000

@@ -13,7 +13,7 @@ from tqdm import tqdm
 
 from hexdesign.design.build import build_airframe
 from hexdesign.errors import ConfigError
-from hexdesign.files import write_json
+from hexdesign.files import write_summary
 from hexdesign.options import load_option
 from hexdesign.registry import Registry
 
@@ -173,5 +173,5 @@ def run_bench(cfg, out: Path) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     summary = BENCH_TARGETS.get(cfg.target, "target")(cfg, out)
-    write_json(out / "summary.json", summary)
+    write_summary(out, summary)
     return summary

@@ -9,7 +9,7 @@ from hexdesign.design.build import BuiltAirframe, build_airframe
 from hexdesign.design.describe import describe_layout
 from hexdesign.design.feasibility import allocation_rank, axis_envelope, is_hover_feasible, thrust_to_weight
 from hexdesign.design.hover_diagnosis import hover_reasons
-from hexdesign.files import write_json
+from hexdesign.files import write_summary
 
 
 @dataclass
@@ -48,7 +48,7 @@ def inspect_airframe(cfg, out: Path) -> Inspection:
     summary = airframe_summary(cfg, built)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    files = [write_json(out / "summary.json", summary),
+    files = [write_summary(out, summary),
              render_airframe(built.airframe, cfg.airframe.cage_size_m, cfg.airframe.propeller_radius_m, out / "render.png"),
              plot_envelopes({summary["design"]: built.airframe}, out / "envelope.png", cfg.envelope_directions)]
     return Inspection(summary, built, files)

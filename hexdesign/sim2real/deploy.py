@@ -9,7 +9,7 @@ import numpy as np
 import torch
 
 from hexdesign.errors import RunFailedError
-from hexdesign.files import write_json
+from hexdesign.files import write_summary
 from hexdesign.sim.simulator import OBS_DIM
 from hexdesign.sim2real.config import ExportConfig
 from hexdesign.sim2real.export import DeployedPolicy, c_actions, export_c, export_onnx, load_policy_state, write_conventions
@@ -55,7 +55,7 @@ def export_policy(cfg: ExportConfig, out: Path) -> Export:
         raise RunFailedError(f"tolerance: the {beyond[0][0]} export differs from torch by {beyond[0][1]:.3g} > {cfg.tolerance:g} "
                              f"(max |onnx - torch| = {diff:.3g}, max |c - torch| = {'not checked' if c_diff is None else f'{c_diff:.3g}'}); "
                              "removed the export")
-    write_json(out / "summary.json", {"source": cfg.run, "obs_dim": OBS_DIM, "act_dim": policy.act_dim,
+    write_summary(out, {"source": cfg.run, "obs_dim": OBS_DIM, "act_dim": policy.act_dim,
                                       "hidden": [w.shape[1] for w in policy.weights[:-1]], "onnx_max_abs_diff": diff,
                                       "c_max_abs_diff": c_diff, "tolerance": cfg.tolerance, "files": [str(p) for p in files]})
     return Export(policy.act_dim, diff, c_diff, files + [out / "summary.json"])

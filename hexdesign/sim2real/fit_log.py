@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from hexdesign.files import write_json
+from hexdesign.files import write_summary
 from hexdesign.sim.config import MotorConfig
 from hexdesign.sim2real.config import FitMotorConfig
 from hexdesign.sim2real.motor_fit import FitResult, fit_motor, load_log
@@ -47,5 +47,5 @@ def fit_motor_log(cfg: FitMotorConfig, out: Path) -> MotorFit:
     (motor_dir / "fitted.yaml").write_text(fitted_motor_yaml(cfg, res, out / "conf"))
     summary = {**res.__dict__, "series": [list(map(str, label)) for label in log.labels], "samples": int(log.mask.sum()),
                "motor_config": str(motor_dir / "fitted.yaml")}
-    write_json(out / "summary.json", summary)
+    write_summary(out, summary)
     return MotorFit(res, motor_dir / "fitted.yaml", [out / "summary.json", out / "fit.png", motor_dir / "fitted.yaml"])

@@ -47,7 +47,7 @@ def episode_table(flight: Flight) -> pd.DataFrame:
 def play(cfg, out: Path) -> PlayResult:
     """Fly `cfg.episodes` episodes (cfg: `hexdesign.config.PlayConfig`), write episodes.csv, summary.json and
     the figures into `out`, and the animation unless `cfg.animation` is none."""
-    from hexdesign.files import write_json
+    from hexdesign.files import write_summary
 
     if cfg.animation == "mp4" and not mp4_available():  # refused before anything is flown or written
         raise ConfigError("animation", "mp4 needs ffmpeg, which is not installed (apt-get install ffmpeg): use animation=gif or auto")
@@ -73,5 +73,5 @@ def play(cfg, out: Path) -> PlayResult:
         files.append(movie)
         summary["animation"] = {"file": movie.name, "episode": cfg.animate_episode, "frames": frames, "fps": cfg.fps,
                                 "seconds_per_frame": per_frame}
-    files.append(write_json(out / "summary.json", summary))
+    files.append(write_summary(out, summary))
     return PlayResult(flight, table, summary, files, per_frame)
