@@ -59,11 +59,11 @@ def test_a_users_file_with_a_shipped_options_name_is_refused_not_silently_ignore
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     for args in (["--config-dir", "my_confs"], [f"hydra.searchpath=[file://{tmp_path}/my_confs]"]):
         r = subprocess.run([sys.executable, "-m", "hexdesign.apps.inspect", *args, "design=planar", "hydra.run.dir=run"],
-                           cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+                           cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
         assert r.returncode == 2 and r.stderr.strip() == f"error: {says}", r.stderr
         assert not (tmp_path / "run").exists()
     other = subprocess.run([sys.executable, "-m", "hexdesign.apps.inspect", "--config-dir", "my_confs", "design=franchi",
-                            "hydra.run.dir=run"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+                            "hydra.run.dir=run"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert other.returncode == 0, other.stderr  # the folder itself is fine: only choosing the shadowed option is refused
     try:
         check_option("inspect", "design", "planar", [tmp_path / "my_confs"])
