@@ -1,4 +1,4 @@
-# hexdesign-bench: throughput benchmarks. target=sim (warp step vs the same step in torch eager) or target=repair.
+# hexdesign-bench: benchmarks against a reference measured in the same run (target=sim, train, repair, samplers, policy, batch, chaos, gain).
 defaults:
   - bench_schema
   - task: task_b
@@ -36,7 +36,7 @@ hydra:
       Main fields:
         target=sim                 sim (warp vs torch eager), train, repair, samplers, policy, batch, chaos, gain
         device=cpu                 cpu or cuda
-        sizes=[4096,65536]         target=sim: environments; train_runs=[1,8,32]: target=train: runs together
+        sizes=[4096,65536,1048576] target=sim: environments (on a CPU give fewer: 'sizes=[4096]'); train_runs=[1,8,32]: target=train: runs together
         train_reference=true       target=train on CUDA: also time each row without CUDA graphs
         batch_q=8                  target=batch: designs in one simulation vs one after another
         gain_repeats=10            target=gain: studies per configuration (feasible_only x multi-fidelity, CPU; gain_sampler=gp or tpe)
@@ -44,7 +44,8 @@ hydra:
 
       Examples:
         hexdesign-bench target=repair
-        hexdesign-bench target=sim device=cuda 'sizes=[4096,65536,1048576]'
+        hexdesign-bench target=sim 'sizes=[4096]'          # on a CPU
+        hexdesign-bench target=sim device=cuda
 
       Writes: summary.json.
       Every field with its value: hexdesign-bench [overrides] --cfg job. Hydra's own flags: --hydra-help.

@@ -21,11 +21,12 @@ hydra:
         compare: ${hexdesign_options:compare}
 
       Main fields:
-        compare=smoke              preset: smoke (CPU, minutes) or paper (GPU)
+        compare=smoke              preset: smoke (CPU, minutes), paper (GPU) or randomization (GPU: trained with domain randomization)
         compare.optimized.study=NAME compare.optimized.storage=URL   the study's best feasible design ...
         compare.optimized.xi=[...]                                   ... or a fixed design vector
         compare.baselines=[planar,franchi]  compare.tasks=[task_b]  compare.variants=[default,smooth]
         compare.repeats=8          trainings per design, task and variant
+        compare.batching=together  together: the designs of a (variant, task) train in one batch; per_design: one batch each
         compare.sim.device=cuda    every field of the preset sits under compare.
 
       Examples:
@@ -33,6 +34,6 @@ hydra:
         hexdesign-compare compare=paper compare.optimized.study=paper_task_b
 
       Writes: summary.md, summary.csv, summary.json, results.csv, significance.csv, smoothing.csv (with variant smooth),
-        designs.json, figures/ (PNG and SVG), checkpoints/ (to resume), an MLflow run.
+        designs.json, figures/ (PNG, plots also SVG), checkpoints/ (to resume), an MLflow run.
       Every field with its value: hexdesign-compare [overrides] --cfg job. Hydra's own flags: --hydra-help.
       Files go to the run directory: outputs/<date>/<time>, or hydra.run.dir=<dir>.
