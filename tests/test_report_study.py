@@ -116,3 +116,49 @@ def test_results_rank_before_pruned_and_infeasible_designs_whatever_their_value(
     top = leaders(h, n=4)
     assert list(top["trial"]) == [4, 3, 0, 1] and list(top["note"]) == ["", "", "", "stopped at a boundary"]
     assert list(leaders(h)["note"])[-1] == "cannot hover"
+
+
+@pytest.mark.parametrize("damage,says", [
+    (lambda d: (d / "summary.json").write_text((d / "summary.json").read_text()[:200]), "summary.json is not valid JSON"),
+    (lambda d: (d / "history.csv").write_text("a,b\n1,2\n"), "history.csv lacks the columns trial, task_performance, feasible, pruned (it has a, b)"),
+    (lambda d: (d / "history.csv").write_text(""), "history.csv is empty"),
+    (lambda d: (d / "summary.json").write_text(json.dumps({**json.loads((d / "summary.json").read_text()), "best_trial": "x"})),
+     "summary.json has best_trial 'x', not a trial number"),
+])
+def test_a_damaged_study_file_is_refused_by_name_before_anything_is_written(study_run, tmp_path, damage, says):
+    """A truncated summary.json, a history.csv of other columns or none, a best_trial that is no number: each was a
+    traceback from inside the page (JSONDecodeError, KeyError, EmptyDataError, ValueError), exit 1, .hydra left."""
+    import shutil
+
+    from hexdesign.checked_config import app_config
+    from hexdesign.errors import ConfigError
+    from hexdesign.studies.report_run import make_report
+
+    run = tmp_path / "run"
+    shutil.copytree(study_run[0], run)
+    damage(run)
+    with pytest.raises(ConfigError) as refused:
+        make_report(app_config("report", [f"study_dir={run}"]), tmp_path / "rep")
+    assert refused.value.field == "study_dir" and says in str(refused.value), str(refused.value)
+    assert not (tmp_path / "rep").exists()
+    if "not valid JSON" in says:  # the app: one line, exit 2, no run folder
+        r = _report(f"study_dir={run}", f"hydra.run.dir={tmp_path}/rep2")
+        assert r.returncode == 2 and r.stderr.strip().startswith("error: study_dir: ") and len(r.stderr.strip().splitlines()) == 1, r.stderr
+        assert not (tmp_path / "rep2").exists()
+
+
+def test_a_comparison_folder_without_its_designs_is_refused_by_name(tmp_path):
+    from hexdesign.checked_config import app_config
+    from hexdesign.errors import ConfigError
+    from hexdesign.studies.report_run import make_report
+
+    (tmp_path / "cmp").mkdir()
+    (tmp_path / "cmp" / "summary.csv").write_text("design,variant,train_task,eval_task,field,scale,median\nplanar,default,smoke,smoke,,1.0,3\n")
+    with pytest.raises(ConfigError) as refused:
+        make_report(app_config("report", [f"compare_dir={tmp_path}/cmp"]), tmp_path / "rep")
+    assert refused.value.field == "compare_dir" and "has no designs.json" in str(refused.value)
+    (tmp_path / "cmp" / "designs.json").write_text("{}")
+    with pytest.raises(ConfigError) as refused:
+        make_report(app_config("report", [f"compare_dir={tmp_path}/cmp"]), tmp_path / "rep")
+    assert "designs.json lacks poses, optimized_xi, matched_arm_length_m" in str(refused.value)
+    assert not (tmp_path / "rep").exists()
