@@ -97,6 +97,35 @@ def test_the_animation_is_an_mp4_where_ffmpeg_is_installed(planar, constants, tm
     assert movie.suffix == ".mp4" and movie.stat().st_size > 1000 and movie.read_bytes()[4:8] == b"ftyp"
 
 
+@pytest.mark.parametrize("kind,ffmpeg_too", [("mp4", True), ("mp4", False), ("gif", False)])
+def test_an_animation_cut_off_by_ctrl_c_leaves_no_movie(planar, constants, tmp_path, monkeypatch, kind, ffmpeg_too):
+    """Ctrl-C in a terminal reaches ffmpeg too: its exit status 255 came out as a CalledProcessError traceback (exit 1),
+    and the movie of the frames so far stayed behind as episode.mp4, which plays as if whole."""
+    import signal
+
+    from matplotlib import animation
+
+    if kind == "mp4" and not mp4_available():
+        pytest.skip("ffmpeg is not installed")
+    writer = animation.FFMpegWriter if kind == "mp4" else animation.PillowWriter
+    grab, grabbed = writer.grab_frame, []
+
+    def grab_then_ctrl_c(self, **kw):
+        grab(self, **kw)
+        grabbed.append(1)
+        if len(grabbed) == 3:
+            if ffmpeg_too:
+                self._proc.send_signal(signal.SIGINT)
+                self._proc.wait(timeout=30)
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(writer, "grab_frame", grab_then_ctrl_c)
+    f = _flight(planar, episodes=1)
+    with pytest.raises(KeyboardInterrupt):
+        animate_episode(f, 0, planar, constants, TASK.gate_size_m, tmp_path / "episode", max_frames=8, kind=kind)
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
 def _play(tmp_path, *overrides, run="run", env=None, timeout=200):
     return subprocess.run([sys.executable, "-m", "hexdesign.apps.play", "task=smoke", "task.episode_s=1.0", "episodes=2", "max_frames=4",
                            f"hydra.run.dir={tmp_path}/{run}", *overrides], capture_output=True, text=True, timeout=timeout, env=env)
@@ -144,3 +173,19 @@ def test_play_refuses_a_policy_of_another_airframe_and_bad_fields_writing_nothin
         r = _play(tmp_path, *overrides, run=f"bad{i}", env=no_ffmpeg)
         assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, (overrides, r.stderr[-1500:])
         assert not (tmp_path / f"bad{i}").exists(), overrides
+
+
+@pytest.mark.parametrize("app,says", [("play", "nothing half-written was kept; the same command starts hexdesign-play again"),
+                                      ("fit_motor", "the same command starts hexdesign-fit-motor again"),
+                                      ("evaluate", "an evaluation or comparison from its last halving boundary")])
+def test_ctrl_c_says_how_the_app_goes_on(capsys, app, says):
+    """Every app said a study resumes, and an evaluation from its last halving boundary: play and fit-motor have neither."""
+    from hexdesign.apps.common import user_errors_exit
+
+    def interrupted():
+        raise KeyboardInterrupt
+
+    with pytest.raises(SystemExit) as e:
+        user_errors_exit(interrupted, app)()
+    line = capsys.readouterr().err.strip()
+    assert e.value.code == 130 and line.startswith("interrupted: ") and says in line, line

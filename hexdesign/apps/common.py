@@ -156,10 +156,15 @@ def remove_hydra_files(run: Path | None) -> None:
             return
 
 
-def user_errors_exit(fn):
+# after Ctrl-C, how the app goes on (the apps without an entry keep nothing half-written and start again)
+RESUMES = {app: "the same command resumes a study, and an evaluation or comparison from its last halving boundary when run "
+                "again in the same folder" for app in ("optimize", "evaluate", "compare")}
+
+
+def user_errors_exit(fn, config_name: str | None = None):
     """Turn a ConfigError into one line on stderr and exit code 2 (no traceback), leaving no run folder behind;
     an evaluation that went non-finite into one line and exit code 1 (and no result files); Ctrl-C (SIGINT, also
-    `timeout -s INT`) into one line saying how to go on and exit code 130."""
+    `timeout -s INT`) into one line saying how to go on (RESUMES) and exit code 130."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
@@ -181,8 +186,12 @@ def user_errors_exit(fn):
             # Python would print each as "Exception ignored ... Traceback" after the line below, which is no news
             sys.unraisablehook = lambda unraisable: None
             run = _current_run_dir()
-            print("interrupted: nothing finished is lost; the same command resumes a study, and an evaluation or comparison "
-                  f"from its last halving boundary when run again in the same folder (hydra.run.dir={run})", file=sys.stderr)
+            if config_name in RESUMES or config_name is None:
+                print(f"interrupted: nothing finished is lost; {RESUMES.get(config_name, RESUMES['optimize'])} (hydra.run.dir={run})",
+                      file=sys.stderr)
+            else:
+                print(f"interrupted: nothing half-written was kept; the same command starts hexdesign-{config_name.replace('_', '-')} "
+                      f"again (hydra.run.dir={run})", file=sys.stderr)
             sys.exit(130)
 
     return wrapper
@@ -306,7 +315,8 @@ def hexdesign_app(config_name: str):
     import hydra
 
     def decorate(fn):
-        main = fast_help(config_name)(hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name=config_name)(user_errors_exit(fn)))
+        hydra_main = hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name=config_name)
+        main = fast_help(config_name)(hydra_main(user_errors_exit(fn, config_name)))
 
         @functools.wraps(main)
         def checked(*args, **kwargs):

@@ -4,6 +4,9 @@ episode animated with the airframe drawn as it is, thrust arrows scaled by each 
 
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
 import time
 from pathlib import Path
 
@@ -180,10 +183,21 @@ def animate_episode(flight, episode: int, airframe, constants, gate_size_m: floa
         return trails + dots
 
     t0 = time.perf_counter()
-    with writer.saving(fig, str(path), dpi):
-        for k in range(len(shown)):
-            draw(k)
-            writer.grab_frame()
+    partial = path.with_name(f".{path.stem}.partial{suffix}")  # renamed when whole: a cut-off movie plays as if complete
+    try:
+        with writer.saving(fig, str(partial), dpi):
+            for k in range(len(shown)):
+                draw(k)
+                writer.grab_frame()
+    except BaseException as e:
+        partial.unlink(missing_ok=True)
+        plt.close(fig)
+        # Ctrl-C reaches ffmpeg too (the terminal's process group): its exit status 255 replaced the KeyboardInterrupt
+        if isinstance(e, KeyboardInterrupt) or isinstance(e.__context__, KeyboardInterrupt) or \
+                (isinstance(e, subprocess.CalledProcessError) and e.returncode in (255, -signal.SIGINT)):
+            raise KeyboardInterrupt from None
+        raise
+    os.replace(partial, path)
     seconds = time.perf_counter() - t0
     plt.close(fig)
     return path, len(shown), seconds / len(shown)
