@@ -80,10 +80,14 @@ def _jsonable(x):
 HYDRA_FILES = {".hydra"}
 
 
-def written_files(out: Path, depth: int = 2) -> list[str]:
-    """Files under `out` (relative), down to `depth` levels; deeper folders as 'dir/ (n files)'."""
+def written_files(out: Path, depth: int = 2, since: float | None = None, before: bool = False) -> list[str]:
+    """Files under `out` (relative), down to `depth` levels; deeper folders as 'dir/ (n files)'. With `since` (a
+    time.time()), only those modified from then on, or with `before` only the older ones."""
     out = Path(out)
     lines = []
+
+    def wanted(f: Path) -> bool:
+        return since is None or (f.stat().st_mtime < since) == before
 
     def walk(d: Path, level: int):
         for p in sorted(d.iterdir()):
@@ -93,9 +97,10 @@ def written_files(out: Path, depth: int = 2) -> list[str]:
                 if level < depth:
                     walk(p, level + 1)
                 else:
-                    n = sum(1 for f in p.rglob("*") if f.is_file())
-                    lines.append(f"{p.relative_to(out)}/ ({n} files)")
-            else:
+                    n = sum(1 for f in p.rglob("*") if f.is_file() and wanted(f))
+                    if n or since is None:
+                        lines.append(f"{p.relative_to(out)}/ ({n} files)")
+            elif wanted(p):
                 lines.append(str(p.relative_to(out)))
 
     if out.is_dir():
@@ -103,10 +108,23 @@ def written_files(out: Path, depth: int = 2) -> list[str]:
     return lines
 
 
+def run_started(out: Path) -> float | None:
+    """When this run began in `out`: Hydra writes .hydra/config.yaml at each run's start (None: not a Hydra run)."""
+    config = Path(out) / ".hydra" / "config.yaml"
+    return config.stat().st_mtime - 1.0 if config.exists() else None  # a second's slack: file systems round times
+
+
 def print_written(out: Path, extra=()) -> None:
-    """`wrote <out>/:` then one file a line; `extra` names files written elsewhere (a study's storage)."""
+    """`wrote <out>/:` then one file a line; `extra` names files written elsewhere (a study's storage). Files an
+    earlier run left in the folder (a resumed run's checkpoints, another run's results) are named apart, never as
+    this run's."""
+    since = run_started(out)
     print(f"wrote {out}/:")
-    for line in written_files(out):
+    for line in written_files(out, since=since):
         print(f"  {line}")
     for e in extra:
         print(f"  {e}")
+    older = written_files(out, since=since, before=True) if since is not None else []
+    if older:
+        shown = ", ".join(older[:6]) + (f" and {len(older) - 6} more" if len(older) > 6 else "")
+        print(f"  (left there by an earlier run in this folder, not written now: {shown})")

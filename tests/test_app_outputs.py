@@ -55,6 +55,28 @@ def test_written_files_lists_every_file_and_summarises_deep_folders(tmp_path):
     assert written_files(tmp_path) == ["evaluations/trial-0001/ (2 files)", "figures/bars.png", "summary.json"]
 
 
+def test_files_an_earlier_run_left_are_not_listed_as_written_now(tmp_path, capsys):
+    """A comparison run again in a folder of another one listed the other's smoothing.csv and figures as written."""
+    import os
+    import time
+
+    from hexdesign.files import print_written
+
+    for rel in ["smoothing.csv", "figures/sensitivity.png", "evaluations/trial-0000/summary.json"]:
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text("old")
+        os.utime(tmp_path / rel, (time.time() - 3600, time.time() - 3600))
+    (tmp_path / ".hydra").mkdir()
+    (tmp_path / ".hydra" / "config.yaml").write_text("run: now")
+    (tmp_path / "summary.json").write_text("new")
+    (tmp_path / "figures" / "bars.png").write_text("new")
+    print_written(tmp_path, ["MLflow run abc"])
+    lines = capsys.readouterr().out.splitlines()
+    assert lines == [f"wrote {tmp_path}/:", "  figures/bars.png", "  summary.json", "  MLflow run abc",
+                     "  (left there by an earlier run in this folder, not written now: evaluations/trial-0000/ (1 files), "
+                     "figures/sensitivity.png, smoothing.csv)"], lines
+
+
 def trial(number, value, feasible):
     return SimpleNamespace(number=number, value=value, user_attrs={"feasible": feasible, "stage": "bo", "sampler": "s"},
                            datetime_complete=number, state=TrialState.COMPLETE)
