@@ -162,3 +162,20 @@ def test_a_comparison_folder_without_its_designs_is_refused_by_name(tmp_path):
         make_report(app_config("report", [f"compare_dir={tmp_path}/cmp"]), tmp_path / "rep")
     assert "designs.json lacks poses, optimized_xi, matched_arm_length_m" in str(refused.value)
     assert not (tmp_path / "rep").exists()
+
+
+def test_a_trial_folder_of_another_study_is_not_shown_as_the_best_design(study_run, tmp_path):
+    """A study run in a folder that held another's evaluations/: the page showed the other study's airframe as its best."""
+    import shutil
+
+    from hexdesign.studies.report import study_section
+
+    run = tmp_path / "run"
+    shutil.copytree(study_run[0], run)
+    trial = run / "evaluations" / f"trial-{study_run[1]['best_trial']:04d}" / "summary.json"
+    other = json.loads(trial.read_text())
+    assert "The best design" in "\n".join(study_section(run)[1])  # the inspected franchi, no xi: shown
+    trial.write_text(json.dumps({**other, "xi": [0.123] * len(study_run[1]["best_xi"])}))
+    assert "The best design" not in "\n".join(study_section(run)[1])
+    trial.write_text(json.dumps({**other, "xi": study_run[1]["best_xi"]}))
+    assert "The best design" in "\n".join(study_section(run)[1])

@@ -52,9 +52,13 @@ def best_design(study_dir: Path, summary: dict) -> BestDesign | None:
     folder = study_dir / "evaluations" / f"trial-{summary['best_trial']:04d}"
     if not (folder / "summary.json").exists():
         return None
-    motors = json.loads((folder / "summary.json").read_text()).get("motors")
+    trial = json.loads((folder / "summary.json").read_text())
+    motors = trial.get("motors")
     if not motors:
         return None
+    best_xi, xi = summary.get("best_xi"), trial.get("xi")
+    if best_xi is not None and xi is not None and not np.allclose(np.asarray(xi, float), np.asarray(best_xi, float), rtol=0, atol=1e-9):
+        return None  # the folder of another study's trial (a study run in a folder that held another): not this design
     layout = MotorLayout(np.array([m["position_m"] for m in motors], float), np.array([m["axis"] for m in motors], float),
                          np.array([m["spin"] for m in motors], float))
     figures = [folder / f for f in ("render.png", "envelope.png") if (folder / f).exists()]
