@@ -212,8 +212,11 @@ def test_compare_smoke_runs_and_its_report_opens_with_every_figure(tmp_path):
     # the shipped preset with its trainings cut short (this test is about the outputs: every table, figure and run)
     shorter = ["compare.ppo_overrides=['envs_per_seed=32','minibatch_size=128']", "compare.evaluation.epochs=[4]",
                "compare.evaluation.ranking_episodes=8", "compare.evaluation.final_episodes=16", "compare.measure_episodes=16"]
+    (tmp_path / "cmp" / "figures").mkdir(parents=True)  # an earlier comparison's figure in the folder: not this one's
+    (tmp_path / "cmp" / "figures" / "render_other.png").write_bytes(b"old")
     run_comparison(app_config("compare", ["compare=smoke", f"compare.tracking.tracking_uri=sqlite:///{tmp_path}/ml.db",
                                           f"compare.tracking.artifact_root={tmp_path}/art", *shorter])["compare"], tmp_path / "cmp")
+    assert not (tmp_path / "cmp" / "figures" / "render_other.png").exists()
     s = json.loads((tmp_path / "cmp" / "summary.json").read_text())
     assert s["designs"] == ["fixed_xi", "planar", "franchi"] and s["mlflow_run_id"]
     from hexdesign import provenance

@@ -3,6 +3,7 @@ task variations, write the tables, figures and designs, and log the comparison t
 
 from __future__ import annotations
 
+import shutil
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -41,7 +42,9 @@ def write_figures(cfg: CompareConfig, out: Path, airframes: dict, summary: pd.Da
     from hexdesign.viz.compare import plot_bars, plot_sensitivity, plot_trajectories
 
     figs = out / "figures"
-    figs.mkdir(exist_ok=True)
+    if figs.is_dir():  # the figures of a comparison run earlier in this folder (other designs, no sensitivity): not this one's
+        shutil.rmtree(figs)
+    figs.mkdir()
     for n, af in airframes.items():
         render_airframe(af, cfg.airframe.cage_size_m, cfg.airframe.propeller_radius_m, figs / f"render_{n}.png")
     plot_envelopes(airframes, figs / "envelopes.png", 48)
@@ -85,6 +88,7 @@ def run_comparison(cfg: CompareConfig, out: Path, dcfg: DictConfig | None = None
           *[f"- {n}: {d}" for n, d in descriptions.items()], "", PCT_NOTE, "",
           for_display(summary).to_markdown(index=False, floatfmt=".2f"), ""]
     smooth = smoothing_table(summary, cfg.variants[0], "smooth") if "smooth" in cfg.variants and len(cfg.variants) > 1 else None
+    (out / "smoothing.csv").unlink(missing_ok=True)  # an earlier comparison's in this folder: the report would show it
     if smooth is not None and len(smooth):
         smooth.to_csv(out / "smoothing.csv", index=False)
         md += ["## Action smoothing", "", for_display(smooth).to_markdown(index=False, floatfmt=".2f"), ""]
