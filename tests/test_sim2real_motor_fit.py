@@ -78,3 +78,18 @@ def test_bad_logs_fail_with_a_clear_message(tmp_path, content, needle):
 def test_a_missing_file_is_named(tmp_path):
     r = run_fit(tmp_path, tmp_path / "nope.csv")
     assert r.returncode == 2 and "no such file" in r.stderr
+
+
+@pytest.mark.parametrize("change,says", [
+    (lambda d: d.assign(time_s=d.time_s * 1000), "is sampled every 5 s (median)"),  # milliseconds in time_s
+    (lambda d: d.assign(measured_rps=150.0), "the log does not show a rotor following its commands"),  # a rotor that never responds
+])
+def test_a_fit_the_log_does_not_determine_is_refused(tmp_path, change, says):
+    """A log with its times in milliseconds fitted 'wn 15.00 rad/s, zeta 1.000' (the optimizer's start, never left) and a
+    first-order tau of 5 s (its bound), wrote conf/motor/fitted.yaml and exited 0."""
+    from hexdesign.errors import ConfigError
+
+    change(pd.read_csv(synthetic_log(tmp_path / "log.csv", runs=1, motors=1))).to_csv(tmp_path / "bad.csv", index=False)
+    with pytest.raises(ConfigError) as e:
+        fit_motor(load_log(str(tmp_path / "bad.csv")), 83, 400)
+    assert e.value.field == "data" and says in str(e.value), str(e.value)

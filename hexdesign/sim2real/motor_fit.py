@@ -20,6 +20,8 @@ from hexdesign.sim.motor_model import motor_step
 
 COLUMNS = ["time_s", "motor", "command_rps", "measured_rps"]
 FIT_BOUNDS = ([0.5, 0.02, 1.0], [2000.0, 10.0, 1e7])  # wn_rad_s, zeta, rate_limit_rps_per_s
+TAU_BOUNDS = ([1e-4], [5.0])  # the first-order model's time constant, s
+MAX_SAMPLE_STEP_S = 0.1  # a log sampled more sparsely cannot show a rotor's response (tens of ms)
 
 
 @dataclass
@@ -77,6 +79,10 @@ def load_log(path: str, field: str = "data", speed_max_rps: float | None = None)
             raise ConfigError(field, f"{path}: time_s does not increase for run {run}, motor {motor} (row {g.index[i + 1] + 1})")
         if len(t) < 3:
             raise ConfigError(field, f"{path}: run {run}, motor {motor} has fewer than 3 samples")
+        if np.median(np.diff(t)) > MAX_SAMPLE_STEP_S * (1 + 1e-9):
+            raise ConfigError(field, f"{path}: run {run}, motor {motor} is sampled every {np.median(np.diff(t)):g} s (median): a rotor's "
+                                     f"response lasts tens of milliseconds, so a log needs samples at most {MAX_SAMPLE_STEP_S:g} s apart "
+                                     "(time_s in milliseconds?)")
         series.append(((run, motor), t, g["command_rps"].to_numpy(float), g["measured_rps"].to_numpy(float)))
     if all(np.ptp(c) == 0 for _, _, c, _ in series):
         raise ConfigError(field, f"{path}: the commanded speed never changes: the log shows no response to fit")
@@ -135,14 +141,20 @@ def fit_motor(log: MotorLog, lo: float, hi: float) -> FitResult:
     slope = np.abs(np.diff(log.measured, axis=1) / np.where(log.dt > 0, log.dt, np.inf))
     rate0 = max(float(np.percentile(slope[log.mask[:, 1:]], 99.5)) * 1.1, 10.0)
     starts = [(wn, z, rate0) for wn in (15.0, 40.0, 100.0) for z in (0.5, 1.0)]
-    best = min((least_squares(second, x0, bounds=FIT_BOUNDS, x_scale="jac", diff_step=1e-3)
-                for x0 in starts), key=lambda r: r.cost)
+    fits = [(least_squares(second, x0, bounds=FIT_BOUNDS, x_scale="jac", diff_step=1e-3), x0) for x0 in starts]
+    best, start = min(fits, key=lambda f: f[0].cost)
+    if np.allclose(best.x[:2], start[:2], rtol=1e-6):  # the best fit never left its start: the log did not determine it
+        raise ConfigError("data", f"the fit did not move from its start wn_rad_s = {start[0]:g}, zeta = {start[1]:g}: the log does not "
+                                  "show a rotor following its commands (command and measured speeds, both in rev/s, time_s in s?)")
 
     def first(p):
         m = MotorConfig(kind="first_order", tau_up_s=p[0], tau_down_s=p[0])
         return (simulate(log, m, lo, hi) - log.measured)[log.mask]
 
-    fo = min((least_squares(first, [t0], bounds=([1e-4], [5.0])) for t0 in (0.02, 0.1)), key=lambda r: r.cost)
+    fo = min((least_squares(first, [t0], bounds=TAU_BOUNDS) for t0 in (0.02, 0.1)), key=lambda r: r.cost)
+    if np.isclose(fo.x[0], TAU_BOUNDS[1][0], rtol=1e-6):
+        raise ConfigError("data", f"the first-order fit is pinned at its bound tau_s = {fo.x[0]:g} (of {[TAU_BOUNDS[0][0], TAU_BOUNDS[1][0]]}):"
+                                  " the log does not show a rotor following its commands (time_s in s?)")
     wn, zeta, rate = map(float, best.x)
     for i, (name, value) in enumerate((("wn_rad_s", wn), ("zeta", zeta))):  # the rate limit may well be unlimited
         bounds = (FIT_BOUNDS[0][i], FIT_BOUNDS[1][i])
