@@ -179,3 +179,20 @@ def test_a_trial_folder_of_another_study_is_not_shown_as_the_best_design(study_r
     assert "The best design" not in "\n".join(study_section(run)[1])
     trial.write_text(json.dumps({**other, "xi": study_run[1]["best_xi"]}))
     assert "The best design" in "\n".join(study_section(run)[1])
+
+
+def test_a_studys_page_says_what_it_measured(tmp_path):
+    """The page named neither task, encoding, protocol, PPO preset nor stage budgets: its numbers could not be judged."""
+    from omegaconf import OmegaConf
+
+    from hexdesign.checked_config import app_config
+    from hexdesign.studies.study_page import settings_sentence
+
+    (tmp_path / ".hydra").mkdir()
+    cfg = app_config("optimize", ["experiment=smoke"])
+    OmegaConf.save(OmegaConf.structured(cfg), tmp_path / ".hydra" / "config.yaml")
+    (tmp_path / ".hydra" / "hydra.yaml").write_text("hydra:\n  runtime:\n    choices:\n      ppo: default\n")
+    said = settings_sentence(tmp_path)
+    assert said.startswith("settings: task smoke, encoding hex15, evaluation smoke_study (2 seeds, [150, 150] epochs per halving stage"), said
+    assert "PPO default" in said and "stages: bo (gp, 3 designs), cmaes (cmaes, 2 designs); feasible_only true" in said, said
+    assert settings_sentence(tmp_path / "none") is None

@@ -65,7 +65,7 @@ def study_section(study_dir: Path) -> tuple[list[str], list[str]]:
     """A design study's part of the page (HTML parts, Markdown lines): its result, cost and software, the best-so-far
     curve, its best evaluations, and the best design (poses, where it pushes, render and envelope) when its trial
     folder is in the run directory (a study run by several workers keeps each trial's files with its worker)."""
-    from hexdesign.studies.study_page import best_design, cost_sentence, leaders
+    from hexdesign.studies.study_page import best_design, cost_sentence, leaders, settings_sentence
 
     st = json.loads((study_dir / "summary.json").read_text())
     line = study_sentence(st)
@@ -75,6 +75,10 @@ def study_section(study_dir: Path) -> tuple[list[str], list[str]]:
     if st.get("paused"):  # a worker's time budget ran out with stages unfinished (stop_after_s)
         head = "unfinished (paused at a worker's time budget; the same command resumes): " + head
     parts, md = ["<h2>Study</h2>", f"<p>{html.escape(head)}</p>"], ["## Study", "", head, ""]
+    settings = settings_sentence(study_dir)
+    if settings:
+        parts.append(f"<p>{html.escape(settings)}</p>")
+        md += [settings, ""]
     cost = cost_sentence(st)
     if cost:
         parts.append(f"<p>{html.escape(cost)}</p>")

@@ -45,6 +45,29 @@ class BestDesign:
     figures: list[Path]  # its render and acceleration envelope, when its trial folder has them
 
 
+def settings_sentence(study_dir: Path) -> str | None:
+    """What the study measured, from the run's .hydra/ (None without it): task, encoding, evaluation protocol, PPO
+    preset, stages and their budgets, as a reader of the page needs them to judge its numbers."""
+    from omegaconf import OmegaConf
+
+    run = study_dir / ".hydra"
+    if not (run / "config.yaml").exists():
+        return None
+    try:
+        cfg = OmegaConf.to_container(OmegaConf.load(run / "config.yaml"), resolve=False)
+        hydra = OmegaConf.to_container(OmegaConf.load(run / "hydra.yaml"), resolve=False) if (run / "hydra.yaml").exists() else {}
+    except Exception:  # noqa: BLE001 - a courtesy line: a damaged .hydra/ leaves it out
+        return None
+    choices = ((hydra.get("hydra") or {}).get("runtime") or {}).get("choices") or {}
+    ev, opt = cfg.get("evaluation") or {}, cfg.get("optimizer") or {}
+    stages = ", ".join(f"{st.get('name')} ({st.get('kind')}, {st.get('budget')} designs)" for st in opt.get("stages") or [])
+    return (f"settings: task {(cfg.get('task') or {}).get('name', '?')}, encoding {(cfg.get('design') or {}).get('name', '?')}, evaluation "
+            f"{ev.get('name', '?')} ({ev.get('seeds', '?')} seeds, {ev.get('epochs', '?')} epochs per halving stage, keeping "
+            f"{ev.get('keep', '?')}), PPO {choices.get('ppo', '?')}, sim.device {(cfg.get('sim') or {}).get('device', '?')}; stages: {stages}; "
+            f"feasible_only {str(opt.get('feasible_only', '?')).lower()}, batch size {opt.get('batch_size', '?')} (every field: "
+            ".hydra/config.yaml)")
+
+
 def best_design(study_dir: Path, summary: dict) -> BestDesign | None:
     """The best trial's repaired airframe from its folder (evaluations/trial-<n>/summary.json); None without one."""
     if summary.get("best_trial") is None:
