@@ -95,7 +95,10 @@ def test_a_paused_studys_page_says_it_is_unfinished(study_run, tmp_path):
 def test_a_folder_that_is_no_study_is_refused_in_one_line_and_nothing_is_written(tmp_path):
     r = _report(f"study_dir={tmp_path}/nowhere", f"hydra.run.dir={tmp_path}/rep")
     assert r.returncode == 2 and r.stderr.strip().splitlines()[-1].startswith("error: study_dir: "), r.stderr[-2000:]
-    assert "is not a hexdesign-optimize run" in r.stderr and not (tmp_path / "rep").exists()
+    assert f"{tmp_path}/nowhere does not exist: give a hexdesign-optimize run folder" in r.stderr and not (tmp_path / "rep").exists()
+    (tmp_path / "empty").mkdir()
+    r = _report(f"study_dir={tmp_path}/empty", f"hydra.run.dir={tmp_path}/rep")
+    assert r.returncode == 2 and "is not a hexdesign-optimize run (no study summary.json there)" in r.stderr, r.stderr
 
 
 @pytest.mark.parametrize("bad,field", [("study_dir={tmp}", "study_dir"), ("title=x", "compare_dir")])

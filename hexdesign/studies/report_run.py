@@ -25,6 +25,8 @@ def study_dir(cfg: ReportConfig) -> Path | None:
     if not cfg.study_dir:
         return None
     src = Path(cfg.study_dir)
+    if not src.is_dir():
+        raise ConfigError("study_dir", f"{src} {'is a file, not' if src.exists() else 'does not exist: give'} a hexdesign-optimize run folder")
     if not (src / "summary.json").is_file():
         raise ConfigError("study_dir", f"{src} is not a hexdesign-optimize run (no study summary.json there)")
     if "n_evaluations" not in read_json(src / "summary.json", "study_dir"):  # damaged: refused as such
@@ -37,6 +39,8 @@ def comparison_dir(cfg: ReportConfig, fetch_into: str | None = None) -> Path | N
     folder of the caller's, made here when not given); None when only a study is reported."""
     if cfg.compare_dir:
         src = Path(cfg.compare_dir)
+        if not src.is_dir():
+            raise ConfigError("compare_dir", f"{src} {'is a file, not' if src.exists() else 'does not exist: give'} a hexdesign-compare run folder")
         if not (src / "summary.csv").exists():
             raise ConfigError("compare_dir", f"{src} is not a hexdesign-compare run (no summary.csv)")
         return src
