@@ -91,6 +91,25 @@ def test_play_figures_are_titled_labelled_and_have_legends(planar, constants, tm
 
 
 @pytest.mark.skipif(not mp4_available(), reason="ffmpeg is not installed (apt-get install ffmpeg): GIF only")
+def test_a_long_track_is_drawn_stretched_and_says_so(planar, tmp_path, captured):  # noqa: F811
+    """Equal axes over a 66 m track and a 1.5 m wide corridor drew every path and gate as one line."""
+    import dataclasses
+
+    f = _flight(planar, episodes=2)
+    pos = f.pos.copy()
+    pos[..., 0] *= 60.0  # the x span of a long track, y and z as flown
+    long = dataclasses.replace(f, pos=pos) if dataclasses.is_dataclass(f) else f
+    if long is f:
+        f.pos = pos
+    plot_paths(long, TASK.gate_size_m, tmp_path / "p.png", "planar on smoke, policy.pt")
+    fig = captured[-1]
+    top, side = fig.axes[:2]
+    assert top.get_title().endswith("(axes not to scale)") and top.get_aspect() == "auto"
+    assert "planar on smoke, policy.pt" in fig._suptitle.get_text()
+    plot_paths(_flight(planar, episodes=2), TASK.gate_size_m, tmp_path / "q.png")
+    assert "not to scale" not in captured[-1].axes[0].get_title() and captured[-1].axes[0].get_aspect() == 1.0
+
+
 def test_the_animation_is_an_mp4_where_ffmpeg_is_installed(planar, constants, tmp_path):
     f = _flight(planar, episodes=1)
     movie, frames, _ = animate_episode(f, 0, planar, constants, TASK.gate_size_m, tmp_path / "ep", max_frames=4)

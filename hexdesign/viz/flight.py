@@ -41,8 +41,12 @@ def episode_label(flight, e: int) -> str:
     return f"episode {e}: {flight.crossed[e]:.0f} crossed, {flight.missed[e]:.0f} missed, {end}"
 
 
-def plot_paths(flight, gate_size_m: float, path: Path) -> Path:
-    """Every episode from the top (x-y) and the side (x-z), its gates, start and end."""
+MAX_TO_SCALE = 4.0  # a view whose spans differ more than this is drawn stretched (a 66 m track is 1.5 m wide)
+
+
+def plot_paths(flight, gate_size_m: float, path: Path, subject: str = "") -> Path:
+    """Every episode from the top (x-y) and the side (x-z), its gates, start and end; `subject` (design on task,
+    policy) in the title. A view to scale where its spans allow, else stretched and titled so."""
     fig, axes = plt.subplots(2, 1, figsize=(10, 8))
     for ax, (title, (i, j)) in zip(axes, VIEWS.items()):
         for e in range(flight.episodes):
@@ -53,15 +57,19 @@ def plot_paths(flight, gate_size_m: float, path: Path) -> Path:
             ax.plot(p[0, i], p[0, j], "o", color=color, ms=5)
             ax.plot(p[-1, i], p[-1, j], "x" if flight.crashed[e] else "s", color=color, ms=7)
             _draw_gates(ax, _gates(flight, e), gate_size_m, j, alpha=0.5)
-        ax.set(xlabel=f"{AXIS[i]} [m]", ylabel=f"{AXIS[j]} [m]", title=title)
-        ax.set_aspect("equal", adjustable="datalim")
+        spans = [max(float(np.ptp(np.concatenate([flight.pos[e, : int(flight.steps[e]) + 1, k] for e in range(flight.episodes)]))),
+                     gate_size_m) for k in (i, j)]
+        to_scale = max(spans) / min(spans) <= MAX_TO_SCALE
+        ax.set(xlabel=f"{AXIS[i]} [m]", ylabel=f"{AXIS[j]} [m]", title=title if to_scale else f"{title} (axes not to scale)")
+        if to_scale:
+            ax.set_aspect("equal", adjustable="datalim")
         ax.grid(alpha=0.3)
     marks = [Line2D([], [], color="0.3", lw=3, label=f"gate ({gate_size_m:g} m, faces +x)"),
              Line2D([], [], ls="", marker="o", color="k", label="start"), Line2D([], [], ls="", marker="s", color="k", label="end"),
              Line2D([], [], ls="", marker="x", color="k", label="crash")]
     axes[0].legend(fontsize=7, loc="best")
     axes[1].legend(handles=marks, fontsize=7, loc="best", ncol=2)
-    fig.suptitle(f"{flight.episodes} episodes of the policy (deterministic actions)")
+    fig.suptitle(f"{flight.episodes} episodes of the policy (deterministic actions){': ' + subject if subject else ''}")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -59,7 +59,7 @@ def play(cfg, out: Path) -> PlayResult:
     table = episode_table(flight)
     table.to_csv(out / "episodes.csv", index=False)
     files = [out / "episodes.csv",
-             plot_paths(flight, cfg.task.gate_size_m, out / "paths.png"),
+             plot_paths(flight, cfg.task.gate_size_m, out / "paths.png", f"{cfg.design.name} on {cfg.task.name}, {Path(str(cfg.policy)).name}"),
              plot_attitude(flight, out / "attitude.png"),
              plot_motors(flight, cfg.animate_episode, af.speed_max_rps, out / "motors.png")]
     per_frame = None
