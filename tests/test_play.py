@@ -98,10 +98,7 @@ def test_a_long_track_is_drawn_stretched_and_says_so(planar, tmp_path, captured)
     f = _flight(planar, episodes=2)
     pos = f.pos.copy()
     pos[..., 0] *= 60.0  # the x span of a long track, y and z as flown
-    long = dataclasses.replace(f, pos=pos) if dataclasses.is_dataclass(f) else f
-    if long is f:
-        f.pos = pos
-    plot_paths(long, TASK.gate_size_m, tmp_path / "p.png", "planar on smoke, policy.pt")
+    plot_paths(dataclasses.replace(f, pos=pos), TASK.gate_size_m, tmp_path / "p.png", "planar on smoke, policy.pt")
     fig = captured[-1]
     top, side = fig.axes[:2]
     assert top.get_title().endswith("(axes not to scale)") and top.get_aspect() == "auto"
