@@ -199,3 +199,15 @@ def test_a_studys_page_says_what_it_measured(tmp_path):
     assert said.startswith("settings: task smoke, encoding hex15, evaluation smoke_study (2 seeds, [150, 150] epochs per halving stage"), said
     assert "PPO default" in said and "stages: bo (gp, 3 designs), cmaes (cmaes, 2 designs); feasible_only true" in said, said
     assert settings_sentence(tmp_path / "none") is None
+
+
+def test_the_markdown_reports_figures_are_found_from_its_own_folder(study_run, tmp_path):
+    """report.md linked best_so_far.png and evaluations/... relative to the study's folder: broken in its own."""
+    import re
+
+    from hexdesign.checked_config import app_config
+    from hexdesign.studies.report_run import make_report
+
+    _, md = make_report(app_config("report", [f"study_dir={study_run[0]}"]), tmp_path / "rep")
+    links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md.read_text())
+    assert links and all((md.parent / link).is_file() for link in links), links

@@ -5,6 +5,8 @@ from __future__ import annotations
 import base64
 import html
 import json
+import os
+import re
 from pathlib import Path
 
 import pandas as pd
@@ -152,6 +154,17 @@ def comparison_section(compare_dir: Path) -> tuple[list[str], list[str]]:
     return parts, md
 
 
+def _linked_from(line: str, src: Path, out_dir: Path) -> str:
+    """A Markdown line's image links (relative to the run folder `src`) made relative to report.md's folder: they
+    pointed into the report's own folder, where no figure is."""
+    def relink(m: re.Match) -> str:
+        target = Path(m.group(2))
+        target = target if target.is_absolute() else Path(src).resolve() / target
+        return f"![{m.group(1)}]({os.path.relpath(target, Path(out_dir).resolve())})"
+
+    return re.sub(r"!\[([^\]]*)\]\(([^)]+)\)", relink, line)
+
+
 def build_report(compare_dir: Path | None, out_dir: Path, study_dir: Path | None = None, title: str = "hexdesign report") -> tuple[Path, Path]:
     """report.html (self-contained: figures inline) and report.md in out_dir, of a study, a comparison, or both."""
     parts = [f"<h1>{html.escape(title)}</h1>"]
@@ -160,7 +173,7 @@ def build_report(compare_dir: Path | None, out_dir: Path, study_dir: Path | None
         if src is not None:
             p, m = section(src)
             parts += p
-            md += m
+            md += [_linked_from(line, src, out_dir) for line in m]
     out_dir.mkdir(parents=True, exist_ok=True)
     page = out_dir / "report.html"
     page.write_text(f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title><style>{CSS}</style></head>"
