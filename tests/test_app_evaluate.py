@@ -40,6 +40,18 @@ def test_evaluate_writes_summary_policy_and_curves(tmp_path, capsys):
     assert kept["epochs"] == 4 and len(kept["task_performance"]) == 2
     policy = torch.load(tmp_path / "policy.pt", weights_only=True)
     assert policy["seed"] == kept["seed"] and policy["actor.weights.0"].shape == (15, 16)
+    assert policy["trained_on"] == {"design": "franchi", "task": "smoke", "n_motors": 6, "dt_s": 0.01, "speed_min_rps": 83.0,
+                                    "speed_max_rps": 400.0}  # what play and export read of it
+    from hexdesign.viz.play import warn_if_flown_elsewhere
+
+    warn_if_flown_elsewhere(policy["trained_on"], "franchi", "smoke")
+    assert capsys.readouterr().err == ""
+    warn_if_flown_elsewhere(policy["trained_on"], "planar", "smoke")
+    assert capsys.readouterr().err == "warning: the policy was trained for design 'franchi' (flown: 'planar')\n"
+    from hexdesign.sim2real.export import DeployedPolicy, write_conventions
+
+    text = write_conventions(tmp_path / "POLICY.md", DeployedPolicy(policy), 83.0, 500.0, policy["trained_on"]).read_text()
+    assert "(83 - 400, as trained, for franchi on smoke)" in text and "trained at 100 Hz" in text
     assert "obs_norm.mean" in policy and (tmp_path / "training_curves.png").stat().st_size > 5000
     assert (tmp_path / "render.png").stat().st_size > 5000 and (tmp_path / "envelope.png").stat().st_size > 5000  # the airframe
     assert "it/s" in stderr or "epoch/s" in stderr  # the progress bar

@@ -273,7 +273,8 @@ class AirframeEvaluator:
                 gates_missed_mean=float(final.gates_missed[i]), crash_rate=float(final.crash_rate[i]), hover_feasible=True,
                 seeds=[v for (d, _), v in records.items() if d == j], env_steps=env_steps[j], wall_time_s=wall,
                 timings_s=dict(timings), curves={str(k[1]): v for k, v in curves.items() if k[0] == j},
-                policy=policy_state(one, s, self.ppo.obs_clip), run_epochs=sum(v["epochs"] for (d, _), v in records.items() if d == j),
+                policy=policy_state(one, s, self.ppo.obs_clip, trained_on(airframes[j], self.task, self.sim_cfg)),
+                run_epochs=sum(v["epochs"] for (d, _), v in records.items() if d == j),
             )
         return results
 
@@ -300,7 +301,16 @@ def stopped_state(results: list) -> list:
     return [[j, dataclasses.asdict(r)] for j, r in enumerate(results) if r is not None and r.pruned]
 
 
-def policy_state(model, seed: int, obs_clip: float = 5.0) -> dict:
-    """Weights and normalizer statistics of a one-run model as plain tensors (torch.load(weights_only=True))."""
+def trained_on(airframe, task, sim) -> dict:
+    """What a kept policy was trained for, saved with it: play warns when flown on another design or task, export
+    writes its speed range and rate (plain values: torch.load(weights_only=True) reads them)."""
+    return {"design": airframe.name, "task": task.name, "n_motors": int(airframe.n_motors), "dt_s": float(sim.dt_s),
+            "speed_min_rps": float(airframe.speed_min_rps), "speed_max_rps": float(airframe.speed_max_rps)}
+
+
+def policy_state(model, seed: int, obs_clip: float = 5.0, trained_for: dict | None = None) -> dict:
+    """Weights and normalizer statistics of a one-run model as plain tensors (torch.load(weights_only=True)), and
+    `trained_for` (trained_on's) as `trained_on` when given."""
     # clone: a parameter may be a view into a larger buffer (FlatParameters), which torch.save would store whole
-    return {"seed": seed, "obs_clip": obs_clip, **{k: v.detach()[0].cpu().clone() for k, v in model.state_dict().items()}}
+    return {"seed": seed, "obs_clip": obs_clip, **({"trained_on": trained_for} if trained_for else {}),
+            **{k: v.detach()[0].cpu().clone() for k, v in model.state_dict().items()}}

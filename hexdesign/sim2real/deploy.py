@@ -34,10 +34,11 @@ def export_policy(cfg: ExportConfig, out: Path) -> Export:
     trained policy (beyond cfg.tolerance, or NaN) is removed and raises RunFailedError."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    policy = DeployedPolicy(load_policy_state(cfg.run, cfg.tracking_uri)).eval()
+    state = load_policy_state(cfg.run, cfg.tracking_uri)
+    policy = DeployedPolicy(state).eval()
     onnx_path = export_onnx(policy, out / "policy.onnx")
     h, c = export_c(policy, out)
-    write_conventions(out / "POLICY.md", policy, cfg.airframe.speed_min_rps, cfg.airframe.speed_max_rps)
+    write_conventions(out / "POLICY.md", policy, cfg.airframe.speed_min_rps, cfg.airframe.speed_max_rps, state.get("trained_on"))
     obs = torch.randn(cfg.check_samples, OBS_DIM) * 2.0
     with torch.no_grad():
         ref = policy(obs).numpy()

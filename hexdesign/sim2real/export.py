@@ -158,7 +158,7 @@ def c_actions(c_file: Path, h_file: Path, obs: np.ndarray) -> np.ndarray | None:
 
 CONVENTIONS = """# Exported hexdesign policy: conventions
 
-- Rate: one call per control step; trained at 100 Hz (`sim.dt_s`), deployable at 200 Hz as in the paper.
+- Rate: one call per control step; trained at {rate:g} Hz (`sim.dt_s` = {dt:g} s{as_trained}), deployable faster (the paper: 200 Hz).
 - Frames: world x forward, y left, z up (gravity -z); body frame FLU. SI units.
 - Observation, 15 floats, in this order:
   1. `obs[0:3]` next gate centre minus vehicle position, world frame, m;
@@ -168,13 +168,22 @@ CONVENTIONS = """# Exported hexdesign policy: conventions
   5. `obs[12:15]` body angular velocity, body frame, rad/s.
 - Normalization (folded into the export): z = clip((obs - mean) / sqrt(var + 1e-5), -{clip}, {clip}).
 - Action: {m} floats in [-1, 1], one per motor, numbered as in the design (motor 1 is the first);
-  rotor speed command n = n_min + (a + 1) / 2 * (n_max - n_min) rev/s ({n_min:g} - {n_max:g} by default),
+  rotor speed command n = n_min + (a + 1) / 2 * (n_max - n_min) rev/s ({n_min:g} - {n_max:g}, {speeds_from}),
   thrust k_f n^2. The action is the policy's deterministic (mean) output, clipped.
 - Files: `policy.onnx` (input `obs` [batch, 15], output `action` [batch, {m}]), `policy.h` / `policy.c`
   (`void policy(const float obs[15], float act[{m}])`, static weights, only `<math.h>`).
 """
 
 
-def write_conventions(path: Path, policy: DeployedPolicy, n_min: float, n_max: float) -> Path:
-    path.write_text(CONVENTIONS.format(clip=policy.obs_clip, m=policy.act_dim, n_min=n_min, n_max=n_max))
+def write_conventions(path: Path, policy: DeployedPolicy, n_min: float, n_max: float, trained: dict | None = None,
+                      dt_s: float = 0.01) -> Path:
+    """POLICY.md: the rate and speed range the policy was trained with (its saved `trained_on`), else the given ones
+    (the export's airframe and sim settings: a policy saved before 2026-12-18 carries none)."""
+    if trained:
+        n_min, n_max, dt_s = trained["speed_min_rps"], trained["speed_max_rps"], trained["dt_s"]
+        speeds_from, as_trained = f"as trained, for {trained['design']} on {trained['task']}", ", as trained"
+    else:
+        speeds_from, as_trained = "the export's airframe.speed_min_rps / speed_max_rps: the policy names none", ", the export's"
+    path.write_text(CONVENTIONS.format(clip=policy.obs_clip, m=policy.act_dim, n_min=n_min, n_max=n_max, rate=1.0 / dt_s, dt=dt_s,
+                                       speeds_from=speeds_from, as_trained=as_trained))
     return path

@@ -3,6 +3,7 @@ statistics, figures of several episodes and an animation of one (`hexdesign.viz.
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -36,7 +37,17 @@ def load_policy(source: str, tracking_uri: str | None, n_motors: int, device: st
     act_dim = state[f"actor.weights.{n - 1}"].shape[1]
     if act_dim != n_motors:
         raise ConfigError("design", f"the policy commands {act_dim} motors, the design has {n_motors}: give the design it was trained for")
-    return ActorCritic.from_states([state]).to(device), float(state.get("obs_clip", 5.0))
+    return ActorCritic.from_states([state]).to(device), float(state.get("obs_clip", 5.0)), state.get("trained_on")
+
+
+def warn_if_flown_elsewhere(trained: dict | None, design: str, task: str) -> None:
+    """One warning line when the policy was trained for another design or task (a legitimate test of robustness, or
+    a mistake: the scores alone would not tell)."""
+    if not trained:
+        return
+    other = [f"{k} {trained[k]!r} (flown: {v!r})" for k, v in (("design", design), ("task", task)) if trained.get(k) not in (None, v)]
+    if other:
+        print(f"warning: the policy was trained for {' and '.join(other)}", file=sys.stderr)
 
 
 def episode_table(flight: Flight) -> pd.DataFrame:
@@ -52,7 +63,8 @@ def play(cfg, out: Path) -> PlayResult:
     if cfg.animation == "mp4" and not mp4_available():  # refused before anything is flown or written
         raise ConfigError("animation", "mp4 needs ffmpeg, which is not installed (apt-get install ffmpeg): use animation=gif or auto")
     af = build_airframe(cfg.design, cfg.airframe, repair_seed=cfg.repair_seed).airframe
-    model, obs_clip = load_policy(cfg.policy, cfg.tracking_uri, af.n_motors, cfg.sim.device)
+    model, obs_clip, trained = load_policy(cfg.policy, cfg.tracking_uri, af.n_motors, cfg.sim.device)
+    warn_if_flown_elsewhere(trained, cfg.design.name, cfg.task.name)
     sim = Simulator([af], np.zeros(cfg.episodes, int), cfg.task, cfg.motor, cfg.sim, seed=cfg.seed, domain_randomization=False)
     with torch.no_grad():
         flight = fly(sim, deterministic_policy(model, obs_clip), af.speed_min_rps, af.speed_max_rps)
@@ -63,7 +75,8 @@ def play(cfg, out: Path) -> PlayResult:
              plot_attitude(flight, out / "attitude.png"),
              plot_motors(flight, cfg.animate_episode, af.speed_max_rps, out / "motors.png")]
     per_frame = None
-    summary = {"policy": cfg.policy, "design": cfg.design.name, "task": cfg.task.name, "episodes": cfg.episodes, "seed": cfg.seed,
+    summary = {"policy": cfg.policy, "policy_trained_on": trained, "design": cfg.design.name, "task": cfg.task.name,
+               "episodes": cfg.episodes, "seed": cfg.seed,
                "task_performance_mean": float(table.task_performance.mean()), "gates_crossed_mean": float(table.gates_crossed.mean()),
                "gates_missed_mean": float(table.gates_missed.mean()), "crash_rate": float(table.crashed.mean()),
                "duration_s_mean": float(table.duration_s.mean())}
