@@ -338,7 +338,7 @@ def refuse_numbers_for_bools_in_files(dcfg: DictConfig, config_name: str | None,
         return  # no folder of the user's, plugins' or a lab's on the search path: nothing to read (a third of a second)
     try:
         defaults = loader.compute_defaults_list(config_name, overrides, RunMode.RUN).defaults
-        _, repository = loader._parse_overrides_and_create_caching_repo(config_name, overrides)  # hydra.searchpath's too (Hydra 1.3)
+        repository = _repository(config_name, overrides)
     except Exception:  # noqa: BLE001 - composing already succeeded; the list is only needed for this check
         return
     set_here -= {d.config_path.rpartition("/")[0] for d in defaults if d.config_path}  # `optimizer=mine` chooses, sets nothing
@@ -383,23 +383,25 @@ def refused_in_file(e: Exception, config_name: str | None = None, overrides=()) 
     return ConfigError(err.field, problem)
 
 
+def _repository(config_name: str | None, overrides):
+    """Hydra's config repository of this composition: its search path, with the overrides' hydra.searchpath=[...]
+    (Hydra adds that per composition). Needs an initialized GlobalHydra."""
+    from hydra._internal.config_repository import ConfigRepository
+
+    loader = GlobalHydra.instance().config_loader()
+    searchpath = [str(o) for o in overrides if str(o).lstrip("+").startswith("hydra.searchpath=")]
+    if searchpath and config_name:
+        return loader._parse_overrides_and_create_caching_repo(config_name, searchpath)[1]
+    return ConfigRepository(loader.get_search_path())
+
+
 def _raw_file(config_path: str, config_name: str | None, overrides):
     """A config file as Hydra's repository reads it (no defaults merged, `.defaults_list` apart), on the search path
     of this composition (hydra.searchpath=[...] included); None where it cannot be read."""
-    from hydra.core.global_hydra import GlobalHydra
-
     if not GlobalHydra.instance().is_initialized():
         return None
-    loader = GlobalHydra.instance().config_loader()
-    searchpath = [str(o) for o in overrides if str(o).lstrip("+").startswith("hydra.searchpath=")]
     try:
-        if searchpath and config_name:  # hydra.searchpath=[...] given: Hydra adds it per composition
-            _, repository = loader._parse_overrides_and_create_caching_repo(config_name, searchpath)
-        else:
-            from hydra._internal.config_repository import ConfigRepository
-
-            repository = ConfigRepository(loader.get_search_path())
-        return repository.load_config(config_path)
+        return _repository(config_name, overrides).load_config(config_path)
     except Exception:  # noqa: BLE001 - what reads it is a courtesy
         return None
 

@@ -156,15 +156,13 @@ def remove_hydra_files(run: Path | None) -> None:
             return
 
 
-# after Ctrl-C, how the app goes on (the apps without an entry keep nothing half-written and start again)
-RESUMES = {app: "the same command resumes a study, and an evaluation or comparison from its last halving boundary when run "
-                "again in the same folder" for app in ("optimize", "evaluate", "compare")}
+RESUMING_APPS = ("optimize", "evaluate", "compare")  # after Ctrl-C the same command goes on; the others start again
 
 
 def user_errors_exit(fn, config_name: str | None = None):
     """Turn a ConfigError into one line on stderr and exit code 2 (no traceback), leaving no run folder behind;
     an evaluation that went non-finite into one line and exit code 1 (and no result files); Ctrl-C (SIGINT, also
-    `timeout -s INT`) into one line saying how to go on (RESUMES) and exit code 130."""
+    `timeout -s INT`) into one line saying how to go on (RESUMING_APPS) and exit code 130."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
@@ -186,9 +184,9 @@ def user_errors_exit(fn, config_name: str | None = None):
             # Python would print each as "Exception ignored ... Traceback" after the line below, which is no news
             sys.unraisablehook = lambda unraisable: None
             run = _current_run_dir()
-            if config_name in RESUMES or config_name is None:
-                print(f"interrupted: nothing finished is lost; {RESUMES.get(config_name, RESUMES['optimize'])} (hydra.run.dir={run})",
-                      file=sys.stderr)
+            if config_name is None or config_name in RESUMING_APPS:
+                print("interrupted: nothing finished is lost; the same command resumes a study, and an evaluation or comparison "
+                      f"from its last halving boundary when run again in the same folder (hydra.run.dir={run})", file=sys.stderr)
             else:
                 print(f"interrupted: nothing half-written was kept; the same command starts hexdesign-{config_name.replace('_', '-')} "
                       f"again (hydra.run.dir={run})", file=sys.stderr)

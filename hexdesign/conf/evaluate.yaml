@@ -49,7 +49,7 @@ hydra:
         hexdesign-evaluate design=planar task=task_b evaluation=paper sim.device=cuda
 
       Writes: summary.json, policy.pt, training_curves.png, training_curves.csv, render.png, envelope.png, an MLflow run,
-      checkpoint.pt (at each halving
-      stage's end: the same command with the same hydra.run.dir=<dir> after a kill continues from there, to the same result).
+      checkpoint.pt (at each halving stage's end: the same command with the same hydra.run.dir=<dir> after a kill
+      continues from there, to the same result).
       Every field with its value: hexdesign-evaluate [overrides] --cfg job. Hydra's own flags: --hydra-help.
       Files go to the run directory: outputs/<date>/<time>, or hydra.run.dir=<dir>.
