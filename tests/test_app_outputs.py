@@ -146,3 +146,28 @@ def test_a_study_keeps_its_evaluation_checkpoints_beside_its_sqlite_storage(tmp_
     assert make_objective(cfg, tmp_path / "run").checkpoint_dir == tmp_path / "db" / "smoke-checkpoints" / "s1"
     pg = compose_obj("optimize", ["experiment=smoke", "optimizer.storage=postgresql+psycopg://u@h/db"])
     assert checkpoint_dir(pg.optimizer, tmp_path / "run") == tmp_path / "run" / "evaluations" / "checkpoints"
+
+
+def _tree(folder):
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.parametrize("sweep", [False, True])
+def test_a_folder_of_another_apps_run_is_refused_and_left_as_it_was(tmp_path, sweep):
+    """hexdesign-inspect's folder given to hexdesign-evaluate: Hydra replaced inspect's .hydra/ (the record a report
+    reads a run's settings from) and the two runs' files mixed. Refused in one line, every file as it was; inspect
+    itself again in its folder runs (its rerun replaces its own files)."""
+    def app(name, *args):
+        where = ["-m", f"hydra.sweep.dir={tmp_path}"] if sweep else [f"hydra.run.dir={tmp_path}"]
+        return subprocess.run([sys.executable, "-m", f"hexdesign.apps.{name}", *where, "design=planar", *args],
+                              capture_output=True, text=True, timeout=300, env={**os.environ, "OMP_NUM_THREADS": "1"})
+
+    assert app("inspect").returncode == 0
+    before = _tree(tmp_path)
+    r = app("evaluate", "evaluation=smoke")
+    field, record = ("hydra.sweep.dir", "multirun.yaml") if sweep else ("hydra.run.dir", ".hydra/hydra.yaml")
+    assert r.returncode == 2 and r.stderr.strip().splitlines() == [
+        f"error: {field}: {tmp_path} holds a hexdesign-inspect run ({record}); hexdesign-evaluate would replace its record "
+        f"there: choose another folder (a subfolder, e.g. {tmp_path}/evaluate, is fine)"], r.stderr
+    assert _tree(tmp_path) == before
+    assert app("inspect").returncode == 0

@@ -43,7 +43,9 @@ class RefuseBadInput(Callback):
     def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
         try:
             check_sweep_jobs(config)
-            check_creatable(Path(os.path.abspath(str(OmegaConf.select(config, "hydra.sweep.dir")))), "hydra.sweep.dir")
+            sweep = Path(os.path.abspath(str(OmegaConf.select(config, "hydra.sweep.dir"))))
+            check_creatable(sweep, "hydra.sweep.dir")
+            refuse_other_apps_folder(config, sweep, "multirun.yaml", "hydra.sweep.dir")
         except ConfigError as e:
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
@@ -54,10 +56,33 @@ class RefuseBadInput(Callback):
         try:
             load_config(config)
             check_creatable(run, "hydra.run.dir")
+            refuse_other_apps_folder(config, run, ".hydra/hydra.yaml", "hydra.run.dir")
         except ConfigError as e:
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
         warn_unused_tracking_settings(config)
+
+
+def app_name(config_name: str) -> str:
+    """The command an app's config belongs to: fit_motor -> hexdesign-fit-motor."""
+    return f"hexdesign-{config_name.replace('_', '-')}"
+
+
+def refuse_other_apps_folder(config: DictConfig, folder: Path, record: str, field: str) -> None:
+    """A run folder that holds another app's run is refused: Hydra would replace that run's record (.hydra/, which
+    `hexdesign-report` reads a study's settings from) and mix the two runs' files. The same app again is its own
+    business (a resume, or a rerun that replaces its files; `print_written` names an earlier run's files apart)."""
+    earlier = folder / record
+    if not earlier.is_file():
+        return
+    try:
+        theirs = OmegaConf.select(OmegaConf.load(earlier), "hydra.job.config_name")
+    except Exception:  # noqa: BLE001 - a record cut short: which app wrote it cannot be told, so nothing to protect
+        return
+    ours = OmegaConf.select(config, "hydra.job.config_name")
+    if theirs and ours and theirs != ours:
+        raise ConfigError(field, f"{folder} holds a {app_name(theirs)} run ({record}); {app_name(ours)} would replace its "
+                                 f"record there: choose another folder (a subfolder, e.g. {folder / str(ours)}, is fine)")
 
 
 def warn_unused_tracking_settings(config: DictConfig) -> None:
@@ -188,7 +213,7 @@ def user_errors_exit(fn, config_name: str | None = None):
                 print("interrupted: nothing finished is lost; the same command resumes a study, and an evaluation or comparison "
                       f"from its last halving boundary when run again in the same folder (hydra.run.dir={run})", file=sys.stderr)
             else:
-                print(f"interrupted: nothing half-written was kept; the same command starts hexdesign-{config_name.replace('_', '-')} "
+                print(f"interrupted: nothing half-written was kept; the same command starts {app_name(config_name)} "
                       f"again (hydra.run.dir={run})", file=sys.stderr)
             sys.exit(130)
 
