@@ -61,6 +61,20 @@ def test_a_flight_scores_each_episode_as_the_evaluation_measures_it(planar):
     assert f.command.std() > 1.0 and np.allclose(np.linalg.norm(f.quat, axis=-1), 1.0, atol=1e-4)
 
 
+def test_each_episode_says_which_rule_ended_it_and_the_summary_counts_them(planar):
+    """episodes.csv's ended_by: the simulator's rule (distance, tilt, non_finite, time_limit), a crash exactly where
+    it is not the time limit; summary.json's ended_by counts every rule, 0 where none ended an episode."""
+    from hexdesign.sim.state import END_RULES
+    from hexdesign.viz.play import ended_by_counts, episode_table
+
+    table = episode_table(_flight(planar, episodes=8))
+    assert set(table.ended_by) <= {"+".join(c) for c in [[r] for r in END_RULES] + [["distance", "tilt"]]}, set(table.ended_by)
+    assert (table.crashed == (table.ended_by != "time_limit")).all() and table.crashed.any()
+    counts = ended_by_counts(table)
+    assert list(counts)[:4] == ["time_limit", "distance", "tilt", "non_finite"] and sum(counts.values()) == 8
+    assert counts == {k: int((table.ended_by == k).sum()) for k in counts}
+
+
 def test_frames_cover_the_episode_at_most_max_frames():
     assert frame_steps(500, 0.01, 20, 1.0, 200).tolist() == list(range(0, 501, 5))  # 20 fps, real time: every 5th step
     s = frame_steps(500, 0.01, 20, 1.0, 30)
@@ -158,7 +172,9 @@ def test_play_flies_a_policy_file_and_an_mlflow_runs_policy(tmp_path):
     for f in ("summary.json", "episodes.csv", "paths.png", "attitude.png", "motors.png", "episode.gif"):
         assert f"  {f}" in r.stdout and (out / f).stat().st_size > 0, f  # every file listed
     assert s["episodes"] == 2 and s["animation"]["frames"] <= 5 and s["animation"]["seconds_per_frame"] > 0
-    assert "task performance" in r.stdout
+    assert "task performance" in r.stdout and "episodes ended by time_limit" in r.stdout
+    assert set(s["ended_by"]) >= {"time_limit", "distance", "tilt", "non_finite"} and sum(s["ended_by"].values()) == 2
+    assert "ended_by" in (out / "episodes.csv").read_text().splitlines()[0]
     # the same policy as an MLflow run's artifact, by its run id: the same flights
     from hexdesign.optimize.objective import Outcome
     from hexdesign.tracking.config import TrackingConfig

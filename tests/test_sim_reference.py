@@ -39,6 +39,7 @@ def test_warp_step_matches_float64_reference_over_500_steps(motor_kind):
             np.testing.assert_allclose(getattr(sim, k).numpy(), out[k], rtol=1e-3, atol=1e-3, err_msg=f"{k} at step {t}")
         np.testing.assert_allclose(sim.final_obs.numpy()[both_done], out["final_obs"][both_done], rtol=2e-4, atol=2e-4)
         np.testing.assert_array_equal(sim.ep_crossed.numpy()[both_done], out["ep_crossed"][both_done])
+        np.testing.assert_array_equal(sim.ep_end.numpy()[both_done], out["ep_end"][both_done], err_msg=f"ep_end at step {t}")
         checked["alive"] += alive.sum()
         checked["done"] += both_done.sum()
         checked["gates"] += (out["gate_event"] != 0).sum()

@@ -129,6 +129,27 @@ def test_each_crash_rule_fires_and_a_nan_ends_only_its_own_environment(planar):
     assert torch.isfinite(sim.obs).all() and torch.isfinite(sim.pos).all()
 
 
+def test_each_ended_episode_names_the_rule_that_ended_it(planar):
+    """ep_end: the distance, orientation and non-finite crash rules and the time limit, each its own bit (what
+    `hexdesign-play` reports per episode); no other rule ends an episode (a clamped body rate flies on)."""
+    from hexdesign.sim.state import END_DISTANCE, END_NON_FINITE, END_TILT, END_TIME_LIMIT, end_reason
+
+    sim = make_sim([planar], 5, task=TaskConfig(episode_s=0.12))
+    still(sim, pos=(-0.8, 0.0, 0.0))
+    act = hover(sim, planar)
+    sim.vel[0] = torch.tensor([-8.0, 0.0, 0.0])  # flies away from the gate
+    sim.quat[1] = torch.tensor([1.0, 0.0, 0.0, 0.0])  # upside down
+    sim.pos[2] = torch.tensor([float("nan"), 0.0, 0.0])
+    sim.omega[4] = torch.tensor([0.0, 0.0, 1000.0])  # beyond sim.max_body_rate_rad_s: clamped, not ended
+    end = np.zeros(5, int)
+    for _ in range(12):  # 12 steps: the time limit
+        sim.step(act)
+        done = sim.done.numpy()
+        end[done & (end == 0)] = sim.ep_end.numpy()[done & (end == 0)]
+    assert end.tolist() == [END_DISTANCE, END_TILT, END_NON_FINITE, END_TIME_LIMIT, END_TIME_LIMIT], [end_reason(b) for b in end]
+    assert [end_reason(b) for b in end[:3]] == ["distance", "tilt", "non_finite"] and end_reason(END_DISTANCE | END_TILT) == "distance+tilt"
+
+
 def test_crash_penalty_weight_follows_c_crash_min(planar):
     for c_min, expect in [(1.0, -100.0), (0.0, 0.0)]:
         sim = make_sim([planar], 1, task=TaskConfig(c_crash_min=c_min))

@@ -21,8 +21,10 @@ def main(dcfg: DictConfig) -> None:
     apply_cpu_threads(cfg.sim.cpu_threads)
     result = play(cfg, run_dir())
     s = result.summary
+    ended = ", ".join(f"{rule} {n}" for rule, n in s["ended_by"].items())
     log.info(f"{cfg.design.name} on {cfg.task.name}, {cfg.episodes} episodes: task performance {s['task_performance_mean']:.2f}, "
-          f"crossed {s['gates_crossed_mean']:.2f}, missed {s['gates_missed_mean']:.2f}, crash rate {s['crash_rate']:.2f}")
+          f"crossed {s['gates_crossed_mean']:.2f}, missed {s['gates_missed_mean']:.2f}, crash rate {s['crash_rate']:.2f}; "
+          f"episodes ended by {ended}")
     log.info("%s", result.episodes.to_string(index=False))
     print_written(run_dir())
 

@@ -46,5 +46,8 @@ hydra:
         hexdesign-play policy=<MLflow run id> design=franchi animation=gif
 
       Writes: summary.json, episodes.csv, paths.png, attitude.png, motors.png, episode.mp4 (or episode.gif).
+      Each episode's ended_by (episodes.csv; counted in summary.json and the printed summary) names the rule that ended
+      it: time_limit (task.episode_s flown), distance (flew off: 2.5 m, 0.5 + 2c at c = 1, past its closest approach
+      to the next gate), tilt (past task.crash_tilt_deg) or non_finite (the state diverged); rules of one step: '+'.
       Every field with its value: hexdesign-play [overrides] --cfg job. Hydra's own flags: --hydra-help.
       Files go to the run directory: outputs/<date>/<time>, or hydra.run.dir=<dir>.

@@ -9,6 +9,7 @@ import numpy as np
 import torch
 
 from hexdesign.sim.simulator import OBS_DIM, Simulator
+from hexdesign.sim.state import END_TIME_LIMIT, end_reason
 
 
 @dataclass
@@ -28,6 +29,7 @@ class Flight:
     crossed: np.ndarray  # (E,) gates crossed
     missed: np.ndarray  # (E,) gates missed
     crashed: np.ndarray  # (E,) the episode ended in a crash
+    end: np.ndarray  # (E,) the rules that ended it (hexdesign.sim.state.END_* bits)
 
     @property
     def episodes(self) -> int:
@@ -37,6 +39,11 @@ class Flight:
     def task_performance(self) -> np.ndarray:
         """Per episode: crossed - 10 x missed (paper §III-D)."""
         return self.crossed - 10.0 * self.missed
+
+    @property
+    def ended_by(self) -> list[str]:
+        """Per episode, the rule that ended it: time_limit, distance, tilt, non_finite ('+' between rules of one step)."""
+        return [end_reason(b) for b in self.end]
 
     def time_s(self, episode: int) -> np.ndarray:
         return np.arange(int(self.steps[episode]) + 1) * self.dt_s
@@ -53,6 +60,7 @@ def fly(sim: Simulator, act, n_min: float, n_max: float, curriculum: float = 1.0
     finished = np.zeros(n, bool)
     steps = np.zeros(n, int)
     crossed, missed, crashed = np.zeros(n), np.zeros(n), np.zeros(n, bool)
+    end = np.full(n, END_TIME_LIMIT, np.uint8)  # the loop flies the task's whole length: every episode has ended by its last step
     for t in range(sim.episode_steps):
         a = act(sim.obs.reshape(1, n, OBS_DIM)).reshape(n, -1).clamp(-1.0, 1.0)
         sim.step(a)
@@ -62,6 +70,7 @@ def fly(sim: Simulator, act, n_min: float, n_max: float, curriculum: float = 1.0
         if new.any():
             crossed[new], missed[new] = sim.ep_crossed.cpu().numpy()[new], sim.ep_missed.cpu().numpy()[new]
             crashed[new] = sim.terminated.cpu().numpy().astype(bool)[new]
+            end[new] = sim.ep_end.cpu().numpy()[new]
             steps[new] = t + 1
         now = state()
         for k, prev in enumerate(states[-1]):  # an ended episode keeps its last state (the simulator has reset it)
@@ -77,4 +86,4 @@ def fly(sim: Simulator, act, n_min: float, n_max: float, curriculum: float = 1.0
         action[e, steps[e]:] = action[e, steps[e] - 1]
     return Flight(dt_s=sim.cfg.dt_s, pos=arr(0), quat=arr(1), vel=arr(2), speed=arr(3), gate=arr(4),
                   command=n_min + (action + 1.0) / 2.0 * (n_max - n_min), action=action, steps=steps,
-                  crossed=crossed, missed=missed, crashed=crashed)
+                  crossed=crossed, missed=missed, crashed=crashed, end=end)

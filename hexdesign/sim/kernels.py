@@ -15,7 +15,7 @@ from typing import NamedTuple
 
 import warp as wp
 
-from hexdesign.sim.state import N_DR_SCALES, OBS_DIM, OUTPUT_FIELDS, STATE_FIELDS, make_struct
+from hexdesign.sim.state import END_DISTANCE, END_NON_FINITE, END_TILT, END_TIME_LIMIT, N_DR_SCALES, OBS_DIM, OUTPUT_FIELDS, STATE_FIELDS, make_struct
 
 # No gradients are taken through the simulator.
 wp.set_module_options({"enable_backward": False})
@@ -555,6 +555,16 @@ def _make_step_kernel(n_motors: int, fast_math: bool, feat: KernelFeatures):
                 out.final_obs[j, i] = o[j]
             out.ep_crossed[i] = float(n_cross)
             out.ep_missed[i] = float(n_miss)
+            end = 0  # which rules ended it (hexdesign.sim.state.END_*), written only here: no traffic on the common path
+            if trunc:
+                end = end + END_TIME_LIMIT
+            if crash_dist:
+                end = end + END_DISTANCE
+            if crash_tilt:
+                end = end + END_TILT
+            if not finite:
+                end = end + END_NON_FINITE
+            out.ep_end[i] = wp.uint8(end)
             # --- auto-reset: the paper's initial-state ranges; the first gate is at the world origin
             p, q, v, w, rng = initial_state(st.rng_state[i], task.init)
             st.rng_state[i] = start_motors(st, i, lo, hi, opt, rng, wp.static(n_motors))

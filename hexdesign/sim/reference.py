@@ -14,6 +14,7 @@ from array_api_compat import device as device_of
 
 from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
 from hexdesign.sim.motor_model import motor_step
+from hexdesign.sim.state import END_DISTANCE, END_NON_FINITE, END_TILT, END_TIME_LIMIT
 
 
 def _quat_mul(xp, a, b):
@@ -237,7 +238,8 @@ def step(state: dict, params: dict, actions, task: TaskConfig, motor: MotorConfi
     alpha_z = xp.acos(cos_z)
     alpha_y = xp.acos(xp.clip(R[:, 1, 1], -1.0, 1.0))
     finite = xp.all(xp.isfinite(xp.concat([p, v, w, q], axis=-1)), axis=1)
-    crash_dist = (dist > best + 0.5 + 2.0 * c) | ~finite
+    far = dist > best + 0.5 + 2.0 * c
+    crash_dist = far | ~finite
     crash_tilt = cos_z < math.cos(math.radians(task.crash_tilt_deg))
     n_crash = xp.astype(crash_dist, p.dtype) + xp.astype(crash_tilt, p.dtype)
     crash_w = max(c, task.c_crash_min)
@@ -254,6 +256,8 @@ def step(state: dict, params: dict, actions, task: TaskConfig, motor: MotorConfi
     term = n_crash > 0
     trunc = ~term & (steps >= int(round(task.episode_s / sim.dt_s)))
     done = term | trunc
+    bit = lambda flag, value: xp.where(flag, value, 0)
+    ep_end = bit(trunc, END_TIME_LIMIT) + bit(far, END_DISTANCE) + bit(crash_tilt, END_TILT) + bit(~finite, END_NON_FINITE)
     noise = sim.obs_noise if _any_noise(sim.obs_noise) else None
     see = (lambda *x: noisy_observe(xp, rand, *x, noise)) if noise else (lambda *x: observe(xp, *x))
     obs_final = see(s, p, q, v, w)
@@ -284,6 +288,6 @@ def step(state: dict, params: dict, actions, task: TaskConfig, motor: MotorConfi
     out = {
         "obs": see(s, p, q, v, w), "final_obs": obs_final, "reward": r, "terminated": term, "truncated": trunc,
         "gate_event": inst, "ep_crossed": xp.astype(n_cross, p.dtype), "ep_missed": xp.astype(n_miss, p.dtype),
-        "disturbance": disturbance,
+        "disturbance": disturbance, "ep_end": ep_end,
     }
     return new, out

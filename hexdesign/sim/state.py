@@ -23,6 +23,19 @@ OBS_DIM = 15
 N_DR_SCALES = 5  # mass, inertia, k_f, c_q, motor time constants
 WRENCH_DIM = 6  # body-frame force and torque
 
+# why an episode ended (`ep_end`): one bit per rule of the step kernel, several where rules fire in the same step
+# (these are all: no ground, ceiling, bounds or body-rate rule ends an episode; the body rate is clamped)
+END_TIME_LIMIT = 1  # task.episode_s flown (truncated, not a crash)
+END_DISTANCE = 2  # farther from the next gate than its closest approach so far + 0.5 + 2c m (C_dist)
+END_TILT = 4  # body z more than task.crash_tilt_deg from world up (C_orient)
+END_NON_FINITE = 8  # a NaN or infinite state (a crash)
+END_RULES = {"time_limit": END_TIME_LIMIT, "distance": END_DISTANCE, "tilt": END_TILT, "non_finite": END_NON_FINITE}
+
+
+def end_reason(bits: int) -> str:
+    """The rules of `ep_end` by name, '+' between those that fired together: 'tilt', 'distance+tilt'."""
+    return "+".join(name for name, bit in END_RULES.items() if int(bits) & bit) or "none"
+
 
 @dataclass(frozen=True)
 class Field:
@@ -66,6 +79,7 @@ OUTPUT_FIELDS = (
     Field("gate_event", doc="instantaneous task performance: crossed - 10 missed this step"),
     Field("ep_crossed", doc="set when an episode ends: its counters"),
     Field("ep_missed"),
+    Field("ep_end", dtype=wp.uint8, doc="set when an episode ends: the rules that ended it, END_* bits"),
     Field("disturbance", (WRENCH_DIM,), doc="body-frame force and torque pushed this step (written when on)"),
 )
 

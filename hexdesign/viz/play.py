@@ -17,6 +17,7 @@ from hexdesign.evaluation.flight import Flight, fly
 from hexdesign.evaluation.performance import deterministic_policy
 from hexdesign.rl.networks import ActorCritic
 from hexdesign.sim.simulator import Simulator
+from hexdesign.sim.state import END_RULES
 from hexdesign.sim2real.export import load_policy_state
 from hexdesign.viz.flight import animate_episode, mp4_available, plot_attitude, plot_motors, plot_paths
 
@@ -24,7 +25,7 @@ from hexdesign.viz.flight import animate_episode, mp4_available, plot_attitude, 
 @dataclass
 class PlayResult:
     flight: Flight
-    episodes: pd.DataFrame  # one row per episode: crossed, missed, crashed, duration_s, task_performance
+    episodes: pd.DataFrame  # one row per episode: crossed, missed, crashed, ended_by, duration_s, task_performance
     summary: dict
     files: list = field(default_factory=list)
     animation_s_per_frame: float | None = None
@@ -52,7 +53,14 @@ def warn_if_flown_elsewhere(trained: dict | None, design: str, task: str) -> Non
 
 def episode_table(flight: Flight) -> pd.DataFrame:
     return pd.DataFrame({"episode": np.arange(flight.episodes), "gates_crossed": flight.crossed, "gates_missed": flight.missed,
-                         "crashed": flight.crashed, "duration_s": flight.steps * flight.dt_s, "task_performance": flight.task_performance})
+                         "crashed": flight.crashed, "ended_by": flight.ended_by, "duration_s": flight.steps * flight.dt_s,
+                         "task_performance": flight.task_performance})
+
+
+def ended_by_counts(table: pd.DataFrame) -> dict[str, int]:
+    """Episodes per rule that ended them: every rule of the simulator (0 where none did), then any that fired together."""
+    counts = table.ended_by.value_counts()
+    return {name: int(counts.get(name, 0)) for name in [*END_RULES, *sorted(set(counts.index) - set(END_RULES))]}
 
 
 def play(cfg, out: Path) -> PlayResult:
@@ -79,6 +87,7 @@ def play(cfg, out: Path) -> PlayResult:
                "episodes": cfg.episodes, "seed": cfg.seed,
                "task_performance_mean": float(table.task_performance.mean()), "gates_crossed_mean": float(table.gates_crossed.mean()),
                "gates_missed_mean": float(table.gates_missed.mean()), "crash_rate": float(table.crashed.mean()),
+               "ended_by": ended_by_counts(table),
                "duration_s_mean": float(table.duration_s.mean())}
     if cfg.animation != "none":
         movie, frames, per_frame = animate_episode(flight, cfg.animate_episode, af, cfg.airframe, cfg.task.gate_size_m, out / "episode",
