@@ -179,6 +179,23 @@ def test_trajectories_and_training_curves(tmp_path, captured):
     assert "seed 1 (kept)" in legend_labels(fig) and "end of a halving stage" in legend_labels(fig)
 
 
+def test_training_curves_tell_the_evaluations_result(tmp_path, captured):
+    """The figure alone tells the result: the task performance the evaluation reports in the title, the kept policy's
+    measured gates marked at the last epoch."""
+    from hexdesign.evaluation.halving import EvaluationResult
+
+    curves = {s: [{"epoch": e, "reward": 0.1 * e, "crossed": 1.0, "missed": 0.5, "lr": 1e-3} for e in range(1, 6)] for s in (0, 1)}
+    result = EvaluationResult(task_performance=259.83, gates_crossed_mean=264.71, gates_missed_mean=0.49)
+    plot_training_curves(curves, [3, 5], 1, tmp_path / "tc.png", "planar on smoke", result)
+    fig = captured[-1]
+    check(fig)
+    assert "task performance 259.83" in fig._suptitle.get_text() and "kept seed 1" in fig._suptitle.get_text()
+    gates = fig.axes[1]
+    marks = {line.get_label(): (list(line.get_xdata()), list(line.get_ydata())) for line in gates.lines if line.get_marker() in ("*", "X")}
+    assert marks == {"measured, kept policy: crossed": ([5], [264.71]), "measured, kept policy: missed": ([5], [0.49])}
+    assert "measured, kept policy: crossed" in legend_labels(fig)
+
+
 def test_pose_angles_are_in_their_canonical_range():
     from hexdesign.studies.poses import canonical_deg
 

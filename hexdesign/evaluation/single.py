@@ -103,7 +103,7 @@ def evaluate_airframe(cfg, out: Path, config_yaml: str | None = None) -> Airfram
     if result.policy is not None:
         torch.save(result.policy, out / "policy.pt")
         ends = list(itertools.accumulate(p.epochs))
-        plot_training_curves(result.curves, ends, result.kept_seed, out / "training_curves.png", title)
+        plot_training_curves(result.curves, ends, result.kept_seed, out / "training_curves.png", title, result)
         curves_frame(result.curves).to_csv(out / "training_curves.csv", index=False)
         files += [out / "policy.pt", out / "training_curves.png", out / "training_curves.csv"]
     run_id = None
