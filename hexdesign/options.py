@@ -50,6 +50,21 @@ def load_option(group: str, name: str, overrides=()):
         return load()
 
 
+def app_option(config_name: str, group: str, name: str):
+    """Option `name` of `group` as the app `config_name` composes it, unchecked, as its dataclass; None where the group
+    has no such option. A `_global_` preset (evaluation=smoke overrides task and ppo) composes only inside an app's
+    config, where load_option's group alone cannot place it."""
+    def load():
+        if name not in GlobalHydra.instance().config_loader().get_group_options(group):
+            return None
+        return OmegaConf.to_object(compose(config_name, overrides=[f"{group}={name}"])[group])
+
+    if GlobalHydra.instance().is_initialized():
+        return load()
+    with initialize_config_module(config_module=CONF_MODULE, version_base="1.3"):
+        return load()
+
+
 def option_names(group: str) -> list[str]:
     """The options of `group` (packaged and the user's directories), to check names before any work."""
     def names() -> list[str]:

@@ -35,6 +35,9 @@ def test_evaluate_writes_summary_policy_and_curves(tmp_path, capsys):
                 "env_steps", "wall_time_s", "device", "untrained", "software"]:
         assert key in s, key
     assert s["env_steps"] == (2 * 2 + 1 * 2) * 32 * 16
+    # TINY changes the smoke preset's epochs and episodes (its seeds and keep are smoke's, log_every is no protocol field)
+    assert s["evaluation"] == "smoke (modified: epochs=[2, 2], ranking_episodes=8, final_episodes=16)"
+    assert s["evaluation_modified"] == {"epochs": [2, 2], "ranking_episodes": 8, "final_episodes": 16}
     assert [x["seed"] for x in s["seeds"]] == [0, 1] and sum(x["kept"] for x in s["seeds"]) == 1
     kept = next(x for x in s["seeds"] if x["kept"])
     assert kept["epochs"] == 4 and len(kept["task_performance"]) == 2
@@ -58,6 +61,24 @@ def test_evaluate_writes_summary_policy_and_curves(tmp_path, capsys):
     curves = pd.read_csv(tmp_path / "training_curves.csv")
     assert set(curves.seed) == {0, 1} and len(curves) == 4 + 2  # every epoch logged: 2 runs x 2, then 1 x 2
     assert {"epoch", "lr", "reward", "crossed", "missed", "crashes", "gate_distance"} <= set(curves.columns)
+
+
+@pytest.mark.parametrize("overrides,label", [
+    (["evaluation=smoke"], "smoke"),
+    (["evaluation=smoke", "evaluation.log_every=1", "evaluation.seeds=2"], "smoke"),  # smoke's own seeds; curves' resolution only
+    (["evaluation=smoke", "evaluation.epochs=[5,5]"], "smoke (modified: epochs=[5, 5])"),
+    (["evaluation=quick", "evaluation.seeds=2", "evaluation.first_seed=3"], "quick (modified: seeds=2, first_seed=3)"),
+    (["evaluation.final_episodes=100"], "paper (modified: final_episodes=100)"),  # the default protocol
+    (["evaluation=smoke", "evaluation.name=tiny", "evaluation.epochs=[5,5]"], "tiny"),  # a name of the user's: no preset to differ from
+])
+def test_the_protocol_named_in_the_summary_says_what_the_command_line_changed(overrides, label):
+    """summary.json's evaluation kept the preset's name when its fields were overridden, naming a protocol that did not
+    run: the changed fields are named beside it (and listed in evaluation_modified)."""
+    from hexdesign.checked_config import app_config
+    from hexdesign.evaluation.config import changed_from_preset, protocol_label
+
+    p = app_config("evaluate", overrides).evaluation
+    assert protocol_label(p, changed_from_preset(p)) == label
 
 
 @pytest.mark.timeout(660)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)

@@ -284,8 +284,9 @@ def test_hexdesign_evaluate_is_one_tracked_run_with_its_policy_as_pt_and_onnx(tm
     runs = mlflow.search_runs(experiment_names=["ev"], filter_string="params.design = 'rajappa' and params.stage = 'evaluate'")
     assert len(runs) == 1 and f"MLflow run {runs.run_id[0]}" in r.stdout
     row = runs.iloc[0]
-    assert row["params.task"] == "smoke" and row["params.ppo"] == "smoke" and row["params.evaluation"] == "smoke"
     s = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert row["params.task"] == "smoke" and row["params.ppo"] == "smoke"
+    assert row["params.evaluation"] == s["evaluation"] and s["evaluation"].startswith("smoke (modified: epochs=[2, 2]")  # TINY's changes
     assert row["metrics.task_performance"] == pytest.approx(s["task_performance"]) and row["tags.hexdesign.status"] == "feasible"
     c = MlflowClient(f"sqlite:///{tmp_path}/ml.db")
     assert {a.path for a in c.list_artifacts(row.run_id)} >= {"policy.pt", "policy.onnx", "summary.json", "training_curves.png", "config.yaml",

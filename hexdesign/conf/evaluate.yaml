@@ -36,7 +36,8 @@ hydra:
 
       Main fields:
         evaluation=smoke           protocol: smoke (CPU, minutes), quick (GPU, ~1 min), paper (GPU, the paper's: the default)
-        evaluation.seeds=8 evaluation.epochs=[800,800,3200] evaluation.keep=[6,4,1]   its fields
+        evaluation.seeds=8 evaluation.epochs=[800,800,3200] evaluation.keep=[6,4,1]   its fields (a preset changed so is
+                                   named so in summary.json: "smoke (modified: epochs=[5, 5])", evaluation_modified)
         sim.device=cuda            cpu (the default) or cuda[:N]
         sim.cpu_threads=0          torch threads on the CPU: 0 = one per process, N = N (at most the usable cores)
         ppo.envs_per_seed=8192     parallel environments per training run

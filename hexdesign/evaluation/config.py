@@ -45,3 +45,28 @@ class EvaluationConfig:
             alive = k
         if self.keep[-1] != 1:
             raise ConfigError(f"{prefix}.keep", f"the last stage must keep one policy, got {self.keep[-1]}")
+
+
+# what an evaluation measures but its preset's name does not say when changed: every field but the name and
+# log_every (the curves' resolution; a study's fingerprint leaves it out too)
+NOT_PROTOCOL = ("name", "log_every")
+
+
+def changed_from_preset(p: EvaluationConfig, app: str = "evaluate") -> dict:
+    """The fields of protocol `p` that differ from the preset its name names, field -> the value run: `smoke` with
+    `evaluation.epochs=[5,5]` is not the smoke protocol, and a summary saying only "smoke" would claim it was. {} for the
+    preset as it is, or a name that is no preset (a protocol the user named)."""
+    from dataclasses import asdict
+
+    from hexdesign.options import app_option
+
+    preset = app_option(app, "evaluation", p.name)
+    if preset is None:
+        return {}
+    ours, theirs = asdict(p), asdict(preset)
+    return {k: v for k, v in ours.items() if k not in NOT_PROTOCOL and v != theirs.get(k)}
+
+
+def protocol_label(p: EvaluationConfig, changed: dict) -> str:
+    """The protocol's name as a summary gives it: `smoke`, or `smoke (modified: epochs=[5, 5], seeds=1)`."""
+    return f"{p.name} (modified: {', '.join(f'{k}={v}' for k, v in changed.items())})" if changed else p.name

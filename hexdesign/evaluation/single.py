@@ -13,6 +13,7 @@ from tqdm import tqdm
 
 from hexdesign import provenance
 from hexdesign.design.build import build_airframe
+from hexdesign.evaluation.config import changed_from_preset, protocol_label
 from hexdesign.evaluation.halving import AirframeEvaluator, EvaluationResult
 from hexdesign.files import write_json
 from hexdesign.sim.devices import device_name
@@ -84,13 +85,15 @@ def evaluate_airframe(cfg, out: Path, config_yaml: str | None = None) -> Airfram
     built = build_airframe(cfg.design, cfg.airframe, repair_seed=cfg.repair_seed)
     evaluator = AirframeEvaluator(cfg.task, cfg.motor, cfg.sim, cfg.ppo, cfg.evaluation)
     p = cfg.evaluation
+    changed = changed_from_preset(p)  # the command line's changes to the preset, named beside its name
     untrained = evaluator.measure(built.airframe, None, 1, cfg.baseline_episodes, seed=7)
     title = f"{cfg.design.name} on {cfg.task.name}"
     with tqdm(total=sum(p.epochs), desc=title, unit="epoch", dynamic_ncols=True) as bar:  # epochs summed over stages
         # the same run folder resumes from the checkpoint of the last halving boundary
         result = evaluator.evaluate(built.airframe, progress_bar(bar, cfg.ppo.horizon), checkpoint=out / "checkpoint.pt")
     summary = {
-        "design": cfg.design.name, "task": cfg.task.name, "evaluation": p.name, "device": device_name(cfg.sim.device),
+        "design": cfg.design.name, "task": cfg.task.name, "evaluation": protocol_label(p, changed), "evaluation_modified": changed,
+        "device": device_name(cfg.sim.device),
         **result.to_dict(),
         "untrained": {"task_performance": float(untrained.task_performance[0]), "gates_crossed_mean": float(untrained.gates_crossed[0]),
                       "episodes": untrained.episodes},
@@ -114,6 +117,7 @@ def evaluate_airframe(cfg, out: Path, config_yaml: str | None = None) -> Airfram
 
         kept = {n: out / f for n, f in (("summary", "summary.json"), ("render", "render.png"), ("envelope", "envelope.png"),
                                         ("policy", "policy.pt"), ("curves", "training_curves.png"), ("curves_csv", "training_curves.csv"))}
-        run_id = log_single_evaluation(cfg.tracking, f"evaluate-{cfg.design.name}", cfg.design, built, result, context=training_context(cfg),
+        context = {**training_context(cfg), "evaluation": summary["evaluation"]}
+        run_id = log_single_evaluation(cfg.tracking, f"evaluate-{cfg.design.name}", cfg.design, built, result, context=context,
                                        artifacts=kept, config_yaml=config_yaml or OmegaConf.to_yaml(OmegaConf.structured(cfg)))
     return AirframeEvaluation(result, summary, files, run_id)
