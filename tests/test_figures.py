@@ -98,6 +98,24 @@ def test_bars_are_a_grid_with_a_legend_and_gaps_for_negative_bests(tmp_path, cap
     assert all(ax.get_ylabel() == "task performance" for ax in visible)
 
 
+@pytest.mark.parametrize("rounding", [0.0, 2e-15])
+def test_bars_mark_every_design_tied_for_the_best_mean(tmp_path, captured, rounding):
+    """Two designs of the same mean (up to the last bits a sum's order leaves: one read '-0%') are both the best: each is
+    marked 'tied best', none is picked; the others keep their gap."""
+    rows = [{"design": d, "variant": "default", "train_task": "task_b", "eval_task": "task_b", "field": "", "scale": 1.0,
+             "repeat": r, "task_performance": v} for d, vs in (("fixed_xi", [2.0, 4.0]), ("planar", [4.0, 2.0 + rounding]),
+                                                              ("franchi", [1.0, 2.0])) for r, v in enumerate(vs)]
+    summary = summary_table(pd.DataFrame(rows))
+    assert (summary["gap_to_best"].iloc[:2] > 0).any() == (rounding > 0)  # the rounding the figure must not decide by
+    plot_bars(summary, tmp_path / "bars")
+    fig = captured[-1]
+    check(fig)
+    (ax,) = [ax for ax in fig.axes if ax.get_visible()]
+    assert [t.get_text() for t in ax.texts] == ["tied best", "tied best", "-50%"]
+    plot_bars(summary[summary["design"] != "planar"], tmp_path / "one")
+    assert [t.get_text() for t in captured[-1].axes[0].texts] == ["best", "-50%"]  # a best alone is not a tie
+
+
 def test_sensitivity_draws_one_line_per_design_and_variant(tmp_path, captured):
     plot_sensitivity(summary_fixture(), tmp_path / "sens")
     fig = captured[-1]

@@ -35,10 +35,18 @@ def grid(n: int, ncols: int = 3, panel=(4.0, 3.4)):
     return fig, flat[:n]
 
 
-def gap_label(gap: float, gap_pct: float) -> str:
-    """'best', '-12%' (of a positive best) or 'best -3.4' (in task-performance units, where a percentage is undefined)."""
-    if gap == 0:
-        return "best"
+def at_best(means) -> np.ndarray:
+    """Which designs have the best mean: those equal to it up to float rounding (means of the same scores summed in
+    another order differ in their last bits), so a tie is never decided by the rounding."""
+    means = np.asarray(means, float)
+    return np.isclose(means, means.max(), rtol=1e-9, atol=1e-9)
+
+
+def gap_label(gap: float, gap_pct: float, best: bool = False, tied: bool = False) -> str:
+    """'best' ('tied best' where several designs share the best mean), '-12%' (of a positive best) or 'best -3.4' (in
+    task-performance units, where a percentage is undefined)."""
+    if best or gap == 0:
+        return "tied best" if tied else "best"
     return f"-{gap_pct:.0f}%" if np.isfinite(gap_pct) else f"best -{gap:.1f}"
 
 
@@ -51,8 +59,9 @@ def plot_bars(summary: pd.DataFrame, path: Path) -> list[Path]:
         ax.bar(x, part["mean"], yerr=part["std"].fillna(0), capsize=4, color="tab:blue", alpha=0.8)
         gap_pct = part["gap_to_best_pct"] if "gap_to_best_pct" in part else np.full(len(part), np.nan)
         gaps = part["gap_to_best"] if "gap_to_best" in part else part["mean"].max() - part["mean"]
-        for xi, (m, gap, pct) in enumerate(zip(part["mean"], gaps, gap_pct)):
-            ax.text(xi, m, gap_label(gap, pct), ha="center", va="bottom", fontsize=8)
+        best = at_best(part["mean"])
+        for xi, (m, gap, pct, b) in enumerate(zip(part["mean"], gaps, gap_pct, best)):
+            ax.text(xi, m, gap_label(gap, pct, b, best.sum() > 1), ha="center", va="bottom", fontsize=8)
         ax.set_xticks(x, part["design"], rotation=30, ha="right")
         ax.axhline(0, color="0.5", lw=0.8)
         ax.set(title=f"trained {train}, evaluated {evald}" + (f"\n(PPO {variant})" if variant != "default" else ""),
@@ -60,7 +69,8 @@ def plot_bars(summary: pd.DataFrame, path: Path) -> list[Path]:
     fig.legend(handles=[Patch(color="tab:blue", alpha=0.8, label="mean over trainings"),
                         Line2D([], [], color="k", marker="_", ms=10, ls="", label="error bar: ± std"),
                         Line2D([], [], ls="", marker="$-x$", color="k",
-                               label="text: gap to the best design (-x%: of a positive best; best -x: in task-performance units)")],
+                               label="text: gap to the best design (-x%: of a positive best; best -x: in task-performance units; "
+                                     "tied best: designs sharing the best mean)")],
                loc="lower center", ncol=3, fontsize=8, frameon=False)
     fig.suptitle("Task performance per design and task (higher is better)")
     fig.tight_layout(rect=(0, 0.05, 1, 1))
