@@ -175,6 +175,21 @@ def test_envelope_of_feasible_designs(tmp_path, captured, design_of, constants):
     assert {"planar", "franchi"} <= set(legend_labels(fig))
 
 
+def test_envelope_of_the_planar_design_shows_its_point_and_segments(tmp_path, captured, design_of, constants):
+    """All the planar hexarotor's thrust is along z: its x-y envelope is the point 0 (an empty panel of ±0.05 m/s² before)
+    and its x-z and y-z envelopes segments along z (drawn on an x axis 1e-15 wide, its ticks piled up). The point is
+    marked and said in words, the segments drawn at the figure's scale across."""
+    plot_envelopes({"planar": build_airframe(design_of("planar"), constants).airframe}, tmp_path / "env.png", 12)
+    fig = captured[-1]
+    check(fig)
+    xy, xz, yz = fig.axes
+    assert "planar: no acceleration at level attitude" in xy.get_title() and "must tilt" in xy.get_title()
+    assert any(line.get_marker() == "o" and list(line.get_xdata()) == [0] for line in xy.lines)  # the point, marked
+    for ax in (xy, xz, yz):
+        assert ax.get_xlim()[1] - ax.get_xlim()[0] > 40 and ax.get_ylim()[1] - ax.get_ylim()[0] > 40, ax.get_title()
+    assert xz.get_title() == "x-z plane" and "no acceleration" not in yz.get_title()  # segments: drawn, nothing to say
+
+
 def test_best_so_far_marks_infeasible_evaluations_and_the_reference(tmp_path, captured):
     hist = pd.DataFrame({"evaluation": [1, 2, 3, 4], "stage": ["bo", "bo", "cmaes", "cmaes"], "task_performance": [0.0, -40.0, -20.0, 0.0],
                          "feasible": [False, True, True, False]})

@@ -81,17 +81,29 @@ def plot_envelopes(airframes: dict, path: Path, n_directions: int = 72) -> Path:
     """Acceleration-limit projections (x-y, x-z, y-z) of one or more airframes, gravity included.
 
     A design that cannot hover has no envelope: it is named in the legend as such, and a figure of
-    only such designs says so in every panel."""
+    only such designs says so in every panel. A design with no acceleration at all in a plane (the planar
+    hexarotor's thrust is all along z: x-y needs a tilt) is a point there, marked and said in words; a flat envelope
+    (a segment along z) is drawn at the figure's scale across, not on an axis of zero width."""
     fig, axes = plt.subplots(1, 3, figsize=(12, 4.6))
     names = ["x", "y", "z"]
     hovers = {label: is_hover_feasible(af) for label, af in airframes.items()}
+    envelopes = {plane: {label: planar_envelope(af, plane, n_directions) for label, af in airframes.items() if hovers[label]}
+                 for plane in PLANES}
+    scale = max((float(np.abs(pts).max()) for env in envelopes.values() for pts in env.values()), default=0.0) or 1.0
+    flat = 1e-9 * scale  # the linear programs' rounding: 1e-15 m/s² across a segment
     for ax, plane in zip(axes, PLANES):
         i, j = PLANES[plane]
-        for k, (label, af) in enumerate(airframes.items()):
+        points = []
+        for k, label in enumerate(airframes):
             if not hovers[label]:
                 ax.plot([], [], color=f"C{k % 10}", ls=":", label=f"{label}: cannot hover, no envelope")
                 continue
-            pts = planar_envelope(af, plane, n_directions)
+            pts = envelopes[plane][label]
+            if np.abs(pts).max() <= flat:  # nothing to accelerate with in this plane at level attitude
+                ax.plot([], [], color=f"C{k % 10}", label=label)
+                ax.plot(0, 0, "o", color=f"C{k % 10}", ms=9, mfc="none", mew=2)
+                points.append(label)
+                continue
             closed = np.vstack([pts, pts[:1]])
             ax.plot(closed[:, 0], closed[:, 1], color=f"C{k % 10}", label=label)
         ax.plot(0, 0, "k+", label="zero acceleration (hover)")
@@ -99,7 +111,18 @@ def plot_envelopes(airframes: dict, path: Path, n_directions: int = 72) -> Path:
             why = hover_reasons(next(iter(airframes.values())))[0]
             ax.text(0.5, 0.62, "cannot hover: " + textwrap.fill(why, 36), transform=ax.transAxes, ha="center", va="center",
                     color="tab:red", fontsize=8)
-        ax.set(xlabel=f"a_{names[i]} [m/s²]", ylabel=f"a_{names[j]} [m/s²]", title=f"{plane} plane", aspect="equal")
+        extent = np.abs(np.vstack([np.zeros((1, 2)), *envelopes[plane].values()])).max(0)
+        span = 1.1 * (extent.max() if extent.max() > flat else scale)
+        if extent[0] <= flat:
+            ax.set_xlim(-span, span)
+        if extent[1] <= flat:
+            ax.set_ylim(-span, span)
+        ax.set(xlabel=f"a_{names[i]} [m/s²]", ylabel=f"a_{names[j]} [m/s²]", aspect="equal")
+        if points:  # said in the title, where no line of the panel runs under it
+            tilt = "\n(thrust all along z: it must tilt to accelerate sideways)" if plane == "x-y" else ""
+            ax.set_title(f"{plane} plane\n{textwrap.fill(', '.join(points), 44)}: no acceleration at level attitude{tilt}", fontsize=9)
+        else:
+            ax.set_title(f"{plane} plane")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8, loc="upper left")
     fig.suptitle("Acceleration envelope at zero torque (gravity included), level attitude")
