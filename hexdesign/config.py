@@ -21,6 +21,7 @@ from hexdesign.design.build import check_design
 from hexdesign.design.encoding import MirroredEncoding
 from hexdesign.errors import ConfigError
 from hexdesign.evaluation.config import EvaluationConfig
+from hexdesign.files import check_policy_file
 from hexdesign.optimize.config import OptimizerConfig, StageConfig
 from hexdesign.optimize.objectives import OBJECTIVES
 from hexdesign.rl.config import PPOConfig
@@ -191,6 +192,7 @@ class PlayConfig(PhysicsSetup):
         positive(join(prefix, "playback_speed"), self.playback_speed)
         if not str(self.policy).strip():
             raise ConfigError(join(prefix, "policy"), "give a policy.pt file or an MLflow run id")
+        check_policy_file(str(self.policy), join(prefix, "policy"))
         check_design(self.design, self.airframe)
 
 

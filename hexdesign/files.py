@@ -45,6 +45,20 @@ def check_local_file(path: str, field: str = "data") -> Path:
     return p
 
 
+def check_policy_file(source: str, field: str) -> bool:
+    """A policy given as a file (`.pt`, or a path with '/'; anything else is an MLflow run id): refused when it is not
+    there, before the run as by `--help` (no torch needed). True when `source` names a file."""
+    from hexdesign.errors import ConfigError
+
+    if Path(source).is_dir():
+        raise ConfigError(field, f"{source} is a folder, not a policy file (give the policy.pt in it)")
+    if Path(source).exists():
+        return True
+    if Path(source).suffix == ".pt" or "/" in source:
+        raise ConfigError(field, f"no such policy file: {source}")
+    return False
+
+
 def check_creatable(path: Path, field: str) -> None:
     """`path` is a writable folder, or can be created: its nearest existing ancestor is a folder we may write in.
     Checked before anything runs, so a bad location is a one-line error naming `field`, not a traceback later."""

@@ -66,6 +66,22 @@ def test_a_help_with_an_option_that_does_not_exist_prints_the_page_and_the_line_
     assert r.stderr.startswith("error: design: no option 'nosuchdesign': the design options are franchi, ")
 
 
+@pytest.mark.parametrize("app,given,says", [
+    ("report", "study_dir={tmp}/none", "error: study_dir: {tmp}/none does not exist: give a hexdesign-optimize run folder"),
+    ("report", "study_dir={tmp}", "error: study_dir: {tmp} is not a hexdesign-optimize run (no study summary.json there)"),
+    ("report", "compare_dir={tmp}", "error: compare_dir: {tmp} is not a hexdesign-compare run (no summary.csv)"),
+    ("play", "policy={tmp}/none.pt", "error: policy: no such policy file: {tmp}/none.pt"),
+    ("export", "run={tmp}", "error: run: {tmp} is a folder, not a policy file (give the policy.pt in it)"),
+])
+def test_help_with_an_input_the_run_refuses_prints_the_page_then_the_refusal(tmp_path, app, given, says):
+    """`hexdesign-report study_dir=/nonexistent --help` printed the page and exited 0, saying nothing of the folder the
+    run refuses (as play's and export's policy files): the page, then the run's one line, exit code 2."""
+    r = subprocess.run([sys.executable, "-m", f"hexdesign.apps.{app}", given.format(tmp=tmp_path), "--help"], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 2 and r.stdout.startswith(f"hexdesign-{app}: "), r.stderr[-2000:]
+    assert r.stderr.strip() == says.format(tmp=tmp_path)
+
+
 @pytest.mark.parametrize("how", [["--config-dir", "{lab}"], ["--config-dir={lab}"], ["-cd", "{lab}"], ["hydra.searchpath=[file://{lab}]"]])
 def test_help_reads_the_users_config_folder_as_the_run_does(tmp_path, how):
     """`--config-dir lab evaluation=mine --help` took `lab` for an override (`Error parsing override 'lab'`), and with

@@ -8,7 +8,7 @@ from typing import Optional
 from omegaconf import MISSING
 
 from hexdesign.design.airframe import AirframeConstants
-from hexdesign.files import check_local_file
+from hexdesign.files import check_local_file, check_policy_file
 from hexdesign.validation import at_least, positive
 
 
@@ -21,6 +21,7 @@ class ExportConfig:
     tolerance: float = 1e-5  # largest |action difference| allowed between torch and the ONNX or C export
 
     def validate(self, prefix: str = "") -> None:
+        check_policy_file(str(self.run), "run")
         at_least("check_samples", self.check_samples, 1)
         positive("tolerance", self.tolerance)
 

@@ -13,6 +13,7 @@ import torch
 from torch import nn
 
 from hexdesign.errors import ConfigError
+from hexdesign.files import check_policy_file
 from hexdesign.sim.simulator import OBS_DIM
 
 NORM_EPS = 1e-5  # RunningNorm's variance epsilon
@@ -21,9 +22,7 @@ NORM_EPS = 1e-5  # RunningNorm's variance epsilon
 def load_policy_state(source: str, tracking_uri: str | None = None, field: str = "run") -> dict:
     """A policy.pt file, or the policy.pt artifact of an MLflow run id; `field`: the setting named in a refusal."""
     path = Path(source)
-    if not path.exists():
-        if path.suffix == ".pt" or "/" in source:
-            raise ConfigError(field, f"no such policy file: {source}")
+    if not check_policy_file(source, field):
         if tracking_uri:  # a store that is not there is refused, not created empty by the lookup
             from hexdesign.optimize.storage import check_storage
 

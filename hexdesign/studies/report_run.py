@@ -19,6 +19,11 @@ class ReportConfig:
     tracking_uri: str = "sqlite:///outputs/mlflow.db"
     title: str = "hexdesign report"
 
+    def validate(self, prefix: str = "") -> None:
+        """The folders given, refused before the run as by `--help` and `--cfg job` (an MLflow run is looked up by the run)."""
+        study_dir(self)
+        local_comparison_dir(self)
+
 
 def study_dir(cfg: ReportConfig) -> Path | None:
     """The study's run directory (its summary.json, history.csv, best_so_far.png), refused when it is not one."""
@@ -34,16 +39,23 @@ def study_dir(cfg: ReportConfig) -> Path | None:
     return src
 
 
+def local_comparison_dir(cfg: ReportConfig) -> Path | None:
+    """The comparison's run directory (compare_dir), refused when it is not one; None when none is given."""
+    if not cfg.compare_dir:
+        return None
+    src = Path(cfg.compare_dir)
+    if not src.is_dir():
+        raise ConfigError("compare_dir", f"{src} {'is a file, not' if src.exists() else 'does not exist: give'} a hexdesign-compare run folder")
+    if not (src / "summary.csv").exists():
+        raise ConfigError("compare_dir", f"{src} is not a hexdesign-compare run (no summary.csv)")
+    return src
+
+
 def comparison_dir(cfg: ReportConfig, fetch_into: str | None = None) -> Path | None:
     """The comparison's files: its run directory, or its MLflow artifacts downloaded into `fetch_into` (a temporary
     folder of the caller's, made here when not given); None when only a study is reported."""
     if cfg.compare_dir:
-        src = Path(cfg.compare_dir)
-        if not src.is_dir():
-            raise ConfigError("compare_dir", f"{src} {'is a file, not' if src.exists() else 'does not exist: give'} a hexdesign-compare run folder")
-        if not (src / "summary.csv").exists():
-            raise ConfigError("compare_dir", f"{src} is not a hexdesign-compare run (no summary.csv)")
-        return src
+        return local_comparison_dir(cfg)
     if cfg.compare_run:
         import mlflow
 
