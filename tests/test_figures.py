@@ -98,6 +98,24 @@ def test_bars_are_a_grid_with_a_legend_and_gaps_for_negative_bests(tmp_path, cap
     assert all(ax.get_ylabel() == "task performance" for ax in visible)
 
 
+@pytest.mark.parametrize("rounding", [0.0, 2e-15])
+def test_bars_mark_every_design_tied_for_the_best_mean(tmp_path, captured, rounding):
+    """Two designs of the same mean (up to the last bits a sum's order leaves: one read '-0%') are both the best: each is
+    marked 'tied best', none is picked; the others keep their gap."""
+    rows = [{"design": d, "variant": "default", "train_task": "task_b", "eval_task": "task_b", "field": "", "scale": 1.0,
+             "repeat": r, "task_performance": v} for d, vs in (("fixed_xi", [2.0, 4.0]), ("planar", [4.0, 2.0 + rounding]),
+                                                              ("franchi", [1.0, 2.0])) for r, v in enumerate(vs)]
+    summary = summary_table(pd.DataFrame(rows))
+    assert (summary["gap_to_best"].iloc[:2] > 0).any() == (rounding > 0)  # the rounding the figure must not decide by
+    plot_bars(summary, tmp_path / "bars")
+    fig = captured[-1]
+    check(fig)
+    (ax,) = [ax for ax in fig.axes if ax.get_visible()]
+    assert [t.get_text() for t in ax.texts] == ["tied best", "tied best", "-50%"]
+    plot_bars(summary[summary["design"] != "planar"], tmp_path / "one")
+    assert [t.get_text() for t in captured[-1].axes[0].texts] == ["best", "-50%"]  # a best alone is not a tie
+
+
 def test_sensitivity_draws_one_line_per_design_and_variant(tmp_path, captured):
     plot_sensitivity(summary_fixture(), tmp_path / "sens")
     fig = captured[-1]
@@ -157,6 +175,21 @@ def test_envelope_of_feasible_designs(tmp_path, captured, design_of, constants):
     assert {"planar", "franchi"} <= set(legend_labels(fig))
 
 
+def test_envelope_of_the_planar_design_shows_its_point_and_segments(tmp_path, captured, design_of, constants):
+    """All the planar hexarotor's thrust is along z: its x-y envelope is the point 0 (an empty panel of ±0.05 m/s² before)
+    and its x-z and y-z envelopes segments along z (drawn on an x axis 1e-15 wide, its ticks piled up). The point is
+    marked and said in words, the segments drawn at the figure's scale across."""
+    plot_envelopes({"planar": build_airframe(design_of("planar"), constants).airframe}, tmp_path / "env.png", 12)
+    fig = captured[-1]
+    check(fig)
+    xy, xz, yz = fig.axes
+    assert "planar: no acceleration at level attitude" in xy.get_title() and "must tilt" in xy.get_title()
+    assert any(line.get_marker() == "o" and list(line.get_xdata()) == [0] for line in xy.lines)  # the point, marked
+    for ax in (xy, xz, yz):
+        assert ax.get_xlim()[1] - ax.get_xlim()[0] > 40 and ax.get_ylim()[1] - ax.get_ylim()[0] > 40, ax.get_title()
+    assert xz.get_title() == "x-z plane" and "no acceleration" not in yz.get_title()  # segments: drawn, nothing to say
+
+
 def test_best_so_far_marks_infeasible_evaluations_and_the_reference(tmp_path, captured):
     hist = pd.DataFrame({"evaluation": [1, 2, 3, 4], "stage": ["bo", "bo", "cmaes", "cmaes"], "task_performance": [0.0, -40.0, -20.0, 0.0],
                          "feasible": [False, True, True, False]})
@@ -177,6 +210,23 @@ def test_trajectories_and_training_curves(tmp_path, captured):
     fig = captured[-1]
     check(fig)
     assert "seed 1 (kept)" in legend_labels(fig) and "end of a halving stage" in legend_labels(fig)
+
+
+def test_training_curves_tell_the_evaluations_result(tmp_path, captured):
+    """The figure alone tells the result: the task performance the evaluation reports in the title, the kept policy's
+    measured gates marked at the last epoch."""
+    from hexdesign.evaluation.halving import EvaluationResult
+
+    curves = {s: [{"epoch": e, "reward": 0.1 * e, "crossed": 1.0, "missed": 0.5, "lr": 1e-3} for e in range(1, 6)] for s in (0, 1)}
+    result = EvaluationResult(task_performance=259.83, gates_crossed_mean=264.71, gates_missed_mean=0.49)
+    plot_training_curves(curves, [3, 5], 1, tmp_path / "tc.png", "planar on smoke", result)
+    fig = captured[-1]
+    check(fig)
+    assert "task performance 259.83" in fig._suptitle.get_text() and "kept seed 1" in fig._suptitle.get_text()
+    gates = fig.axes[1]
+    marks = {line.get_label(): (list(line.get_xdata()), list(line.get_ydata())) for line in gates.lines if line.get_marker() in ("*", "X")}
+    assert marks == {"measured, kept policy: crossed": ([5], [264.71]), "measured, kept policy: missed": ([5], [0.49])}
+    assert "measured, kept policy: crossed" in legend_labels(fig)
 
 
 def test_pose_angles_are_in_their_canonical_range():
