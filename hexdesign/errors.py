@@ -24,3 +24,16 @@ class NonFiniteError(RunFailedError):
 
 class RepairFailedError(RunFailedError):
     """A layout the collision repair could not make collision-free (e.g. propellers too large for the arms)."""
+
+
+class WriteFailedError(OSError):
+    """A file the machine would not let us write whole: a full disk, a file size limit (`ulimit -f`), a folder made
+    read-only, immutable or removed meanwhile. Not a failure of the run's own: the apps end in one line naming the
+    file (exit code 1), and what could not be written is not left half-written."""
+
+    def __init__(self, path, cause: OSError):
+        super().__init__(cause.errno, cause.strerror or str(cause))
+        self.path = str(path)
+
+    def __str__(self) -> str:
+        return f"could not write {self.path}: {self.strerror}"

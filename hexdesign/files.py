@@ -1,11 +1,15 @@
-"""Result files: JSON written whole or not at all, and the list of what a run wrote (the last lines of every app)."""
+"""Result files: each written whole or not at all (a temporary file beside it, renamed over it), a write the machine
+refuses as one WriteFailedError naming the file, and the list of what a run wrote (the last lines of every app)."""
 
 from __future__ import annotations
 
 import json
 import os
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
+
+from hexdesign.errors import WriteFailedError
 
 
 def write_summary(out: Path, summary: dict) -> Path:
@@ -18,17 +22,96 @@ def write_summary(out: Path, summary: dict) -> Path:
 
 def write_json(path: Path, data) -> Path:
     """Write via a temporary file and rename, so a reader never sees half a file."""
+    with atomic_write(path) as tmp, open(tmp, "w") as f:
+        json.dump(data, f, indent=2, default=_jsonable)
+    return Path(path)
+
+
+@contextmanager
+def atomic_write(path: Path):
+    """Yields a temporary path beside `path` (hidden, same suffix: matplotlib and pandas read the format from it) to
+    write into, renamed over `path` when the block ends. On any failure the temporary is removed, so neither half a
+    file nor a stray temporary stays behind, and an OSError (a full disk, a file size limit, a read-only or vanished
+    folder; also under torch's or PIL's own errors) becomes a WriteFailedError naming `path`, not the temporary."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; the file gets the mode open() would give it
+    tmp = None
     try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(data, f, indent=2, default=_jsonable)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
+        os.close(fd)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; the file gets the mode open() would give it
+        yield Path(tmp)
         os.replace(tmp, path)
-    except BaseException:  # a value JSON cannot hold, Ctrl-C: no half-written temporary file stays behind
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    except BaseException as e:  # a value JSON cannot hold, Ctrl-C, a refused write: no half-written file stays behind
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
+        cause = os_error(e) if isinstance(e, Exception) else None  # Ctrl-C stays Ctrl-C
+        if cause is None or isinstance(e, WriteFailedError):
+            raise
+        raise WriteFailedError(path, cause) from e
+
+
+def os_error(e: BaseException | None) -> OSError | None:
+    """The OSError behind `e`: itself, or the one a library's own error was raised from or while handling (torch.save
+    reports a refused write as `RuntimeError: unexpected pos`, PIL as an AttributeError over it)."""
+    seen = set()
+    while e is not None and id(e) not in seen:
+        if isinstance(e, OSError):
+            return e
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return None
+
+
+# SQLite's words for a write the machine refused (full disk or `ulimit -f`, a read-only or vanished file or folder)
+SQLITE_WRITE_FAILURES = ("disk I/O error", "database or disk is full", "attempt to write a readonly database",
+                         "unable to open database file")
+
+
+def refused_write(e: BaseException) -> str | None:
+    """`e` in a few words when it is a write the machine refused: an OSError (a WriteFailedError names its file), or
+    SQLite's error under optuna's, SQLAlchemy's or MLflow's own (optuna's says only "an exception is raised during the
+    commit ... e.g. exceeding max length"); None for anything else."""
+    if isinstance(e, OSError):
+        return str(e) if isinstance(e, WriteFailedError) or not e.filename else f"{e.filename}: {e.strerror}"
+    seen = set()
+    while e is not None and id(e) not in seen:
+        seen.add(id(e))
+        if type(e).__module__ == "sqlite3" and str(e).startswith(SQLITE_WRITE_FAILURES):
+            return str(e)
+        e = e.__cause__ or e.__context__
+    return None
+
+
+def write_text(path: Path, text: str) -> Path:
+    """Path.write_text, whole or not at all."""
+    with atomic_write(path) as tmp:
+        tmp.write_text(text)
+    return Path(path)
+
+
+def write_csv(frame, path: Path) -> Path:
+    """A pandas frame as CSV (no index), whole or not at all."""
+    with atomic_write(path) as tmp:
+        frame.to_csv(tmp, index=False)
+    return Path(path)
+
+
+def save_figure(fig, path: Path, **kw) -> Path:
+    """matplotlib's savefig, whole or not at all (PIL leaves a cut PNG where a write fails)."""
+    path = Path(path)
+    with atomic_write(path) as tmp:
+        fig.savefig(tmp, format=path.suffix.lstrip(".") or None, **kw)
     return path
+
+
+def save_torch(obj, path: Path) -> Path:
+    """torch.save, whole or not at all (a policy cut short would load as a zip error, or not at all). Through a file
+    object: torch names the archive's records after a path's file name, which would be the temporary's."""
+    import torch
+
+    with atomic_write(path) as tmp, open(tmp, "wb") as f:
+        torch.save(obj, f)
+    return Path(path)
 
 
 def check_local_file(path: str, field: str = "data") -> Path:
@@ -64,16 +147,16 @@ def check_creatable(path: Path, field: str) -> None:
         raise ConfigError(field, f"cannot create {path}: {parent} is not writable")
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
 def _jsonable(x):
     if hasattr(x, "tolist"):
         return x.tolist()
     raise TypeError(f"not JSON serializable: {type(x).__name__}")
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 # Hydra's own bookkeeping in every run directory, not the app's output

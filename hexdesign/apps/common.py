@@ -19,7 +19,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from hexdesign.apps.help import fast_help  # (and the resolver the apps' --help pages use)
 from hexdesign.checked_config import checked_config as load_config
-from hexdesign.errors import ConfigError, RunFailedError
+from hexdesign.errors import ConfigError, RunFailedError, WriteFailedError
 from hexdesign.files import check_creatable, write_json  # noqa: F401  (write_json: the apps' import of it)
 from hexdesign.options import CONFIG_PATH  # noqa: F401  (the apps' config_path)
 
@@ -186,7 +186,8 @@ RESUMING_APPS = ("optimize", "evaluate", "compare")  # after Ctrl-C the same com
 
 def user_errors_exit(fn, config_name: str | None = None):
     """Turn a ConfigError into one line on stderr and exit code 2 (no traceback), leaving no run folder behind;
-    an evaluation that went non-finite into one line and exit code 1 (and no result files); Ctrl-C (SIGINT, also
+    an evaluation that went non-finite into one line and exit code 1 (and no result files), as a write the machine
+    refused (write_refused: the file or store, and how to go on); Ctrl-C (SIGINT, also
     `timeout -s INT`) into one line saying how to go on (RESUMING_APPS) and exit code 130."""
 
     @functools.wraps(fn)
@@ -203,6 +204,12 @@ def user_errors_exit(fn, config_name: str | None = None):
         except RunFailedError as e:  # the run was valid but failed (non-finite, an export beyond its tolerance): its log stays, no result is written
             print(f"error: {e}", file=sys.stderr)
             sys.exit(1)
+        except Exception as e:
+            line = write_refused(e, args[0] if args and isinstance(args[0], DictConfig) else None, config_name)
+            if line is None:
+                raise
+            print(f"error: {line}", file=sys.stderr)
+            sys.exit(1)
         except KeyboardInterrupt:
             # the interrupt may have stopped a library between two updates of its own objects (matplotlib's
             # CallbackRegistry.connect, found by tests/test_compare_resume.py): on the way out their finalizers may fail;
@@ -218,6 +225,42 @@ def user_errors_exit(fn, config_name: str | None = None):
             sys.exit(130)
 
     return wrapper
+
+
+SQLITE_HINTS = {"unable to open database file": " (SQLite writes a journal beside the file: is its folder writable?)",
+                "attempt to write a readonly database": " (the file read-only, or removed or replaced while the app ran)"}
+
+
+def write_refused(e: Exception, config: DictConfig | None, config_name: str | None, before_start: bool = False) -> str | None:
+    """A write the machine refused mid-run (a full disk, `ulimit -f`, a folder or storage made read-only, removed or
+    replaced) as one line: the file or store and the reason, and what a rerun does; None when `e` is no such failure.
+    The file writers leave nothing half-written (hexdesign.files.atomic_write), a study gives its batch back, an
+    evaluation keeps its last checkpoint. `before_start`: refused to Hydra, writing its record of the run."""
+    from hexdesign.files import refused_write
+
+    reason = refused_write(e)
+    if reason is None:
+        return None
+    if isinstance(e, OSError) and not isinstance(e, WriteFailedError) and not e.filename:  # a write() refused: no name
+        what = "Hydra's record of the run (.hydra/)" if before_start else "a file"
+        reason = f"could not write {what}: {e.strerror or e}"
+    if not isinstance(e, OSError):  # SQLite under optuna, the ledger or MLflow: which store, from where it was raised
+        import traceback
+
+        mlflow = any("/mlflow/" in f.filename for f in traceback.extract_tb(e.__traceback__))
+        field = "tracking.tracking_uri" if mlflow else "optimizer.storage"
+        url = next((v for f in (field, f"compare.{field}") if config is not None and (v := OmegaConf.select(config, f))), None)
+        if url and url.startswith("sqlite:///") and not Path(url.removeprefix("sqlite:///")).exists():
+            return (f"{field}: {url.removeprefix('sqlite:///')} was removed while the app ran (SQLite: {reason}): what it held "
+                    "is gone, and the same command starts anew")
+        reason = f"{field}: writing {url or 'the store'} failed: {reason}{SQLITE_HINTS.get(reason, '')}"
+    if before_start:
+        return f"{reason}; the app did not start: once it can be written, the same command runs it"
+    run = _current_run_dir()
+    where = f" (hydra.run.dir={run})" if run is not None else ""
+    if config_name is None or config_name in RESUMING_APPS:
+        return f"{reason}; nothing finished is lost: once it can be written, the same command resumes{where}"
+    return f"{reason}; nothing half-written was kept: once it can be written, the same command starts {app_name(config_name)} again"
 
 
 def refuse_empty_groups(argv: list[str]) -> None:
@@ -324,6 +367,11 @@ def refuse_unknown_overrides(config_name: str | None = None) -> None:
         except ConfigError as e:
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
+        except Exception as e:  # Hydra's own writes (.hydra/config.yaml, before the app runs) refused: one line too
+            if (line := write_refused(e, None, config_name, before_start=True)) is None:
+                raise
+            print(f"error: {line}", file=sys.stderr)
+            sys.exit(1)
 
     def run_and_report(func):
         return report(lambda: refusing(func))

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 from optuna.trial import TrialState
 
+from hexdesign.files import save_figure
 from hexdesign.optimize.config import OptimizerConfig, StageConfig
 from hexdesign.optimize.objective import FidelityAnalytic
 from hexdesign.optimize.study import StudyRunner
@@ -105,6 +106,6 @@ def plot_gain(res: dict, path: Path) -> Path:
            title="Design search on the analytic objective: quality against training spent")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path

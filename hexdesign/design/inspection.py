@@ -48,7 +48,7 @@ def inspect_airframe(cfg, out: Path) -> Inspection:
     summary = airframe_summary(cfg, built)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    files = [write_summary(out, summary),
-             render_airframe(built.airframe, cfg.airframe.cage_size_m, cfg.airframe.propeller_radius_m, out / "render.png"),
+    files = [render_airframe(built.airframe, cfg.airframe.cage_size_m, cfg.airframe.propeller_radius_m, out / "render.png"),
              plot_envelopes({summary["design"]: built.airframe}, out / "envelope.png", cfg.envelope_directions)]
+    files.insert(0, write_summary(out, summary))  # last: a summary.json says the figures are there
     return Inspection(summary, built, files)

@@ -6,7 +6,7 @@ and the bookkeeping so far (per-seed records, training curves, environment steps
 simulation of a stage starts from its own seed, so nothing of the simulator needs saving: an evaluation
 continued from the checkpoint of stage k ends with bitwise the result of one never interrupted (CPU).
 
-Files are written atomically (a temporary file in the same folder, flushed, then renamed over the old
+Files are written atomically (a temporary file beside it, flushed, then renamed over the old
 one), so a kill at any instant leaves the previous checkpoint or the new one, never half of one. Each
 carries a fingerprint of what it measures (configs, airframes, seed offsets): a checkpoint of another
 evaluation in the same place is ignored (and replaced at the next boundary), never resumed.
@@ -19,11 +19,13 @@ import hashlib
 import json
 import logging
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import torch
+
+from hexdesign.errors import WriteFailedError
+from hexdesign.files import atomic_write
 
 log = logging.getLogger(__name__)
 
@@ -53,22 +55,17 @@ def fingerprint(*parts) -> str:
 
 
 def save(path: Path, state: dict) -> None:
-    """torch.save to a temporary file beside `path`, fsync, then rename over `path`."""
+    """torch.save to a temporary file beside `path`, fsync, then rename over `path` (hexdesign.files.atomic_write: a
+    refused write, e.g. a full disk, is a WriteFailedError naming `path`, and the previous checkpoint stays)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(tmp, 0o666 & ~mask)  # mkstemp makes 0600; the file gets the mode open() would give it
     try:
-        with os.fdopen(fd, "wb") as f:
-            torch.save(state, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise WriteFailedError(path, e) from e
+    with atomic_write(path) as tmp, open(tmp, "wb") as f:
+        torch.save(state, f)
+        f.flush()
+        os.fsync(f.fileno())
 
 
 def load(path: Path | None, expected: str) -> dict | None:

@@ -14,7 +14,7 @@ from tqdm import tqdm
 from hexdesign import provenance
 from hexdesign.design.build import build_airframe
 from hexdesign.evaluation.halving import AirframeEvaluator, EvaluationResult
-from hexdesign.files import write_json
+from hexdesign.files import save_torch, write_csv, write_json
 from hexdesign.sim.devices import device_name
 
 log = logging.getLogger(__name__)
@@ -97,15 +97,17 @@ def evaluate_airframe(cfg, out: Path, config_yaml: str | None = None) -> Airfram
         "mass_kg": built.airframe.mass,
         "software": provenance.software(),  # the package set (hexdesign/provenance.py): same set, same CPU result
     }
-    files = [write_json(out / "summary.json", summary),
-             render_airframe(built.airframe, cfg.airframe.cage_size_m, cfg.airframe.propeller_radius_m, out / "render.png"),
+    files = [render_airframe(built.airframe, cfg.airframe.cage_size_m, cfg.airframe.propeller_radius_m, out / "render.png"),
              plot_envelopes({cfg.design.name: built.airframe}, out / "envelope.png", 36)]
     if result.policy is not None:
-        torch.save(result.policy, out / "policy.pt")
+        save_torch(result.policy, out / "policy.pt")
         ends = list(itertools.accumulate(p.epochs))
         plot_training_curves(result.curves, ends, result.kept_seed, out / "training_curves.png", title)
-        curves_frame(result.curves).to_csv(out / "training_curves.csv", index=False)
+        write_csv(curves_frame(result.curves), out / "training_curves.csv")
         files += [out / "policy.pt", out / "training_curves.png", out / "training_curves.csv"]
+    # last: a summary.json says every file of the result is there (a write refused before it leaves none, and the
+    # same command then finishes from the final checkpoint)
+    files.insert(0, write_json(out / "summary.json", summary))
     run_id = None
     if cfg.tracking.enabled:
         from omegaconf import OmegaConf

@@ -20,7 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from hexdesign import interrupts, provenance
-from hexdesign.files import write_json
+from hexdesign.files import refused_write, write_csv, write_json
 from hexdesign.optimize import study as study_module
 from hexdesign.optimize.faults import start_gate
 from hexdesign.optimize.fingerprint import check_same_objective, check_same_software, objective_defaults, objective_settings, study_software
@@ -95,7 +95,7 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
         runner.tracker = tracker
     status, reference, t_start = "FAILED", None, time.perf_counter()
     files = [out / "history.csv"]
-    interrupted = False
+    interrupted, failed = False, False
     try:
         reference = reference_value(cfg, runner.study, out, tracker)
         runner.run()
@@ -104,18 +104,19 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
         # raised again after the bookkeeping below: by then the interrupted frames are gone, and with them any
         # database connection Ctrl-C caught mid-transaction (its lock would block the bookkeeping for minutes)
         status, interrupted = "KILLED", True
+    except BaseException:
+        failed = True  # the files below are then best effort: a full disk must not hide the first write it refused
+        raise
     finally:
         with interrupts.deferred():  # a Ctrl-C from here on waits for the bookkeeping, then ends the app as usual
             if interrupted:
                 gc.collect()
             bar.close()
             best_effort("the run time", record_run_time, runner.study, time.perf_counter() - t_start, cfg.sim.device, status)
-            hist = history_frame(runner)
-            hist.to_csv(out / "history.csv", index=False)
-            if len(hist):
-                from hexdesign.viz.study import plot_best_so_far
-
-                files.append(plot_best_so_far(hist, out / "best_so_far.png", reference, cfg.reference_design or ""))
+            if failed:
+                best_effort("history.csv and best_so_far.png", _write_history, runner, out, files, reference, cfg)
+            else:
+                hist = _write_history(runner, out, files, reference, cfg)
             if tracker:  # a paused study's parent run ends KILLED (MLflow has no paused), tagged study_state=paused
                 best_effort("the MLflow run's end", tracker.finish, "KILLED" if status == "PAUSED" else status,
                             [out / "history.csv", out / "best_so_far.png"], status.lower())
@@ -123,6 +124,17 @@ def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) ->
         raise KeyboardInterrupt
     with interrupts.deferred():
         return _summarize(cfg, out, runner, tracker, hist, reference, files)
+
+
+def _write_history(runner: StudyRunner, out: Path, files: list, reference, cfg):
+    """history.csv and best_so_far.png of the study so far; the history."""
+    hist = history_frame(runner)
+    write_csv(hist, out / "history.csv")
+    if len(hist):
+        from hexdesign.viz.study import plot_best_so_far
+
+        files.append(plot_best_so_far(hist, out / "best_so_far.png", reference, cfg.reference_design or ""))
+    return hist
 
 
 def _summarize(cfg, out: Path, runner: StudyRunner, tracker, hist, reference, files: list) -> StudyResult:
@@ -162,7 +174,8 @@ def best_effort(what: str, fn, *args):
     try:
         return fn(*args)
     except Exception as e:  # noqa: BLE001 - reported, never raised over the run's own outcome
-        log.warning("could not record %s (%s: %s); the study in its storage is intact", what, type(e).__name__, str(e).splitlines()[0][:200])
+        why = refused_write(e) or f"{type(e).__name__}: {str(e).splitlines()[0][:200]}"  # SQLite's reason, not optuna's guess
+        log.warning("could not record %s (%s); the study in its storage is intact", what, why)
         return None
 
 

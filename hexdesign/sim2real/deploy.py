@@ -36,6 +36,16 @@ def export_policy(cfg: ExportConfig, out: Path) -> Export:
     out.mkdir(parents=True, exist_ok=True)
     state = load_policy_state(cfg.run, cfg.tracking_uri)
     policy = DeployedPolicy(state).eval()
+    files = [out / "policy.onnx", out / "policy.h", out / "policy.c", out / "POLICY.md"]
+    try:
+        return _export_checked(cfg, out, state, policy, files)
+    except BaseException:  # beyond the tolerance, a write refused (a full disk), Ctrl-C: an export not checked whole
+        for f in files:  # is not left to be deployed, nor half of it beside an earlier export's other files
+            f.unlink(missing_ok=True)
+        raise
+
+
+def _export_checked(cfg: ExportConfig, out: Path, state: dict, policy: DeployedPolicy, files: list[Path]) -> Export:
     onnx_path = export_onnx(policy, out / "policy.onnx")
     h, c = export_c(policy, out)
     write_conventions(out / "POLICY.md", policy, cfg.airframe.speed_min_rps, cfg.airframe.speed_max_rps, state.get("trained_on"))
@@ -48,11 +58,8 @@ def export_policy(cfg: ExportConfig, out: Path) -> Export:
     diff = float(np.abs(got - ref).max())
     c_got = c_actions(c, h, obs.numpy()[:300])  # 300 rows: the C harness reads text
     c_diff = None if c_got is None else float(np.abs(c_got - ref[:300]).max())
-    files = [onnx_path, h, c, out / "POLICY.md"]
     beyond = [(name, d) for name, d in (("ONNX", diff), ("C", c_diff)) if d is not None and not d <= cfg.tolerance]  # NaN too
-    if beyond:
-        for f in files:  # an export that does not act as the trained policy is not left to be deployed
-            f.unlink(missing_ok=True)
+    if beyond:  # an export that does not act as the trained policy: removed by export_policy
         raise RunFailedError(f"tolerance: the {beyond[0][0]} export differs from torch by {beyond[0][1]:.3g} > {cfg.tolerance:g} "
                              f"(max |onnx - torch| = {diff:.3g}, max |c - torch| = {'not checked' if c_diff is None else f'{c_diff:.3g}'}); "
                              "removed the export")

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from hexdesign.files import write_summary
+from hexdesign.files import write_summary, write_text
 from hexdesign.sim.config import MotorConfig
 from hexdesign.sim2real.config import FitMotorConfig
 from hexdesign.sim2real.motor_fit import FitResult, fit_motor, load_log
@@ -44,7 +44,7 @@ def fit_motor_log(cfg: FitMotorConfig, out: Path) -> MotorFit:
     plot_fit(log, res.motor_config(), first, lo, hi, out / "fit.png", cfg.plot_series)
     motor_dir = out / "conf" / "motor"
     motor_dir.mkdir(parents=True, exist_ok=True)
-    (motor_dir / "fitted.yaml").write_text(fitted_motor_yaml(cfg, res, out / "conf"))
+    write_text(motor_dir / "fitted.yaml", fitted_motor_yaml(cfg, res, out / "conf"))
     summary = {**res.__dict__, "series": [list(map(str, label)) for label in log.labels], "samples": int(log.mask.sum()),
                "motor_config": str(motor_dir / "fitted.yaml")}
     write_summary(out, summary)

@@ -14,7 +14,7 @@ from tqdm import tqdm
 from hexdesign import provenance
 from hexdesign.design.describe import describe_layout
 from hexdesign.evaluation.halving import AirframeEvaluator
-from hexdesign.files import write_json
+from hexdesign.files import write_csv, write_json, write_text
 from hexdesign.options import load_option
 from hexdesign.rl.config import PPOConfig
 from hexdesign.rl.networks import ActorCritic
@@ -78,10 +78,10 @@ def run_comparison(cfg: CompareConfig, out: Path, dcfg: DictConfig | None = None
                             checkpoint_dir=out / "checkpoints", batching=cfg.batching)  # the same hydra.run.dir resumes a killed comparison
     results = compare_table(trained, tasks, make_evaluator, cfg.measure_episodes, cfg.cross_task, cfg.sensitivity)
     summary = summary_table(results)
-    results.to_csv(out / "results.csv", index=False)
-    summary.to_csv(out / "summary.csv", index=False)
+    write_csv(results, out / "results.csv")
+    write_csv(summary, out / "summary.csv")
     significance = significance_table(results, cfg.optimized.name)
-    significance.to_csv(out / "significance.csv", index=False)
+    write_csv(significance, out / "significance.csv")
     xi, source = optimized_xi(cfg.optimized)
     descriptions = {n: describe_layout(a.layout) for n, a in airframes.items()}
     md = ["# Comparison " + cfg.name, "", f"Design '{cfg.optimized.name}': {source}.", "",
@@ -90,18 +90,18 @@ def run_comparison(cfg: CompareConfig, out: Path, dcfg: DictConfig | None = None
     smooth = smoothing_table(summary, cfg.variants[0], "smooth") if "smooth" in cfg.variants and len(cfg.variants) > 1 else None
     (out / "smoothing.csv").unlink(missing_ok=True)  # an earlier comparison's in this folder: the report would show it
     if smooth is not None and len(smooth):
-        smooth.to_csv(out / "smoothing.csv", index=False)
+        write_csv(smooth, out / "smoothing.csv")
         md += ["## Action smoothing", "", for_display(smooth).to_markdown(index=False, floatfmt=".2f"), ""]
     if len(significance):
         md += ["## Significance", "", SIGNIFICANCE_NOTE, "", significance_display(significance).to_markdown(index=False), ""]
-    (out / "summary.md").write_text("\n".join(md))
+    write_text(out / "summary.md", "\n".join(md))
     write_figures(cfg, out, airframes, summary, trained, tasks, make_evaluator)
     poses = {n: pose_table(b.airframe.layout).to_dict(orient="records") for n, b in built.items()}
     write_json(out / "designs.json", {"optimized_xi": xi, "optimized_name": cfg.optimized.name, "optimized_source": source,
                                       "matched_arm_length_m": target_arm,
                                       "thrust_directions": descriptions,
                                       "mass_kg": {n: a.mass for n, a in airframes.items()}, "poses": poses})
-    (out / "compare_config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.structured(cfg) if dcfg is None else dcfg))
+    write_text(out / "compare_config.yaml", OmegaConf.to_yaml(OmegaConf.structured(cfg) if dcfg is None else dcfg))
     run_id = None
     if cfg.tracking.enabled:
         from hexdesign.tracking.runs import log_comparison

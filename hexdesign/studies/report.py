@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from hexdesign.files import write_text
 from hexdesign.studies.significance import NOTE as SIGNIFICANCE_NOTE
 from hexdesign.studies.significance import for_display as significance_display
 from hexdesign.studies.tables import PCT_NOTE, for_display
@@ -176,8 +177,8 @@ def build_report(compare_dir: Path | None, out_dir: Path, study_dir: Path | None
             md += [_linked_from(line, src, out_dir) for line in m]
     out_dir.mkdir(parents=True, exist_ok=True)
     page = out_dir / "report.html"
-    page.write_text(f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title><style>{CSS}</style></head>"
+    write_text(page, f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title><style>{CSS}</style></head>"
                     f"<body>{''.join(parts)}</body></html>")
     text = out_dir / "report.md"
-    text.write_text("\n".join(md))
+    write_text(text, "\n".join(md))
     return page, text

@@ -17,6 +17,7 @@ from hexdesign.design.feasibility import PLANES, is_hover_feasible, planar_envel
 from hexdesign.design.hover_diagnosis import hover_reasons
 from hexdesign.design.mass import arm_segments
 from hexdesign.design.repair import frame_with_z
+from hexdesign.files import save_figure
 
 # view name -> (elevation, azimuth, the axis pointing at the viewer: its ticks would pile up, so it has none)
 VIEWS = {"perspective": (25, -60, None), "top (looking down)": (90, -90, "z"), "front (looking along -x)": (0, 0, "x")}
@@ -72,7 +73,7 @@ def render_airframe(airframe, cage_size_m, propeller_radius_m: float, path: Path
     fig.suptitle(f"Airframe {airframe.name}: {airframe.mass:.3f} kg, {hovers}")
     fig.legend(handles=MARKS, loc="lower center", ncol=len(MARKS), fontsize=8, frameon=False)
     fig.tight_layout(rect=(0, 0.07, 1, 0.93))
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -104,6 +105,6 @@ def plot_envelopes(airframes: dict, path: Path, n_directions: int = 72) -> Path:
     axes[0].legend(fontsize=8, loc="upper left")
     fig.suptitle("Acceleration envelope at zero torque (gravity included), level attitude")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path

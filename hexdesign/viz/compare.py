@@ -11,6 +11,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 import hexdesign.viz  # noqa: F401
+from hexdesign.files import save_figure
 
 
 def save(fig, path: Path, tight: bool = True) -> list[Path]:
@@ -18,8 +19,8 @@ def save(fig, path: Path, tight: bool = True) -> list[Path]:
     if tight:
         fig.tight_layout()
     paths = [path.with_suffix(".png"), path.with_suffix(".svg")]
-    fig.savefig(paths[0], dpi=110)
-    fig.savefig(paths[1])
+    save_figure(fig, paths[0], dpi=110)
+    save_figure(fig, paths[1])
     plt.close(fig)
     return paths
 

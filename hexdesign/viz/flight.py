@@ -17,6 +17,8 @@ from matplotlib.lines import Line2D
 from scipy.spatial.transform import Rotation
 
 import hexdesign.viz  # noqa: F401  (selects the Agg backend)
+from hexdesign.errors import WriteFailedError
+from hexdesign.files import os_error, save_figure
 from hexdesign.viz.airframe import MARKS, draw_airframe
 
 VIEWS = {"top view": (0, 1), "side view": (0, 2)}  # title -> the world axes drawn (x, y) and (x, z)
@@ -71,7 +73,7 @@ def plot_paths(flight, gate_size_m: float, path: Path, subject: str = "") -> Pat
     axes[1].legend(handles=marks, fontsize=7, loc="best", ncol=2)
     fig.suptitle(f"{flight.episodes} episodes of the policy (deterministic actions){': ' + subject if subject else ''}")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -97,7 +99,7 @@ def plot_attitude(flight, path: Path) -> Path:
     axes[0].legend(fontsize=7)
     fig.suptitle("Body attitude (yaw-pitch-roll of body to world)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -122,7 +124,7 @@ def plot_motors(flight, episode: int, n_max: float, path: Path) -> Path:
     axes[0, 0].legend(fontsize=7)
     fig.suptitle(f"Rotor speed commands and speeds, {episode_label(flight, episode)}")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -204,6 +206,8 @@ def animate_episode(flight, episode: int, airframe, constants, gate_size_m: floa
         if isinstance(e, KeyboardInterrupt) or isinstance(e.__context__, KeyboardInterrupt) or \
                 (isinstance(e, subprocess.CalledProcessError) and e.returncode in (255, -signal.SIGINT)):
             raise KeyboardInterrupt from None
+        if isinstance(e, Exception) and (cause := os_error(e)) is not None:  # a full disk: named as the movie, not its partial
+            raise WriteFailedError(path, cause) from e
         raise
     os.replace(partial, path)
     seconds = time.perf_counter() - t0

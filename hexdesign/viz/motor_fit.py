@@ -6,6 +6,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import hexdesign.viz  # noqa: F401  (the project's matplotlib settings)
+from hexdesign.files import save_figure
 from hexdesign.sim.config import MotorConfig
 from hexdesign.sim2real.motor_fit import simulate
 
@@ -24,6 +25,6 @@ def plot_fit(log, fitted: MotorConfig, first: MotorConfig, lo, hi, path, n_serie
     axes[0, 0].legend(fontsize=7, ncol=4)
     axes[-1, 0].set_xlabel("time since the series start [s]")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path

@@ -58,7 +58,7 @@ def episode_table(flight: Flight) -> pd.DataFrame:
 def play(cfg, out: Path) -> PlayResult:
     """Fly `cfg.episodes` episodes (cfg: `hexdesign.config.PlayConfig`), write episodes.csv, summary.json and
     the figures into `out`, and the animation unless `cfg.animation` is none."""
-    from hexdesign.files import write_summary
+    from hexdesign.files import write_csv, write_summary
 
     if cfg.animation == "mp4" and not mp4_available():  # refused before anything is flown or written
         raise ConfigError("animation", "mp4 needs ffmpeg, which is not installed (apt-get install ffmpeg): use animation=gif or auto")
@@ -69,7 +69,7 @@ def play(cfg, out: Path) -> PlayResult:
     with torch.no_grad():
         flight = fly(sim, deterministic_policy(model, obs_clip), af.speed_min_rps, af.speed_max_rps)
     table = episode_table(flight)
-    table.to_csv(out / "episodes.csv", index=False)
+    write_csv(table, out / "episodes.csv")
     files = [out / "episodes.csv",
              plot_paths(flight, cfg.task.gate_size_m, out / "paths.png", f"{cfg.design.name} on {cfg.task.name}, {Path(str(cfg.policy)).name}"),
              plot_attitude(flight, out / "attitude.png"),

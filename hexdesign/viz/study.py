@@ -8,6 +8,7 @@ import matplotlib.pyplot as plt
 import pandas as pd
 
 import hexdesign.viz  # noqa: F401
+from hexdesign.files import save_figure
 
 
 def plot_best_so_far(history: pd.DataFrame, path: Path, reference: float | None = None, reference_label: str = "planar") -> Path:
@@ -39,6 +40,6 @@ def plot_best_so_far(history: pd.DataFrame, path: Path, reference: float | None 
     ax.set(xlabel="evaluations (in the order they finished)", ylabel="task performance", title="Design study: task performance per evaluation")
     ax.legend(fontsize=8, title="shaded: optimizer stage", title_fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path

@@ -10,6 +10,7 @@ import matplotlib.pyplot as plt
 import pandas as pd
 
 import hexdesign.viz  # noqa: F401
+from hexdesign.files import save_figure
 
 
 def curves_frame(curves: dict) -> pd.DataFrame:
@@ -38,6 +39,6 @@ def plot_training_curves(curves: dict, stage_ends: list[int], kept_seed, path: P
     ax_gates.set(ylabel="gates per episode\n(crossed —, missed --)")
     ax_lr.set(xlabel="epoch", ylabel="learning rate", yscale="log")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path

@@ -1,0 +1,122 @@
+"""Writes the machine refuses in the middle of a run (a full disk, `ulimit -f`, a folder made read-only or removed):
+one line naming the file or store and exit code 1, nothing half-written kept, nothing finished lost, and the same
+command goes on. The file writers are hexdesign.files.atomic_write's; the console lines are apps.common.write_refused's."""
+
+from __future__ import annotations
+
+import errno
+import os
+import resource
+import subprocess
+import sys
+from pathlib import Path
+
+import optuna
+import pytest
+import torch
+
+from hexdesign.errors import WriteFailedError
+from hexdesign.files import atomic_write, write_json
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV = {**os.environ, "PYTHONPATH": f"{ROOT}:{ROOT / 'plugins'}", "OMP_NUM_THREADS": "1"}
+
+
+def disk_full(path="x") -> WriteFailedError:
+    return WriteFailedError(path, OSError(errno.ENOSPC, os.strerror(errno.ENOSPC)))
+
+
+def app(name: str, *overrides: str, fsize: int | None = None, timeout: int = 300):
+    """The app at the console; `fsize`: RLIMIT_FSIZE in bytes (a write past it fails with EFBIG, as Python ignores
+    SIGXFSZ)."""
+    limit = (lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, resource.RLIM_INFINITY))) if fsize else None
+    return subprocess.run([sys.executable, "-m", f"hexdesign.apps.{name}", *overrides], capture_output=True, text=True,
+                          timeout=timeout, env=ENV, preexec_fn=limit)
+
+
+def one_error_line(r) -> str:
+    assert r.returncode == 1 and "Traceback" not in r.stderr, r.stderr[-3000:]
+    line = [x for x in r.stderr.splitlines() if x.strip()][-1]
+    assert line.startswith("error: "), r.stderr[-3000:]
+    return line
+
+
+# ---------------------------------------------------------------------------------------------- the writers
+def test_a_refused_write_keeps_the_old_file_names_the_target_and_leaves_no_temporary(tmp_path):
+    target = tmp_path / "summary.json"
+    write_json(target, {"old": 1})
+    with pytest.raises(WriteFailedError) as e, atomic_write(target) as tmp:
+        tmp.write_text('{"new": ')  # half of it, then the disk is full
+        raise RuntimeError("unexpected pos 1 vs 2") from OSError(errno.ENOSPC, "No space left on device")  # torch's way
+    assert e.value.path == str(target) and str(e.value) == f"could not write {target}: No space left on device"
+    assert target.read_text() == '{\n  "old": 1\n}' and [p.name for p in tmp_path.iterdir()] == ["summary.json"]
+    with pytest.raises(KeyboardInterrupt), atomic_write(target) as tmp:  # Ctrl-C stays Ctrl-C, and leaves nothing either
+        tmp.write_text("x")
+        raise KeyboardInterrupt
+    assert [p.name for p in tmp_path.iterdir()] == ["summary.json"]
+
+
+def test_a_checkpoint_torch_could_not_write_is_named_and_the_previous_one_stays(tmp_path, monkeypatch):
+    from hexdesign.evaluation import checkpoint
+
+    path = tmp_path / "checkpoint.pt"
+    checkpoint.save(path, {"fingerprint": "a", "x": torch.ones(3)})
+
+    def efbig(obj, f):  # torch.save past RLIMIT_FSIZE: its writer's OSError, then its own RuntimeError over it
+        f.write(b"half")
+        try:
+            raise OSError(errno.EFBIG, "File too large")
+        except OSError:
+            raise RuntimeError("[enforce fail at inline_container.cc:672] . unexpected pos 159680 vs 159620") from None
+
+    monkeypatch.setattr(torch, "save", efbig)
+    with pytest.raises(WriteFailedError, match=f"could not write {path}: File too large"):
+        checkpoint.save(path, {"fingerprint": "a", "x": torch.zeros(3)})
+    monkeypatch.undo()
+    assert torch.equal(checkpoint.load(path, "a")["x"], torch.ones(3)) and [p.name for p in tmp_path.iterdir()] == ["checkpoint.pt"]
+
+
+def test_an_export_cut_short_by_a_write_leaves_no_export(tmp_path, monkeypatch):
+    """policy.c half written (a full disk) beside policy.onnx and policy.h: nothing of the export stays to be deployed."""
+    from hexdesign.checked_config import app_config
+    from hexdesign.evaluation.halving import policy_state
+    from hexdesign.rl.networks import ActorCritic
+    from hexdesign.sim2real import deploy, export
+
+    torch.save(policy_state(ActorCritic(1, 15, 6, [8], seed=3), 0), tmp_path / "policy.pt")
+
+    def cut(policy, directory, prefix="policy"):
+        h, c = export.export_c(policy, directory, prefix)
+        c.write_text(c.read_text()[:100])
+        raise disk_full(c)
+
+    monkeypatch.setattr(deploy, "export_c", cut)
+    out = tmp_path / "out"
+    with pytest.raises(WriteFailedError):
+        deploy.export_policy(app_config("export", [f"run={tmp_path / 'policy.pt'}"]), out)
+    assert sorted(p.name for p in out.iterdir()) == []
+
+
+# ---------------------------------------------------------------------------------------------- the console
+def test_the_storage_past_the_file_size_limit_is_one_line_and_the_same_command_resumes(tmp_path):
+    """`ulimit -f` below what the study's SQLite file grows to: optuna said only "An exception is raised during the
+    commit ... e.g. exceeding max length", under a traceback; the rerun goes on to the full budget."""
+    storage = f"sqlite:///{tmp_path}/a.db"
+    args = ["experiment=analytic", "optimizer.stages=[{name: r, kind: random, budget: 20}]", f"optimizer.storage={storage}",
+            f"hydra.run.dir={tmp_path}/run"]
+    line = one_error_line(app("optimize", *args, fsize=165_000))
+    assert line.startswith(f"error: optimizer.storage: writing {storage} failed: ") and "the same command resumes" in line
+    r = app("optimize", *args)
+    assert r.returncode == 0 and "resumed study 'analytic'" in r.stderr + r.stdout, r.stderr[-3000:]
+    trials = optuna.load_study(study_name="analytic", storage=storage).trials
+    assert sum(t.state.name == "COMPLETE" for t in trials) == 20 and all(t.state.name != "RUNNING" for t in trials)
+
+
+def test_a_figure_past_the_file_size_limit_is_one_line_and_no_summary_claims_the_result(tmp_path):
+    """render.png refused: before, a traceback, and summary.json (written first) was kept as if the run were whole."""
+    out = tmp_path / "run"
+    line = one_error_line(app("inspect", "design=planar", f"hydra.run.dir={out}", fsize=50_000))
+    assert line.startswith(f"error: could not write {out}/render.png: File too large; nothing half-written was kept")
+    assert sorted(p.name for p in out.iterdir() if p.name != ".hydra") == ["inspect.log"]
+    r = app("inspect", "design=planar", f"hydra.run.dir={out}")
+    assert r.returncode == 0 and {"summary.json", "render.png", "envelope.png"} <= {p.name for p in out.iterdir()}, r.stderr[-2000:]
