@@ -1,6 +1,7 @@
 """Writes the machine refuses in the middle of a run (a full disk, `ulimit -f`, a folder made read-only or removed):
 one line naming the file or store and exit code 1, nothing half-written kept, nothing finished lost, and the same
-command goes on. The file writers are hexdesign.files.atomic_write's; the console lines are apps.common.write_refused's."""
+command goes on. The file writers are hexdesign.files.atomic_write's; a study gives the batch back uncounted
+(objective.guarded); the console lines are apps.common.write_refused's."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import optuna
 import pytest
 import torch
@@ -95,6 +97,75 @@ def test_an_export_cut_short_by_a_write_leaves_no_export(tmp_path, monkeypatch):
     with pytest.raises(WriteFailedError):
         deploy.export_policy(app_config("export", [f"run={tmp_path / 'policy.pt'}"]), out)
     assert sorted(p.name for p in out.iterdir()) == []
+
+
+# ---------------------------------------------------------------------------------------------- studies
+def test_a_study_stopped_by_a_full_disk_counts_no_failure_and_the_same_command_retries_the_design(tmp_path):
+    """Before: the design whose evaluation could not write its files ended FAIL and counted, and so did every design
+    after it while the disk stayed full (a whole budget of failures that say nothing of the designs)."""
+    from dataclasses import dataclass
+
+    from hexdesign.optimize.config import OptimizerConfig, StageConfig
+    from hexdesign.optimize.objective import AnalyticObjective
+    from hexdesign.optimize.study import StudyRunner
+
+    @dataclass
+    class FullAtThird(AnalyticObjective):
+        calls: int = 0
+
+        def _one(self, xi):
+            self.calls += 1
+            if self.calls == 3:
+                raise disk_full(tmp_path / "evaluations" / "trial-0002" / "policy.pt")
+            return super()._one(xi)
+
+    cfg = OptimizerConfig(stages=[StageConfig(name="r", kind="random", budget=5)], storage=f"sqlite:///{tmp_path}/s.db", study_name="s")
+    first = StudyRunner(FullAtThird(dim=3), cfg, 3, heartbeat_s=1)
+    with pytest.raises(WriteFailedError):
+        first.run()
+    trials = optuna.load_study(study_name="s", storage=cfg.storage).trials
+    given_back = [t for t in trials if t.state.name == "FAIL"]
+    assert len(first.counted("r")) == 2 and len(given_back) == 1 and given_back[0].user_attrs.get("interrupted")
+    assert not [t for t in trials if t.state.name == "RUNNING"]  # closed by this worker, not left to a resume
+
+    again = StudyRunner(AnalyticObjective(dim=3), cfg, 3, heartbeat_s=1)
+    again.run()
+    done = again.counted("r")
+    assert len(done) == 5 and all(t.value is not None for t in done)
+    retried = [t for t in done if np.allclose(again.xi_of(t), first.xi_of(given_back[0]))]
+    assert len(retried) == 1 and retried[0].number > given_back[0].number  # the same design, evaluated once, after
+
+
+def test_the_airframe_objective_does_not_retrain_designs_one_by_one_after_a_refused_checkpoint(tmp_path, design_of, constants):
+    """The batch's failure fell back to training each design alone, without its checkpoint, then a FAIL each."""
+    from hexdesign.optimize.airframe_objective import AirframeObjective
+
+    class Refusing:
+        calls = 0
+
+        def evaluate_many(self, airframes, stop=None, **kw):
+            self.calls += 1
+            raise disk_full(tmp_path / "batch.pt")
+
+    evaluator = Refusing()
+    obj = AirframeObjective(design_of("hex15"), constants, evaluator, tmp_path, render=False, checkpoint_dir=tmp_path)
+    with pytest.raises(WriteFailedError):
+        obj.evaluate([[0.5] * 15])
+    assert evaluator.calls == 1
+
+
+def test_a_launcher_job_whose_machine_refuses_a_write_is_retried_not_failed(tmp_path, monkeypatch):
+    from hexdesign.checked_config import app_config
+    from hexdesign.optimize import run
+
+    class Refusing:
+        def evaluate(self, xs):
+            raise disk_full(tmp_path / "checkpoints" / "batch.pt")
+
+    monkeypatch.setattr(run, "make_objective", lambda cfg, out: Refusing())
+    cfg = app_config("optimize", ["experiment=analytic", "role=evaluate", f"design.xi=[{','.join(['0.5'] * 15)}]"])
+    o = run.evaluate_design(cfg, tmp_path)
+    assert o.interrupted and o.value is None and "No space left on device" in o.error
 
 
 # ---------------------------------------------------------------------------------------------- the console

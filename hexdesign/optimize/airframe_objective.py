@@ -9,13 +9,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from hexdesign.design.airframe import AirframeConstants
 from hexdesign.design.build import build_airframe
 from hexdesign.design.encoding import DesignEncoding
 from hexdesign.design.feasibility import axis_envelope, is_hover_feasible
 from hexdesign.evaluation.halving import AirframeEvaluator
+from hexdesign.files import save_torch, write_json
 from hexdesign.optimize.objective import Outcome, guarded
 from hexdesign.tracking.schema import evaluation_outcome
 
@@ -65,14 +65,14 @@ class AirframeObjective:
         summary = {**res.to_dict(), "xi": list(map(float, xi)), "motors": af.layout.to_json(), "mass_kg": af.mass,
                    "com_m": af.com.tolist(), "inertia_kgm2": af.inertia.tolist(), "repair": built.repair.to_json(),
                    "accel_envelope_mps2": env}
-        (out / "summary.json").write_text(json.dumps(summary, indent=2))
-        artifacts = {"summary": out / "summary.json"}
+        artifacts = {}
         if self.render:
             artifacts["render"] = render_airframe(af, self.constants.cage_size_m, self.constants.propeller_radius_m, out / "render.png")
             artifacts["envelope"] = plot_envelopes({"design": af}, out / "envelope.png", 36)
         if res.policy is not None:
-            torch.save(res.policy, out / "policy.pt")
-            artifacts["policy"] = out / "policy.pt"
+            artifacts["policy"] = save_torch(res.policy, out / "policy.pt")
+        # last: a summary.json says the folder is whole (a write refused before it stops the study; guarded)
+        artifacts = {"summary": write_json(out / "summary.json", summary), **artifacts}
         return evaluation_outcome(res, built, artifacts)
 
     def _record_one(self, xi, built, res, name, rung) -> Outcome:
@@ -101,6 +101,8 @@ class AirframeObjective:
         try:
             results = self.evaluator.evaluate_many([built[i].params["built"].airframe for i in ok], stop=stop,
                                                    **({"checkpoint": ckpt, "on_saved": on_saved} if ckpt else {}))
+        except OSError:  # a checkpoint the machine refused: no design's fault (guarded); the checkpoint kept stays for the retry
+            raise
         except Exception:  # noqa: BLE001 - the batch failed together: evaluate one by one to isolate the culprit
             results = [None] * len(ok)
         outcomes = list(built)

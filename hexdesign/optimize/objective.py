@@ -52,9 +52,14 @@ class Outcome:
 
 
 def guarded(fn, xi) -> Outcome:
-    """Run one evaluation; an exception or a non-finite value becomes a failed Outcome."""
+    """Run one evaluation; an exception or a non-finite value becomes a failed Outcome. An OSError (a full disk, a
+    file size limit, a folder made read-only or removed: a checkpoint or result file the machine refused) is the
+    machine's, not the design's: it stops the study (its slot is given back, and the same command retries the design
+    from its last checkpoint) instead of spending the budget on failures that say nothing of the designs."""
     try:
         out = fn(xi)
+    except OSError:
+        raise
     except Exception as e:  # noqa: BLE001 - any failure of one design must not stop the study
         return Outcome(None, error=f"{type(e).__name__}: {e}\n{traceback.format_exc(limit=3)}")
     if out.value is not None and not math.isfinite(out.value):

@@ -201,11 +201,17 @@ def study_cost(study, summary: dict) -> dict:
 
 
 def evaluate_design(cfg, out: Path) -> Outcome:
-    """role=evaluate: design.xi alone, as a launcher job of the sweeper; its outcome also goes to out/outcome.json."""
+    """role=evaluate: design.xi alone, as a launcher job of the sweeper; its outcome also goes to out/outcome.json.
+    A write the job's machine refused is an interrupted outcome (retried, as a cancelled job's), never the design's FAIL."""
     from hexdesign.sim.devices import device_name
 
     out = Path(out)
-    o = make_objective(cfg, out).evaluate([cfg.design.validate_xi(cfg.design.xi)])[0]
+    try:
+        o = make_objective(cfg, out).evaluate([cfg.design.validate_xi(cfg.design.xi)])[0]
+    except OSError as e:  # a write this job's machine refused (a full disk): not the design's failure, the study retries it
+        why = refused_write(e)
+        log.warning("%s; the design is given back to the study, which evaluates it again", why)
+        return Outcome(None, interrupted=True, error=f"{why} (on {socket.gethostname()})")
     device = cfg.sim.device
     if device.startswith("cuda"):
         device = f"{device} ({device_name(device)})"

@@ -730,7 +730,14 @@ class StudyRunner:
         kw = {} if pruner is None else {"rungs": [self._rung_reporter(job, pruner) for job in jobs]}
         if self._tells_saves:  # a kept checkpoint is progress: a preempted slot that advances is never given up
             kw["on_saved"] = lambda stages_done: [self.ledger.made_progress(job.slot, stages_done) for job in jobs]
-        outcomes = self.objective.evaluate(xs, names=names, **kw)
+        try:
+            outcomes = self.objective.evaluate(xs, names=names, **kw)
+        except OSError:  # a write the machine refused (objective.guarded): the batch is given back uncounted, then the study stops
+            try:
+                self._give_back(jobs, "a file could not be written")
+            except Exception as e:  # noqa: BLE001 - the storage refuses writes too: a resume takes the slots over
+                log.warning("could not give the batch's slots back (%s); the next run takes them over", type(e).__name__)
+            raise
         for job, o in zip(jobs, outcomes):
             self._finish(job, o)
 
