@@ -52,10 +52,17 @@ class Outcome:
 
 
 def guarded(fn, xi) -> Outcome:
-    """Run one evaluation; an exception or a non-finite value becomes a failed Outcome."""
+    """Run one evaluation; an exception or a non-finite value becomes a failed Outcome. A write the machine refused
+    (files.machine_refused_write: a full disk, a file size limit, a read-only mount; a checkpoint or result file) is
+    the machine's, not the design's: it stops the study (its slot is given back, and the same command retries the
+    design from its last checkpoint) instead of spending the budget on failures that say nothing of the designs."""
+    from hexdesign.files import machine_refused_write
+
     try:
         out = fn(xi)
     except Exception as e:  # noqa: BLE001 - any failure of one design must not stop the study
+        if machine_refused_write(e):
+            raise
         return Outcome(None, error=f"{type(e).__name__}: {e}\n{traceback.format_exc(limit=3)}")
     if out.value is not None and not math.isfinite(out.value):
         return Outcome(None, out.feasible, out.metrics, out.params, out.artifacts, error=f"non-finite value {out.value}")
