@@ -4,7 +4,8 @@ named phase of an evaluation, each restarted at once; then the storage is checke
 Each worker is `python -m hexdesign.apps.optimize experiment=analytic`, one of two variants on one storage:
 `stages` (sobol -> gp -> cmaes, one design at a time) or `multifidelity` (batches of 3 designs trained through
 halving boundaries, a successive-halving pruner on the Sobol stage and Hyperband on TPE, 60 % of the space
-unable to hover and so rejected by feasible_only: the phases `reject` and `rung` are reached too).
+unable to hover and so rejected by feasible_only: the phases `reject`, `rung` and the Sobol stage's `rejection*` are
+reached too).
 Half the kills land at a random instant (at random points of the study's progress, so each stage gets its
 share), half inside a named phase: the worker restarted after a random kill is armed
 with HEXDESIGN_PAUSE_AT (hexdesign.optimize.faults), parks there and is killed there. A restart is a spare
@@ -27,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hexdesign.optimize.faults import PHASES
+from hexdesign.optimize.faults import PHASES, REJECTION_PHASES
 
 STUDY = "chaos"
 VARIANTS = ("stages", "multifidelity")
@@ -41,7 +42,7 @@ MF_INFEASIBLE_BELOW = 0.9
 def variant_phases(variant: str) -> tuple[str, ...]:
     """The named phases a variant's workers pass (each one is killed at)."""
     if variant == "stages":
-        return tuple(p for p in PHASES if p not in ("reject", "rung"))
+        return tuple(p for p in PHASES if p not in ("reject", "rung", *REJECTION_PHASES))
     return tuple(p for p in PHASES if p != "generation")  # no CMA-ES stage
 
 

@@ -3,10 +3,13 @@
 Inactive unless HEXDESIGN_PAUSE_AT is set (``phase`` or ``phase:n``, the n-th arrival at that phase,
 default the first). On arrival the worker writes its pid to HEXDESIGN_PAUSE_FILE and sleeps until it
 is killed. Phases, in the order an evaluation passes them: claim (slot claimed, nothing drawn), generation (CMA-ES: before a
-generation's points are written), ask (inside the sampler), reject (feasible_only: a draw that cannot hover
-marked rejected, not yet told), created (trial written, evaluation not started), mlflow_start, evaluate, rung
-(a halving boundary reached, its value not yet reported to the pruner), telling (outcome durable, nothing
-told), mlflow_end, tell, told.
+generation's points are written), rejection (feasible_only, a Sobol or random slot: a draw that cannot hover, its
+Sobol index reserved, no trial written for it), rejection_trial (its trial written RUNNING, not yet recorded in the
+ledger), rejection_recorded (recorded as the draw's one trial, not told), rejection_tell (tagged rejected, not yet
+COMPLETE), ask (inside the sampler; for a slot's own point, drawn and not yet stored), reject (feasible_only, a
+sampler's suggestion: a draw that cannot hover marked rejected, not yet told), created (trial written, evaluation not
+started), mlflow_start, evaluate, rung (a halving boundary reached, its value not yet reported to the pruner), telling
+(outcome durable, nothing told), mlflow_end, tell, told.
 
 `start_gate` holds a spare worker of the chaos benchmark before it opens its study (its imports done), so a
 restart after a kill enters the study at once however slow the machine's imports are.
@@ -17,8 +20,9 @@ from __future__ import annotations
 import os
 import time
 
-PHASES = ("claim", "generation", "ask", "reject", "created", "mlflow_start", "evaluate", "rung", "telling", "mlflow_end", "tell",
-          "told")
+REJECTION_PHASES = ("rejection", "rejection_trial", "rejection_recorded", "rejection_tell")  # a Sobol or random slot's rejected draw
+PHASES = ("claim", "generation", *REJECTION_PHASES, "ask", "reject", "created", "mlflow_start", "evaluate", "rung", "telling",
+          "mlflow_end", "tell", "told")
 _arrivals: dict[str, int] = {}
 
 

@@ -13,7 +13,8 @@ statement, atomic on SQLite and PostgreSQL alike:
   worker killed inside ``tell`` or the MLflow logging loses nothing and repeats nothing).
   A design's digest is unique in the study: two workers whose samplers propose the same point (a GP
   whose acquisition maximum both found) cannot both keep it.
-- ``hexdesign_once(study, key)``: values written once (CMA-ES start point, each generation's points).
+- ``hexdesign_once(study, key)``: values written once (CMA-ES start point, each generation's points; with
+  feasible_only, the one trial told for each rejected draw of a Sobol or random slot, ``rejection:<stage>:<slot>:<n>``).
 - ``hexdesign_counters(study, key)``: counters advanced by compare-and-swap (the next Sobol index of a
   stage that rejects infeasible points: concurrent workers never draw one index twice), each index taken
   stored under its holder's key in ``hexdesign_once`` in the same transaction (a retry draws the same).
@@ -287,12 +288,17 @@ class Ledger:
                                            SLOTS.c.state != "done").values(lease=time.time()))
 
     # ------------------------------------------------------------------ write-once values
-    def read_once(self, key: str):
+    def peek(self, key: str):
+        """The value stored under key, or None while there is none."""
         with self.engine.connect() as c:
             got = c.execute(sa.select(ONCE.c.value).where(ONCE.c.study == self.study, ONCE.c.key == key)).scalar()
+        return None if got is None else json.loads(got)
+
+    def read_once(self, key: str):
+        got = self.peek(key)
         if got is None:
             raise RuntimeError(f"the ledger of study {self.study} has no '{key}'")
-        return json.loads(got)
+        return got
 
     def once(self, key: str, make):
         """The value stored under key; the first caller stores make()'s value, everyone reads that one."""

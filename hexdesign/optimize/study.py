@@ -21,12 +21,21 @@ With optimizer.feasible_only (the default) every design is checked for hover (af
 milliseconds) where its slot's design is drawn, and only one that passes is stored and evaluated:
 Random by rejection from the slot's own generator, Sobol by rejection with the index taken from a
 per-stage counter of the ledger (compare-and-swap: no index is drawn twice) and reserved for the slot's try in
-the same transaction (a retry tests the same points), GP and TPE by telling
-each rejected point as a COMPLETE trial marked `rejected` with the constraint `hover` = 1 (optuna's
-constrained GP and c-TPE then avoid the region; every told trial carries `hover`), CMA-ES by drawing
+the same transaction (a retry tests the same points), GP and TPE by asking the sampler again, CMA-ES by drawing
 an infeasible candidate again inside the generation's one computation (as pycma's ask_and_eval does).
-Rejected draws are counted on the slot (its design's `rejected_before`), in the summary and in MLflow,
-never in a budget; rejected trials are never counted, best or told to CMA-ES.
+Each rejected draw of the Random, Sobol, GP and TPE stages (and of a GP/TPE stage's Sobol starts) is told as a
+COMPLETE trial marked `rejected`, infeasible, with the constraint `hover` = 1 and the worst feasible value so
+far (optuna's constrained GP and c-TPE of any later stage then avoid the region; every told trial carries
+`hover`); a Sobol or random slot's are tagged with the stage, sampler, slot, `draw` (the slot's n-th try) and
+`sobol_index`, and told exactly once whoever draws them and whenever a worker dies: the trial is written RUNNING,
+the ledger's write-once record `rejection:<stage>:<slot>:<draw>` names it the draw's one trial (with its value),
+then it is told; whoever closes a dead claim's RUNNING trials tells a recorded one and adopts one not yet
+recorded (the same point: the draw is deterministic) instead of ending it `interrupted`, and a trial that lost
+the record (a worker given up for dead that went on) ends FAIL `interrupted`, never `rejected`. (A model stage's
+rejection is a trial of the sampler's own suggestion: killed before it is told, it ends FAIL `interrupted` and the
+sampler is asked again.) Rejected draws are counted on the slot (its design's `rejected_before`), in the summary and
+in MLflow, never in a budget; rejected trials are never counted, best, in history.csv or told to CMA-ES. A study
+from before the Sobol and random rejections were trials resumes: its finished slots keep theirs counted only.
 """
 
 from __future__ import annotations
@@ -389,7 +398,7 @@ class StudyRunner:
                 s = slots.get(t.user_attrs.get("slot", -1)) if t.user_attrs.get("stage") == stage.name else None
                 told = (s.outcome or {}).get("trial_id") if s is not None else None  # being told by whoever took it over
                 if s is not None and t._trial_id != told and (s.state == "done" or t.user_attrs.get("claim", 0) < s.claims) \
-                        and self._interrupt(t._trial_id):
+                        and self._close(t):
                     report["orphans"] += 1
         return report
 
@@ -402,12 +411,12 @@ class StudyRunner:
             return False
 
     def _close_stale(self, stage: str, s: Slot, running=None) -> int:
-        """End FAIL `interrupted` the RUNNING trials of earlier claims of slot s."""
+        """End FAIL `interrupted` the RUNNING trials of earlier claims of slot s (a rejected draw's trial is told: _close)."""
         running = self.running() if running is None else running
         told = (s.outcome or {}).get("trial_id")
         mine = [t for t in running if t.user_attrs.get("stage") == stage and t.user_attrs.get("slot") == s.slot
                 and t.user_attrs.get("claim", 0) < s.claims and t._trial_id != told]
-        return sum(self._interrupt(t._trial_id) for t in mine)
+        return sum(self._close(t) for t in mine)
 
     def _tell_recovered(self, stage: StageConfig, s: Slot) -> int:
         """A dead worker's durable outcome: tell it (if it was not) and log it, without evaluating again."""
@@ -485,20 +494,21 @@ class StudyRunner:
         for job in jobs:
             stage, s = job.stage, job.slot
             if s.interruptions >= MAX_INTERRUPTIONS:
-                self._give_up(job)
+                self._give_up(i, job)
                 continue
             attrs = {"stage": stage.name, "slot": s.slot, "claim": s.claims, "owner": self.owner.token}
             design = s.design
             if design is None and stage.kind == "cmaes":
                 design = self._cma_design(stage, s.slot)
             elif design is None and STAGE_KINDS.get(stage.kind).sobol_slot(stage, s.slot):
-                design = self._sobol_design(i, stage, s.slot) if self.feasible_only else \
+                design = self._sobol_design(i, stage, s) if self.feasible_only else \
                     {"xi": sobol_point(self.dim, stage.seed + i, s.slot), "sampler": "QMCSampler"}
             elif design is None and stage.kind == "random" and self.feasible_only:
-                design = self._random_design(i, stage, s.slot)
+                design = self._random_design(i, stage, s)
             if design is not None:
                 pause_point("ask")
-                attrs.update({k: v for k, v in design.items() if k in ("generation", "index", "rejected_before")}, sampler=design["sampler"])
+                attrs.update({k: v for k, v in design.items() if k in ("generation", "index", "sobol_index", "rejected_before")},
+                             sampler=design["sampler"])
                 job.trial_id = self._create(attrs, design["xi"])
                 stored = self.ledger.set_trial(s, job.trial_id, design)
                 if stored is None:
@@ -513,24 +523,92 @@ class StudyRunner:
             out.append(job)
         return out
 
-    def _sobol_design(self, i: int, stage: StageConfig, slot: int) -> dict:
+    def _drawn_in_slot(self, stage: StageConfig, slot: int) -> bool:
+        """feasible_only: the slot's design is drawn by rejection here (Sobol points, the slot's own generator), its
+        rejected draws stored as trials by _record_rejection; False for a sampler's suggestion and CMA-ES."""
+        return self.feasible_only and (STAGE_KINDS.get(stage.kind).sobol_slot(stage, slot) or stage.kind == "random")
+
+    def _sobol_design(self, i: int, stage: StageConfig, s: Slot) -> dict:
         """The next Sobol points of the stage's counter until one hovers (each index drawn once, by one worker); the
-        slot's n-th try keeps its index in the ledger, so a retry of the slot tests the same points."""
+        slot's n-th try keeps its index in the ledger, so a retry of the slot tests the same points. Each point that
+        cannot hover is told as a rejected trial (_record_rejection), once whoever draws it."""
         for rejected in range(self.cfg.max_rejections):
-            k = self.ledger.reserve_index(f"sobol:{stage.name}", f"sobol:{stage.name}:{slot}:{rejected}")
+            k = self.ledger.reserve_index(f"sobol:{stage.name}", f"sobol:{stage.name}:{s.slot}:{rejected}")
             xi = sobol_point(self.dim, stage.seed + i, k)
             if self._passes(xi):
                 return {"xi": xi, "sampler": "QMCSampler", "sobol_index": k, "rejected_before": rejected}
+            self._record_rejection(stage, s, rejected, xi, {"sampler": "QMCSampler", "sobol_index": k})
         raise self._too_many_rejections(stage)
 
-    def _random_design(self, i: int, stage: StageConfig, slot: int) -> dict:
-        """Uniform points of the slot's own generator until one hovers (a retry of the slot draws the same)."""
-        rng = np.random.default_rng(slot_seed(stage.seed, i, slot))
+    def _random_design(self, i: int, stage: StageConfig, s: Slot) -> dict:
+        """Uniform points of the slot's own generator until one hovers (a retry of the slot draws the same); each one
+        that cannot hover is told as a rejected trial (_record_rejection)."""
+        rng = np.random.default_rng(slot_seed(stage.seed, i, s.slot))
         for rejected in range(self.cfg.max_rejections):
             xi = rng.random(self.dim).tolist()
             if self._passes(xi):
                 return {"xi": xi, "sampler": "RandomSampler", "rejected_before": rejected}
+            self._record_rejection(stage, s, rejected, xi, {"sampler": "RandomSampler"})
         raise self._too_many_rejections(stage)
+
+    # ------------------------------------------------------------------ rejected draws of the Sobol and random stages
+    @staticmethod
+    def _rejection_key(stage: str, slot: int, draw: int) -> str:
+        """The ledger's record (hexdesign_once) of draw `draw` of a slot that could not hover: the one trial told for it."""
+        return f"rejection:{stage}:{slot}:{draw}"
+
+    def _rejection_value(self) -> float:
+        """The value a rejected draw is told with: the worst feasible value so far (0 while there is none)."""
+        values = [t.value for t in self.feasible()]
+        return min(values) if values else 0.0
+
+    def _record_rejection(self, stage: StageConfig, s: Slot, draw: int, xi, tags: dict) -> None:
+        """Draw `draw` of slot s cannot hover: told exactly once, whoever draws it and whenever a worker dies, as a
+        COMPLETE trial marked `rejected` (as a model stage's rejection, _reject). The trial is written RUNNING with its
+        point and tags (`draw` included), then the ledger's write-once record names the draw's one trial and value
+        (the first worker to write it wins), then that trial is told. A worker killed before the record leaves a
+        RUNNING trial that whoever closes it adopts as the draw's (`_close`: the same point, drawn deterministically);
+        killed after it, the recorded trial is told by whoever comes next (the retry of the slot, or `_close`); a
+        trial that lost the record (two workers on one slot: one was given up for dead) ends FAIL `interrupted`,
+        never `rejected`."""
+        key = self._rejection_key(stage.name, s.slot, draw)
+        pause_point("rejection")
+        record = self.ledger.peek(key)
+        if record is None:
+            attrs = {"stage": stage.name, "slot": s.slot, "claim": s.claims, "owner": self.owner.token, "draw": draw, **tags}
+            trial_id = self._create(attrs, xi)
+            pause_point("rejection_trial")
+            record = self.ledger.once(key, lambda: {"trial_id": trial_id, "value": self._rejection_value()})
+            if record["trial_id"] != trial_id:
+                self._interrupt(trial_id)  # another worker's trial is the draw's
+        pause_point("rejection_recorded")
+        self._tell_rejection(record)
+
+    def _tell_rejection(self, record: dict) -> None:
+        """Tell the recorded trial of a rejected draw (again: a trial told already is left as it is)."""
+        trial_id = record["trial_id"]
+        try:
+            self.storage.set_trial_user_attr(trial_id, "rejected", True)
+            pause_point("rejection_tell")  # killed here, the trial is RUNNING, rejected and recorded: whoever comes tells it
+            self.storage.set_trial_user_attr(trial_id, "feasible", False)
+            self.storage.set_trial_system_attr(trial_id, CONSTRAINT, 1.0)
+            self.storage.set_trial_state_values(trial_id, TrialState.COMPLETE, [record["value"]])
+        except optuna.exceptions.UpdateFinishedTrialError:
+            state = self.storage.get_trial(trial_id).state
+            if state != TrialState.COMPLETE:  # never: only unrecorded trials are ended otherwise
+                log.warning("the rejected draw's trial %d ended %s, not COMPLETE", trial_id, state.name)
+
+    def _close(self, t: FrozenTrial) -> bool:
+        """End a RUNNING trial of a dead or superseded claim: FAIL `interrupted` (True), but the trial of a rejected draw
+        (`draw`) is told instead: the draw's recorded trial, or, when the draw has none yet, this one, now recorded."""
+        if "draw" in t.user_attrs and "stage" in t.user_attrs and "slot" in t.user_attrs:
+            key = self._rejection_key(t.user_attrs["stage"], t.user_attrs["slot"], t.user_attrs["draw"])
+            record = self.ledger.once(key, lambda: {"trial_id": t._trial_id, "value": self._rejection_value()})
+            if record["trial_id"] == t._trial_id:
+                log.info("trial %d: a dead worker's rejected draw, told", t.number)
+                self._tell_rejection(record)
+                return False
+        return self._interrupt(t._trial_id)
 
     def _sample(self, i: int, stage: StageConfig, s: Slot, attrs: dict, tries: int = 5):
         """The stage sampler's suggestion on a trial of its own; a point another slot already holds (two
@@ -613,12 +691,12 @@ class StudyRunner:
     def _reject(self, trial_id: int) -> None:
         """A suggestion that cannot hover, told to the samplers as COMPLETE, infeasible (constraint 1), with
         the worst feasible value so far (no cliff of zeros for the GP's model of the objective)."""
-        values = [t.value for t in self.feasible()]
+        value = self._rejection_value()
         self.storage.set_trial_user_attr(trial_id, "rejected", True)
         pause_point("reject")  # killed here, the trial is RUNNING and rejected: recovery ends it like any other
         self.storage.set_trial_user_attr(trial_id, "feasible", False)
         self.storage.set_trial_system_attr(trial_id, CONSTRAINT, 1.0)
-        self.storage.set_trial_state_values(trial_id, TrialState.COMPLETE, [min(values) if values else 0.0])
+        self.storage.set_trial_state_values(trial_id, TrialState.COMPLETE, [value])
 
     def _create(self, attrs: dict, xi) -> int:
         """One trial, RUNNING, written in one transaction with its tags (and params when known)."""
@@ -641,13 +719,24 @@ class StudyRunner:
         relative = trial.relative_params
         return [float(relative[n]) if n in relative and not 0.0 <= float(relative[n]) <= 1.0 else x for n, x in zip(self.names, xi)]
 
-    def _give_up(self, job: _Job) -> None:
-        """A design interrupted MAX_INTERRUPTIONS times: one FAIL that counts, with the reason."""
-        xi = job.slot.design["xi"] if job.slot.design else list(np.full(self.dim, 0.5))
-        attrs = {"stage": job.stage.name, "slot": job.slot.slot, "claim": job.slot.claims, "owner": self.owner.token,
-                 "sampler": (job.slot.design or {}).get("sampler", "none")}
+    def _give_up(self, i: int, job: _Job) -> None:
+        """A design interrupted MAX_INTERRUPTIONS times: one FAIL that counts, with the reason. A slot drawn by rejection
+        (Sobol, random) whose design was never stored is drawn now (milliseconds, nothing trained), so that its
+        rejected draws are told and counted like any slot's, and the FAIL holds the slot's own point."""
+        stage, s = job.stage, job.slot
+        design = s.design
+        if design is None and self._drawn_in_slot(stage, s.slot):
+            design = self._sobol_design(i, stage, s) if STAGE_KINDS.get(stage.kind).sobol_slot(stage, s.slot) else \
+                self._random_design(i, stage, s)
+        xi = design["xi"] if design else list(np.full(self.dim, 0.5))
+        attrs = {"stage": stage.name, "slot": s.slot, "claim": s.claims, "owner": self.owner.token,
+                 "sampler": (design or {}).get("sampler", "none")}
+        attrs.update({k: v for k, v in (design or {}).items() if k in ("sobol_index", "rejected_before")})
         job.trial_id = self._create(attrs, xi)
-        self.ledger.set_trial_id(job.slot, job.trial_id)  # the slot points at the FAIL that counts
+        if design is not None and s.design is None:
+            self.ledger.set_trial(s, job.trial_id, design)  # the slot holds the design drawn now, and points at the FAIL
+        else:
+            self.ledger.set_trial_id(s, job.trial_id)  # the slot points at the FAIL that counts
         job.number, job.xi = self.storage.get_trial_number_from_id(job.trial_id), np.array(xi)
         self._finish(job, Outcome(None, error=f"interrupted {job.slot.interruptions} times (the worker died or the job was cancelled each time)"))
 
