@@ -5,18 +5,20 @@ Against SQLite and a real PostgreSQL server; and the multi-fidelity variant (bat
 import pytest
 
 from hexdesign.bench.chaos import Chaos, variant_phases
-from hexdesign.optimize.faults import PHASES
+from hexdesign.optimize.faults import PHASES, REJECTION_PHASES
 from tests.study_postgres import fresh_database, postgres_url  # noqa: F401
 
 
-def _chaos(storage, out, how="kill", variant="stages", workers=4, kills=6, seed=0):
+def _chaos(storage, out, how="kill", variant="stages", workers=4, kills=6, seed=0, evaluations=24, phases=None, random_until=0.4,
+           tracking=True):
     # random kills early: a restarted worker needs seconds to reach its phase
-    res = Chaos(storage, out, workers=workers, evaluations=24, kills=kills, seed=seed, delay_s=0.3, heartbeat_s=1, log=lambda m: None,
-                random_until=0.4, how=how, variant=variant).run(timeout_s=500)
-    zeros = {k: res[k] for k in ("lost", "repeated", "orphaned", "overshoot", "unexpected_exits",
-                                 "mlflow_runs_left_running", "complete_without_finished_mlflow_run")}
+    res = Chaos(storage, out, workers=workers, evaluations=evaluations, kills=kills, seed=seed, delay_s=0.3, heartbeat_s=1,
+                log=lambda m: None, random_until=random_until, how=how, variant=variant, phases=phases, tracking=tracking).run(timeout_s=500)
+    zeros = {k: res[k] for k in ("lost", "repeated", "orphaned", "overshoot", "unexpected_exits", "rejections_repeated", "rejections_lost",
+                                 *(("mlflow_runs_left_running", "complete_without_finished_mlflow_run") if tracking else ()))}
     assert zeros == dict.fromkeys(zeros, 0), res
-    per_stage = {"sobol": 10, "gp": 5, "cmaes": 9} if variant == "stages" else {"sobol": 10, "tpe": 14}
+    per_stage = {"sobol": 10, "gp": 5, "cmaes": 9} if variant == "stages" else {"sobol": round(0.4 * evaluations),
+                                                                                 "tpe": evaluations - round(0.4 * evaluations)}
     assert res["kills"] >= kills and res["per_stage"] == per_stage, res
     assert res["bad_interrupts"] == [], res  # with SIGINT: every worker ended by itself with exit code 130
     return res
@@ -46,8 +48,18 @@ def test_chaos_of_a_multi_fidelity_study_with_rejections_on_sqlite(tmp_path):
     """Batches of 3 trained through halving boundaries under two pruners, with feasible_only rejecting draws that
     cannot hover: kills inside `rung` and `reject` too. Pruned designs count in the budget like complete ones."""
     res = _chaos(f"sqlite:///{tmp_path}/study.db", tmp_path, variant="multifidelity", workers=3, kills=6, seed=2)
-    assert res["pruned"] > 0 and res["rejected_draws_told"] > 0, res
+    assert res["pruned"] > 0 and res["rejected_draws_told"] > 0, res  # the Sobol stage's (90 % cannot hover) and TPE's
     assert res["phases_killed"], res
+
+
+def test_chaos_with_kill_9_inside_each_phase_of_a_rejected_sobol_draw(tmp_path):
+    """kill -9 at the Sobol slots' rejected draws (90 % of the space cannot hover): after reserving the index, after
+    writing its trial, after recording it, halfway through telling it; 2 workers, each kill's restart armed at one of
+    them. Every rejected draw ends told once (rejections_repeated, rejections_lost 0), beside the usual verdict."""
+    res = _chaos(f"sqlite:///{tmp_path}/study.db", tmp_path, variant="multifidelity", workers=2, kills=8, evaluations=16,
+                 phases=REJECTION_PHASES, random_until=0.2, tracking=False)
+    assert res["rejected_draws_told"] > 0 and res["phases_killed"], res
+    assert set(res["phases_killed"]) | set(res["phases_not_reached"]) <= set(REJECTION_PHASES), res
 
 
 def test_each_variant_is_killed_in_the_phases_its_workers_pass():
@@ -55,6 +67,9 @@ def test_each_variant_is_killed_in_the_phases_its_workers_pass():
     assert "generation" not in variant_phases("multifidelity") and {"rung", "reject"} <= set(variant_phases("multifidelity"))
     with pytest.raises(ValueError, match="variant must be one of"):
         Chaos("sqlite://", "/tmp", 1, 12, 0, 0, 0.0, 1, variant="nope")
+    assert set(REJECTION_PHASES) <= set(variant_phases("multifidelity")) and not set(REJECTION_PHASES) & set(variant_phases("stages"))
+    with pytest.raises(ValueError, match="never pass"):
+        Chaos("sqlite://", "/tmp", 1, 12, 0, 0, 0.0, 1, variant="stages", phases=("rejection",))
 
 
 def test_a_spare_worker_waits_at_the_start_gate_and_takes_its_arming_from_it(tmp_path):

@@ -12,7 +12,8 @@ with HEXDESIGN_PAUSE_AT (hexdesign.optimize.faults), parks there and is killed t
 worker started beforehand and held at faults.start_gate (imports done, study not opened): it enters the study
 the instant it is released, so a loaded machine's slow imports cannot let the study end before its kills. At the end:
 lost (budget slots never evaluated), repeated (one design evaluated twice), orphaned (trials left
-RUNNING or WAITING), overshoot (evaluations beyond a stage's budget): all must be 0.
+RUNNING or WAITING), overshoot (evaluations beyond a stage's budget), and for feasible_only's rejected draws of the
+Sobol and random slots rejections_repeated (one told twice) and rejections_lost (one never told): all must be 0.
 """
 
 from __future__ import annotations
@@ -97,16 +98,19 @@ class _Spare:
 class Chaos:
     def __init__(self, storage: str, out: Path, workers: int, evaluations: int, kills: int, seed: int,
                  delay_s: float, heartbeat_s: int, tracking: bool = True, log=print, random_until: float = 0.8, how: str = "kill",
-                 variant: str = "stages"):
+                 variant: str = "stages", phases: tuple[str, ...] | None = None):
         """how: "kill" (SIGKILL to the worker's process group: nothing of it runs on), "int" (SIGINT, Ctrl-C: the
         worker must end by itself within INT_GRACE_S with exit code 130; one that does not counts in bad_interrupts)
-        or "mixed" (each stop one of the two, alternating from a random first: both in one run)."""
+        or "mixed" (each stop one of the two, alternating from a random first: both in one run).
+        phases: the named phases armed (default: every one the variant's workers pass)."""
         if how not in SIGNALS:
             raise ValueError(f"how must be one of {sorted(SIGNALS)}, got {how!r}")
         if variant not in VARIANTS:
             raise ValueError(f"variant must be one of {list(VARIANTS)}, got {variant!r}")
         self.how, self.variant = how, variant
-        self.phases = variant_phases(variant)
+        self.phases = tuple(phases) if phases else variant_phases(variant)
+        if set(self.phases) - set(variant_phases(variant)):
+            raise ValueError(f"the {variant} variant's workers never pass {sorted(set(self.phases) - set(variant_phases(variant)))}")
         self.patience = PHASE_PATIENCE * workers * (MF_BATCH if variant == "multifidelity" else 1)  # in slots done
         self.bad_interrupts: list = []
         self.storage, self.out, self.n_workers, self.kills_wanted = storage, Path(out), workers, kills
@@ -321,6 +325,29 @@ class Chaos:
         return check_storage(self.storage, STUDY, self.stages, self.out / "mlflow.db" if self.tracking else None)
 
 
+def _rejections_verdict(storage: str, study_name: str, trials: list, counted: list, stages: list[dict]) -> dict:
+    """The Sobol and random slots' rejected draws (each told as one COMPLETE `rejected` trial, tagged with its slot and
+    `draw`): repeated (a draw told twice, or a Sobol index both rejected and evaluated, or rejected twice) and lost (a
+    finished slot's draw, `rejected_before` on its design, without its told trial)."""
+    import optuna
+    from optuna.trial import TrialState
+
+    from hexdesign.optimize.ledger import Owner
+    from hexdesign.optimize.study import ledger_of
+
+    told = [t for t in trials if "draw" in t.user_attrs and t.user_attrs.get("rejected") and t.state == TrialState.COMPLETE]
+    draws = Counter((t.user_attrs["stage"], t.user_attrs["slot"], t.user_attrs["draw"]) for t in told)
+    indices = Counter((t.user_attrs["stage"], t.user_attrs["sobol_index"]) for t in told + counted if "sobol_index" in t.user_attrs)
+    ledger = ledger_of(optuna.load_study(study_name=study_name, storage=storage), Owner.me(), grace_s=1.0)
+    lost = 0
+    for st in stages:
+        for s in ledger.slots(st["name"]).values():
+            if s.state == "done" and s.design and s.design.get("sampler") in ("QMCSampler", "RandomSampler"):
+                lost += sum((st["name"], s.slot, n) not in draws for n in range(int(s.design.get("rejected_before", 0))))
+    return {"rejections_repeated": sum(n - 1 for n in draws.values()) + sum(n - 1 for n in indices.values()),
+            "rejections_lost": lost}
+
+
 def check_storage(storage: str, study_name: str, stages: list[dict], mlflow_db: Path | None = None) -> dict:
     """Lost, repeated, orphaned and overshoot of a finished study, from its storage alone."""
     import optuna
@@ -350,6 +377,7 @@ def check_storage(storage: str, study_name: str, stages: list[dict], mlflow_db: 
         "pruned": sum(t.state == TrialState.PRUNED for t in counted),
         "duplicate_draws_dropped": sum(bool(t.user_attrs.get("duplicate")) for t in trials),
         "rejected_draws_told": sum(bool(t.user_attrs.get("rejected")) for t in trials),
+        **_rejections_verdict(storage, study_name, trials, counted, stages),
     }
     if mlflow_db is not None:
         from mlflow.tracking import MlflowClient

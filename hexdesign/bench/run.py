@@ -146,7 +146,8 @@ def run_chaos(cfg, out: Path) -> dict:
     log.info(f"{backend.split(' (')[0][:12]:>12} {res['workers']:>8} {res['evaluations']:>12} {res['kills']:>6} {res['lost']:>5} "
           f"{res['repeated']:>9} {res['orphaned']:>9} {res['overshoot']:>10} {res['wall_s']:>7.0f}")
     res = {"target": "chaos", "device_name": _device_name("cpu"), "storage": backend, **res}
-    res["ok"] = all(res[k] == 0 for k in ("lost", "repeated", "orphaned", "overshoot", "unexpected_exits")) and not res["bad_interrupts"] \
+    res["ok"] = all(res[k] == 0 for k in ("lost", "repeated", "orphaned", "overshoot", "unexpected_exits", "rejections_repeated",
+                                          "rejections_lost")) and not res["bad_interrupts"] \
         and res["kills"] >= cfg.chaos_kills
     log.info("chaos: " + ("all 0: nothing lost, repeated, orphaned or overshot" if res["ok"] else "FAILED (see summary.json)"))
     return res
