@@ -210,7 +210,9 @@ def test_the_storage_past_the_file_size_limit_is_one_line_and_the_same_command_r
     r = app("optimize", *args)
     assert r.returncode == 0 and "resumed study 'analytic'" in r.stderr + r.stdout, r.stderr[-3000:]
     trials = optuna.load_study(study_name="analytic", storage=storage).trials
-    assert sum(t.state.name == "COMPLETE" for t in trials) == 20 and all(t.state.name != "RUNNING" for t in trials)
+    evaluated = [t for t in trials if t.state.name == "COMPLETE" and not t.user_attrs.get("rejected")]  # a rejected draw is a trial too
+    assert len(evaluated) == 20 and all(t.state.name != "RUNNING" for t in trials)
+    assert len({tuple(sorted(t.params.items())) for t in evaluated}) == 20  # none evaluated twice
 
 
 def test_a_figure_past_the_file_size_limit_is_one_line_and_no_summary_claims_the_result(tmp_path):
