@@ -196,8 +196,10 @@ def test_three_workers_on_one_storage_lose_and_duplicate_nothing(tmp_path):
     errs = [p.communicate(timeout=300)[1] for p in procs]
     assert all(p.returncode == 0 for p in procs), errs
     trials = optuna.load_study(study_name="analytic", storage=f"sqlite:///{tmp_path}/study.db").get_trials()
-    complete = [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE]
-    assert len(complete) == 45  # exactly the budget: slots are claimed in the ledger
+    complete = [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE and not t.user_attrs.get("rejected")]
+    assert len(complete) == 45  # exactly the budget: slots are claimed in the ledger (a rejected draw is a trial, not in it)
+    rejected = [(t.user_attrs["slot"], t.user_attrs["draw"]) for t in trials if t.user_attrs.get("rejected")]
+    assert len(set(rejected)) == len(rejected)  # each rejected draw told once, whichever worker drew it
     assert len({t.number for t in complete}) == len(complete)
     assert not [t for t in trials if t.state in (optuna.trial.TrialState.RUNNING, optuna.trial.TrialState.WAITING)]
 

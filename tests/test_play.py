@@ -104,7 +104,6 @@ def test_play_figures_are_titled_labelled_and_have_legends(planar, constants, tm
         assert im.n_frames == frames <= 7 and frames >= 2
 
 
-@pytest.mark.skipif(not mp4_available(), reason="ffmpeg is not installed (apt-get install ffmpeg): GIF only")
 def test_a_long_track_is_drawn_stretched_and_says_so(planar, tmp_path, captured):  # noqa: F811
     """Equal axes over a 66 m track and a 1.5 m wide corridor drew every path and gate as one line."""
     import dataclasses
@@ -121,6 +120,7 @@ def test_a_long_track_is_drawn_stretched_and_says_so(planar, tmp_path, captured)
     assert "not to scale" not in captured[-1].axes[0].get_title() and captured[-1].axes[0].get_aspect() == 1.0
 
 
+@pytest.mark.skipif(not mp4_available(), reason="ffmpeg is not installed (apt-get install ffmpeg): GIF only")
 def test_the_animation_is_an_mp4_where_ffmpeg_is_installed(planar, constants, tmp_path):
     f = _flight(planar, episodes=1)
     movie, frames, _ = animate_episode(f, 0, planar, constants, TASK.gate_size_m, tmp_path / "ep", max_frames=4)

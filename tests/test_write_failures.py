@@ -199,6 +199,7 @@ def test_a_launcher_job_whose_machine_refuses_a_write_is_retried_not_failed(tmp_
 
 
 # ---------------------------------------------------------------------------------------------- the console
+@pytest.mark.timeout(660)  # two apps of 300 s each + a margin (tests/test_suite_timeouts.py)
 def test_the_storage_past_the_file_size_limit_is_one_line_and_the_same_command_resumes(tmp_path):
     """`ulimit -f` below what the study's SQLite file grows to: optuna said only "An exception is raised during the
     commit ... e.g. exceeding max length", under a traceback; the rerun goes on to the full budget."""
@@ -215,6 +216,7 @@ def test_the_storage_past_the_file_size_limit_is_one_line_and_the_same_command_r
     assert len({tuple(sorted(t.params.items())) for t in evaluated}) == 20  # none evaluated twice
 
 
+@pytest.mark.timeout(660)  # two apps of 300 s each + a margin (tests/test_suite_timeouts.py)
 def test_a_figure_past_the_file_size_limit_is_one_line_and_no_summary_claims_the_result(tmp_path):
     """render.png refused: before, a traceback, and summary.json (written first) was kept as if the run were whole."""
     out = tmp_path / "run"
