@@ -630,3 +630,25 @@ def test_torchrls_loss_keeps_its_constants_on_the_cpu_whatever_the_networks_devi
     assert {p.device.type for p in loss.parameters()} == {"meta"}
     own = list(loss.buffers(recurse=False))  # the networks' buffers (normalizers) are the trainer's, on its device
     assert {b.device.type for b in own} == {"cpu"} and len(own) >= 3
+
+
+def test_torchrls_loss_clamps_with_numbers_not_its_cpu_buffers(planar):
+    """On a GPU, ClipPPOLoss clamped the CUDA log-weights with bounds made from its CPU buffers: "Expected all tensors to
+    be on the same device, but got min is on cpu" (H200, 2026-12-25). Every clamp of a loss pass gets numbers."""
+    from torch.overrides import TorchFunctionMode
+
+    class Clamps(TorchFunctionMode):
+        def __init__(self):
+            super().__init__()
+            self.bounds = []
+
+        def __torch_function__(self, func, types, args=(), kwargs=None):
+            if getattr(func, "__name__", "") in ("clamp", "clip"):
+                self.bounds.append([type(a).__name__ for a in (*args[1:], *(kwargs or {}).values())])
+            return func(*args, **(kwargs or {}))
+
+    tr = tiny_trainer(planar, [4, 5, 6], tiny_cfg(loss_impl="torchrl", **EVERY_TERM))
+    mb = _minibatch_with_every_term(tr, 3, torch.Generator().manual_seed(8))
+    with Clamps() as seen:
+        tr._torchrl_loss(mb)
+    assert seen.bounds and all(set(b) <= {"float", "int", "NoneType"} for b in seen.bounds), seen.bounds

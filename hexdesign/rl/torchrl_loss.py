@@ -51,13 +51,28 @@ CONSTANTS_DEVICE = torch.device("cpu")
 
 
 class _CapturableClipPPOLoss(ClipPPOLoss):
-    """ClipPPOLoss with its analytic entropy taken as it is. torchrl checks `entropy.isfinite().all()` before using
-    it (0.13-0.14): a host sync, which invalidates a CUDA-graph capture (the captured update then fails and runs
-    eagerly), and under torch.compile it draws a Monte-Carlo estimate beside it. The trainer's Gaussian has a finite
-    entropy wherever its log-std is finite, and non-finite weights are caught per halving stage (`nonfinite_runs`)."""
+    """ClipPPOLoss with its clip bounds as numbers and its analytic entropy taken as it is. torchrl checks
+    `entropy.isfinite().all()` before using it (0.13-0.14): a host sync, which invalidates a CUDA-graph capture (the
+    captured update then fails and runs eagerly), and under torch.compile it draws a Monte-Carlo estimate beside it.
+    The trainer's Gaussian has a finite entropy wherever its log-std is finite, and non-finite weights are caught per
+    halving stage (`nonfinite_runs`)."""
 
     def _get_entropy(self, dist, adv_shape):
         return dist.entropy().unsqueeze(-1)
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        # torch's clamp takes no CPU tensor bounds for a CUDA input ("min is on cpu", H100 2026-12-17, H200 2026-12-25):
+        # the two clamps' bounds (the ratio's, the value clip's) are numbers, read once here on the CPU (no host sync).
+        self._bounds = tuple(float(b) for b in super()._clip_bounds)
+        if self.clip_value is not None:
+            clip_value = float(self.clip_value)
+            del self._buffers["clip_value"]
+            self.clip_value = clip_value
+
+    @property
+    def _clip_bounds(self):
+        return self._bounds
 
 
 class StackedClipPPOLoss:
