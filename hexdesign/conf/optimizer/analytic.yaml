@@ -1,5 +1,5 @@
 # The stages of experiment=analytic (the optimizer alone, seconds on a CPU): Sobol -> GP -> CMA-ES with
-# small budgets. An optimizer group on the command line replaces it (experiment=analytic optimizer=tpe optimizer.study_name=analytic_tpe).
+# small budgets. An optimizer group on the command line replaces it (experiment=analytic optimizer=tpe optimizer.study_name=analytic_tpe optimizer.stages.0.budget=60).
 defaults:
   - /schema/optimizer/optimizer@_here_
   - _self_
