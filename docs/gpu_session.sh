@@ -13,8 +13,9 @@
 #      (about 2 minutes: the GPU tests in one process, then each failed test's variants again alone); on a short visit
 #      (under 15 minutes of device time left) call 2 does it all: `E=$(( $(date +%s) + T - 20 )); bash .device/b2/boot.sh &&
 #      . /tmp/hexdesign-env.sh && VISIT_END=$E bash docs/gpu_session.sh visit` with timeout_s T (check, loss, headline).
-#      tests/test_evaluation_gpu.py records $OUT/gpu_score.json: commit it as tests/data/gpu_score.json; on the other
-#      card the same test checks score and policy digest bitwise. The failed-alone variants tell a cascade (2026-12-17,
+#      tests/test_evaluation_gpu.py checks score, policy and curve digests bitwise against tests/data/gpu_score.json
+#      (recorded on an H200, 2026-12-25): on an H100 a pass is the cross-card check; the H200 run of 2026-12-25 failed
+#      only test_graphed_update_equals_eager_update[True-torchrl-False] (fixed since on the CPU: rerun it first). The failed-alone variants tell a cascade (2026-12-17,
 #      H100: 5 failed, docs/results/2026-12-17-h100/gpu_tests.txt), a stream race (only the synced variant passes) or
 #      the specialised kernel (only the generic one passes) apart. Then `LOSS_ONLY=native,compiled_tf32 bash docs/gpu_session.sh
 #      loss` (issue 18 items 1-2; all six variants when the budget allows: a faster update speeds every later visit's
