@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 
 from hexdesign.design.build import build_airframe
+from hexdesign.design.hover_diagnosis import hover_reasons
 from hexdesign.studies.tables import summary_table
 from hexdesign.viz.airframe import plot_envelopes, render_airframe
 from hexdesign.viz.compare import plot_bars, plot_sensitivity, plot_trajectories
@@ -155,6 +156,16 @@ def test_render_views_have_no_overlapping_ticks_and_a_legend_of_marks(tmp_path, 
     check(fig)
     assert {"propeller disc, CCW", "propeller disc, CW", "thrust direction", "cage", "arm"} <= set(legend_labels(fig))
     assert "hovers" in fig._suptitle.get_text()
+
+
+def test_the_render_of_a_design_that_cannot_hover_says_why(tmp_path, captured, design_of, constants):
+    """It pointed to hexdesign-inspect, also when hexdesign-inspect drew it: the title gives the diagnosis's first reason."""
+    af = build_airframe(design_of("hex15", INFEASIBLE_XI), constants).airframe
+    render_airframe(af, constants.cage_size_m, constants.propeller_radius_m, tmp_path / "r.png")
+    title = captured[-1]._suptitle.get_text()
+    check(captured[-1])
+    assert "cannot hover\n" in title and "hexdesign-inspect" not in title
+    assert title.split("\n")[1][:40] == hover_reasons(af)[0][:40]
 
 
 def test_envelope_of_an_infeasible_design_says_why(tmp_path, captured, design_of, constants):

@@ -69,8 +69,10 @@ def render_airframe(airframe, cage_size_m, propeller_radius_m: float, path: Path
             getattr(ax, f"set_{facing}ticks")([])
             getattr(ax, f"set_{facing}label")("")
         ax.set_title(title)
-    hovers = "hovers" if is_hover_feasible(airframe) else "cannot hover (see hexdesign-inspect)"
-    fig.suptitle(f"Airframe {airframe.name}: {airframe.mass:.3f} kg, {hovers}")
+    title = f"Airframe {airframe.name}: {airframe.mass:.3f} kg, " + ("hovers" if is_hover_feasible(airframe) else "cannot hover")
+    if not is_hover_feasible(airframe):  # why, in the figure itself: the first reason of the hover diagnosis
+        title += "\n" + textwrap.shorten(hover_reasons(airframe)[0], 150, placeholder=" ...")
+    fig.suptitle(title, fontsize=11)
     fig.legend(handles=MARKS, loc="lower center", ncol=len(MARKS), fontsize=8, frameon=False)
     fig.tight_layout(rect=(0, 0.07, 1, 0.93))
     save_figure(fig, path, dpi=110)
