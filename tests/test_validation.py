@@ -333,3 +333,19 @@ def test_each_config_module_imports_first_in_a_fresh_interpreter():
     procs = {m: subprocess.Popen([sys.executable, "-c", f"import {m}"], stderr=subprocess.PIPE, text=True) for m in modules}
     failed = {m: p.communicate(timeout=120)[1].strip().splitlines()[-1:] for m, p in procs.items()}
     assert not {m: e for m, e in failed.items() if procs[m].returncode}, failed
+
+
+def test_a_storage_folder_that_did_not_exist_is_made_and_said(tmp_path, caplog):
+    """`optimizer.storage=sqlite:////nonexistent/dir/x.db` made the folder silently: a mistyped folder went unseen."""
+    import logging
+    from types import SimpleNamespace
+
+    from hexdesign.optimize.run import _prepare_storages
+
+    url = f"sqlite:///{tmp_path}/new/deeper/study.db"
+    cfg = SimpleNamespace(optimizer=SimpleNamespace(storage=url), tracking=SimpleNamespace(enabled=False, tracking_uri=""))
+    with caplog.at_level(logging.INFO, logger="hexdesign.optimize.run"):
+        _prepare_storages(cfg)
+        _prepare_storages(cfg)  # the second time it exists: nothing said
+    assert (tmp_path / "new" / "deeper").is_dir()
+    assert [r.getMessage() for r in caplog.records] == [f"made the folder {tmp_path}/new/deeper for {url}"]

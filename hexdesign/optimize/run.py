@@ -58,7 +58,10 @@ def _prepare_storages(cfg) -> None:
         check_storage(cfg.tracking.tracking_uri, "tracking.tracking_uri", database_only=True)
     for url in (cfg.optimizer.storage, cfg.tracking.tracking_uri if cfg.tracking.enabled else ""):
         if url.startswith("sqlite:///"):
-            Path(url.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
+            folder = Path(url.removeprefix("sqlite:///")).parent
+            if not folder.exists():  # said, so that a mistyped folder is seen where it was made
+                log.info(f"made the folder {folder.resolve()} for {url}")
+            folder.mkdir(parents=True, exist_ok=True)
 
 
 def run_study(cfg, out: Path, objective=None, dcfg: DictConfig | None = None) -> StudyResult:
