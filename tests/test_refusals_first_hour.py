@@ -577,3 +577,11 @@ def test_cfg_job_checks_the_settings_as_help_does(tmp_path):
     good = run_app("evaluate", tmp_path, "sim.device=cuda", "--cfg", "job")  # a device this machine lacks is no config mistake
     assert good.returncode == 0 and "device: cuda" in good.stdout, good.stderr[-2000:]
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_stages_step_size_is_checked_whatever_its_kind(tmp_path):
+    """A newcomer's trial: `optimizer.stages.1.sigma0=nan` on the GP stage of experiment=analytic was accepted (sigma0 was
+    checked on CMA-ES stages only). One line, exit code 2, no run folder and no study database."""
+    line = refused_with_one_line(run_app("optimize", tmp_path, "experiment=analytic", "optimizer.stages.1.sigma0=nan",
+                                         f"optimizer.storage=sqlite:///{tmp_path}/s.db"), "optimizer.stages[1].sigma0")
+    assert line == "error: optimizer.stages[1].sigma0: must be finite, got nan" and list(tmp_path.iterdir()) == []

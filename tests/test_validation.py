@@ -115,6 +115,13 @@ def refusal(app: str, *overrides: str) -> ConfigError:
     ("optimize", "experiment=analytic optimizer.stages.0.budget=1000000000000", "optimizer.stages[0].budget", "at most 100,000"),
     ("optimize", "experiment=analytic optimizer.stages.0.seed=5000000000", "optimizer.stages[0].seed", "a 32-bit seed"),
     ("optimize", "experiment=analytic optimizer.stages.1.seed=-1", "optimizer.stages[1].seed", "at least 0"),
+    # a stage's every number, whatever its kind: sigma0 and popsize are cmaes's, and still typos on a gp or sobol stage
+    ("optimize", "experiment=analytic optimizer.stages.1.sigma0=nan", "optimizer.stages[1].sigma0", "must be finite, got nan"),
+    ("optimize", "experiment=analytic optimizer.stages.1.sigma0=inf", "optimizer.stages[1].sigma0", "must be finite, got inf"),
+    ("optimize", "experiment=analytic optimizer.stages.0.sigma0=0", "optimizer.stages[0].sigma0", "must be in (0, 1], got 0"),
+    ("optimize", "experiment=analytic optimizer.stages.2.sigma0=-0.1", "optimizer.stages[2].sigma0", "must be in (0, 1], got -0.1"),
+    ("optimize", "experiment=analytic optimizer.stages.1.popsize=1", "optimizer.stages[1].popsize", "at least 2, got 1"),
+    ("optimize", "experiment=analytic optimizer.stages.2.popsize=1000000000", "optimizer.stages[2].popsize", "at most 100,000"),
     ("evaluate", "sim.action_latency_steps=1000", "sim.action_latency_steps", "not below the episode's 500 steps"),
     ("evaluate", "task.reward.no_progress_margin_m=-5", "task.reward.no_progress_margin_m", ">= 0"),
     ("evaluate", "task.reward.body_rate_free_rad_s=-5", "task.reward.body_rate_free_rad_s", ">= 0"),

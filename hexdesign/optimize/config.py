@@ -46,10 +46,12 @@ class StageConfig:
         if self.pruner not in PRUNERS:
             raise ConfigError(f"{prefix}.pruner", f"must be one of {list(PRUNERS)}, got '{self.pruner}'")
         at_least(f"{prefix}.reduction_factor", self.reduction_factor, 2)
-        if self.kind == "cmaes":
-            in_range(f"{prefix}.sigma0", self.sigma0, 0.0, 1.0, low_open=True)
-        if self.kind == "cmaes" and self.popsize == 1:
+        # checked whatever the kind: a field only cmaes reads is still a typo on a gp stage (and a stage's kind may be
+        # changed on the command line while its other fields stay)
+        in_range(f"{prefix}.sigma0", self.sigma0, 0.0, 1.0, low_open=True)
+        if self.popsize == 1:
             raise ConfigError(f"{prefix}.popsize", "must be 0 (cma's default) or at least 2, got 1")
+        at_most(f"{prefix}.popsize", self.popsize, 100_000, "designs in one CMA-ES generation, asked and stored at once")
 
 
 @dataclass
