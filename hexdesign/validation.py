@@ -90,6 +90,23 @@ def vector(field: str, value, length: int, check=finite) -> list[float]:
     return [check(f"{field}[{i}]", v) for i, v in enumerate(value)]
 
 
+def folder_name(field: str, value, why: str) -> str:
+    """A name that becomes one folder's name as it is: not empty, no path separator ('/', '\\'), no control character
+    (NUL, a newline), not '.' or '..', at most 255 bytes (the longest name a file system takes)."""
+    name = str(value)
+    if not name.strip():
+        raise ConfigError(field, f"must not be empty ({why}), got {value!r}")
+    bad = sorted({c for c in name if c in "/\\" or ord(c) < 32 or ord(c) == 127})
+    if bad:
+        shown = ", ".join(repr(c) for c in bad)
+        raise ConfigError(field, f"must be a name a folder can take, without {shown} ({why}), got {value!r}")
+    if name in (".", ".."):
+        raise ConfigError(field, f"must be a name a folder can take, not '.' or '..' ({why}), got {value!r}")
+    if len(name.encode("utf-8", "surrogateescape")) > 255:
+        raise ConfigError(field, f"must be at most 255 bytes long, a folder name's limit ({why}), got {len(name.encode('utf-8', 'surrogateescape'))} bytes")
+    return name
+
+
 def one_of(field: str, value, choices) -> Any:
     if value not in choices:
         raise ConfigError(field, f"must be one of {list(choices)}, got {value!r}")

@@ -585,3 +585,10 @@ def test_a_stages_step_size_is_checked_whatever_its_kind(tmp_path):
     line = refused_with_one_line(run_app("optimize", tmp_path, "experiment=analytic", "optimizer.stages.1.sigma0=nan",
                                          f"optimizer.storage=sqlite:///{tmp_path}/s.db"), "optimizer.stages[1].sigma0")
     assert line == "error: optimizer.stages[1].sigma0: must be finite, got nan" and list(tmp_path.iterdir()) == []
+
+
+def test_a_study_name_that_no_folder_can_take_is_one_line(tmp_path):
+    """`optimizer.study_name=a/b` was accepted, and its checkpoints went to <storage>-checkpoints/a/b/."""
+    line = refused_with_one_line(run_app("optimize", tmp_path, "experiment=analytic", "optimizer.study_name=a/b",
+                                         f"optimizer.storage=sqlite:///{tmp_path}/s.db"), "optimizer.study_name")
+    assert line.endswith("without '/' (its checkpoints go to a folder of that name), got 'a/b'") and list(tmp_path.iterdir()) == []

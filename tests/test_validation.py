@@ -140,6 +140,12 @@ def refusal(app: str, *overrides: str) -> ConfigError:
     ("optimize", "experiment=analytic optimizer.stages.0.budget=0 optimizer.stages.1.budget=0 optimizer.stages.2.budget=0",
      "optimizer.stages", "every stage has budget 0"),
     ("optimize", "experiment=analytic optimizer.stages.0.name=", "optimizer.stages[0].name", "non-empty name"),
+    # a SQLite study's checkpoints go to <storage>-checkpoints/<study_name>/: a name a folder can take
+    ("optimize", "experiment=analytic optimizer.study_name=a/b", "optimizer.study_name", "without '/' (its checkpoints go to a folder"),
+    ("optimize", "experiment=analytic optimizer.study_name=a\\\\b", "optimizer.study_name", "without '\\\\'"),
+    ("optimize", "experiment=analytic optimizer.study_name=..", "optimizer.study_name", "not '.' or '..'"),
+    ("optimize", "experiment=analytic optimizer.study_name=" + "x" * 256, "optimizer.study_name", "at most 255 bytes long"),
+    ("optimize", "experiment=analytic optimizer.study_name=", "optimizer.study_name", "must not be empty"),
     ("optimize", "experiment=analytic optimizer.batch_size=1000000000", "optimizer.batch_size", "at most 1024"),
     ("compare", "compare=smoke compare.optimized.name=planar", "compare.optimized.name", "also a baseline's name"),
     ("compare", "compare=smoke compare.optimized.name=a/b", "compare.optimized.name", "without '/'"),

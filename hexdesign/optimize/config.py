@@ -8,7 +8,7 @@ from typing import List
 from hexdesign.errors import ConfigError
 from hexdesign.optimize.stages import STAGE_KINDS
 from hexdesign.optimize.storage import check_storage_url
-from hexdesign.validation import at_least, at_most, in_range, one_of
+from hexdesign.validation import at_least, at_most, folder_name, in_range, one_of
 
 SOFTWARE_CHANGE = ("warn", "refuse")  # optimizer.on_software_change
 PRUNERS = ("none", "successive_halving", "hyperband")  # optuna's pruners a stage may use across designs
@@ -81,6 +81,6 @@ class OptimizerConfig:
         at_most(f"{prefix}.batch_size", self.batch_size, 1024, "designs trained together in one simulation")
         at_least(f"{prefix}.max_rejections", self.max_rejections, 1)
         one_of(f"{prefix}.on_software_change", self.on_software_change, SOFTWARE_CHANGE)
-        if not self.study_name.strip():
-            raise ConfigError(f"{prefix}.study_name", "must not be empty")
+        # a SQLite storage's studies keep their checkpoints in <storage>-checkpoints/<study_name>/
+        folder_name(f"{prefix}.study_name", self.study_name, "its checkpoints go to a folder of that name")
         check_storage_url(self.storage, f"{prefix}.storage")
