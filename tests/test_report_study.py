@@ -23,7 +23,10 @@ def study_run(tmp_path_factory):
     res = run_study(app_config("optimize", ["experiment=analytic", "tracking=none", f"optimizer.storage=sqlite:///{tmp}/s.db",
                                             "optimizer.stages=[{name: sobol, kind: sobol, budget: 14}]"]), tmp / "run")
     inspected = inspect_airframe(app_config("inspect", ["design=franchi"]), tmp / "run" / "evaluations" / f"trial-{res.summary['best_trial']:04d}")
-    return tmp / "run", res.summary, inspected
+    assert res.summary["objective"] == "analytic"
+    summary = {**res.summary, "objective": "airframe"}  # its page as an airframe study's: the objective that fills trial folders
+    (tmp / "run" / "summary.json").write_text(json.dumps(summary))
+    return tmp / "run", summary, inspected
 
 
 def _md_table(md: str, heading: str) -> pd.DataFrame:
@@ -76,7 +79,12 @@ def test_a_study_without_its_best_trials_folder_gets_a_page_without_the_design(s
     r = _report(f"study_dir={tmp_path}/copy", f"hydra.run.dir={tmp_path}/rep")
     assert r.returncode == 0, r.stderr[-2000:]
     page = (tmp_path / "rep" / "report.html").read_text()
-    assert "Best evaluations" in page and "The best design" not in page and page.count("<img") == 1
+    assert "Best evaluations" in page and page.count("<img") == 1
+    # said, not left out: where its files are, and the command that shows the design
+    trial = f"evaluations/trial-{summary['best_trial']:04d}/"
+    assert f"The best design (trial {summary['best_trial']})" in page and f"its folder {trial} is not in this run folder" in page
+    assert "hexdesign-inspect design=hex15 design.xi=[" in page and "<table" in page.split("The best design")[0]
+    assert "<table" not in page.split("The best design")[1]  # no poses table
 
 
 def test_a_paused_studys_page_says_it_is_unfinished(study_run, tmp_path):
@@ -179,7 +187,8 @@ def test_a_trial_folder_of_another_study_is_not_shown_as_the_best_design(study_r
     other = json.loads(trial.read_text())
     assert "The best design" in "\n".join(study_section(run)[1])  # the inspected franchi, no xi: shown
     trial.write_text(json.dumps({**other, "xi": [0.123] * len(study_run[1]["best_xi"])}))
-    assert "The best design" not in "\n".join(study_section(run)[1])
+    md = "\n".join(study_section(run)[1])
+    assert "holds another study's design (its xi differs)" in md and "r_m" not in md  # said; no poses of the other one
     trial.write_text(json.dumps({**other, "xi": study_run[1]["best_xi"]}))
     assert "The best design" in "\n".join(study_section(run)[1])
 
@@ -196,7 +205,8 @@ def test_a_studys_page_says_what_it_measured(tmp_path):
     OmegaConf.save(OmegaConf.structured(cfg), tmp_path / ".hydra" / "config.yaml")
     (tmp_path / ".hydra" / "hydra.yaml").write_text("hydra:\n  runtime:\n    choices:\n      ppo: default\n")
     said = settings_sentence(tmp_path)
-    assert said.startswith("settings: task smoke, encoding hex15, evaluation smoke_study (2 seeds, [150, 150] epochs per halving stage"), said
+    assert said.startswith("settings: objective airframe (each design trained and measured), task smoke, encoding hex15, "
+                           "evaluation smoke_study (2 seeds, [150, 150] epochs per halving stage"), said
     assert "PPO default" in said and "stages: bo (gp, 3 designs), cmaes (cmaes, 2 designs); feasible_only true" in said, said
     assert settings_sentence(tmp_path / "none") is None
 
@@ -211,3 +221,49 @@ def test_the_markdown_reports_figures_are_found_from_its_own_folder(study_run, t
     _, md = make_report(app_config("report", [f"study_dir={study_run[0]}"]), tmp_path / "rep")
     links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md.read_text())
     assert links and all((md.parent / link).is_file() for link in links), links
+
+
+@pytest.mark.parametrize("overrides,says", [
+    (["experiment=analytic"], "objective analytic (a stand-in formula of the design's xi, for tests of the optimizer: no airframe is "
+                              "built, nothing is trained, so no task, evaluation protocol or PPO preset; 'cannot hover' here means "
+                              "xi[0] below 0.05), encoding hex15; stages: sobol (sobol, 8 designs)"),
+    (["experiment=analytic", "objective=fidelity"], "objective fidelity (the analytic stand-in read at halving boundaries, for tests "
+                                                    "of multi-fidelity: no airframe is built, nothing is trained; read after [100, "
+                                                    "100, 200] stand-in epochs with 2 stand-in seeds, so no task"),
+])
+def test_a_stand_in_objectives_settings_name_it_and_no_training(tmp_path, overrides, says):
+    """A newcomer's trial: an experiment=analytic study's page said `task task_b, encoding hex15, evaluation quick (4 seeds,
+    [1200] epochs ...), PPO default`, the groups' defaults, for a study that trained nothing."""
+    from omegaconf import OmegaConf
+
+    from hexdesign.checked_config import app_config
+    from hexdesign.studies.study_page import settings_sentence
+
+    (tmp_path / ".hydra").mkdir()
+    OmegaConf.save(OmegaConf.structured(app_config("optimize", overrides)), tmp_path / ".hydra" / "config.yaml")
+    (tmp_path / ".hydra" / "hydra.yaml").write_text("hydra:\n  runtime:\n    choices:\n      ppo: default\n")
+    said = settings_sentence(tmp_path)
+    assert said.startswith("settings: " + says), said
+    assert not any(w in said for w in ("task task_b", "evaluation quick", "PPO default", "sim.device")), said
+
+
+def test_an_analytic_studys_page_names_its_objective_and_why_it_shows_no_airframe(tmp_path):
+    """The app end to end: a real experiment=analytic run folder (.hydra/ and summary.json as the app writes them). Its
+    page, HTML and Markdown, names the objective, describes no training, and says why the best design has no poses,
+    render or envelope (the section was left out without a word) with the command that shows it."""
+    from tests.test_validation_apps import run_app
+
+    r = run_app("optimize", tmp_path, "experiment=analytic", f"hydra.run.dir={tmp_path}/run", f"optimizer.storage=sqlite:///{tmp_path}/s.db",
+                "optimizer.stages=[{name: sobol, kind: sobol, budget: 6}]")
+    assert r.returncode == 0, r.stderr[-2000:]
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["objective"] == "analytic" and summary["encoding"] == "hex15"
+    r = _report(f"study_dir={tmp_path}/run", f"hydra.run.dir={tmp_path}/rep")
+    assert r.returncode == 0, r.stderr[-2000:]
+    xi = ",".join(f"{v:.6g}" for v in summary["best_xi"])
+    for page in ((tmp_path / "rep" / "report.html").read_text(), (tmp_path / "rep" / "report.md").read_text()):
+        assert "settings: objective analytic (a stand-in formula" in page and "so no task, evaluation protocol or PPO preset" in page
+        assert not any(w in page for w in ("task task_b", "evaluation quick", "PPO default")), page
+        assert f"The best design (trial {summary['best_trial']})" in page
+        assert ("no poses, render or envelope: objective analytic builds no airframe (a formula of xi scored each design, nothing was "
+                f"trained); to see it as an airframe: hexdesign-inspect design=hex15 design.xi=[{xi}]") in page

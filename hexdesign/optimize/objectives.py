@@ -10,6 +10,15 @@ from hexdesign.registry import Registry
 # kind -> builder(cfg: OptimizeConfig, out: the run directory) -> an objective (`evaluate(xs, names)`)
 OBJECTIVES: Registry = Registry("objective kind")
 
+# the kinds that build and train nothing (a formula of xi scores each design), as hexdesign-report describes them: its
+# page names no task, evaluation protocol or PPO preset for them, and no airframe as the best design. A plugin's
+# stand-in adds its kind here; any other kind is taken to train its designs as `airframe` does.
+STAND_INS = {
+    "analytic": "a stand-in formula of the design's xi, for tests of the optimizer: no airframe is built, nothing is trained",
+    "fidelity": "the analytic stand-in read at halving boundaries, for tests of multi-fidelity: no airframe is built, "
+                "nothing is trained",
+}
+
 
 @OBJECTIVES.register("airframe")
 def airframe_objective(cfg, out: Path):

@@ -142,6 +142,8 @@ def _summarize(cfg, out: Path, runner: StudyRunner, tracker, hist, reference, fi
     best = runner.best()  # the best feasible design
     summary = {
         "study": cfg.optimizer.study_name, "storage": cfg.optimizer.storage,
+        # what a design's value is (airframe: its trained task performance; analytic, fidelity: a stand-in formula of xi)
+        "objective": cfg.objective.kind, "encoding": cfg.design.name,
         "mlflow_parent_run_id": tracker.parent if tracker else None,
         "best_xi": runner.xi_of(best).tolist() if best else None,
         # the best feasible design (an infeasible one scores 0 untrained and is never the result); None when none

@@ -65,9 +65,10 @@ def study_sentence(st: dict) -> str:
 
 
 def study_section(study_dir: Path) -> tuple[list[str], list[str]]:
-    """A design study's part of the page (HTML parts, Markdown lines): its result, cost and software, the best-so-far
-    curve, its best evaluations, and the best design (poses, where it pushes, render and envelope) when its trial
-    folder is in the run directory (a study run by several workers keeps each trial's files with its worker)."""
+    """A design study's part of the page (HTML parts, Markdown lines): its result, what it measured, cost and software,
+    the best-so-far curve, its best evaluations, and the best design (poses, where it pushes, render and envelope) when
+    its trial folder is in the run directory (a study run by several workers keeps each trial's files with its worker);
+    else one sentence why not (a stand-in objective builds no airframe) and the hexdesign-inspect command that shows it."""
     from hexdesign.studies.study_page import best_design, cost_sentence, leaders, settings_sentence
 
     st = json.loads((study_dir / "summary.json").read_text())
@@ -78,7 +79,7 @@ def study_section(study_dir: Path) -> tuple[list[str], list[str]]:
     if st.get("paused"):  # a worker's time budget ran out with stages unfinished (stop_after_s)
         head = "unfinished (paused at a worker's time budget; the same command resumes): " + head
     parts, md = ["<h2>Study</h2>", f"<p>{html.escape(head)}</p>"], ["## Study", "", head, ""]
-    settings = settings_sentence(study_dir)
+    settings = settings_sentence(study_dir, st)
     if settings:
         parts.append(f"<p>{html.escape(settings)}</p>")
         md += [settings, ""]
@@ -95,7 +96,10 @@ def study_section(study_dir: Path) -> tuple[list[str], list[str]]:
             parts += ["<h3>Best evaluations</h3>", top.to_html(index=False, float_format=lambda v: f"{v:.2f}", na_rep="")]
             md += ["### Best evaluations", "", top.to_markdown(index=False, floatfmt=".2f"), ""]
     best = best_design(study_dir, st)
-    if best is not None:
+    if isinstance(best, str):  # a best trial whose airframe the page cannot show: said, not left out
+        parts += [f"<h3>The best design (trial {st['best_trial']})</h3>", f"<p>{html.escape(best)}</p>"]
+        md += [f"### The best design (trial {st['best_trial']})", "", best, ""]
+    elif best is not None:
         parts += [f"<h3>The best design (trial {st['best_trial']})</h3>", f"<p>{html.escape(best.directions)}</p>",
                   best.poses.to_html(index=False), *[_img(f) for f in best.figures]]
         md += [f"### The best design (trial {st['best_trial']})", "", best.directions, "", best.poses.to_markdown(index=False), "",

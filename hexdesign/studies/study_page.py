@@ -45,9 +45,8 @@ class BestDesign:
     figures: list[Path]  # its render and acceleration envelope, when its trial folder has them
 
 
-def settings_sentence(study_dir: Path) -> str | None:
-    """What the study measured, from the run's .hydra/ (None without it): task, encoding, evaluation protocol, PPO
-    preset, stages and their budgets, as a reader of the page needs them to judge its numbers."""
+def _run_config(study_dir: Path) -> tuple[dict, dict] | None:
+    """The run's .hydra/config.yaml and hydra.yaml as plain data (None without them, or damaged)."""
     from omegaconf import OmegaConf
 
     run = study_dir / ".hydra"
@@ -58,30 +57,90 @@ def settings_sentence(study_dir: Path) -> str | None:
         hydra = OmegaConf.to_container(OmegaConf.load(run / "hydra.yaml"), resolve=False) if (run / "hydra.yaml").exists() else {}
     except Exception:  # noqa: BLE001 - a courtesy line: a damaged .hydra/ leaves it out
         return None
+    return (cfg, hydra) if isinstance(cfg, dict) else None
+
+
+def study_objective(study_dir: Path, summary: dict | None = None) -> str | None:
+    """The study's objective kind: summary.json's (since it records it), else the run's .hydra/config.yaml's, else None."""
+    if summary and summary.get("objective"):
+        return str(summary["objective"])
+    run = _run_config(study_dir)
+    kind = ((run[0].get("objective") or {}) if run else {}).get("kind")
+    return str(kind) if kind else None
+
+
+def study_encoding(study_dir: Path, summary: dict | None = None) -> str | None:
+    if summary and summary.get("encoding"):
+        return str(summary["encoding"])
+    run = _run_config(study_dir)
+    name = ((run[0].get("design") or {}) if run else {}).get("name")
+    return str(name) if name else None
+
+
+def settings_sentence(study_dir: Path, summary: dict | None = None) -> str | None:
+    """What the study measured, from the run's .hydra/ (None without it): its objective, and for one that trains its
+    designs the task, encoding, evaluation protocol and PPO preset; stages and their budgets, as a reader of the page
+    needs them to judge its numbers. A stand-in objective (analytic, fidelity) is said to be one: it has no task,
+    protocol or PPO preset, whatever the config's groups hold."""
+    from hexdesign.optimize.objectives import STAND_INS
+
+    run = _run_config(study_dir)
+    if run is None:
+        return None
+    cfg, hydra = run
     choices = ((hydra.get("hydra") or {}).get("runtime") or {}).get("choices") or {}
     ev, opt = cfg.get("evaluation") or {}, cfg.get("optimizer") or {}
+    kind = study_objective(study_dir, summary) or "airframe"  # a run from before objectives had kinds trained its designs
     stages = ", ".join(f"{st.get('name')} ({st.get('kind')}, {st.get('budget')} designs)" for st in opt.get("stages") or [])
-    return (f"settings: task {(cfg.get('task') or {}).get('name', '?')}, encoding {(cfg.get('design') or {}).get('name', '?')}, evaluation "
+    encoding = (cfg.get("design") or {}).get("name", "?")
+    tail = (f"stages: {stages}; feasible_only {str(opt.get('feasible_only', '?')).lower()}, batch size {opt.get('batch_size', '?')} "
+            "(every field: .hydra/config.yaml)")
+    if kind in STAND_INS:
+        o = cfg.get("objective") or {}
+        read = (f"; read after {o.get('epochs', '?')} stand-in epochs with {o.get('seeds', '?')} stand-in seeds"
+                if kind == "fidelity" else "")
+        infeasible = f"; 'cannot hover' here means xi[0] below {o['infeasible_below']}" if "infeasible_below" in o else ""
+        return (f"settings: objective {kind} ({STAND_INS[kind]}{read}, so no task, evaluation protocol or PPO preset{infeasible}), "
+                f"encoding {encoding}; {tail}")
+    what = " (each design trained and measured)" if kind == "airframe" else ""
+    return (f"settings: objective {kind}{what}, task {(cfg.get('task') or {}).get('name', '?')}, encoding {encoding}, evaluation "
             f"{ev.get('name', '?')} ({ev.get('seeds', '?')} seeds, {ev.get('epochs', '?')} epochs per halving stage, keeping "
-            f"{ev.get('keep', '?')}), PPO {choices.get('ppo', '?')}, sim.device {(cfg.get('sim') or {}).get('device', '?')}; stages: {stages}; "
-            f"feasible_only {str(opt.get('feasible_only', '?')).lower()}, batch size {opt.get('batch_size', '?')} (every field: "
-            ".hydra/config.yaml)")
+            f"{ev.get('keep', '?')}), PPO {choices.get('ppo', '?')}, sim.device {(cfg.get('sim') or {}).get('device', '?')}; {tail}")
 
 
-def best_design(study_dir: Path, summary: dict) -> BestDesign | None:
-    """The best trial's repaired airframe from its folder (evaluations/trial-<n>/summary.json); None without one."""
+def _inspect_hint(encoding: str | None, xi) -> str:
+    if not encoding or xi is None:
+        return ""
+    return f"; to see it as an airframe: hexdesign-inspect design={encoding} design.xi=[{','.join(f'{v:.6g}' for v in xi)}]"
+
+
+def best_design(study_dir: Path, summary: dict) -> BestDesign | str | None:
+    """The best trial's repaired airframe from its folder (evaluations/trial-<n>/summary.json); None without a best
+    trial; where it has one but the page cannot show its airframe, the sentence that says why (a stand-in objective
+    builds none; its folder is another worker's, another study's, or holds no motors) and how to see it."""
+    from hexdesign.optimize.objectives import STAND_INS
+
     if summary.get("best_trial") is None:
         return None
-    folder = study_dir / "evaluations" / f"trial-{summary['best_trial']:04d}"
+    best_xi = summary.get("best_xi")
+    hint = _inspect_hint(study_encoding(study_dir, summary), best_xi)
+    kind = study_objective(study_dir, summary)
+    if kind in STAND_INS:
+        return (f"no poses, render or envelope: objective {kind} builds no airframe (a formula of xi scored each design, "
+                f"nothing was trained){hint}")
+    name = f"evaluations/trial-{summary['best_trial']:04d}"
+    folder = study_dir / name
     if not (folder / "summary.json").exists():
-        return None
+        return (f"no poses, render or envelope: its folder {name}/ is not in this run folder (a study run by several "
+                f"workers keeps each trial's files in the run folder of the worker that evaluated it){hint}")
     trial = json.loads((folder / "summary.json").read_text())
     motors = trial.get("motors")
     if not motors:
-        return None
-    best_xi, xi = summary.get("best_xi"), trial.get("xi")
+        return f"no poses, render or envelope: {name}/summary.json records no motors{hint}"
+    xi = trial.get("xi")
     if best_xi is not None and xi is not None and not np.allclose(np.asarray(xi, float), np.asarray(best_xi, float), rtol=0, atol=1e-9):
-        return None  # the folder of another study's trial (a study run in a folder that held another): not this design
+        # the folder of another study's trial (a study run in a folder that held another): not this design
+        return f"no poses, render or envelope: {name}/ in this run folder holds another study's design (its xi differs){hint}"
     layout = MotorLayout(np.array([m["position_m"] for m in motors], float), np.array([m["axis"] for m in motors], float),
                          np.array([m["spin"] for m in motors], float))
     figures = [folder / f for f in ("render.png", "envelope.png") if (folder / f).exists()]
