@@ -24,7 +24,7 @@ BATCHINGS = ("together", "per_design")
 # smoothing and significance tables and the figures; a design vector that needs no collision repair (the repair's search
 # takes seconds); no MLflow (a rerun would log a run of its own). About 13 s a run on 2 shared cores
 TINY = ["compare=smoke", "compare.tracking.enabled=false", "compare.tasks=[smoke]", "compare.variants=[default,smooth]",
-        "compare.sensitivity.task=smoke", "compare.sensitivity.fields=[jump_probability]", "compare.sensitivity.scales=[1.0,1.25]",
+        "compare.sensitivity.task=smoke", "compare.sensitivity.fields=[gate_size_m]", "compare.sensitivity.scales=[1.0,1.25]",
         "compare.repeats=2", "compare.evaluation.seeds=2", "compare.evaluation.epochs=[3,3]", "compare.evaluation.keep=[1,1]",
         "compare.evaluation.ranking_episodes=8", "compare.evaluation.final_episodes=16", "compare.measure_episodes=8",
         "compare.optimized.xi=[0.5,0.5,0.5,0.6,0.5,0.5,0.5,0.5,0.4,0.5,0.5,0.5,0.5,0.5,0.5]",

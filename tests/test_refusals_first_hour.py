@@ -592,3 +592,10 @@ def test_a_study_name_that_no_folder_can_take_is_one_line(tmp_path):
     line = refused_with_one_line(run_app("optimize", tmp_path, "experiment=analytic", "optimizer.study_name=a/b",
                                          f"optimizer.storage=sqlite:///{tmp_path}/s.db"), "optimizer.study_name")
     assert line.endswith("without '/' (its checkpoints go to a folder of that name), got 'a/b'") and list(tmp_path.iterdir()) == []
+
+
+def test_a_sensitivity_study_of_a_field_that_is_0_on_its_task_is_one_line(tmp_path):
+    """A newcomer's trial: `compare.sensitivity.task=smoke` (no jumps: jump_probability 0) made '1.25x jump_probability'
+    rows identical to the unscaled task's. Refused before any training: one line, exit code 2, nothing written."""
+    line = refused_with_one_line(run_app("compare", tmp_path, "compare=smoke", "compare.sensitivity.task=smoke"), "compare.sensitivity.fields")
+    assert "scaling jump_probability, jump_lateral_m measures nothing" in line and list(tmp_path.iterdir()) == []

@@ -163,6 +163,14 @@ def refusal(app: str, *overrides: str) -> ConfigError:
     ("compare", "compare=smoke compare.sensitivity.fields=[jump_probability] compare.sensitivity.scales=[100]",
      "compare.sensitivity.scales", "task.jump_probability: must be in [0, 1], got 5.0"),
     ("compare", "compare=smoke compare.repeats=1000000000", "compare.repeats", "at most 1000"),
+    # a field that is 0 on the sensitivity task stays 0 at every scale: its rows would repeat the unscaled task's
+    ("compare", "compare=smoke compare.sensitivity.task=smoke", "compare.sensitivity.fields",
+     "on task 'smoke' scaling jump_probability, jump_lateral_m measures nothing (jump_probability is 0 there; jump_lateral_m sizes "
+     "jumps it never makes (jump_probability 0)): leave them out (compare.sensitivity.enabled=false)"),
+    ("compare", "compare=smoke compare.sensitivity.task=smoke compare.sensitivity.fields=[jump_vertical_m,gate_size_m]",
+     "compare.sensitivity.fields", "leave it out (compare.sensitivity.fields=[gate_size_m]) or choose a compare.sensitivity.task"),
+    ("compare", "compare=smoke compare.sensitivity.fields=[lateral_m,gate_size_m]", "compare.sensitivity.fields",
+     "scaling lateral_m measures nothing (lateral_m is 0 there)"),
     # names and fields a comparison would otherwise trip over only after its first trainings
     ("compare", "compare=smoke compare.baselines=[planar,nosuch]", "compare.baselines", "['nosuch'] is not among the design options"),
     ("compare", "compare=smoke compare.tasks=[smoke,nosuch]", "compare.tasks", "['nosuch'] is not among the task options"),
@@ -178,6 +186,16 @@ def refusal(app: str, *overrides: str) -> ConfigError:
 def test_every_bad_setting_is_one_error_naming_the_field_and_value(app, override, field, says):
     e = refusal(app, *override.split())
     assert e.field == field and says in str(e)
+
+
+def test_a_sensitivity_study_of_fields_that_act_on_its_task_passes():
+    """The refusal of fields that are 0 on the sensitivity task leaves the others, and a study that scales nothing, alone."""
+    for ov in (["compare.sensitivity.task=smoke", "compare.sensitivity.fields=[gate_size_m,init_x_m]"],
+               ["compare.sensitivity.task=smoke", "compare.sensitivity.scales=[1.0]"],
+               ["compare.sensitivity.task=smoke", "compare.sensitivity.enabled=false"],
+               ["compare.sensitivity.fields=[jump_probability,jump_lateral_m,jump_vertical_m]"]):  # task_b: jumps
+        with hydra_configs():
+            load_config(compose("compare", overrides=["compare=smoke", *ov], return_hydra_config=True))
 
 
 def test_the_shipped_configs_pass_validation():

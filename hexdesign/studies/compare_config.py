@@ -80,6 +80,7 @@ class CompareConfig(PhysicsSetup):
         self.check_choices(prefix)
         self.check_options(prefix)
         self.check_episodes(prefix)
+        self.check_scaled_fields(prefix)
 
     def check_names(self, prefix: str) -> None:
         """The names the tables, figures and files are keyed by: one design per name, each a file name."""
@@ -139,6 +140,30 @@ class CompareConfig(PhysicsSetup):
                 check_episode_steps(task, self.sim)
             except ConfigError as e:
                 raise ConfigError(where, f"{what}: {e}") from None
+
+    def check_scaled_fields(self, prefix: str) -> None:
+        """Each task field the sensitivity study scales must change the task: a field that is 0 (jump_probability on the
+        smoke task) stays 0 at every scale, and a jump's size changes no gate on a task without jumps. Their rows would
+        repeat the unscaled task's under another name: refused, naming the fields to leave out (docs/conventions.md)."""
+        from hexdesign.options import load_option
+
+        s = self.sensitivity
+        if not s.enabled or not s.fields or all(k == 1.0 for k in s.scales):
+            return
+        task = load_option("task", s.task)
+        zero = [f for f in s.fields if all(x == 0 for x in (getattr(task, f) if isinstance(getattr(task, f), (list, tuple))
+                                                            else [getattr(task, f)]))]
+        no_jumps = [f for f in s.fields if f in ("jump_lateral_m", "jump_vertical_m") and task.jump_probability == 0 and f not in zero]
+        if not zero and not no_jumps:
+            return
+        why = [f"{' and '.join(zero)} {'is' if len(zero) == 1 else 'are'} 0 there"] if zero else []
+        why += [f"{' and '.join(no_jumps)} size{'s' if len(no_jumps) == 1 else ''} jumps it never makes (jump_probability 0)"] if no_jumps else []
+        kept = [f for f in s.fields if f not in zero + no_jumps]
+        fix = (f"compare.sensitivity.fields=[{','.join(kept)}]" if kept or s.airframe_fields else "compare.sensitivity.enabled=false")
+        raise ConfigError(f"{prefix}.sensitivity.fields", f"on task '{s.task}' scaling {', '.join(zero + no_jumps)} measures nothing "
+                                                          f"({'; '.join(why)}): leave {'it' if len(zero + no_jumps) == 1 else 'them'} "
+                                                          f"out ({fix}) or choose a compare.sensitivity.task where "
+                                                          f"{'it acts' if len(zero + no_jumps) == 1 else 'they act'}, got {list(s.fields)}")
 
     def check_choices(self, prefix: str) -> None:
         """Names and fields that would fail only after the first trainings: refused before any work."""
