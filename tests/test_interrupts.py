@@ -56,3 +56,40 @@ def test_the_study_loop_stops_on_a_swallowed_interrupt(tmp_path):
     finally:
         interrupts.install()
         signal.signal(signal.SIGINT, before)
+
+
+# the app run as `python -m`, with a Ctrl-C sent to itself in the middle of `import torch`: just after torch registered
+# its atexit records (torch._subclasses.fake_tensor's cache statistics, logged at INFO) and before torch set its loggers
+CTRL_C_IN_TORCHS_IMPORT = """
+import os, runpy, signal, sys
+
+class CtrlCInTorchsImport:
+    def find_spec(self, name, path=None, target=None):
+        if hasattr(sys.modules.get("torch._subclasses.fake_tensor"), "dump_cache_stats"):
+            sys.meta_path.remove(self)
+            os.kill(os.getpid(), signal.SIGINT)
+        return None
+
+sys.meta_path.insert(0, CtrlCInTorchsImport())
+sys.argv = ["hexdesign-" + sys.argv[1], *sys.argv[2:]]
+runpy.run_module("hexdesign.apps." + sys.argv[0].removeprefix("hexdesign-"), run_name="__main__", alter_sys=True)
+"""
+
+
+def test_ctrl_c_during_torchs_import_leaves_no_torch_records_on_the_console(tmp_path):
+    """A newcomer's trial: after Ctrl-C of hexdesign-optimize, `[torch._subclasses.fake_tensor][INFO] - FakeTensor cache
+    stats: ...` lines followed the interrupted message (torch's atexit logging, through Hydra's root logger at INFO:
+    torch's import, cut short, had not yet set its own loggers to WARNING). The apps' logging config keeps torch's at
+    WARNING; the interrupted line is the last thing said, on the console and in the job log."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONPATH": f"{root}:{root / 'plugins'}", "OMP_NUM_THREADS": "1"}
+    r = subprocess.run([sys.executable, "-c", CTRL_C_IN_TORCHS_IMPORT, "evaluate", "evaluation=smoke", "tracking=none",
+                        f"hydra.run.dir={tmp_path}/run"], capture_output=True, text=True, timeout=300, cwd=tmp_path, env=env)
+    assert r.returncode == 130, r.stderr[-3000:]
+    assert "FakeTensor" not in r.stdout + r.stderr and "[torch" not in r.stdout + r.stderr, r.stdout[-3000:] + r.stderr[-3000:]
+    assert r.stderr.strip().splitlines()[-1].startswith("interrupted: "), r.stderr[-3000:]
+    assert "FakeTensor" not in (tmp_path / "run" / "evaluate.log").read_text()

@@ -50,3 +50,17 @@ def test_the_console_shows_hexdesigns_info_plainly_and_names_everything_else():
     assert f.format(record("hexdesign.optimize.study", logging.WARNING)) == "[hexdesign.optimize.study][WARNING] - said this"
     assert f.format(record("alembic.runtime", logging.INFO)) == "[alembic.runtime][INFO] - said this"
     assert f.format(record("hexdesignish", logging.INFO)) == "[hexdesignish][INFO] - said this"
+
+
+def test_a_tracked_studys_start_prints_no_mlflow_database_notices(tmp_path):
+    """A newcomer's trial: `INFO mlflow.store.db.utils: Creating initial MLflow database tables...` and `Updating database
+    tables` on the console at the start of a study tracked in a new MLflow store. The apps' logging config keeps that
+    logger at WARNING (mlflow sets only its top logger when imported); the runs are tracked as before."""
+    cmd = [sys.executable, "-m", "hexdesign.apps.optimize", "experiment=analytic", f"optimizer.storage=sqlite:///{tmp_path}/s.db",
+           "tracking=mlflow", f"tracking.tracking_uri=sqlite:///{tmp_path}/mlflow.db", f"tracking.artifact_root={tmp_path}/art",
+           f"hydra.run.dir={tmp_path}/run", "optimizer.stages=[{name: sobol, kind: sobol, budget: 2, seed: 0}]"]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    said = r.stdout + r.stderr
+    assert "database tables" not in said and "mlflow.store" not in said, said[-3000:]
+    assert (tmp_path / "mlflow.db").exists() and f"MLflow runs in sqlite:///{tmp_path}/mlflow.db" in r.stdout, r.stdout[-3000:]

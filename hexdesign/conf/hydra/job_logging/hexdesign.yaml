@@ -20,4 +20,14 @@ handlers:
 root:
   level: INFO
   handlers: [console, file]
+# Other libraries' INFO records that tell a user nothing, kept to WARNING and above (console and job log alike):
+#  - torch: its import sets this itself, but a Ctrl-C during the import (an app imports torch only once its settings
+#    are checked) leaves it unset, and torch's atexit records ("FakeTensor cache stats: ...") then reach the console
+#  - mlflow.store.db.utils: "Creating initial MLflow database tables...", "Updating database tables" at a study's start
+#    (mlflow sets its own top logger, "mlflow", when imported; its children keep what is set here)
+loggers:
+  torch:
+    level: WARNING
+  mlflow.store.db.utils:
+    level: WARNING
 disable_existing_loggers: false
