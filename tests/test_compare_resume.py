@@ -229,8 +229,8 @@ def test_a_comparison_stopped_with_ctrl_c_says_so_and_resumes_to_the_same_result
           f"{BOUNDARIES * CHECKPOINTS['per_design']} boundaries on disk")
     assert "Traceback" not in text, text[-3000:]
     said = [line for line in text.splitlines() if "interrupted" in line]
-    assert said == ["interrupted: nothing finished is lost; the same command resumes a study, and an evaluation or comparison from "
-                    f"its last halving boundary when run again in the same folder (hydra.run.dir={out})"], text[-3000:]
+    assert said == ["interrupted: nothing finished is lost; the same command resumes the comparison, each batch of trainings from "
+                    f"its last halving boundary, when run again in the same folder (hydra.run.dir={out})"], text[-3000:]
     assert not _hidden(out)  # Ctrl-C while a file was written removes its temporary file
     assert RESUMED in _finish(out, "per_design")
     _check_resumed(out, ref)

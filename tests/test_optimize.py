@@ -113,7 +113,8 @@ def test_ctrl_c_ends_in_one_line_and_the_same_command_resumes(tmp_path):
     p.send_signal(signal.SIGINT)
     err = p.communicate(timeout=120)[1]
     assert p.returncode == 130 and "Traceback" not in err, err[-3000:]
-    assert err.strip().splitlines()[-1].startswith("interrupted: nothing finished is lost") and f"hydra.run.dir={tmp_path}/run1" in err
+    assert err.strip().splitlines()[-1] == (f"interrupted: nothing finished is lost; the same command resumes study 'analytic' in "
+                                            f"sqlite:///{tmp_path}/study.db (this run's folder: hydra.run.dir={tmp_path}/run1)"), err[-3000:]
     done = len(study().get_trials(states=(optuna.trial.TrialState.COMPLETE,)))
     assert 5 <= done < 44
     r = subprocess.run(_optimize_cmd(tmp_path, f"hydra.run.dir={tmp_path}/run2"), capture_output=True, text=True, timeout=300)

@@ -209,9 +209,14 @@ def test_play_refuses_a_policy_of_another_airframe_and_bad_fields_writing_nothin
 
 @pytest.mark.parametrize("app,says", [("play", "nothing half-written was kept; the same command starts hexdesign-play again"),
                                       ("fit_motor", "the same command starts hexdesign-fit-motor again"),
-                                      ("evaluate", "an evaluation or comparison from its last halving boundary")])
+                                      ("evaluate", "the same command resumes the evaluation from its last halving boundary when run "
+                                                   "again in the same folder"),
+                                      ("compare", "the same command resumes the comparison, each batch of trainings from its last "
+                                                  "halving boundary, when run again in the same folder"),
+                                      ("optimize", "the same command resumes the study, and each design cut off in training")])
 def test_ctrl_c_says_how_the_app_goes_on(capsys, app, says):
-    """Every app said a study resumes, and an evaluation from its last halving boundary: play and fit-motor have neither."""
+    """Every app said a study resumes, and an evaluation from its last halving boundary: play and fit-motor have neither,
+    and an evaluation, a comparison and a study each resume in their own way (hexdesign.apps.common.interrupted_line)."""
     from hexdesign.apps.common import user_errors_exit
 
     def interrupted():
@@ -221,3 +226,33 @@ def test_ctrl_c_says_how_the_app_goes_on(capsys, app, says):
         user_errors_exit(interrupted, app)()
     line = capsys.readouterr().err.strip()
     assert e.value.code == 130 and line.startswith("interrupted: ") and says in line, line
+    others = {"study": ("optimize",), "evaluation": ("evaluate",), "comparison": ("compare",)}
+    assert not any(word in line for word, apps in others.items() if app not in apps), line  # only its own
+
+
+@pytest.mark.parametrize("storage,objective,says", [
+    ("sqlite:///{tmp}/s.db", "airframe", "resumes study 'mine' in sqlite:///{tmp}/s.db, each design cut off in training from its "
+                                         "last halving boundary (kept in {tmp}/s-checkpoints/mine/, beside the storage; this "
+                                         "run's folder: hydra.run.dir=None)"),
+    ("postgresql://me:secret@db.example/hex", "airframe", "resumes study 'mine' in postgresql://me:***@db.example/hex, each design "
+                                                          "cut off in training from its last halving boundary when run again in "
+                                                          "the same folder (hydra.run.dir=None)"),
+    ("sqlite:///{tmp}/s.db", "analytic", "resumes study 'mine' in sqlite:///{tmp}/s.db (this run's folder: hydra.run.dir=None)"),
+])
+def test_ctrl_c_of_a_study_names_it_its_storage_and_where_its_trainings_resume(capsys, tmp_path, storage, objective, says):
+    """hexdesign-optimize's line names the study and its storage (no password), and where the designs cut off in training
+    resume from: their checkpoints lie beside a SQLite storage (any run folder resumes), else in the run folder; a
+    stand-in objective trains nothing, so no halving boundary is named."""
+    from omegaconf import OmegaConf
+
+    from hexdesign.apps.common import user_errors_exit
+
+    def interrupted(cfg):
+        raise KeyboardInterrupt
+
+    cfg = OmegaConf.create({"optimizer": {"study_name": "mine", "storage": storage.format(tmp=tmp_path)}, "objective": {"kind": objective}})
+    with pytest.raises(SystemExit) as e:
+        user_errors_exit(interrupted, "optimize")(cfg)
+    line = capsys.readouterr().err.strip()
+    assert e.value.code == 130 and line == "interrupted: nothing finished is lost; the same command " + says.format(tmp=tmp_path), line
+    assert "secret" not in line and (objective == "airframe") == ("halving" in line)

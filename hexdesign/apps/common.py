@@ -181,14 +181,14 @@ def remove_hydra_files(run: Path | None) -> None:
             return
 
 
-RESUMING_APPS = ("optimize", "evaluate", "compare")  # after Ctrl-C the same command goes on; the others start again
+RESUMING_APPS = ("optimize", "evaluate", "compare")  # after Ctrl-C (interrupted_line) the same command goes on; the others start again
 
 
 def user_errors_exit(fn, config_name: str | None = None):
     """Turn a ConfigError into one line on stderr and exit code 2 (no traceback), leaving no run folder behind;
     an evaluation that went non-finite into one line and exit code 1 (and no result files), as a write the machine
     refused (write_refused: the file or store, and how to go on); Ctrl-C (SIGINT, also
-    `timeout -s INT`) into one line saying how to go on (RESUMING_APPS) and exit code 130."""
+    `timeout -s INT`) into one line saying how that app goes on (interrupted_line) and exit code 130."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
@@ -215,16 +215,58 @@ def user_errors_exit(fn, config_name: str | None = None):
             # CallbackRegistry.connect, found by tests/test_compare_resume.py): on the way out their finalizers may fail;
             # Python would print each as "Exception ignored ... Traceback" after the line below, which is no news
             sys.unraisablehook = lambda unraisable: None
-            run = _current_run_dir()
-            if config_name is None or config_name in RESUMING_APPS:
-                print("interrupted: nothing finished is lost; the same command resumes a study, and an evaluation or comparison "
-                      f"from its last halving boundary when run again in the same folder (hydra.run.dir={run})", file=sys.stderr)
-            else:
-                print(f"interrupted: nothing half-written was kept; the same command starts {app_name(config_name)} "
-                      f"again (hydra.run.dir={run})", file=sys.stderr)
+            print(interrupted_line(config_name, _current_run_dir(), args[0] if args and isinstance(args[0], DictConfig) else None),
+                  file=sys.stderr)
             sys.exit(130)
 
     return wrapper
+
+
+def interrupted_line(config_name: str | None, run: Path | None, config: DictConfig | None = None) -> str:
+    """The one line after Ctrl-C: what the interrupted app keeps and how the same command goes on, for that app (a study
+    resumes from its storage, in any run folder where its checkpoints lie beside a SQLite file; an evaluation and a
+    comparison from their last halving boundary in the same run folder; the other apps start again)."""
+    here = f"hydra.run.dir={run}"
+    if config_name == "optimize":
+        return "interrupted: nothing finished is lost; " + _study_resumes(config, run)
+    if config_name == "evaluate":
+        return ("interrupted: nothing finished is lost; the same command resumes the evaluation from its last halving boundary "
+                f"when run again in the same folder ({here}); one stopped before its first boundary starts again")
+    if config_name == "compare":
+        return ("interrupted: nothing finished is lost; the same command resumes the comparison, each batch of trainings from "
+                f"its last halving boundary, when run again in the same folder ({here})")
+    if config_name is None:  # a caller without an app of its own
+        return f"interrupted: nothing finished is lost; the same command goes on from what was kept ({here})"
+    return f"interrupted: nothing half-written was kept; the same command starts {app_name(config_name)} again ({here})"
+
+
+def _study_resumes(config: DictConfig | None, run: Path | None) -> str:
+    """hexdesign-optimize's part: which study in which storage, and where the designs cut off in training resume
+    from (their halving checkpoints: beside a SQLite storage, else in this run folder)."""
+    here = f"hydra.run.dir={run}"
+    name, storage = (OmegaConf.select(config, f"optimizer.{k}", default=None) if config is not None else None
+                     for k in ("study_name", "storage"))
+    kind = OmegaConf.select(config, "objective.kind", default=None) if config is not None else None
+    if not name or not storage:
+        return f"the same command resumes the study, and each design cut off in training from its last halving boundary ({here})"
+    try:
+        from sqlalchemy.engine import make_url
+
+        shown = make_url(str(storage)).render_as_string(hide_password=True)
+    except Exception:  # noqa: BLE001 - a courtesy: a URL sqlalchemy cannot read is shown without its credentials
+        shown = re.sub(r"//[^/@]*@", "//***@", str(storage))
+    study = f"the same command resumes study '{name}' in {shown}"
+    from hexdesign.optimize.objectives import STAND_INS
+
+    if kind in STAND_INS:  # nothing is trained: no halving boundary to resume from
+        return f"{study} (this run's folder: {here})"
+    from hexdesign.optimize.objectives import checkpoint_dir
+
+    out = run or Path(".")
+    kept = checkpoint_dir(OmegaConf.create({"storage": storage, "study_name": name}), out)
+    if kept == out / "evaluations" / "checkpoints":  # not beside a SQLite file: in this run's folder
+        return f"{study}, each design cut off in training from its last halving boundary when run again in the same folder ({here})"
+    return f"{study}, each design cut off in training from its last halving boundary (kept in {kept}/, beside the storage; this run's folder: {here})"
 
 
 SQLITE_HINTS = {"unable to open database file": " (SQLite writes a journal beside the file: is its folder writable?)",
