@@ -162,7 +162,8 @@ PLAY_ANIMATIONS = ("auto", "mp4", "gif", "none")
 
 @dataclass
 class PlayConfig(PhysicsSetup):
-    """`hexdesign-play`: a kept policy flown on a task (the airframe it was trained for, given as `design`)."""
+    """`hexdesign-play`: a kept policy flown on a task (design and task: the command line's, else the ones its file says
+    it was trained on, else the config's defaults: hexdesign/apps/play.py)."""
 
     policy: str = MISSING  # a policy.pt file or the MLflow run id of an evaluated airframe
     tracking_uri: Optional[str] = "sqlite:///outputs/mlflow.db"  # where a run id is looked up

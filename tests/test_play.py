@@ -189,6 +189,53 @@ def test_play_flies_a_policy_file_and_an_mlflow_runs_policy(tmp_path):
     assert not list((tmp_path / "byid").glob("episode.*"))
 
 
+TRAINED_ON = {"design": "franchi", "task": "smoke", "n_motors": 6, "dt_s": 0.01, "speed_min_rps": 10.0, "speed_max_rps": 300.0}
+
+
+def _play_as_given(tmp_path, policy, *overrides, run="run"):
+    """hexdesign-play with no design= or task= unless given here (_play names task=smoke)."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([os.path.dirname(os.path.dirname(__file__)), os.environ.get("PYTHONPATH", "")]),
+           "OMP_NUM_THREADS": "1"}
+    return subprocess.run([sys.executable, "-m", "hexdesign.apps.play", f"policy={policy}", "task.episode_s=1.0", "episodes=2",
+                           "animation=none", f"hydra.run.dir={tmp_path}/{run}", *overrides], capture_output=True, text=True,
+                          timeout=300, env=env)
+
+
+@pytest.mark.timeout(1260)  # >= its subprocess timeouts (4 of them) + a margin (tests/test_suite_timeouts.py)
+def test_play_flies_the_design_and_task_the_policy_was_trained_on_unless_told_otherwise(tmp_path):
+    """A newcomer's trial: a franchi policy flown without design= flew planar (the config's default) with a one-line
+    warning, although its file says what it was trained on (trained_on). Play takes design and task from there when the
+    command line does not name them, and says so; given ones win, with the warning; an encoding's point it cannot know."""
+    torch.save(policy_state(_policy(), 3, 5.0, TRAINED_ON), tmp_path / "franchi.pt")
+    r = _play_as_given(tmp_path, tmp_path / "franchi.pt", "task.gate_size_m=1.2")  # a task field: still the policy's task
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "flying design franchi (as the policy was trained) on task smoke (as the policy was trained)" in r.stdout, r.stdout[-3000:]
+    assert "warning" not in r.stderr, r.stderr[-3000:]
+    s = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert (s["design"], s["task"], s["design_chosen"], s["task_chosen"]) == ("franchi", "smoke", "as the policy was trained",
+                                                                              "as the policy was trained")
+    flown = (tmp_path / "run" / ".hydra" / "config.yaml").read_text()  # the run's record: what was flown
+    assert "name: franchi" in flown and "name: smoke" in flown and "gate_size_m: 1.2" in flown and "name: planar" not in flown
+    # given on the command line: flown so, with the warning that it is not what the policy was trained for
+    r = _play_as_given(tmp_path, tmp_path / "franchi.pt", "design=shen", "task=task_b", run="given")
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "flying design shen (as given) on task task_b (as given)" in r.stdout
+    assert "warning: the policy was trained for design 'franchi' (flown: 'shen') and task 'smoke' (flown: 'task_b')" in r.stderr
+    # a point of an encoding: its file names the encoding, not the point
+    torch.save(policy_state(_policy(), 3, 5.0, {**TRAINED_ON, "design": "hex15"}), tmp_path / "hex15.pt")
+    r = _play_as_given(tmp_path, tmp_path / "hex15.pt", run="encoding")
+    assert r.returncode == 2 and r.stderr.strip() == ("error: design: the policy was trained for a point of encoding 'hex15', which its "
+                                                      "file does not record: give design=hex15 design.xi=[...] (the xi of its "
+                                                      "evaluation's summary.json)"), r.stderr[-3000:]
+    assert not (tmp_path / "encoding").exists()
+    # a file that says nothing: the defaults, said to be guesses
+    torch.save(policy_state(_policy(), 3), tmp_path / "bare.pt")
+    r = _play_as_given(tmp_path, tmp_path / "bare.pt", run="bare")
+    assert r.returncode == 0 and "flying design planar (the default) on task task_b (the default)" in r.stdout, r.stderr[-3000:]
+    assert ("warning: the policy file does not record what it was trained on: design planar and task task_b are the defaults; "
+            "give design=... task=... as it was trained") in r.stderr
+
+
 @pytest.mark.timeout(1060)  # >= its subprocess timeouts (5 of them) + a margin (tests/test_suite_timeouts.py)
 def test_play_refuses_a_policy_of_another_airframe_and_bad_fields_writing_nothing(tmp_path):
     torch.save(policy_state(_policy(n_motors=6), 3), tmp_path / "policy.pt")

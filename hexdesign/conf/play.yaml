@@ -1,4 +1,5 @@
-# hexdesign-play policy=<policy.pt | MLflow run id> design=<the design it was trained for>: the policy flown on a task.
+# hexdesign-play policy=<policy.pt | MLflow run id>: the policy flown on a task, on the design and task it was trained on
+# (its file's trained_on) unless design= or task= is given (hexdesign/apps/play.py; planar and task_b where it records none).
 defaults:
   - play_schema
   - design: planar
@@ -35,15 +36,19 @@ hydra:
 
       Main fields:
         policy=PATH|RUN_ID         a policy.pt (hexdesign-evaluate writes one) or the MLflow run id of an evaluated airframe
-        design=planar              the airframe the policy was trained for (an encoding with design.xi=[...])
+        design=NAME                the airframe flown; default: the one the policy was trained for (its file's trained_on),
+                                   planar where it records none; an encoding needs its point: design=hex15 design.xi=[...]
+        task=NAME                  the task flown; default: the one it was trained on, task_b where it records none
+                                   (either given: flown so, with a warning when it is not the policy's; the output says which)
         tracking_uri=sqlite:///outputs/mlflow.db   where a run id is looked up
         episodes=4                 episodes flown, each from its own random start (seed=0)
         animation=auto             auto (MP4 through ffmpeg when installed, else GIF), mp4, gif or none
         animate_episode=0 fps=20 playback_speed=1.0 max_frames=200   the animated episode and its pace
 
       Examples:
-        hexdesign-play policy=outputs/<run>/policy.pt design=planar task=smoke
-        hexdesign-play policy=<MLflow run id> design=franchi animation=gif
+        hexdesign-play policy=outputs/<run>/policy.pt               (the design and task it was trained on)
+        hexdesign-play policy=<MLflow run id> task=task_a animation=gif   (another task: a test of robustness)
+        hexdesign-play policy=outputs/<study>/evaluations/trial-0004/policy.pt design=hex15 design.xi=[...]
 
       Writes: summary.json, episodes.csv, paths.png, attitude.png, motors.png, episode.mp4 (or episode.gif).
       Each episode's ended_by (episodes.csv; counted in summary.json and the printed summary) names the rule that ended

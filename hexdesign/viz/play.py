@@ -31,9 +31,10 @@ class PlayResult:
     animation_s_per_frame: float | None = None
 
 
-def load_policy(source: str, tracking_uri: str | None, n_motors: int, device: str) -> tuple[ActorCritic, float]:
-    """The policy as a one-run model, refused when its actions do not fit the airframe's motors."""
-    state = load_policy_state(source, tracking_uri, field="policy")
+def load_policy(source: str, tracking_uri: str | None, n_motors: int, device: str, state: dict | None = None) -> tuple[ActorCritic, float]:
+    """The policy as a one-run model (`state`: its file's contents, when the caller read them already), refused when its
+    actions do not fit the airframe's motors."""
+    state = load_policy_state(source, tracking_uri, field="policy") if state is None else state
     n = len([k for k in state if k.startswith("actor.weights.")])
     act_dim = state[f"actor.weights.{n - 1}"].shape[1]
     if act_dim != n_motors:
@@ -63,15 +64,17 @@ def ended_by_counts(table: pd.DataFrame) -> dict[str, int]:
     return {name: int(counts.get(name, 0)) for name in [*END_RULES, *sorted(set(counts.index) - set(END_RULES))]}
 
 
-def play(cfg, out: Path) -> PlayResult:
+def play(cfg, out: Path, state: dict | None = None, chosen: dict | None = None) -> PlayResult:
     """Fly `cfg.episodes` episodes (cfg: `hexdesign.config.PlayConfig`), write episodes.csv, summary.json and
-    the figures into `out`, and the animation unless `cfg.animation` is none."""
+    the figures into `out`, and the animation unless `cfg.animation` is none. `state`: the policy file's contents when
+    read already; `chosen`: where the design and the task came from ('command line', 'policy', 'default'), for
+    summary.json (the app takes them from the policy's trained_on unless the command line names them)."""
     from hexdesign.files import write_csv, write_summary
 
     if cfg.animation == "mp4" and not mp4_available():  # refused before anything is flown or written
         raise ConfigError("animation", "mp4 needs ffmpeg, which is not installed (apt-get install ffmpeg): use animation=gif or auto")
     af = build_airframe(cfg.design, cfg.airframe, repair_seed=cfg.repair_seed).airframe
-    model, obs_clip, trained = load_policy(cfg.policy, cfg.tracking_uri, af.n_motors, cfg.sim.device)
+    model, obs_clip, trained = load_policy(cfg.policy, cfg.tracking_uri, af.n_motors, cfg.sim.device, state)
     warn_if_flown_elsewhere(trained, cfg.design.name, cfg.task.name)
     sim = Simulator([af], np.zeros(cfg.episodes, int), cfg.task, cfg.motor, cfg.sim, seed=cfg.seed, domain_randomization=False)
     with torch.no_grad():
@@ -84,6 +87,7 @@ def play(cfg, out: Path) -> PlayResult:
              plot_motors(flight, cfg.animate_episode, af.speed_max_rps, out / "motors.png")]
     per_frame = None
     summary = {"policy": cfg.policy, "policy_trained_on": trained, "design": cfg.design.name, "task": cfg.task.name,
+               **({f"{g}_chosen": chosen[g] for g in ("design", "task") if g in chosen} if chosen else {}),
                "episodes": cfg.episodes, "seed": cfg.seed,
                "task_performance_mean": float(table.task_performance.mean()), "gates_crossed_mean": float(table.gates_crossed.mean()),
                "gates_missed_mean": float(table.gates_missed.mean()), "crash_rate": float(table.crashed.mean()),
