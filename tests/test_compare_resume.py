@@ -24,7 +24,7 @@ BATCHINGS = ("together", "per_design")
 # smoothing and significance tables and the figures; a design vector that needs no collision repair (the repair's search
 # takes seconds); no MLflow (a rerun would log a run of its own). About 13 s a run on 2 shared cores
 TINY = ["compare=smoke", "compare.tracking.enabled=false", "compare.tasks=[smoke]", "compare.variants=[default,smooth]",
-        "compare.sensitivity.task=smoke", "compare.sensitivity.fields=[jump_probability]", "compare.sensitivity.scales=[1.0,1.25]",
+        "compare.sensitivity.task=smoke", "compare.sensitivity.fields=[gate_size_m]", "compare.sensitivity.scales=[1.0,1.25]",
         "compare.repeats=2", "compare.evaluation.seeds=2", "compare.evaluation.epochs=[3,3]", "compare.evaluation.keep=[1,1]",
         "compare.evaluation.ranking_episodes=8", "compare.evaluation.final_episodes=16", "compare.measure_episodes=8",
         "compare.optimized.xi=[0.5,0.5,0.5,0.6,0.5,0.5,0.5,0.5,0.4,0.5,0.5,0.5,0.5,0.5,0.5]",
@@ -229,8 +229,8 @@ def test_a_comparison_stopped_with_ctrl_c_says_so_and_resumes_to_the_same_result
           f"{BOUNDARIES * CHECKPOINTS['per_design']} boundaries on disk")
     assert "Traceback" not in text, text[-3000:]
     said = [line for line in text.splitlines() if "interrupted" in line]
-    assert said == ["interrupted: nothing finished is lost; the same command resumes a study, and an evaluation or comparison from "
-                    f"its last halving boundary when run again in the same folder (hydra.run.dir={out})"], text[-3000:]
+    assert said == ["interrupted: nothing finished is lost; the same command resumes the comparison, each batch of trainings from "
+                    f"its last halving boundary, when run again in the same folder (hydra.run.dir={out})"], text[-3000:]
     assert not _hidden(out)  # Ctrl-C while a file was written removes its temporary file
     assert RESUMED in _finish(out, "per_design")
     _check_resumed(out, ref)

@@ -577,3 +577,25 @@ def test_cfg_job_checks_the_settings_as_help_does(tmp_path):
     good = run_app("evaluate", tmp_path, "sim.device=cuda", "--cfg", "job")  # a device this machine lacks is no config mistake
     assert good.returncode == 0 and "device: cuda" in good.stdout, good.stderr[-2000:]
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_stages_step_size_is_checked_whatever_its_kind(tmp_path):
+    """A newcomer's trial: `optimizer.stages.1.sigma0=nan` on the GP stage of experiment=analytic was accepted (sigma0 was
+    checked on CMA-ES stages only). One line, exit code 2, no run folder and no study database."""
+    line = refused_with_one_line(run_app("optimize", tmp_path, "experiment=analytic", "optimizer.stages.1.sigma0=nan",
+                                         f"optimizer.storage=sqlite:///{tmp_path}/s.db"), "optimizer.stages[1].sigma0")
+    assert line == "error: optimizer.stages[1].sigma0: must be finite, got nan" and list(tmp_path.iterdir()) == []
+
+
+def test_a_study_name_that_no_folder_can_take_is_one_line(tmp_path):
+    """`optimizer.study_name=a/b` was accepted, and its checkpoints went to <storage>-checkpoints/a/b/."""
+    line = refused_with_one_line(run_app("optimize", tmp_path, "experiment=analytic", "optimizer.study_name=a/b",
+                                         f"optimizer.storage=sqlite:///{tmp_path}/s.db"), "optimizer.study_name")
+    assert line.endswith("without '/' (its checkpoints go to a folder of that name), got 'a/b'") and list(tmp_path.iterdir()) == []
+
+
+def test_a_sensitivity_study_of_a_field_that_is_0_on_its_task_is_one_line(tmp_path):
+    """A newcomer's trial: `compare.sensitivity.task=smoke` (no jumps: jump_probability 0) made '1.25x jump_probability'
+    rows identical to the unscaled task's. Refused before any training: one line, exit code 2, nothing written."""
+    line = refused_with_one_line(run_app("compare", tmp_path, "compare=smoke", "compare.sensitivity.task=smoke"), "compare.sensitivity.fields")
+    assert "scaling jump_probability, jump_lateral_m measures nothing" in line and list(tmp_path.iterdir()) == []

@@ -115,6 +115,13 @@ def refusal(app: str, *overrides: str) -> ConfigError:
     ("optimize", "experiment=analytic optimizer.stages.0.budget=1000000000000", "optimizer.stages[0].budget", "at most 100,000"),
     ("optimize", "experiment=analytic optimizer.stages.0.seed=5000000000", "optimizer.stages[0].seed", "a 32-bit seed"),
     ("optimize", "experiment=analytic optimizer.stages.1.seed=-1", "optimizer.stages[1].seed", "at least 0"),
+    # a stage's every number, whatever its kind: sigma0 and popsize are cmaes's, and still typos on a gp or sobol stage
+    ("optimize", "experiment=analytic optimizer.stages.1.sigma0=nan", "optimizer.stages[1].sigma0", "must be finite, got nan"),
+    ("optimize", "experiment=analytic optimizer.stages.1.sigma0=inf", "optimizer.stages[1].sigma0", "must be finite, got inf"),
+    ("optimize", "experiment=analytic optimizer.stages.0.sigma0=0", "optimizer.stages[0].sigma0", "must be in (0, 1], got 0"),
+    ("optimize", "experiment=analytic optimizer.stages.2.sigma0=-0.1", "optimizer.stages[2].sigma0", "must be in (0, 1], got -0.1"),
+    ("optimize", "experiment=analytic optimizer.stages.1.popsize=1", "optimizer.stages[1].popsize", "at least 2, got 1"),
+    ("optimize", "experiment=analytic optimizer.stages.2.popsize=1000000000", "optimizer.stages[2].popsize", "at most 100,000"),
     ("evaluate", "sim.action_latency_steps=1000", "sim.action_latency_steps", "not below the episode's 500 steps"),
     ("evaluate", "task.reward.no_progress_margin_m=-5", "task.reward.no_progress_margin_m", ">= 0"),
     ("evaluate", "task.reward.body_rate_free_rad_s=-5", "task.reward.body_rate_free_rad_s", ">= 0"),
@@ -133,6 +140,12 @@ def refusal(app: str, *overrides: str) -> ConfigError:
     ("optimize", "experiment=analytic optimizer.stages.0.budget=0 optimizer.stages.1.budget=0 optimizer.stages.2.budget=0",
      "optimizer.stages", "every stage has budget 0"),
     ("optimize", "experiment=analytic optimizer.stages.0.name=", "optimizer.stages[0].name", "non-empty name"),
+    # a SQLite study's checkpoints go to <storage>-checkpoints/<study_name>/: a name a folder can take
+    ("optimize", "experiment=analytic optimizer.study_name=a/b", "optimizer.study_name", "without '/' (its checkpoints go to a folder"),
+    ("optimize", "experiment=analytic optimizer.study_name=a\\\\b", "optimizer.study_name", "without '\\\\'"),
+    ("optimize", "experiment=analytic optimizer.study_name=..", "optimizer.study_name", "not '.' or '..'"),
+    ("optimize", "experiment=analytic optimizer.study_name=" + "x" * 256, "optimizer.study_name", "at most 255 bytes long"),
+    ("optimize", "experiment=analytic optimizer.study_name=", "optimizer.study_name", "must not be empty"),
     ("optimize", "experiment=analytic optimizer.batch_size=1000000000", "optimizer.batch_size", "at most 1024"),
     ("compare", "compare=smoke compare.optimized.name=planar", "compare.optimized.name", "also a baseline's name"),
     ("compare", "compare=smoke compare.optimized.name=a/b", "compare.optimized.name", "without '/'"),
@@ -150,6 +163,14 @@ def refusal(app: str, *overrides: str) -> ConfigError:
     ("compare", "compare=smoke compare.sensitivity.fields=[jump_probability] compare.sensitivity.scales=[100]",
      "compare.sensitivity.scales", "task.jump_probability: must be in [0, 1], got 5.0"),
     ("compare", "compare=smoke compare.repeats=1000000000", "compare.repeats", "at most 1000"),
+    # a field that is 0 on the sensitivity task stays 0 at every scale: its rows would repeat the unscaled task's
+    ("compare", "compare=smoke compare.sensitivity.task=smoke", "compare.sensitivity.fields",
+     "on task 'smoke' scaling jump_probability, jump_lateral_m measures nothing (jump_probability is 0 there; jump_lateral_m sizes "
+     "jumps it never makes (jump_probability 0)): leave them out (compare.sensitivity.enabled=false)"),
+    ("compare", "compare=smoke compare.sensitivity.task=smoke compare.sensitivity.fields=[jump_vertical_m,gate_size_m]",
+     "compare.sensitivity.fields", "leave it out (compare.sensitivity.fields=[gate_size_m]) or choose a compare.sensitivity.task"),
+    ("compare", "compare=smoke compare.sensitivity.fields=[lateral_m,gate_size_m]", "compare.sensitivity.fields",
+     "scaling lateral_m measures nothing (lateral_m is 0 there)"),
     # names and fields a comparison would otherwise trip over only after its first trainings
     ("compare", "compare=smoke compare.baselines=[planar,nosuch]", "compare.baselines", "['nosuch'] is not among the design options"),
     ("compare", "compare=smoke compare.tasks=[smoke,nosuch]", "compare.tasks", "['nosuch'] is not among the task options"),
@@ -165,6 +186,16 @@ def refusal(app: str, *overrides: str) -> ConfigError:
 def test_every_bad_setting_is_one_error_naming_the_field_and_value(app, override, field, says):
     e = refusal(app, *override.split())
     assert e.field == field and says in str(e)
+
+
+def test_a_sensitivity_study_of_fields_that_act_on_its_task_passes():
+    """The refusal of fields that are 0 on the sensitivity task leaves the others, and a study that scales nothing, alone."""
+    for ov in (["compare.sensitivity.task=smoke", "compare.sensitivity.fields=[gate_size_m,init_x_m]"],
+               ["compare.sensitivity.task=smoke", "compare.sensitivity.scales=[1.0]"],
+               ["compare.sensitivity.task=smoke", "compare.sensitivity.enabled=false"],
+               ["compare.sensitivity.fields=[jump_probability,jump_lateral_m,jump_vertical_m]"]):  # task_b: jumps
+        with hydra_configs():
+            load_config(compose("compare", overrides=["compare=smoke", *ov], return_hydra_config=True))
 
 
 def test_the_shipped_configs_pass_validation():
