@@ -15,9 +15,10 @@ import sys
 from pathlib import Path
 
 from hydra.experimental.callback import Callback
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 from hexdesign.apps.help import fast_help  # (and the resolver the apps' --help pages use)
+from hexdesign.apps.run_folder import refuse_another_run
 from hexdesign.checked_config import checked_config as load_config
 from hexdesign.errors import ConfigError, RunFailedError, WriteFailedError
 from hexdesign.files import check_creatable, write_json  # noqa: F401  (write_json: the apps' import of it)
@@ -42,10 +43,11 @@ class RefuseBadInput(Callback):
 
     def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
         try:
-            check_sweep_jobs(config)
+            jobs = check_sweep_jobs(config)
             sweep = Path(os.path.abspath(str(OmegaConf.select(config, "hydra.sweep.dir"))))
             check_creatable(sweep, "hydra.sweep.dir")
             refuse_other_apps_folder(config, sweep, "multirun.yaml", "hydra.sweep.dir")
+            refuse_other_runs_in_sweep(config, sweep, jobs)
         except ConfigError as e:
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
@@ -57,6 +59,7 @@ class RefuseBadInput(Callback):
             load_config(config)
             check_creatable(run, "hydra.run.dir")
             refuse_other_apps_folder(config, run, ".hydra/hydra.yaml", "hydra.run.dir")
+            refuse_another_run(config, run, "hydra.run.dir")  # the same app's folder, of another run (run_folder.py)
         except ConfigError as e:
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
@@ -71,7 +74,8 @@ def app_name(config_name: str) -> str:
 def refuse_other_apps_folder(config: DictConfig, folder: Path, record: str, field: str) -> None:
     """A run folder that holds another app's run is refused: Hydra would replace that run's record (.hydra/, which
     `hexdesign-report` reads a study's settings from) and mix the two runs' files. The same app again is its own
-    business (a resume, or a rerun that replaces its files; `print_written` names an earlier run's files apart)."""
+    business: a resume, a rerun that replaces its files (`print_written` names an earlier run's files apart), or, for
+    the resuming apps, another run of it, refused by `run_folder.refuse_another_run`."""
     earlier = folder / record
     if not earlier.is_file():
         return
@@ -113,22 +117,47 @@ def sweep_jobs(config: DictConfig) -> list[list[str]] | None:
     return [job for batch in BasicSweeper.split_arguments(overrides, None) for job in batch]
 
 
-def check_sweep_jobs(config: DictConfig) -> None:
+def check_sweep_jobs(config: DictConfig) -> list[tuple[list[str], DictConfig]]:
     """Compose every job of a basic sweep as its launcher will, and check it as a single run would be checked
-    (ConfigError naming the field and the job). A few tenths of a second a job."""
+    (ConfigError naming the field and the job). A few tenths of a second a job. Each job's overrides and config, in
+    the order of their job numbers (none when the jobs are not known up front)."""
     from hydra.core.global_hydra import GlobalHydra
 
     jobs = sweep_jobs(config)
     if not jobs:
-        return
+        return []
     loader = GlobalHydra.instance().config_loader()
     if len(jobs) > 20:
         print(f"checking the settings of the sweep's {len(jobs)} jobs before launching any", file=sys.stderr)
+    composed = []
     for i, overrides in enumerate(jobs):
         try:
-            load_config(composed_or_refused(functools.partial(loader.load_sweep_config, config, list(overrides))))
+            job = composed_or_refused(functools.partial(loader.load_sweep_config, config, list(overrides)))
+            load_config(job)
         except ConfigError as e:
             raise ConfigError(e.field, f"{e.problem}{which_jobs(e, i, jobs)}; nothing was launched") from None
+        composed.append((list(overrides), job))
+    return composed
+
+
+def refuse_other_runs_in_sweep(config: DictConfig, sweep: Path, jobs: list[tuple[list[str], DictConfig]]) -> None:
+    """A sweep folder whose job folders (<sweep>/<job number>: Hydra's subdir) hold other runs of the app than the
+    sweep's jobs of those numbers is refused before any job starts (run_folder.py): the same sweep again resumes its
+    jobs, a longer one adds jobs. A study of hexdesign's sweeper runs in the sweep folder itself: one of another study
+    (its launcher jobs' records name it) is refused likewise."""
+    from hexdesign.apps.run_folder import refuse_another_study_sweep
+
+    shared = set.intersection(*(set(o) for o, _ in jobs)) if len(jobs) > 1 else set()
+    for i, (overrides, job) in enumerate(jobs):
+        with open_dict(job):
+            job.hydra.job.id, job.hydra.job.num = i, i  # as the launcher sets them, for the job's subdir
+        try:
+            folder = sweep / str(OmegaConf.select(job, "hydra.sweep.subdir"))
+        except Exception:  # noqa: BLE001 - a subdir made of what only the launcher knows: no folder to check
+            continue
+        swept = " ".join(o for o in overrides if o not in shared)
+        refuse_another_run(job, folder, "hydra.sweep.dir", this=f"job {i} of this sweep" + (f" ({swept})" if swept else ""))
+    refuse_another_study_sweep(config, sweep)
 
 
 def which_jobs(e: ConfigError, i: int, jobs: list[list[str]]) -> str:
