@@ -110,16 +110,25 @@ def evaluate_airframe(cfg, out: Path, config_yaml: str | None = None) -> Airfram
         files += [out / "policy.pt", out / "training_curves.png", out / "training_curves.csv"]
     # last: a summary.json says every file of the result is there (a write refused before it leaves none, and the
     # same command then finishes from the final checkpoint)
+    summary["mlflow_run_id"] = None
     files.insert(0, write_json(out / "summary.json", summary))
     run_id = None
     if cfg.tracking.enabled:
         from omegaconf import OmegaConf
 
-        from hexdesign.tracking.runs import log_single_evaluation, training_context
+        from hexdesign.tracking.runs import log_single_evaluation, run_key, training_context
+
+        def record(rid: str) -> None:  # the evaluation's MLflow run in its summary, before the summary goes to that run
+            if summary["mlflow_run_id"] != rid:
+                summary["mlflow_run_id"] = rid
+                write_json(out / "summary.json", summary)
 
         kept = {n: out / f for n, f in (("summary", "summary.json"), ("render", "render.png"), ("envelope", "envelope.png"),
                                         ("policy", "policy.pt"), ("curves", "training_curves.png"), ("curves_csv", "training_curves.csv"))}
         context = {**training_context(cfg), "evaluation": summary["evaluation"]}
+        # one MLflow run per evaluation: a resumed one, or a finished one run again, continues the run it started (or
+        # leaves it as it is, when it FINISHED with this result)
         run_id = log_single_evaluation(cfg.tracking, f"evaluate-{cfg.design.name}", cfg.design, built, result, context=context,
-                                       artifacts=kept, config_yaml=config_yaml or OmegaConf.to_yaml(OmegaConf.structured(cfg)))
+                                       artifacts=kept, config_yaml=config_yaml or OmegaConf.to_yaml(OmegaConf.structured(cfg)),
+                                       key=run_key(out, cfg), before_logging=record)
     return AirframeEvaluation(result, summary, files, run_id)

@@ -104,11 +104,12 @@ def run_comparison(cfg: CompareConfig, out: Path, dcfg: DictConfig | None = None
     write_text(out / "compare_config.yaml", OmegaConf.to_yaml(OmegaConf.structured(cfg) if dcfg is None else dcfg))
     run_id = None
     if cfg.tracking.enabled:
-        from hexdesign.tracking.runs import log_comparison
+        from hexdesign.tracking.runs import log_comparison, run_key
 
         yaml = OmegaConf.to_yaml(OmegaConf.structured(cfg) if dcfg is None else dcfg, resolve=True)
+        # one MLflow run per comparison: run again in its folder (resumed, or finished), it continues the run it started
         run_id = log_comparison(cfg.tracking, cfg.name, out, trained, built, {cfg.optimized.name: xi}, results,
-                                context={"evaluation": cfg.evaluation.name}, config_yaml=yaml)
+                                context={"evaluation": cfg.evaluation.name}, config_yaml=yaml, key=run_key(out, cfg))
     write_json(out / "summary.json", {"name": cfg.name, "designs": list(airframes), "tasks": cfg.tasks, "variants": cfg.variants,
                                       "repeats": cfg.repeats, "mlflow_run_id": run_id, "table": summary.to_dict(orient="records"),
                                       "significance": significance.to_dict(orient="records"), "software": provenance.software()})

@@ -25,6 +25,11 @@ from hexdesign.tracking.config import TrackingConfig
 EXPERIMENT_KIND, TRAINING = "mlflow.experimentKind", "custom_model_development"
 # MLflow's limits per log_batch request
 _MAX_METRICS, _MAX_PARAMS, _MAX_TAGS = 1000, 100, 100
+# the tag naming what one run records (an evaluation's or a comparison's run folder and settings): a rerun of it (a
+# resume, a finished one run again) finds its run and continues it, never a second run (hexdesign.tracking.runs.run_key)
+RUN_KEY = "hexdesign.run_key"
+RUN_TIME_METRICS = ("wall_time_s",)  # differ between two finishes of one evaluation (a resume adds the time before it)
+LOOK_UP = object()  # log_evaluation's `found` when the caller did not look the keyed run up
 
 
 class MlflowTracker:
@@ -104,21 +109,46 @@ class MlflowTracker:
                     raise
 
     def _batch(self, run_id: str, params: dict | None = None, metrics: list | None = None, tags: dict | None = None) -> None:
-        """Everything in as few requests as MLflow's per-request limits allow."""
+        """Everything in as few requests as MLflow's per-request limits allow. A metric is (key, value, step) at this
+        instant, or (key, value, step, timestamp_ms): logged again with the same four, MLflow keeps it once."""
         now = int(time.time() * 1000)
         ps = [Param(k, str(v)[:schema.PARAM_LIMIT]) for k, v in (params or {}).items()]
-        ms = [Metric(k, v, now, step) for k, v, step in (metrics or [])]
+        ms = [Metric(m[0], m[1], m[3] if len(m) > 3 else now, m[2]) for m in (metrics or [])]
         ts = [RunTag(k, str(v)[:5000]) for k, v in (tags or {}).items()]
         while ps or ms or ts:
             self.client.log_batch(run_id, metrics=ms[:_MAX_METRICS], params=ps[:_MAX_PARAMS], tags=ts[:_MAX_TAGS])
             ps, ms, ts = ps[_MAX_PARAMS:], ms[_MAX_METRICS:], ts[_MAX_TAGS:]
 
-    def open_parent(self, name: str, tags: dict | None = None) -> str:
-        """A parent run outside an optuna study (a comparison): the runs started after it nest under it."""
+    def open_parent(self, name: str, tags: dict | None = None, key: str | None = None) -> str:
+        """A parent run outside an optuna study (a comparison): the runs started after it nest under it. With `key`,
+        the run of that key when the store has it (set RUNNING again: a rerun continues it), else a new one."""
         t0 = time.perf_counter()
-        self.parent = self._create(name, dict(tags or {}), parent=None)
+        found = self.keyed_run(key) if key else None
+        if found is None:
+            self.parent = self._create(name, {**(tags or {}), **({RUN_KEY: key} if key else {})}, parent=None)
+        else:
+            self.parent = found.info.run_id
+            self.client.update_run(self.parent, status="RUNNING")
         self.tracking_s += time.perf_counter() - t0
         return self.parent
+
+    def keyed_run(self, key: str):
+        """The run tagged `key` (RUN_KEY) in this experiment, not deleted; the first made when there are several."""
+        runs = self.client.search_runs([self.experiment_id], filter_string=f"tags.`{RUN_KEY}` = '{key}'", order_by=["attributes.start_time ASC"])
+        return runs[0] if runs else None
+
+    def children(self, parent: str) -> dict:
+        """The runs under `parent` by their RUN_KEY (those without one left out)."""
+        runs = self.client.search_runs([self.experiment_id], filter_string=f"tags.mlflow.parentRunId = '{parent}'", max_results=50000)
+        return {r.data.tags[RUN_KEY]: r for r in runs if RUN_KEY in r.data.tags}
+
+    @staticmethod
+    def has_result(run, outcome) -> bool:
+        """`run` FINISHED, with `outcome`'s status and every scalar metric (run times aside: RUN_TIME_METRICS)."""
+        if run is None or run.info.status != "FINISHED" or run.data.tags.get("hexdesign.status") != schema.status_of(outcome):
+            return False
+        have = run.data.metrics
+        return all(have.get(k) == v for k, v in schema.scalar_metrics(outcome).items() if k not in RUN_TIME_METRICS)
 
     def _log_artifacts(self, run_id: str, artifacts: dict) -> None:
         """The outcome's files; the policy (`policy.pt`) also as ONNX when `tracking.export_onnx` asks for it."""
@@ -160,21 +190,36 @@ class MlflowTracker:
                 raise
         self.tracking_s += time.perf_counter() - t0
 
-    def start_evaluation(self, number: int, stage: str, xi, name: str | None = None) -> str:
+    def start_evaluation(self, number: int, stage: str, xi, name: str | None = None, tags: dict | None = None) -> str:
         t0 = time.perf_counter()
         trial = {"trial": number} if number >= 0 else {}  # < 0: not a trial of a study
-        rid = self._create(name or f"trial-{number:04d}", {
-            "hexdesign.stage": str(stage), "hexdesign.status": "running", "hexdesign.pid": str(os.getpid()),
-            "hexdesign.host": os.uname().nodename, **{f"hexdesign.{k}": str(v) for k, v in trial.items()}}, parent=self.parent)
+        rid = self._create(name or f"trial-{number:04d}", {**self._running_tags(stage, trial), **(tags or {})}, parent=self.parent)
         self._batch(rid, params={"stage": stage, **trial, **schema.design_params(xi)})
         self.tracking_s += time.perf_counter() - t0
         return rid
 
-    def end_evaluation(self, run_id: str, outcome, best_so_far) -> None:
+    @staticmethod
+    def _running_tags(stage: str, trial: dict) -> dict:
+        return {"hexdesign.stage": str(stage), "hexdesign.status": "running", "hexdesign.pid": str(os.getpid()),
+                "hexdesign.host": os.uname().nodename, **{f"hexdesign.{k}": str(v) for k, v in trial.items()}}
+
+    def _continue_evaluation(self, run, stage: str, xi) -> str:
+        """A keyed run found again (its evaluation resumed, or finished again): RUNNING, with what start_evaluation
+        gives a run logged again (the same values: MLflow keeps each once)."""
+        rid = run.info.run_id
+        self.client.update_run(rid, status="RUNNING")
+        self._batch(rid, params={**self.context, "stage": stage, **schema.design_params(xi)}, tags=self._running_tags(stage, {}))
+        if self.config_yaml:
+            self.client.log_text(rid, self.config_yaml, "config.yaml")
+        return rid
+
+    def end_evaluation(self, run_id: str, outcome, best_so_far, curves_at_ms: int | None = None) -> None:
+        """The outcome's metrics, curves, parameters, tags and files, and the run's end. `curves_at_ms`: the curves'
+        timestamp (else now): the run's start, so that a run finished again keeps each curve point once."""
         t0 = time.perf_counter()
         metrics = [(k, v, 0) for k, v in schema.scalar_metrics(outcome).items()]
         curves = getattr(outcome, "curves", None) or {}
-        metrics += schema.curve_metrics(curves, outcome.params.get("kept_seed"))
+        metrics += [(*m, curves_at_ms) if curves_at_ms is not None else m for m in schema.curve_metrics(curves, outcome.params.get("kept_seed"))]
         tags = {"hexdesign.status": schema.status_of(outcome), "hexdesign.feasible": str(outcome.feasible)}
         if outcome.error:
             tags["hexdesign.error"] = outcome.error
@@ -187,15 +232,32 @@ class MlflowTracker:
         self.tracking_s += time.perf_counter() - t0
 
     def log_evaluation(self, name: str, xi, outcome, stage: str = "single", tags: dict | None = None,
-                       params: dict | None = None) -> str:
+                       params: dict | None = None, key: str | None = None, found=LOOK_UP, before_logging=None) -> str:
         """One evaluated airframe outside the study's loop (the reference design, `hexdesign-evaluate`, a
-        comparison's training); `params`: what this run has besides the tracker's context (its design, repeat)."""
-        rid = self.start_evaluation(-1, stage, xi if xi is not None else [], name=name)
+        comparison's training); `params`: what this run has besides the tracker's context (its design, repeat).
+        `key` (RUN_KEY): one run per key: the store's run of that key (`found`, when the caller looked it up; else
+        looked up here) is continued, or left as it is when it FINISHED with this outcome (`has_result`); a new run only
+        when there is none. `before_logging(run_id)`: called once the run is known, before anything is logged to it."""
+        xi = xi if xi is not None else []
+        if found is LOOK_UP:
+            found = self.keyed_run(key) if key is not None else None
+        if found is not None and self.has_result(found, outcome):
+            if before_logging:
+                before_logging(found.info.run_id)
+            return found.info.run_id
+        t0 = time.perf_counter()
+        if found is not None:
+            rid = self._continue_evaluation(found, stage, xi)
+        else:
+            rid = self.start_evaluation(-1, stage, xi, name=name, tags={RUN_KEY: key} if key else None)
+        self.tracking_s += time.perf_counter() - t0
+        if before_logging:
+            before_logging(rid)
         if tags or params:
             t0 = time.perf_counter()
             self._batch(rid, params=params, tags=tags)
             self.tracking_s += time.perf_counter() - t0
-        self.end_evaluation(rid, outcome, None)
+        self.end_evaluation(rid, outcome, None, curves_at_ms=self.client.get_run(rid).info.start_time if key else None)
         return rid
 
     def abandon_evaluation(self, run_id: str) -> None:
