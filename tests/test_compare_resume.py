@@ -22,7 +22,7 @@ BATCHINGS = ("together", "per_design")
 # the cheapest comparison that still passes halving boundaries: 3 designs x 2 variants (default, smooth: CAPS) on one task
 # (2 batches together, 6 per design; no cross-task rows), 2 repeats of 2 seeds, 2 stages of 3 epochs; the sensitivity,
 # smoothing and significance tables and the figures; a design vector that needs no collision repair (the repair's search
-# takes seconds); no MLflow (a rerun would log a run of its own). About 13 s a run on 2 shared cores
+# takes seconds); no MLflow (tests/test_tracking.py checks that a rerun continues its runs). About 13 s a run on 2 shared cores
 TINY = ["compare=smoke", "compare.tracking.enabled=false", "compare.tasks=[smoke]", "compare.variants=[default,smooth]",
         "compare.sensitivity.task=smoke", "compare.sensitivity.fields=[jump_probability]", "compare.sensitivity.scales=[1.0,1.25]",
         "compare.repeats=2", "compare.evaluation.seeds=2", "compare.evaluation.epochs=[3,3]", "compare.evaluation.keep=[1,1]",

@@ -21,7 +21,7 @@ from hexdesign.sim.config import MotorConfig, SimConfig, TaskConfig
 from tests.rlutil import tiny_cfg
 
 PROTOCOL = EvaluationConfig(name="tiny", seeds=3, epochs=[3, 2, 2], keep=[2, 1, 1], ranking_episodes=16, final_episodes=32, log_every=1)
-RUN_ONLY = ("wall_time_s", "timings_s")  # seconds differ between any two runs, resumed or not
+RUN_ONLY = ("wall_time_s", "timings_s", "mlflow_run_id")  # seconds differ between any two runs, resumed or not; each folder's run is its own
 
 
 class Stop(Exception):

@@ -303,3 +303,173 @@ def test_hexdesign_evaluate_is_one_tracked_run_with_its_policy_as_pt_and_onnx(tm
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and r.stderr.strip().splitlines()[-1].startswith("error: tracking.tracking_uri:") and "Traceback" not in r.stderr
     assert not (tmp_path / "bad").exists()
+
+
+# ---------------------------------------------------------------- one MLflow run per evaluation and comparison, however often run
+class Killed(BaseException):
+    """Stands for SIGKILL: not an Exception, so nothing on the way out catches it."""
+
+
+def _runs(uri: str, experiment: str, where: str = "") -> "object":
+    mlflow.set_tracking_uri(uri)
+    return mlflow.search_runs(experiment_names=[experiment], filter_string=where)
+
+
+def _one_evaluation_run(uri: str, folder, points: int) -> None:
+    """The store holds one run of the evaluation in `folder`: FINISHED, with its summary's result, each curve point once."""
+    s = json.loads((folder / "summary.json").read_text())
+    runs = _runs(uri, "ev", f"tags.`hexdesign.run_key` = '{_key(folder)}'")
+    assert len(runs) == 1 and runs.run_id[0] == s["mlflow_run_id"], runs[["run_id", "status"]]
+    row = runs.iloc[0]
+    assert row.status == "FINISHED" and row["metrics.task_performance"] == s["task_performance"]
+    assert row["metrics.gates_crossed_mean"] == s["gates_crossed_mean"] and row["tags.hexdesign.status"] == "feasible"
+    c = MlflowClient(uri)
+    assert [m.step for m in c.get_metric_history(row.run_id, "curve.reward")] == list(range(1, points + 1))
+    assert "summary.json" in {a.path for a in c.list_artifacts(row.run_id)}
+
+
+def _key(folder) -> str:
+    from hexdesign.checked_config import app_config
+    from hexdesign.tracking.runs import run_key
+
+    return run_key(folder, app_config("evaluate", _EVALUATE_ARGS[folder]))
+
+
+_EVALUATE_ARGS: dict = {}  # folder -> the overrides it was evaluated with (for its run key)
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.parametrize("killed_in", ["making the run", "recording it in summary.json", "logging its metrics", "logging its files"])
+def test_an_evaluation_killed_while_it_logs_continues_its_mlflow_run(tmp_path, monkeypatch, killed_in):
+    """Killed between two of its MLflow calls (the run made, its id not yet in summary.json; its metrics logged, its files
+    not), the same evaluation run again continues the run it started: one run, FINISHED, each curve point once."""
+    from hexdesign.evaluation import single
+    from hexdesign.tracking.mlflow_tracker import MlflowTracker
+    from tests.test_app_evaluate import TINY, evaluate_in
+
+    uri = f"sqlite:///{tmp_path}/ml.db"
+    args = ["design=planar", *[o for o in TINY if o != "tracking=none"], f"tracking.tracking_uri={uri}",
+            f"tracking.artifact_root={tmp_path}/art", "tracking.experiment=ev"]
+    out = tmp_path / "run"
+    _EVALUATE_ARGS[out] = args
+
+    def kill(*a, **k):
+        raise Killed
+
+    if killed_in == "making the run":
+        create = MlflowTracker._create
+        monkeypatch.setattr(MlflowTracker, "_create", lambda self, *a, **k: (create(self, *a, **k), kill())[0])
+    elif killed_in == "recording it in summary.json":
+        writes = []
+        write_json = single.write_json
+        monkeypatch.setattr(single, "write_json", lambda *a: kill() if len(writes) else (writes.append(1), write_json(*a))[1])
+    elif killed_in == "logging its metrics":
+        batch = MlflowTracker._batch
+        monkeypatch.setattr(MlflowTracker, "_batch", lambda self, rid, **k: (batch(self, rid, **k), kill())[0] if k.get("metrics") else batch(self, rid, **k))
+    else:
+        monkeypatch.setattr(MlflowTracker, "_log_artifacts", kill)
+    with pytest.raises(Killed):
+        evaluate_in(out, *args)
+    monkeypatch.undo()
+    runs = _runs(uri, "ev")
+    assert len(runs) == 1 and runs.status[0] == "RUNNING"  # what the kill left
+    evaluate_in(out, *args)
+    _one_evaluation_run(uri, out, points=4)
+    evaluate_in(out, *args)  # finished and logged: run again, nothing new
+    _one_evaluation_run(uri, out, points=4)
+    assert len(_runs(uri, "ev")) == 1
+
+
+@pytest.mark.timeout(1000)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
+def test_hexdesign_evaluate_run_again_or_killed_and_run_again_has_one_mlflow_run(tmp_path):
+    """A finished evaluation run again (`resuming ...: only the final measurement left`) logged a second, identical run;
+    one SIGKILLed at a random instant and run again: one run too. Another folder is another evaluation: a run of its own."""
+    import random
+    import signal
+    import time
+
+    from tests.test_app_evaluate import TINY
+
+    uri = f"sqlite:///{tmp_path}/ml.db"
+    args = ["design=planar", *[o for o in TINY if o != "tracking=none"], f"tracking.tracking_uri={uri}",
+            f"tracking.artifact_root={tmp_path}/art", "tracking.experiment=ev"]
+    cmd = lambda out: [sys.executable, "-m", "hexdesign.apps.evaluate", *args, f"hydra.run.dir={out}"]
+    first = [subprocess.run(cmd(tmp_path / "run"), capture_output=True, text=True, timeout=300) for _ in range(2)]
+    assert all(r.returncode == 0 for r in first), first[-1].stderr[-2000:]
+    assert "only the final measurement left" in (tmp_path / "run" / "evaluate.log").read_text()
+    _EVALUATE_ARGS[tmp_path / "run"] = args
+    _one_evaluation_run(uri, tmp_path / "run", points=4)
+    rid = json.loads((tmp_path / "run" / "summary.json").read_text())["mlflow_run_id"]
+    assert all(f"MLflow run {rid}" in r.stdout for r in first)
+    ended = MlflowClient(uri).get_run(rid).info.end_time
+    killed = tmp_path / "killed"
+    p = subprocess.Popen(cmd(killed), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while not (killed / ".hydra" / "overrides.yaml").exists() and p.poll() is None and time.time() < deadline:
+        time.sleep(0.02)
+    try:
+        p.wait(timeout=random.Random().uniform(0.0, 8.0))  # from the app's start to past its end (about 6 s on 2 cores)
+    except subprocess.TimeoutExpired:
+        p.send_signal(signal.SIGKILL)
+        p.wait()
+    again = subprocess.run(cmd(killed), capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr[-2000:]
+    _EVALUATE_ARGS[killed] = args
+    _one_evaluation_run(uri, killed, points=4)
+    assert len(_runs(uri, "ev")) == 2 and MlflowClient(uri).get_run(rid).info.end_time == ended  # the first one untouched
+
+
+def test_a_comparison_killed_while_it_logs_continues_its_runs_and_run_again_logs_nothing(tracking, design_of, constants, tmp_path, monkeypatch):
+    """log_comparison with a key (hexdesign-compare's run folder and settings): killed after its second child, then run
+    again: one parent, each child once (the first two continued), each curve point once; run again once finished:
+    nothing new (no run's end time moves)."""
+    from hexdesign.design.build import build_airframe
+    from hexdesign.studies.compare import Trained
+    from hexdesign.tracking.mlflow_tracker import MlflowTracker
+    from hexdesign.tracking.runs import log_comparison
+
+    built = {"planar": build_airframe(design_of("planar"), constants)}
+    trained = [Trained("planar", v, "task_b", r, built["planar"].airframe, None, _result(value=4.5 + r)) for v in ("default", "smooth")
+               for r in range(2)]
+    (tmp_path / "cmp").mkdir()
+    (tmp_path / "cmp" / "summary.md").write_text("# table")
+    log = lambda: log_comparison(tracking, "smoke", tmp_path / "cmp", trained, built, {}, key="k1")
+    ends = []
+    end = MlflowTracker.end_evaluation
+    monkeypatch.setattr(MlflowTracker, "end_evaluation", lambda self, *a, **k: (end(self, *a, **k), ends.append(1),
+                                                                                 len(ends) == 2 and (_ for _ in ()).throw(Killed()))[0])
+    with pytest.raises(Killed):
+        log()
+    monkeypatch.undo()
+    parent = log()
+    children = _runs(tracking.tracking_uri, "t", f"tags.mlflow.parentRunId = '{parent}'")
+    assert len(_runs(tracking.tracking_uri, "t", "tags.`hexdesign.kind` = 'compare'")) == 1 and len(children) == 4
+    assert sorted(children["tags.mlflow.runName"]) == ["planar-task_b-default-r0", "planar-task_b-default-r1", "planar-task_b-smooth-r0",
+                                                       "planar-task_b-smooth-r1"]
+    assert (children.status == "FINISHED").all() and sorted(children["metrics.task_performance"]) == [4.5, 4.5, 5.5, 5.5]
+    c = MlflowClient(tracking.tracking_uri)
+    assert all([m.step for m in c.get_metric_history(rid, "curve.reward")] == [1, 2, 3, 4, 5] for rid in children.run_id)
+    before = {r.info.run_id: r.info.end_time for r in c.search_runs([c.get_experiment_by_name("t").experiment_id])}
+    assert log() == parent
+    assert {r.info.run_id: r.info.end_time for r in c.search_runs([c.get_experiment_by_name("t").experiment_id])} == before
+
+
+@pytest.mark.timeout(700)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
+def test_hexdesign_compare_run_again_has_one_mlflow_parent_and_logs_nothing_new(tmp_path):
+    from tests.test_compare_resume import TINY as TINY_COMPARE
+
+    uri = f"sqlite:///{tmp_path}/ml.db"
+    args = [*[o for o in TINY_COMPARE if o != "compare.tracking.enabled=false"], f"compare.tracking.tracking_uri={uri}",
+            f"compare.tracking.artifact_root={tmp_path}/art", "compare.tracking.experiment=cmp", f"hydra.run.dir={tmp_path}/run"]
+    cmd = [sys.executable, "-m", "hexdesign.apps.compare", *args]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    c = MlflowClient(uri)
+    exp = c.get_experiment_by_name("cmp").experiment_id
+    first = {x.info.run_id: (x.info.status, x.info.end_time) for x in c.search_runs([exp])}
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert {x.info.run_id: (x.info.status, x.info.end_time) for x in c.search_runs([exp])} == first  # nothing new, nothing moved
+    parent = json.loads((tmp_path / "run" / "summary.json").read_text())["mlflow_run_id"]
+    assert f"MLflow run {parent}" in r.stdout and len(first) == 1 + 3 * 2 * 2  # the parent, 3 designs x 2 variants x 2 repeats
+    assert all(status == "FINISHED" for status, _ in first.values())
