@@ -73,6 +73,12 @@ def test_another_evaluation_in_an_evaluations_folder_is_refused_and_the_same_com
         f"{head} (design planar on task smoke; ppo.lr: 0.0003 there, 0.001 here; baseline_episodes: 8 there, 4 here) {tail}")
     assert _refused("evaluate", run, "design=planar", *TINY, "task=task_b").startswith(f"{head} (design planar on task task_b; task.name")
     assert _hashes(run) == before
+    # the same run refused inside the app (its MLflow store damaged): Hydra's record and log put back as they were
+    (tmp_path / "bad.db").write_text("not a database")
+    tracked = [o for o in TINY if o != "tracking=none"]
+    assert _refused("evaluate", run, "design=planar", *tracked, f"tracking.tracking_uri=sqlite:///{tmp_path}/bad.db").startswith(
+        "error: tracking.tracking_uri: ")
+    assert _hashes(run) == before
     # the same command resumes (here: finishes again from the final checkpoint), on other threads and tracked or not
     _run("evaluate", run, "design=planar", *TINY, "sim.cpu_threads=1")
     assert "only the final measurement left" in _log(run, "evaluate") and "another evaluation" not in _log(run, "evaluate")

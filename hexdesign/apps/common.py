@@ -33,6 +33,9 @@ def run_dir() -> Path:
 
 # directories of this run's hydra.run.dir that did not exist before Hydra made it (RefuseBadInput records them)
 _CREATED_BY_RUN: list[Path] = []
+# a hydra.run.dir that existed: its Hydra record and log as they were (RefuseBadInput reads them), put back when the
+# app refuses the run: the earlier run's record stays its own (run_folder.py tells runs apart by it)
+_EARLIER_RECORD: dict = {}
 HYDRA_FILES = (".hydra/config.yaml", ".hydra/hydra.yaml", ".hydra/overrides.yaml")
 
 
@@ -55,6 +58,7 @@ class RefuseBadInput(Callback):
     def on_run_start(self, config: DictConfig, **kwargs) -> None:
         run = Path(os.path.abspath(str(OmegaConf.select(config, "hydra.run.dir"))))
         _CREATED_BY_RUN[:] = [p for p in [run, *run.parents] if not p.exists()]
+        _remember_record(run, f"{OmegaConf.select(config, 'hydra.job.name')}.log")
         try:
             load_config(config)
             check_creatable(run, "hydra.run.dir")
@@ -191,9 +195,45 @@ def composed_or_refused(compose, config_name: str | None = None):
         raise err from None
 
 
+def _remember_record(run: Path, log: str) -> None:
+    """The Hydra record and log an existing run folder holds (none: the folder is new), for remove_hydra_files."""
+    _EARLIER_RECORD.clear()
+    if not run.is_dir():
+        return
+    try:
+        files = {name: (run / name).read_bytes() if (run / name).is_file() else None for name in HYDRA_FILES}
+        size = (run / log).stat().st_size if (run / log).is_file() else None
+    except OSError:  # unreadable: nothing to put back
+        return
+    _EARLIER_RECORD.update(run=run, files=files, log=log, log_size=size, hydra_dir=(run / ".hydra").is_dir())
+
+
+def _restore_record(run: Path) -> None:
+    """Put back the Hydra record and log of a folder that existed, as RefuseBadInput found them."""
+    try:
+        for name, data in _EARLIER_RECORD["files"].items():
+            if data is None:
+                (run / name).unlink(missing_ok=True)
+            else:
+                (run / name).write_bytes(data)
+        log, size = run / _EARLIER_RECORD["log"], _EARLIER_RECORD["log_size"]
+        if size is None:
+            log.unlink(missing_ok=True)
+        elif log.is_file():
+            os.truncate(log, size)
+        if not _EARLIER_RECORD["hydra_dir"]:
+            (run / ".hydra").rmdir()
+    except OSError:  # not empty, or not writable: what can be put back is
+        pass
+
+
 def remove_hydra_files(run: Path | None) -> None:
     """Undo what Hydra wrote for a refused run: its own files, then the folders this run created while empty.
-    Files the app wrote stay (and so does their folder): this only removes what Hydra made."""
+    Files the app wrote stay (and so does their folder): this only removes what Hydra made. In a folder that existed,
+    Hydra's record and log are put back as they were (an earlier run's record stays its own)."""
+    if run is not None and _EARLIER_RECORD.get("run") == Path(os.path.abspath(run)):
+        _restore_record(_EARLIER_RECORD["run"])
+        return
     if run is None or not _CREATED_BY_RUN or Path(os.path.abspath(run)) != _CREATED_BY_RUN[0]:
         return
     from hydra.core.hydra_config import HydraConfig
