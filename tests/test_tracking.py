@@ -374,10 +374,11 @@ def test_an_evaluation_killed_while_it_logs_continues_its_mlflow_run(tmp_path, m
     runs = _runs(uri, "ev")
     assert len(runs) == 1 and runs.status[0] == "RUNNING"  # what the kill left
     evaluate_in(out, *args)
+    assert len(_runs(uri, "ev")) == 1
     _one_evaluation_run(uri, out, points=4)
     evaluate_in(out, *args)  # finished and logged: run again, nothing new
-    _one_evaluation_run(uri, out, points=4)
     assert len(_runs(uri, "ev")) == 1
+    _one_evaluation_run(uri, out, points=4)
 
 
 @pytest.mark.timeout(1000)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
@@ -397,6 +398,7 @@ def test_hexdesign_evaluate_run_again_or_killed_and_run_again_has_one_mlflow_run
     first = [subprocess.run(cmd(tmp_path / "run"), capture_output=True, text=True, timeout=300) for _ in range(2)]
     assert all(r.returncode == 0 for r in first), first[-1].stderr[-2000:]
     assert "only the final measurement left" in (tmp_path / "run" / "evaluate.log").read_text()
+    assert len(_runs(uri, "ev")) == 1
     _EVALUATE_ARGS[tmp_path / "run"] = args
     _one_evaluation_run(uri, tmp_path / "run", points=4)
     rid = json.loads((tmp_path / "run" / "summary.json").read_text())["mlflow_run_id"]
@@ -442,6 +444,7 @@ def test_a_comparison_killed_while_it_logs_continues_its_runs_and_run_again_logs
         log()
     monkeypatch.undo()
     parent = log()
+    assert len(_runs(tracking.tracking_uri, "t")) == 1 + 4
     children = _runs(tracking.tracking_uri, "t", f"tags.mlflow.parentRunId = '{parent}'")
     assert len(_runs(tracking.tracking_uri, "t", "tags.`hexdesign.kind` = 'compare'")) == 1 and len(children) == 4
     assert sorted(children["tags.mlflow.runName"]) == ["planar-task_b-default-r0", "planar-task_b-default-r1", "planar-task_b-smooth-r0",
