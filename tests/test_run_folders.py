@@ -57,7 +57,7 @@ def _log(folder: Path, app: str) -> str:
     return (folder / f"{app}.log").read_text()
 
 
-@pytest.mark.timeout(1000)
+@pytest.mark.timeout(1110)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
 def test_another_evaluation_in_an_evaluations_folder_is_refused_and_the_same_command_resumes(tmp_path):
     run = tmp_path / "run"
     _run("evaluate", run, "design=planar", *TINY)
@@ -114,7 +114,7 @@ def test_the_folder_of_a_killed_evaluation_is_refused_to_another_design_and_the_
 ANALYTIC = ["experiment=analytic", "optimizer.stages=[{name: r, kind: random, budget: 6}]"]
 
 
-@pytest.mark.timeout(700)
+@pytest.mark.timeout(870)
 def test_another_study_in_a_studys_folder_is_refused_and_the_same_study_resumes(tmp_path):
     run, storage = tmp_path / "run", f"sqlite:///{tmp_path}/a.db"
     _run("optimize", run, *ANALYTIC, f"optimizer.storage={storage}")

@@ -310,7 +310,7 @@ class Killed(BaseException):
     """Stands for SIGKILL: not an Exception, so nothing on the way out catches it."""
 
 
-def _runs(uri: str, experiment: str, where: str = "") -> "object":
+def _runs(uri: str, experiment: str, where: str = ""):
     mlflow.set_tracking_uri(uri)
     return mlflow.search_runs(experiment_names=[experiment], filter_string=where)
 
@@ -365,7 +365,8 @@ def test_an_evaluation_killed_while_it_logs_continues_its_mlflow_run(tmp_path, m
         monkeypatch.setattr(single, "write_json", lambda *a: kill() if len(writes) else (writes.append(1), write_json(*a))[1])
     elif killed_in == "logging its metrics":
         batch = MlflowTracker._batch
-        monkeypatch.setattr(MlflowTracker, "_batch", lambda self, rid, **k: (batch(self, rid, **k), kill())[0] if k.get("metrics") else batch(self, rid, **k))
+        monkeypatch.setattr(MlflowTracker, "_batch",
+                            lambda self, rid, **k: (batch(self, rid, **k), kill())[0] if k.get("metrics") else batch(self, rid, **k))
     else:
         monkeypatch.setattr(MlflowTracker, "_log_artifacts", kill)
     with pytest.raises(Killed):
