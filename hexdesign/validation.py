@@ -102,8 +102,9 @@ def folder_name(field: str, value, why: str) -> str:
         raise ConfigError(field, f"must be a name a folder can take, without {shown} ({why}), got {value!r}")
     if name in (".", ".."):
         raise ConfigError(field, f"must be a name a folder can take, not '.' or '..' ({why}), got {value!r}")
-    if len(name.encode("utf-8", "surrogateescape")) > 255:
-        raise ConfigError(field, f"must be at most 255 bytes long, a folder name's limit ({why}), got {len(name.encode('utf-8', 'surrogateescape'))} bytes")
+    size = len(name.encode("utf-8", "surrogateescape"))
+    if size > 255:
+        raise ConfigError(field, f"must be at most 255 bytes long, a folder name's limit ({why}), got {size} bytes")
     return name
 
 
