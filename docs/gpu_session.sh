@@ -88,13 +88,13 @@ print('mlflow ok, run', t.log_evaluation('device check', [0.5], Outcome(1.0)))" 
            run python3 -m hexdesign.apps.optimize experiment=analytic tracking=mlflow tracking.tracking_uri=sqlite:///$OUT/mlflow.db tracking.artifact_root=/tmp/art \
                optimizer.storage=sqlite:///$OUT/analytic.db hydra.run.dir=/tmp/o_analytic | tail -8 | tee "$OUT/mlflow_study.txt" ;;
   profile) shift; run python3 docs/diagnostics/profile_update.py ${RUNS:-4} "$@" | tee "$OUT/profile_${RUNS:-4}.txt" ;;
-  paper)   shift                                                                                    # extra overrides after the stage name
+  paper)   shift; d=${DESIGN:-planar}_$(echo "$*" | md5sum | cut -c1-8)                              # extra overrides after the stage name
            run timeout ${PAPER_TIMEOUT:-560} python3 -m hexdesign.apps.evaluate tracking=none design=${DESIGN:-planar} task=task_b evaluation=paper \
-               sim.device=cuda "$@" hydra.run.dir=/tmp/e_paper   # issue 4
-           for f in summary.json training_curves.png training_curves.csv; do cp /tmp/e_paper/$f "$OUT/paper_${DESIGN:-planar}_$f"; done ;;
-  quick)   shift; run python3 -m hexdesign.apps.evaluate tracking=none design=${DESIGN:-planar} task=task_b evaluation=quick sim.device=cuda \
-               "$@" hydra.run.dir=/tmp/e_quick                    # issue 4: about a minute?
-           for f in summary.json training_curves.png; do cp /tmp/e_quick/$f "$OUT/quick_${DESIGN:-planar}_$f"; done ;;
+               sim.device=cuda "$@" hydra.run.dir=/tmp/e_paper_$d   # issue 4 (a folder per design and overrides: another run's is refused)
+           for f in summary.json training_curves.png training_curves.csv; do cp /tmp/e_paper_$d/$f "$OUT/paper_${DESIGN:-planar}_$f"; done ;;
+  quick)   shift; d=${DESIGN:-planar}_$(echo "$*" | md5sum | cut -c1-8); run python3 -m hexdesign.apps.evaluate tracking=none design=${DESIGN:-planar} task=task_b evaluation=quick sim.device=cuda \
+               "$@" hydra.run.dir=/tmp/e_quick_$d                 # issue 4: about a minute?
+           for f in summary.json training_curves.png; do cp /tmp/e_quick_$d/$f "$OUT/quick_${DESIGN:-planar}_$f"; done ;;
   batch)   run python3 -m hexdesign.apps.bench target=batch device=cuda batch_q=8 hydra.run.dir=/tmp/b_batch
            cp /tmp/b_batch/summary.json "$OUT/bench_batch.json" ;;                                    # issue 5
   fidelity) shift  # issue 17 item 3: cheap scores (800 epochs, quick) against the paper protocol over 12 designs, two seed sets;
