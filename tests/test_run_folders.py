@@ -132,6 +132,7 @@ def test_another_study_in_a_studys_folder_is_refused_and_the_same_study_resumes(
     assert "resumed study 'analytic'" in r.stderr + r.stdout + _log(run, "optimize")
 
 
+@pytest.mark.slow  # the same refusal as the evaluation's, through another app; slow for CI's 15 minutes
 @pytest.mark.timeout(800)
 def test_a_sweep_whose_job_folders_hold_other_runs_is_refused_and_the_same_jobs_resume(tmp_path):
     sweep = tmp_path / "sweep"
@@ -160,6 +161,7 @@ def test_a_study_sweeps_folder_is_refused_to_another_study(tmp_path):
     assert _hashes(sweep) == before
 
 
+@pytest.mark.slow  # the same refusal as the evaluation's, through another app; slow for CI's 15 minutes
 @pytest.mark.timeout(800)
 def test_another_comparison_in_a_comparisons_folder_is_refused_and_the_same_command_resumes(tmp_path):
     run = tmp_path / "run"

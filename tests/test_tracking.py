@@ -458,6 +458,7 @@ def test_a_comparison_killed_while_it_logs_continues_its_runs_and_run_again_logs
     assert {r.info.run_id: r.info.end_time for r in c.search_runs([c.get_experiment_by_name("t").experiment_id])} == before
 
 
+@pytest.mark.slow  # the app-level twin of the in-process comparison test above; slow for CI's 15 minutes
 @pytest.mark.timeout(700)  # >= its subprocess timeouts + a margin (tests/test_suite_timeouts.py)
 def test_hexdesign_compare_run_again_has_one_mlflow_parent_and_logs_nothing_new(tmp_path):
     from tests.test_compare_resume import TINY as TINY_COMPARE
