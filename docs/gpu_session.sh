@@ -90,7 +90,7 @@ print('mlflow ok, run', t.log_evaluation('device check', [0.5], Outcome(1.0)))" 
   profile) shift; run python3 docs/diagnostics/profile_update.py ${RUNS:-4} "$@" | tee "$OUT/profile_${RUNS:-4}.txt" ;;
   paper)   shift; d=${DESIGN:-planar}_$(echo "$*" | md5sum | cut -c1-8)                              # extra overrides after the stage name
            run timeout ${PAPER_TIMEOUT:-560} python3 -m hexdesign.apps.evaluate tracking=none design=${DESIGN:-planar} task=task_b evaluation=paper \
-               sim.device=cuda "$@" hydra.run.dir=/tmp/e_paper_$d   # issue 4 (a folder per design and overrides: another run's is refused)
+               sim.device=cuda "$@" hydra.run.dir=/tmp/e_paper_$d   # issue 4 (a folder per design and overrides: another run in it is refused)
            for f in summary.json training_curves.png training_curves.csv; do cp /tmp/e_paper_$d/$f "$OUT/paper_${DESIGN:-planar}_$f"; done ;;
   quick)   shift; d=${DESIGN:-planar}_$(echo "$*" | md5sum | cut -c1-8); run python3 -m hexdesign.apps.evaluate tracking=none design=${DESIGN:-planar} task=task_b evaluation=quick sim.device=cuda \
                "$@" hydra.run.dir=/tmp/e_quick_$d                 # issue 4: about a minute?
