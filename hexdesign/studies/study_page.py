@@ -60,21 +60,23 @@ def _run_config(study_dir: Path) -> tuple[dict, dict] | None:
     return (cfg, hydra) if isinstance(cfg, dict) else None
 
 
-def study_objective(study_dir: Path, summary: dict | None = None) -> str | None:
-    """The study's objective kind: summary.json's (since it records it), else the run's .hydra/config.yaml's, else None."""
-    if summary and summary.get("objective"):
-        return str(summary["objective"])
+def _recorded(study_dir: Path, summary: dict | None, key: str, group: str, field: str) -> str | None:
+    """summary.json's `key` (recorded since 2026-12-25), else the run's .hydra/config.yaml's `group.field`, else None."""
+    if summary and summary.get(key):
+        return str(summary[key])
     run = _run_config(study_dir)
-    kind = ((run[0].get("objective") or {}) if run else {}).get("kind")
-    return str(kind) if kind else None
+    value = ((run[0].get(group) or {}) if run else {}).get(field)
+    return str(value) if value else None
+
+
+def study_objective(study_dir: Path, summary: dict | None = None) -> str | None:
+    """The study's objective kind."""
+    return _recorded(study_dir, summary, "objective", "objective", "kind")
 
 
 def study_encoding(study_dir: Path, summary: dict | None = None) -> str | None:
-    if summary and summary.get("encoding"):
-        return str(summary["encoding"])
-    run = _run_config(study_dir)
-    name = ((run[0].get("design") or {}) if run else {}).get("name")
-    return str(name) if name else None
+    """The study's design encoding."""
+    return _recorded(study_dir, summary, "encoding", "design", "name")
 
 
 def settings_sentence(study_dir: Path, summary: dict | None = None) -> str | None:
